@@ -1,0 +1,292 @@
+"""The 4x4 matrix algebra of Legnani and Casolo, written once for any scalar.
+
+Every function takes and returns numpy arrays.  Float arrays give the numeric
+reference; arrays of ``dtype=object`` holding sympy expressions give the
+symbolic expansion.  Structural zeros are the integer literal 0, so sympy drops
+the products they meet and the zero pattern of W, H, L, J, Phi and Gamma
+propagates without any simplification pass.
+
+Conventions (see ../shared/MATH.md):
+
+* twists and actions are 6-vectors, angular part first: (wx, wy, wz, vx, vy, vz)
+  and (tx, ty, tz, fx, fy, fz);
+* ``skew3(v)`` is the 3x3 cross-product matrix, ``skew(X) = X - X^T`` (4x4);
+* a frame pair is written in the name as Pinocchio writes ``aMb``: ``M01`` is
+  the pose of frame 1 in frame 0.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Sequence
+
+import numpy as np
+
+__all__ = [
+    "is_symbolic", "array", "eye", "zeros", "sin", "cos", "sqrt",
+    "skew3", "unskew3", "skew", "pose", "rotation", "translation", "inv_pose",
+    "rot_x", "rot_y", "rot_z", "rot_axis", "rpy_matrix",
+    "twist_matrix", "twist_vector", "action_matrix", "action_vector",
+    "momentum_matrix", "momentum_vector", "twist_square", "accel_matrix",
+    "screw_revolute", "screw_prismatic", "joint_matrix",
+    "velocity_to_frame", "tensor_to_frame", "inertia_tensor", "inertia_entries",
+    "pseudo_inertia", "inertia_from_pseudo", "gravity_matrix", "power",
+]
+
+
+def is_symbolic(*xs: Any) -> bool:
+    """True when any argument (scalar or array) holds a sympy expression."""
+    for x in xs:
+        a = np.asarray(x, dtype=object) if not isinstance(x, np.ndarray) else x
+        if a.dtype == object:
+            for e in a.flat:
+                if hasattr(e, "free_symbols"):
+                    return True
+    return False
+
+
+def array(rows: Any) -> np.ndarray:
+    """An array of the right dtype: float, or object when any entry is symbolic."""
+    a = np.array(rows, dtype=object)
+    if is_symbolic(a):
+        return a
+    return a.astype(float)
+
+
+def eye(n: int, symbolic: bool = False) -> np.ndarray:
+    if symbolic:
+        out = np.zeros((n, n), dtype=object)
+        for i in range(n):
+            out[i, i] = 1
+        return out
+    return np.eye(n)
+
+
+def zeros(shape: Any, symbolic: bool = False) -> np.ndarray:
+    return np.zeros(shape, dtype=object) if symbolic else np.zeros(shape)
+
+
+def _fn(name: str):
+    def f(x):
+        if hasattr(x, "free_symbols"):
+            import sympy
+            return getattr(sympy, name)(x)
+        return getattr(math, name)(x)
+    f.__name__ = name
+    return f
+
+
+sin = _fn("sin")
+cos = _fn("cos")
+sqrt = _fn("sqrt")
+
+
+def skew3(v: Sequence[Any]) -> np.ndarray:
+    """3x3 cross-product matrix of the 3-vector v: ``skew3(v) @ x == v x x``."""
+    x, y, z = v[0], v[1], v[2]
+    return array([[0, -z, y], [z, 0, -x], [-y, x, 0]])
+
+
+def unskew3(S: np.ndarray) -> np.ndarray:
+    """The 3-vector of a 3x3 skew matrix (reads the lower triangle)."""
+    return array([S[2, 1], S[0, 2], S[1, 0]])
+
+
+def skew(X: np.ndarray) -> np.ndarray:
+    """``X - X^T`` for a square matrix."""
+    return X - X.T
+
+
+def pose(R: np.ndarray, t: Sequence[Any]) -> np.ndarray:
+    """4x4 position matrix ``[[R, t], [0 0 0 1]]``."""
+    M = zeros((4, 4), symbolic=is_symbolic(R, t))
+    M[:3, :3] = R
+    M[:3, 3] = t
+    M[3, 3] = 1
+    return M
+
+
+def rotation(M: np.ndarray) -> np.ndarray:
+    return M[:3, :3]
+
+
+def translation(M: np.ndarray) -> np.ndarray:
+    return M[:3, 3]
+
+
+def inv_pose(M: np.ndarray) -> np.ndarray:
+    """Inverse of a position matrix without division: ``[[R^T, -R^T t], [0, 1]]``."""
+    Rt = M[:3, :3].T
+    return pose(Rt, -(Rt @ M[:3, 3]))
+
+
+def rot_x(a: Any) -> np.ndarray:
+    c, s = cos(a), sin(a)
+    return array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def rot_y(a: Any) -> np.ndarray:
+    c, s = cos(a), sin(a)
+    return array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+
+def rot_z(a: Any) -> np.ndarray:
+    c, s = cos(a), sin(a)
+    return array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+def rot_axis(u: Sequence[Any], a: Any) -> np.ndarray:
+    """Rotation by angle a (rad) about the unit vector u (Rodrigues).
+
+    Principal axes give the sparse elementary rotations exactly.
+    """
+    key = tuple(u)
+    for axis, f in (((1, 0, 0), rot_x), ((0, 1, 0), rot_y), ((0, 0, 1), rot_z)):
+        if key == axis:
+            return f(a)
+    K = skew3(u)
+    return eye(3, is_symbolic(K, a)) + sin(a) * K + (1 - cos(a)) * (K @ K)
+
+
+def rpy_matrix(rpy: Sequence[Any]) -> np.ndarray:
+    """URDF roll-pitch-yaw: ``R = Rz(yaw) Ry(pitch) Rx(roll)``."""
+    r, p, y = rpy
+    out = eye(3, is_symbolic(rpy))
+    for f, a in ((rot_z, y), (rot_y, p), (rot_x, r)):
+        if not (not is_symbolic(a) and float(a) == 0.0):
+            out = out @ f(a)
+    return out
+
+
+def twist_matrix(w: Sequence[Any]) -> np.ndarray:
+    """W (or L, or W') from the 6-vector (wx wy wz vx vy vz)."""
+    W = zeros((4, 4), symbolic=is_symbolic(w))
+    W[:3, :3] = skew3(w[:3])
+    W[:3, 3] = w[3:6]
+    return W
+
+
+def twist_vector(W: np.ndarray) -> np.ndarray:
+    """The 6-vector (w, v) of a velocity-like matrix (W, L, W')."""
+    return np.concatenate([unskew3(W[:3, :3]), W[:3, 3]])
+
+
+def action_matrix(phi: Sequence[Any]) -> np.ndarray:
+    """Phi from the action (tx ty tz fx fy fz): ``[[skew3(t), f], [-f^T, 0]]``."""
+    P = zeros((4, 4), symbolic=is_symbolic(phi))
+    P[:3, :3] = skew3(phi[:3])
+    P[:3, 3] = phi[3:6]
+    P[3, :3] = [-phi[3], -phi[4], -phi[5]]
+    return P
+
+
+def action_vector(P: np.ndarray) -> np.ndarray:
+    """The 6-vector (t, f) of an action or momentum matrix."""
+    return np.concatenate([unskew3(P[:3, :3]), P[:3, 3]])
+
+
+momentum_matrix = action_matrix
+momentum_vector = action_vector
+
+
+def twist_square(W: np.ndarray) -> np.ndarray:
+    """``W @ W`` from its structure: ``[[skew3(w)^2, skew3(w) v], [0, 0]]``."""
+    S = W[:3, :3]
+    out = zeros((4, 4), symbolic=is_symbolic(W))
+    out[:3, :3] = S @ S
+    out[:3, 3] = S @ W[:3, 3]
+    return out
+
+
+def accel_matrix(dW: np.ndarray, W: np.ndarray) -> np.ndarray:
+    """``H = W' + W^2`` from the twist derivative matrix and the twist matrix."""
+    return dW + twist_square(W)
+
+
+def screw_revolute(u: Sequence[Any], P: Sequence[Any] = (0, 0, 0), pitch: Any = 0) -> np.ndarray:
+    """L of a screw axis of unit direction u through point P: ``b = -skew3(u) P + pitch u``."""
+    u = array(u)
+    b = -(skew3(u) @ array(P)) + pitch * u
+    return twist_matrix(np.concatenate([u, b]))
+
+
+def screw_prismatic(u: Sequence[Any]) -> np.ndarray:
+    """L of a translation along the unit vector u: ``[[0, u], [0, 0]]``."""
+    return twist_matrix(np.concatenate([array([0, 0, 0]), array(u)]))
+
+
+def joint_matrix(kind: str, u: Sequence[Any], q: Any) -> np.ndarray:
+    """Position matrix of a one-axis joint about/along u at coordinate q.
+
+    Equals ``expm(L q)`` for the joint's screw L through the frame origin.
+    """
+    if kind == "revolute":
+        return pose(rot_axis(u, q), [0, 0, 0])
+    if kind == "prismatic":
+        return pose(eye(3, is_symbolic(u, q)), [u[0] * q, u[1] * q, u[2] * q])
+    raise ValueError(f"unknown joint type {kind!r}")
+
+
+def velocity_to_frame(M_rs: np.ndarray, X_s: np.ndarray) -> np.ndarray:
+    """W, H or L from frame s to frame r: ``M_rs X M_rs^-1``."""
+    return M_rs @ X_s @ inv_pose(M_rs)
+
+
+def tensor_to_frame(M_rs: np.ndarray, X_s: np.ndarray) -> np.ndarray:
+    """J, Phi or Gamma from frame s to frame r: ``M_rs X M_rs^T``."""
+    return M_rs @ X_s @ M_rs.T
+
+
+def inertia_tensor(entries: Sequence[Any]) -> np.ndarray:
+    """3x3 tensor from (Ixx, Iyy, Izz, Ixy, Iyz, Ixz), URDF sign convention."""
+    ixx, iyy, izz, ixy, iyz, ixz = entries
+    return array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+
+
+def inertia_entries(I: np.ndarray) -> np.ndarray:
+    """(Ixx, Iyy, Izz, Ixy, Iyz, Ixz) of a 3x3 inertia tensor."""
+    return array([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[1, 2], I[0, 2]])
+
+
+def pseudo_inertia(m: Any, c: Sequence[Any], I_G: np.ndarray) -> np.ndarray:
+    """J about the frame origin from mass m (kg), centre of mass c (m) and the
+    3x3 inertia tensor I_G (kg m^2) about the centre of mass, same axes.
+
+    ``J = [[E, m c], [m c^T, m]]`` with ``E = ∫ x x^T dm = tr(I_O)/2 - I_O`` and
+    ``I_O = I_G + m (|c|^2 1 - c c^T)``.
+    """
+    c = array(c)
+    sym = is_symbolic(m, c, I_G)
+    one = eye(3, sym)
+    I_O = I_G + m * ((c @ c) * one - np.outer(c, c))
+    E = (I_O[0, 0] + I_O[1, 1] + I_O[2, 2]) / 2 * one - I_O
+    J = zeros((4, 4), symbolic=sym)
+    J[:3, :3] = E
+    J[:3, 3] = m * c
+    J[3, :3] = m * c
+    J[3, 3] = m
+    return J
+
+
+def inertia_from_pseudo(J: np.ndarray):
+    """(m, c, I_G) from a pseudo-inertia matrix: the inverse of :func:`pseudo_inertia`."""
+    m = J[3, 3]
+    mc = J[:3, 3]
+    c = mc / m
+    E = J[:3, :3]
+    E_G = E - np.outer(mc, mc) / m
+    one = eye(3, is_symbolic(J))
+    I_G = (E_G[0, 0] + E_G[1, 1] + E_G[2, 2]) * one - E_G
+    return m, c, I_G
+
+
+def gravity_matrix(g: Sequence[Any]) -> np.ndarray:
+    """H_g = [[0, g], [0, 0]]: the acceleration matrix of a uniform gravity field g (m/s^2)."""
+    return twist_matrix(np.concatenate([array([0, 0, 0]), array(g)]))
+
+
+def power(W: np.ndarray, Phi: np.ndarray) -> Any:
+    """``W ⊙ Phi = w·t + v·f`` (W), the power of action Phi on twist W."""
+    w, v = twist_vector(W)[:3], W[:3, 3]
+    t, f = action_vector(Phi)[:3], Phi[:3, 3]
+    return w @ t + v @ f

@@ -1,0 +1,174 @@
+"""The numeric reference: the chain recursion of MATH.md, literally, in numpy.
+
+Everything is written in the trunk frame 1 as in ../shared/MATH.md ("The
+free-flying trunk, written in the trunk frame") and evaluated with float
+arrays through the same :mod:`generator.algebra` as the symbolic expansion.
+It is deliberately plain: it is what the generated code is checked against.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from . import algebra as A
+from . import chain
+from .model import Model
+
+
+@dataclass
+class State:
+    """One state of the free-flying chain.
+
+    M01: (4, 4) trunk pose in the inertial frame.  W01: (6,) trunk twist
+    (wx wy wz vx vy vz) in the trunk frame, rad/s and m/s.  q, qd, qdd: (nq,)
+    joint coordinates and their rates, model order.  p: (np,) parameter values,
+    model order (None: the defaults).
+    """
+
+    M01: np.ndarray
+    W01: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    p: np.ndarray | None = None
+
+    @classmethod
+    def neutral(cls, model: Model) -> "State":
+        z = np.zeros(model.nq)
+        return cls(np.eye(4), np.zeros(6), z, z.copy(), z.copy(), model.default_parameters())
+
+
+@dataclass
+class Result:
+    """Everything the generated functions compute, from one :class:`State`.
+
+    Per body i (model order), all (4, 4) and in the trunk frame 1:
+    ``M1i`` pose, ``W1i`` velocity and ``H1i`` acceleration relative to the
+    trunk, ``J1i`` pseudo-inertia.  ``M0i``: poses in the inertial frame.
+    """
+
+    M1i: list[np.ndarray]
+    W1i: list[np.ndarray]
+    H1i: list[np.ndarray]
+    J1i: list[np.ndarray]
+    M0i: list[np.ndarray]
+    J_star: np.ndarray
+    """(4, 4) composite pseudo-inertia J* = Σ J_i(1), trunk frame."""
+    Gamma: np.ndarray
+    """(4, 4) whole-body momentum matrix in the inertial frame, about its origin."""
+    h: np.ndarray
+    """(3,) angular momentum about the inertial origin, kg m^2/s."""
+    p_lin: np.ndarray
+    """(3,) linear momentum, kg m/s."""
+    h_com: np.ndarray
+    """(3,) angular momentum about the whole-body centre of mass, inertial axes."""
+    com: np.ndarray
+    """(3,) whole-body centre of mass, inertial frame, m."""
+    com_vel: np.ndarray
+    """(3,) its velocity, inertial frame, m/s."""
+    system: np.ndarray
+    """(6, 6) symmetric matrix of the trunk system, unknowns (w', a)."""
+    rhs: np.ndarray
+    """(6,) right-hand side (t*, f*) of the trunk system."""
+    dW01: np.ndarray
+    """(6,) trunk acceleration W01' (w' then a) in the trunk frame."""
+    mass: float = field(default=0.0)
+
+
+def gravity_in_trunk(M01: np.ndarray, g0: np.ndarray) -> np.ndarray:
+    """g_1 = R_01^T g_0."""
+    return M01[:3, :3].T @ g0
+
+
+def kinematics(model: Model, q, qd, qdd, p=None):
+    """M_1i, W_1i, H_1i and J_i(1) of every body, in the trunk frame 1."""
+    value = model.resolver(p)
+    n = len(model.bodies)
+    M1 = [None] * n
+    W1 = [None] * n
+    H1 = [None] * n
+    J1 = [None] * n
+    for i, body in enumerate(model.bodies):
+        if i == 0:
+            M, W, H = np.eye(4), np.zeros((4, 4)), np.zeros((4, 4))
+        else:
+            k = model.parent_index[i]
+            M = M1[k] @ chain.placement(body, value)
+            W, H = W1[k].copy(), H1[k].copy()
+            for joint in body.joints:
+                L = A.velocity_to_frame(M, chain.joint_screw(joint, value))
+                j = joint.index
+                H = H + L * qdd[j] + (L @ L) * qd[j] ** 2 + 2.0 * (W @ L) * qd[j]
+                W = W + L * qd[j]
+                M = M @ chain.joint_pose(joint, value, q[j])
+        M1[i], W1[i], H1[i] = M, W, H
+        J1[i] = A.tensor_to_frame(M, chain.body_inertia(body, value))
+    return M1, W1, H1, J1
+
+
+def trunk_system_matrix(J_star: np.ndarray) -> np.ndarray:
+    """The (6, 6) matrix A with ``action_vector(skew(W' J*)) = A (w', a)``."""
+    m = J_star[3, 3]
+    mc = J_star[:3, 3]
+    E = J_star[:3, :3]
+    I_O = np.trace(E) * np.eye(3) - E
+    S = A.skew3(mc)
+    return np.block([[I_O, S], [-S, m * np.eye(3)]])
+
+
+def evaluate(model: Model, state: State) -> Result:
+    """All reference quantities at one state (see :class:`Result`)."""
+    p = model.default_parameters() if state.p is None else np.asarray(state.p, float)
+    value = model.resolver(p)
+    q, qd, qdd = (np.asarray(x, float) for x in (state.q, state.qd, state.qdd))
+    M01 = np.asarray(state.M01, float)
+    M1, W1, H1, J1 = kinematics(model, q, qd, qdd, p)
+
+    W01 = A.twist_matrix(np.asarray(state.W01, float))
+    J_star = sum(J1)
+    g1 = gravity_in_trunk(M01, chain.gravity(model, value))
+    Hg = A.gravity_matrix(g1)
+    bias = np.zeros((4, 4))
+    for Hi, Wi, Ji in zip(H1, W1, J1):
+        H_tilde = W01 @ W01 + Hi + 2.0 * W01 @ Wi
+        bias += A.skew(H_tilde @ Ji)
+    Phi_star = A.skew(Hg @ J_star) - bias
+    system = trunk_system_matrix(J_star)
+    rhs = A.action_vector(Phi_star)
+    dW01 = np.linalg.solve(system, rhs)
+
+    Gamma1 = sum(A.skew((W01 + Wi) @ Ji) for Wi, Ji in zip(W1, J1))
+    Gamma = A.tensor_to_frame(M01, Gamma1)
+    h, p_lin = A.action_vector(Gamma)[:3], A.action_vector(Gamma)[3:]
+    m = J_star[3, 3]
+    com = (M01 @ np.append(J_star[:3, 3] / m, 1.0))[:3]
+    com_vel = p_lin / m
+    h_com = h - np.cross(com, p_lin)
+    M0 = [M01 @ Mi for Mi in M1]
+    return Result(M1, W1, H1, J1, M0, J_star, Gamma, h, p_lin, h_com, com, com_vel,
+                  system, rhs, dW01, float(m))
+
+
+def trunk_acc(model: Model, M01, W01, q, qd, qdd, p=None) -> np.ndarray:
+    """W01' (6,), trunk frame: shorthand for ``evaluate(...).dW01``."""
+    return evaluate(model, State(np.asarray(M01), np.asarray(W01), q, qd, qdd, p)).dW01
+
+
+def random_state(model: Model, rng: np.random.Generator, p_spread: float = 0.0) -> State:
+    """A seeded random state: random rotation and position, twist, q, qd, qdd.
+
+    ``p_spread`` > 0 perturbs every parameter by a relative factor in
+    [1 - p_spread, 1 + p_spread].
+    """
+    from scipy.spatial.transform import Rotation
+    R = Rotation.random(random_state=rng).as_matrix()
+    M01 = A.pose(R, rng.normal(size=3))
+    nq = model.nq
+    p = model.default_parameters()
+    if p_spread:
+        p = p * (1.0 + p_spread * rng.uniform(-1, 1, size=p.shape))
+    return State(M01, rng.normal(size=6), rng.uniform(-np.pi, np.pi, nq),
+                 rng.normal(size=nq) * 2.0, rng.normal(size=nq) * 5.0, p)
