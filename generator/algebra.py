@@ -29,7 +29,7 @@ __all__ = [
     "twist_matrix", "twist_vector", "action_matrix", "action_vector",
     "momentum_matrix", "momentum_vector", "twist_square", "accel_matrix",
     "screw_revolute", "screw_prismatic", "joint_matrix",
-    "velocity_to_frame", "tensor_to_frame", "inertia_tensor", "inertia_entries",
+    "velocity_to_frame", "tensor_to_frame", "twist_vector_to_frame", "twist_vector_from_frame", "action_vector_to_frame", "inertia_tensor", "inertia_entries",
     "pseudo_inertia", "inertia_from_pseudo", "gravity_matrix", "power",
 ]
 
@@ -230,6 +230,30 @@ def joint_matrix(kind: str, u: Sequence[Any], q: Any) -> np.ndarray:
 def velocity_to_frame(M_rs: np.ndarray, X_s: np.ndarray) -> np.ndarray:
     """W, H or L from frame s to frame r: ``M_rs X M_rs^-1``."""
     return M_rs @ X_s @ inv_pose(M_rs)
+
+
+def twist_vector_to_frame(M_rs: np.ndarray, w: Sequence[Any]) -> np.ndarray:
+    """The 6-vector of ``M_rs W(s) M_rs^-1`` from its blocks, without the 4x4 products:
+    ``w(r) = R w``, ``v(r) = R v + t x (R w)``."""
+    R, t = M_rs[:3, :3], M_rs[:3, 3]
+    w_r = R @ array(w[:3])
+    return np.concatenate([w_r, R @ array(w[3:6]) + np.cross(t, w_r)])
+
+
+def twist_vector_from_frame(M_rs: np.ndarray, w_r: Sequence[Any]) -> np.ndarray:
+    """The inverse of :func:`twist_vector_to_frame`: the 6-vector of
+    ``M_rs^-1 W(r) M_rs``, ``w(s) = R^T w``, ``v(s) = R^T (v + w x t)``."""
+    R, t = M_rs[:3, :3], M_rs[:3, 3]
+    w = array(w_r[:3])
+    return np.concatenate([R.T @ w, R.T @ (array(w_r[3:6]) + np.cross(w, t))])
+
+
+def action_vector_to_frame(M_rs: np.ndarray, phi: Sequence[Any]) -> np.ndarray:
+    """The 6-vector of ``M_rs Phi(s) M_rs^T`` (actions, momenta) from its blocks:
+    ``f(r) = R f``, ``tau(r) = R tau + t x f(r)``."""
+    R, t = M_rs[:3, :3], M_rs[:3, 3]
+    f_r = R @ array(phi[3:6])
+    return np.concatenate([R @ array(phi[:3]) + np.cross(t, f_r), f_r])
 
 
 def tensor_to_frame(M_rs: np.ndarray, X_s: np.ndarray) -> np.ndarray:

@@ -1,0 +1,124 @@
+"""C99 target: ``<name>.h`` and ``<name>.c`` from simplified functions."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import sympy as sp
+from sympy.printing.c import C99CodePrinter
+
+from .. import __version__
+from ..errors import SpacegenError
+from ..model import Model
+from ..program import Function
+from ..simplify import OpCount, count_ops
+from . import environment
+
+
+class SpacegenCPrinter(C99CodePrinter):
+    """C99 printer: squares as products, shortest round-trip float literals."""
+
+    def _print_Symbol(self, expr):
+        return expr.name
+
+    def _print_Float(self, expr):
+        return float_literal(float(expr))
+
+    def _print_Rational(self, expr):
+        return float_literal(float(expr))
+
+    def _print_Integer(self, expr):
+        return str(int(expr))
+
+    def _print_Pow(self, expr):
+        b, e = expr.base, expr.exp
+        if e.is_Integer and 1 < int(e) <= 4:
+            base = self.parenthesize(b, 60)
+            return "*".join([base] * int(e))
+        if e == -1:
+            return "1.0/" + self.parenthesize(b, 60)
+        if e.is_Integer and -4 <= int(e) < -1:
+            base = self.parenthesize(b, 60)
+            return "1.0/(" + "*".join([base] * int(-e)) + ")"
+        return super()._print_Pow(expr)
+
+
+def float_literal(x: float) -> str:
+    s = repr(x)
+    if s in ("inf", "-inf", "nan"):
+        raise SpacegenError(f"non-finite constant {s} in generated code")
+    if "e" not in s and "." not in s:
+        s += ".0"
+    return s
+
+
+@dataclass(frozen=True)
+class CConfig:
+    """Options of the C target."""
+
+    restrict: bool = True
+    real: str = "double"
+
+
+@dataclass
+class CFunction:
+    name: str
+    doc: str
+    params: list[dict]
+    body: list[str]
+    unused: list[str]
+    ops: OpCount
+    outputs: list[dict]
+
+
+def _c_function(model: Model, fn: Function, printer: SpacegenCPrinter) -> CFunction:
+    free = fn.free_symbols()
+    if free:
+        names = ", ".join(sorted(s.name for s in free))
+        raise SpacegenError(f"{model.source}: function {fn.name} uses symbols that are not inputs: {names}")
+    used = set()
+    for _, rhs in fn.assignments:
+        used |= {s.name for s in rhs.free_symbols}
+    for a in fn.outputs:
+        for e in a.symbols:
+            used |= {s.name for s in sp.sympify(e).free_symbols}
+    params, unused = [], []
+    for a in fn.inputs:
+        fixed = a.name in ("M01", "W01")
+        params.append({"name": a.name, "const": True, "size": a.size, "fixed": fixed, "doc": a.doc})
+        if not any(s.name in used for s in a.symbols):
+            unused.append(a.name)
+    outputs = []
+    for a in fn.outputs:
+        params.append({"name": a.name, "const": False, "size": a.size, "fixed": True, "doc": a.doc})
+        outputs.append({"name": a.name, "size": a.size})
+    body = [f"const double {lhs.name} = {printer.doprint(rhs)};" for lhs, rhs in fn.assignments]
+    for a in fn.outputs:
+        for k, e in enumerate(a.symbols):
+            body.append(f"{a.name}[{k}] = {printer.doprint(sp.sympify(e))};")
+    return CFunction(fn.name, fn.doc, params, body, unused, count_ops(fn), outputs)
+
+
+def render(model: Model, functions: dict[str, Function], config: CConfig = CConfig(),
+           extra_docs: dict | None = None) -> dict[str, str]:
+    """``{filename: text}`` for the header and the source of ``model``."""
+    printer = SpacegenCPrinter()
+    cfuncs = [_c_function(model, fn, printer) for fn in functions.values()]
+    env = environment()
+    ctx = {
+        "model": model,
+        "prefix": model.name,
+        "PREFIX": model.name.upper(),
+        "version": __version__,
+        "sympy_version": sp.__version__,
+        "functions": cfuncs,
+        "coordinates": list(model.coordinates),
+        "parameters": [{"name": n, "default": float_literal(v)} for n, v in model.parameters],
+        "bodies": [b.name for b in model.bodies],
+        "restrict": "restrict " if config.restrict else "",
+        "docs": extra_docs or {},
+    }
+    return {
+        f"{model.name}.h": env.get_template("c/header.h.jinja").render(ctx),
+        f"{model.name}.c": env.get_template("c/source.c.jinja").render(ctx),
+    }

@@ -1,0 +1,389 @@
+"""Symbolic expansion of the chain in 4x4 form, node by node.
+
+The recursion is MATH.md's, carried out with :mod:`generator.algebra` on sympy
+expressions.  Every node's matrices are bound to fresh symbols
+(:meth:`Program.let`), so the program grows linearly with the number of
+bodies.  The structure of the method is exploited while expanding:
+
+* fixed bodies are merged into the body they are fixed to (their J is folded
+  at generation time);
+* each body is expanded in its own frame, where J_i and the joint screw L are
+  constant and sparse; the velocity ``W_0i(i)`` and the acceleration with the
+  unknown trunk term removed, ``H~_i(i) = D_i + W_0i(i)^2`` (``D_i`` is the
+  twist rate with ``W01' = 0``), go forward through each joint;
+* ``skew(H~_i J_i)``, ``skew(W_0i J_i)`` and ``J_i`` are folded backward
+  through the joints (``X(r) = M_rs X(s) M_rs^T``), so the sums over the
+  bodies reach the trunk frame as subtree composites;
+* twists, actions and momenta are let through their 6 independent entries,
+  J through its 10; ``W^2`` uses its block structure;
+* the 6x6 trunk system is solved through the centre of mass.
+
+Frames follow MATH.md: 0 inertial, 1 trunk, the result ``dW01`` is in frame 1.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import sympy as sp
+
+from . import algebra as A
+from . import chain
+from .model import Body, Model
+from .program import Array, Function, Program, input_array
+
+TWIST_MASK = [(2, 1), (0, 2), (1, 0), (0, 3), (1, 3), (2, 3)]
+SYM_MASK = [(0, 0), (0, 1), (0, 2), (0, 3), (1, 1), (1, 2), (1, 3), (2, 2), (2, 3), (3, 3)]
+POSE_MASK = [(r, c) for r in range(3) for c in range(4)]
+
+
+@dataclass
+class Expansion:
+    """The typed result of expansion: one program and its functions."""
+
+    model: Model
+    program: Program
+    inputs: dict[str, Array]
+    functions: dict[str, Function] = field(default_factory=dict)
+
+
+def let_twist(prog: Program, X: np.ndarray, hint: str) -> np.ndarray:
+    """Bind the 6 entries of a velocity-like 4x4 and rebuild its skew structure."""
+    v = [prog.let(e, hint) for e in A.twist_vector(X)]
+    return A.twist_matrix(v)
+
+
+def let_action(prog: Program, X: np.ndarray, hint: str) -> np.ndarray:
+    """Bind the 6 entries of an action or momentum 4x4 (tau from X - X^T's entries only)."""
+    v = [prog.let(e, hint) for e in (X[2, 1], X[0, 2], X[1, 0], X[0, 3], X[1, 3], X[2, 3])]
+    return A.action_matrix(v)
+
+
+def let_symmetric(prog: Program, X: np.ndarray, hint: str) -> np.ndarray:
+    out = A.zeros((4, 4), symbolic=True)
+    for r, c in SYM_MASK:
+        out[r, c] = out[c, r] = prog.let(X[r, c], hint)
+    return out
+
+
+def skew_action(X: np.ndarray) -> np.ndarray:
+    """``skew(X)`` for X = H J or W J, computed from the entries of X - X^T only."""
+    out = A.zeros((4, 4), symbolic=True)
+    for r, c in ((2, 1), (0, 2), (1, 0)):
+        out[r, c] = X[r, c] - X[c, r]
+        out[c, r] = -out[r, c]
+    for r in range(3):
+        out[r, 3] = X[r, 3] - X[3, r]
+        out[3, r] = -out[r, 3]
+    return out
+
+
+@dataclass
+class _Node:
+    """A frame of the expanded chain: a joint frame after its motion."""
+
+    body: int
+    parent: int  # node index, -1 for the trunk
+    X: np.ndarray  # pose of this frame in the parent node's frame: P @ Xj
+    joint: object | None  # the model Joint moving this frame, None for the trunk
+    P: np.ndarray | None = None  # constant placement before the joint (identity for inner axes)
+    Xj: np.ndarray | None = None  # joint position matrix
+    W: np.ndarray | None = None
+    D: np.ndarray | None = None
+    J: np.ndarray | None = None  # constant pseudo-inertia of the bodies rigidly on this frame
+    merged: list = field(default_factory=list)  # (body index, pose in this frame)
+
+
+def _trig_let(prog: Program, q):
+    """Replace sin(q_k), cos(q_k) by named symbols bound once."""
+    cache: dict = {}
+
+    def sub(e):
+        if not isinstance(e, sp.Basic):
+            return e
+        reps = {}
+        for f in e.atoms(sp.sin, sp.cos):
+            if f not in cache:
+                cache[f] = prog.let(f, "s" if f.func is sp.sin else "c")
+            reps[f] = cache[f]
+        return e.xreplace(reps) if reps else e
+
+    return sub
+
+
+def expand(model: Model, *, fold_constants: bool = True) -> Expansion:
+    """Expand the chain of ``model`` into one program with all output functions.
+
+    ``fold_constants=False`` turns every numeric field into a symbol bound to
+    its value; it exists to measure what constant folding saves.
+    """
+    prog = Program()
+    nq, npar = model.nq, model.n_params
+    ins = {
+        "M01": input_array("M01", 16, "trunk pose in the inertial frame, row-major 4x4"),
+        "W01": input_array("W01", 6, "trunk twist (wx wy wz vx vy vz), trunk frame, rad/s and m/s"),
+        "q": input_array("q", nq, "joint coordinates, rad or m"),
+        "qd": input_array("qd", nq, "joint rates"),
+        "qdd": input_array("qdd", nq, "joint accelerations"),
+        "p": input_array("p", npar, "parameters"),
+    }
+    q, qd, qdd = ins["q"].symbols, ins["qd"].symbols, ins["qdd"].symbols
+    p_syms = ins["p"].symbols
+    if fold_constants:
+        value = model.resolver(p_syms)
+    else:
+        base = model.resolver(p_syms)
+        consts: dict[float, sp.Symbol] = {}
+
+        def value(v):
+            v = base(v)
+            if isinstance(v, float) and v not in (0.0, 1.0, -1.0):
+                if v not in consts:
+                    consts[v] = sp.Symbol(f"k_{len(consts)}")
+                    prog.assignments.append((consts[v], sp.Float(v)))
+                return consts[v]
+            return v
+    trig = _trig_let(prog, q)
+
+    def simplify_entries(X):
+        out = X.copy()
+        for ix in np.ndindex(X.shape):
+            out[ix] = trig(_num(X[ix]))
+        return out
+
+    M01 = np.array(ins["M01"].symbols, dtype=object).reshape(4, 4)
+    M01[3, :] = [0, 0, 0, 1]
+    W01 = A.twist_matrix(list(ins["W01"].symbols))
+
+    # ---- nodes: one per joint axis, fixed bodies merged --------------------------------
+    nodes: list[_Node] = [_Node(0, -1, A.eye(4, True), None)]
+    body_node = [0]  # node carrying each body
+    body_pose_in_node = [A.eye(4, True)]  # body frame in its node frame (constant)
+    for i, body in enumerate(model.bodies[1:], start=1):
+        k = model.parent_index[i]
+        n_parent = body_node[k]
+        P = simplify_entries(body_pose_in_node[k] @ sym(chain.placement(body, value)))
+        if not body.joints:
+            body_node.append(n_parent)
+            body_pose_in_node.append(P)
+            continue
+        for jn, joint in enumerate(body.joints):
+            Xj = simplify_entries(sym(chain.joint_pose(joint, value, q[joint.index])))
+            X = P @ Xj if jn == 0 else Xj
+            Pn = P if jn == 0 else A.eye(4, True)
+            nodes.append(_Node(i, n_parent, simplify_entries(X), joint, Pn, Xj))
+            n_parent = len(nodes) - 1
+        body_node.append(n_parent)
+        body_pose_in_node.append(A.eye(4, True))
+
+    for i, body in enumerate(model.bodies):
+        n = nodes[body_node[i]]
+        Ji = A.tensor_to_frame(body_pose_in_node[i], sym(chain.body_inertia(body, value)))
+        Ji = simplify_entries(Ji)
+        n.J = Ji if n.J is None else n.J + Ji
+        n.merged.append((i, body_pose_in_node[i]))
+
+    # ---- forward: W_0i(i) and D_i = W_0i' with W01' = 0, in each node's frame ---------
+    nodes[0].W = W01
+    nodes[0].D = A.zeros((4, 4), symbolic=True)
+    for n in nodes[1:]:
+        par = nodes[n.parent]
+        L = sym(chain.joint_screw(n.joint, value))
+        j = n.joint.index
+        Wp = let_twist(prog, A.twist_matrix(A.twist_vector_from_frame(n.X, A.twist_vector(par.W))), "Wp")
+        n.W = let_twist(prog, Wp + L * qd[j], "W")
+        Dp = A.twist_matrix(A.twist_vector_from_frame(n.X, A.twist_vector(par.D)))
+        n.D = let_twist(prog, Dp + L * qdd[j] + (Wp @ L - L @ Wp) * qd[j], "D")
+
+    # ---- per node: actions and momenta of the bodies on it --------------------------
+    Jsub: list = [None] * len(nodes)
+    Phisub: list = [None] * len(nodes)
+    Gamsub: list = [None] * len(nodes)
+    for idx, n in enumerate(nodes):
+        if n.J is None:
+            Jsub[idx] = A.zeros((4, 4), symbolic=True)
+            Phisub[idx] = A.zeros((4, 4), symbolic=True)
+            Gamsub[idx] = A.zeros((4, 4), symbolic=True)
+            continue
+        H_tilde = n.D + A.twist_square(n.W)
+        Jsub[idx] = n.J
+        Phisub[idx] = skew_action(H_tilde @ n.J)
+        Gamsub[idx] = skew_action(n.W @ n.J)
+
+    # ---- backward: fold the subtree composites into the parent frames ---------------
+    for idx in range(len(nodes) - 1, 0, -1):
+        n = nodes[idx]
+        Jc = let_symmetric(prog, Jsub[idx], "J")
+        Phic = let_action(prog, Phisub[idx], "Phi")
+        Gamc = let_action(prog, Gamsub[idx], "Gam")
+        Jsub[n.parent] = Jsub[n.parent] + A.tensor_to_frame(n.P, _rotate_tensor(prog, n, Jc))
+        Phisub[n.parent] = Phisub[n.parent] + A.action_matrix(A.action_vector_to_frame(n.X, A.action_vector(Phic)))
+        Gamsub[n.parent] = Gamsub[n.parent] + A.action_matrix(A.action_vector_to_frame(n.X, A.action_vector(Gamc)))
+    J_star = let_symmetric(prog, Jsub[0], "Js")
+    Phi_bias = let_action(prog, Phisub[0], "Phib")
+    Gamma1 = let_action(prog, Gamsub[0], "Gam1")
+
+    # ---- the trunk system, solved through the centre of mass -------------------------
+    g0 = sym(chain.gravity(model, value))
+    g1 = [prog.let(e, "g") for e in M01[:3, :3].T @ g0]
+    Hg = A.gravity_matrix(g1)
+    Phi_star = let_action(prog, skew_action(Hg @ J_star) - Phi_bias, "rhs")
+    rhs = A.action_vector(Phi_star)
+    system = _system_entries(J_star)
+    dW01 = _solve_through_com(prog, J_star, rhs)
+
+    # ---- momentum, centre of mass, poses --------------------------------------------
+    gamma0 = A.action_vector_to_frame(M01, A.action_vector(Gamma1))
+    m = J_star[3, 3]
+    inv_m = prog.let(1 / m, "invm")
+    c1 = [prog.let(J_star[r, 3] * inv_m, "c") for r in range(3)]
+    com0 = M01[:3, :3] @ A.array(c1) + M01[:3, 3]
+    vcom = [prog.let(gamma0[3 + r], "pl") * inv_m for r in range(3)]
+
+    poses = []
+    M1_nodes: list = [A.eye(4, True)]
+    for n in nodes[1:]:
+        M1_nodes.append(A.zeros((4, 4), True))
+    for idx, n in enumerate(nodes[1:], start=1):
+        M1_nodes[idx] = prog.let_array(M1_nodes[n.parent] @ n.X, "M1", POSE_MASK)
+    for i in range(len(model.bodies)):
+        M1i = M1_nodes[body_node[i]] @ body_pose_in_node[i]
+        M0i = prog.let_array(M01 @ M1i, "M0", POSE_MASK)
+        poses.extend(M0i.reshape(-1))
+
+    exp = Expansion(model, prog, ins)
+    I = ins
+    exp.functions["trunk_acc"] = prog.slice(
+        "trunk_acc", [I["M01"], I["W01"], I["q"], I["qd"], I["qdd"], I["p"]],
+        [Array("dW01", tuple(dW01), "trunk acceleration W01' (dwx dwy dwz ax ay az), trunk frame")],
+        "The trunk acceleration W01' from prescribed joint motion, free flight.")
+    exp.functions["trunk_system"] = prog.slice(
+        "trunk_system", [I["M01"], I["W01"], I["q"], I["qd"], I["qdd"], I["p"]],
+        [Array("A", tuple(system), "upper triangle, row-major, of the symmetric 6x6 matrix"),
+         Array("b", tuple(rhs), "right-hand side (tau*, f*)")],
+        "The 6x6 trunk system A (dw, a) = b, trunk frame.")
+    exp.functions["composite"] = prog.slice(
+        "composite", [I["q"], I["p"]],
+        [Array("Jstar", tuple(J_star[r, c] for r, c in SYM_MASK),
+               "J* upper triangle: J00 J01 J02 J03 J11 J12 J13 J22 J23 J33")],
+        "The composite pseudo-inertia J* in the trunk frame.")
+    exp.functions["momentum"] = prog.slice(
+        "momentum", [I["M01"], I["W01"], I["q"], I["qd"], I["p"]],
+        [Array("Gamma", tuple(gamma0), "(hx hy hz px py pz): angular momentum about the inertial origin, linear momentum")],
+        "The whole-body momentum Gamma in the inertial frame.")
+    exp.functions["com"] = prog.slice(
+        "com", [I["M01"], I["W01"], I["q"], I["qd"], I["p"]],
+        [Array("com", tuple(com0), "centre of mass, inertial frame, m"),
+         Array("vcom", tuple(vcom), "its velocity, inertial frame, m/s")],
+        "The whole-body centre of mass and its velocity.")
+    exp.functions["body_poses"] = prog.slice(
+        "body_poses", [I["M01"], I["q"], I["p"]],
+        [Array("M0i", tuple(poses), "row-major 4x4 pose M_0i of each body, model order")],
+        "Every body's pose M_0i in the inertial frame.")
+    return exp
+
+
+_PLANES = {(1, 0, 0): (1, 2), (0, 1, 0): (2, 0), (0, 0, 1): (0, 1)}
+
+
+def _rotate_tensor(prog: Program, n: _Node, J: np.ndarray) -> np.ndarray:
+    """``Xj J Xj^T`` for the node's joint; about a principal axis, with double angles:
+    in the rotated plane (i, j), ``E_ii' = A + B c2 - E_ij s2``, ``E_jj' = A - B c2 + E_ij s2``,
+    ``E_ij' = B s2 + E_ij c2`` with ``A, B = (E_ii +- E_jj)/2``, ``c2, s2 = cos 2q, sin 2q``."""
+    joint = n.joint
+    axis = tuple(float(v) if not isinstance(v, str) else v for v in joint.axis)
+    if joint.type != "revolute" or axis not in _PLANES:
+        return A.tensor_to_frame(n.Xj, J)
+    i, j = _PLANES[axis]
+    c, s = n.Xj[i, i], n.Xj[j, i]
+    c2 = prog.let(c * c - s * s, "c2")
+    s2 = prog.let(2 * s * c, "s2")
+    out = J.copy()
+    a = prog.let((J[i, i] + J[j, j]) / 2, "Ja")
+    b = prog.let((J[i, i] - J[j, j]) / 2, "Jb")
+    u = prog.let(b * c2 - J[i, j] * s2, "Ju")
+    out[i, i] = a + u
+    out[j, j] = a - u
+    out[i, j] = out[j, i] = b * s2 + J[i, j] * c2
+    for k in range(4):
+        if k in (i, j):
+            continue
+        out[i, k] = out[k, i] = c * J[i, k] - s * J[j, k]
+        out[j, k] = out[k, j] = s * J[i, k] + c * J[j, k]
+    return out
+
+
+def sym(X: np.ndarray) -> np.ndarray:
+    """An object array with integral floats as sympy Integers (no ``1.0*x`` products)."""
+    out = np.empty(X.shape, dtype=object)
+    for ix in np.ndindex(X.shape):
+        out[ix] = _num(X[ix])
+    return out
+
+
+def _num(e):
+    if isinstance(e, (float, np.floating)):
+        f = float(e)
+        if f.is_integer():
+            return sp.Integer(int(f))
+        return sp.Float(f)
+    return e
+
+
+def _system_entries(J_star: np.ndarray) -> list:
+    m = J_star[3, 3]
+    mc = J_star[:3, 3]
+    E = J_star[:3, :3]
+    tr = E[0, 0] + E[1, 1] + E[2, 2]
+    S = A.skew3(mc)
+    full = A.zeros((6, 6), True)
+    for r in range(3):
+        for c in range(3):
+            full[r, c] = (tr if r == c else 0) - E[r, c]
+            full[r, 3 + c] = S[r, c]
+            full[3 + r, c] = -S[r, c]
+            full[3 + r, 3 + c] = m if r == c else 0
+    return [full[r, c] for r in range(6) for c in range(r, 6)]
+
+
+def _solve_through_com(prog: Program, J_star: np.ndarray, rhs) -> list:
+    """(w', a) from skew(W' J*) = Phi*: ``I_G w' = tau* - c x f*``, ``a = f*/m - w' x c``."""
+    m = J_star[3, 3]
+    inv_m = prog.let(1 / m, "invm")
+    mc = J_star[:3, 3]
+    c = [prog.let(mc[r] * inv_m, "c") for r in range(3)]
+    E = J_star[:3, :3]
+    EG = [[prog.let(E[r, s] - mc[r] * c[s], "EG") if r <= s else None for s in range(3)] for r in range(3)]
+    for r in range(3):
+        for s in range(r):
+            EG[r][s] = EG[s][r]
+    tr = prog.let(EG[0][0] + EG[1][1] + EG[2][2], "tr")
+    IG = [[(tr if r == s else 0) - EG[r][s] for s in range(3)] for r in range(3)]
+    tau, f = list(rhs[:3]), list(rhs[3:])
+    cxf = np.cross(np.array(c, dtype=object), np.array(f, dtype=object))
+    t = [prog.let(tau[r] - cxf[r], "tG") for r in range(3)]
+    w = _ldlt_solve3(prog, IG, t)
+    wxc = np.cross(np.array(w, dtype=object), np.array(c, dtype=object))
+    a = [prog.let(f[r] * inv_m - wxc[r], "a") for r in range(3)]
+    return list(w) + a
+
+
+def _ldlt_solve3(prog: Program, S, b) -> list:
+    """Solve the symmetric positive definite 3x3 system S x = b by LDL^T, no pivoting."""
+    d1 = prog.let(S[0][0], "d")
+    r1 = prog.let(1 / d1, "rd")
+    l21 = prog.let(S[1][0] * r1, "l")
+    l31 = prog.let(S[2][0] * r1, "l")
+    d2 = prog.let(S[1][1] - l21 * S[1][0], "d")
+    r2 = prog.let(1 / d2, "rd")
+    l32 = prog.let((S[2][1] - l31 * S[1][0]) * r2, "l")
+    d3 = prog.let(S[2][2] - l31 * S[2][0] - l32 * l32 * d2, "d")
+    r3 = prog.let(1 / d3, "rd")
+    y1 = b[0]
+    y2 = prog.let(b[1] - l21 * y1, "y")
+    y3 = prog.let(b[2] - l31 * y1 - l32 * y2, "y")
+    x3 = prog.let(y3 * r3, "x")
+    x2 = prog.let(y2 * r2 - l32 * x3, "x")
+    x1 = prog.let(y1 * r1 - l21 * x2 - l31 * x3, "x")
+    return [x1, x2, x3]

@@ -1,0 +1,172 @@
+"""Generated C against the numeric reference, Pinocchio and the lambdified expansion."""
+
+import difflib
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from conftest import generated
+from generator import build, pin_bridge, reference
+from generator.emit import c as emit_c
+from generator.errors import SpacegenError
+from generator.expand import SYM_MASK
+from generator.lambdify import lambdify_function
+from generator.program import Array, Function, input_array
+
+ROOT = Path(__file__).resolve().parents[1]
+MODELS = ["two_link", "gymnast", "random:3:8:pg", "random:21:12:g"]
+N_STATES = 200
+
+
+def rel(a, b):
+    return np.max(np.abs(np.asarray(a) - b)) / max(np.max(np.abs(b)), 1e-300)
+
+
+def states(model, seed, n=N_STATES):
+    rng = np.random.default_rng(seed)
+    return [reference.random_state(model, rng, p_spread=0.2) for _ in range(n)]
+
+
+@pytest.fixture(scope="module", params=MODELS)
+def gen(request):
+    return generated(request.param)
+
+
+@pytest.fixture(scope="module")
+def cmodel(gen):
+    return build.load(gen.model, gen.files)
+
+
+def test_generated_functions_have_no_free_symbols(gen):
+    for fn in gen.functions.values():
+        assert fn.free_symbols() == set()
+
+
+def test_c_agrees_with_reference(gen, cmodel):
+    model = gen.model
+    iu = np.triu_indices(6)
+    worst = {}
+    for st in states(model, 1):
+        r = reference.evaluate(model, st)
+        p = st.p if model.n_params else None
+        checks = {
+            "trunk_acc": (cmodel.trunk_acc(st.M01, st.W01, st.q, st.qd, st.qdd, p), r.dW01),
+            "system_A": (cmodel.trunk_system(st.M01, st.W01, st.q, st.qd, st.qdd, p)[0], r.system[iu]),
+            "system_b": (cmodel.trunk_system(st.M01, st.W01, st.q, st.qd, st.qdd, p)[1], r.rhs),
+            "composite": (cmodel.composite(st.q, p), np.array([r.J_star[rc] for rc in SYM_MASK])),
+            "momentum": (cmodel.momentum(st.M01, st.W01, st.q, st.qd, p), np.concatenate([r.h, r.p_lin])),
+            "com": (np.concatenate(cmodel.com(st.M01, st.W01, st.q, st.qd, p)), np.concatenate([r.com, r.com_vel])),
+            "body_poses": (cmodel.body_poses(st.M01, st.q, p), np.array(r.M0i)),
+        }
+        for k, (a, b) in checks.items():
+            worst[k] = max(worst.get(k, 0.0), rel(a, b))
+    assert all(v < 1e-12 for v in worst.values()), worst
+
+
+def test_c_agrees_with_pinocchio(gen, cmodel):
+    pytest.importorskip("pinocchio")
+    model = gen.model
+    for st in states(model, 2):
+        built = pin_bridge.build(model, st.p)
+        theirs = pin_bridge.trunk_acc(model, st, built)
+        ours = cmodel.trunk_acc(st.M01, st.W01, st.q, st.qd, st.qdd, st.p if model.n_params else None)
+        assert rel(ours, theirs) < 1e-10
+
+
+def test_three_paths_agree(gen, cmodel):
+    """The expanded sympy program (before simplification), the C and the reference."""
+    model = gen.model
+    f = lambdify_function(gen.expansion.functions["trunk_acc"])
+    for st in states(model, 3, 25):
+        expanded = f(st.M01, st.W01, st.q, st.qd, st.qdd, st.p)[0]
+        c = cmodel.trunk_acc(st.M01, st.W01, st.q, st.qd, st.qdd, st.p if model.n_params else None)
+        ref = reference.evaluate(model, st).dW01
+        assert rel(expanded, ref) < 1e-12
+        assert rel(c, expanded) < 1e-12
+
+
+@pytest.mark.parametrize("cc", ["gcc", "clang"])
+def test_compiles_cleanly(gen, cc, tmp_path):
+    assert shutil.which(cc), f"{cc} is not installed (the README's test set-up installs it)"
+    for name, text in gen.files.items():
+        (tmp_path / name).write_text(text)
+    src = tmp_path / f"{gen.model.name}.c"
+    for opt in ("-O0", "-O2"):
+        res = subprocess.run([cc, *build.STRICT_FLAGS, opt, "-c", str(src), "-o", str(tmp_path / "x.o")],
+                             capture_output=True, text=True)
+        assert res.returncode == 0 and res.stderr == "", res.stderr
+    # the header is valid C++ too
+    if shutil.which("g++") and cc == "gcc":
+        (tmp_path / "use.cpp").write_text(f'#include "{gen.model.name}.h"\nint main() {{ return 0; }}\n')
+        res = subprocess.run(["g++", "-Wall", "-Wextra", "-Werror", "-c", str(tmp_path / "use.cpp"),
+                              "-I", str(tmp_path), "-o", str(tmp_path / "use.o")], capture_output=True, text=True)
+        assert res.returncode == 0, res.stderr
+
+
+def test_sanitizers(gen, tmp_path):
+    model = gen.model
+    exe = build.compile_driver(model, gen.files, tmp_path, cc="gcc",
+                               extra=["-fsanitize=address,undefined", "-fno-sanitize-recover=all"])
+    sts = states(model, 4, 30)
+    lines = []
+    for st in sts:
+        vals = np.concatenate([st.M01.ravel(), st.W01, st.q, st.qd, st.qdd, st.p if model.n_params else []])
+        lines.append(" ".join(repr(float(v)) for v in vals))
+    env = dict(os.environ, ASAN_OPTIONS="detect_leaks=1", UBSAN_OPTIONS="halt_on_error=1")
+    res = subprocess.run([str(exe)], input="\n".join(lines) + "\n", capture_output=True, text=True, env=env)
+    assert res.returncode == 0, res.stderr
+    assert "runtime error" not in res.stderr and "AddressSanitizer" not in res.stderr
+    rows = [np.array(l.split(), float) for l in res.stdout.strip().splitlines()]
+    assert len(rows) == len(sts)
+    for st, row in zip(sts, rows):
+        assert rel(row[:6], reference.evaluate(model, st).dW01) < 1e-12
+
+
+def test_refuses_free_symbols():
+    from generator.model import load_model
+    x = sp.Symbol("x")
+    q = input_array("q", 1)
+    fn = Function("bad", (q,), (Array("out", (q.symbols[0] * x,)),), [])
+    with pytest.raises(SpacegenError, match="not inputs: x"):
+        emit_c.render(load_model("two_link"), {"bad": fn})
+
+
+def test_deterministic_across_hash_seeds(tmp_path):
+    """Two fresh processes with different hash seeds write byte-identical files."""
+    outs = []
+    for seed in ("1", "12345"):
+        d = tmp_path / seed
+        env = dict(os.environ, PYTHONHASHSEED=seed)
+        res = subprocess.run([sys.executable, "-m", "generator.cli", "generate", "two_link", "-o", str(d)],
+                             capture_output=True, text=True, env=env, cwd=ROOT)
+        assert res.returncode == 0, res.stderr
+        outs.append({p.name: p.read_bytes() for p in sorted(d.iterdir())})
+    assert outs[0] == outs[1]
+
+
+@pytest.mark.parametrize("name", ["two_link", "gymnast"])
+def test_checked_in_files_are_up_to_date(name, update_golden):
+    """Regenerate into memory and diff against generated/<name>/ (pytest --update-golden rewrites)."""
+    gen = generated(name)
+    golden = ROOT / "generated" / name
+    if update_golden:
+        from generator.cli import write_atomically
+        write_atomically(gen.files, golden)
+    problems = []
+    for fname, text in gen.files.items():
+        path = golden / fname
+        if not path.exists():
+            problems.append(f"{path} is missing")
+            continue
+        old = path.read_text()
+        if old != text:
+            diff = "".join(difflib.unified_diff(old.splitlines(True), text.splitlines(True),
+                                                str(path), "regenerated", n=1))
+            problems.append(diff[:4000])
+    assert not problems, "generated/ is stale; run `pytest tests/test_codegen.py --update-golden`:\n" + "\n".join(problems)

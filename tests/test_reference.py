@@ -1,0 +1,107 @@
+"""The numeric reference against Pinocchio and closed-form cases."""
+
+import numpy as np
+import pytest
+
+from generator import algebra as A
+from generator import pin_bridge, reference
+from generator.model import load_model, model_from_dict
+from generator.random_model import random_model
+
+pin = pytest.importorskip("pinocchio")
+
+RTOL = 1e-10
+
+
+def rel_err(a, b):
+    return np.max(np.abs(np.asarray(a) - b)) / max(np.max(np.abs(b)), 1e-300)
+
+
+def check_against_pinocchio(model, seed, n_states):
+    rng = np.random.default_rng(seed)
+    built = pin_bridge.build(model)
+    for _ in range(n_states):
+        st = reference.random_state(model, rng)
+        ours = reference.evaluate(model, st).dW01
+        theirs = pin_bridge.trunk_acc(model, st, built)
+        assert rel_err(ours, theirs) < RTOL, (model.name, ours, theirs)
+
+
+@pytest.mark.parametrize("name", ["gymnast", "two_link"])
+def test_bundled_models_against_pinocchio(name):
+    check_against_pinocchio(load_model(name), 0, 20)
+
+
+@pytest.mark.parametrize("seed", range(50))
+def test_random_trees_against_pinocchio(seed):
+    rng = np.random.default_rng(1000 + seed)
+    n = int(rng.integers(2, 31))
+    model = random_model(seed, n, gravity=bool(seed % 2), parametric=seed % 5 == 0)
+    kinds = {j.type for j in model.joints}
+    assert model.nq > 0 and kinds
+    check_against_pinocchio(model, seed, 4)
+
+
+def test_random_trees_cover_every_joint_kind():
+    models = [random_model(s, int(np.random.default_rng(1000 + s).integers(2, 31))) for s in range(50)]
+    kinds = {j.type for m in models for j in m.joints}
+    assert kinds == {"revolute", "prismatic"}
+    assert any(not b.joints for m in models for b in m.bodies[1:]), "no fixed body"
+    assert any(len(b.joints) > 1 for m in models for b in m.bodies), "no multi-axis joint"
+    assert any(tuple(j.axis) not in {(1.0, 0, 0), (0, 1.0, 0), (0, 0, 1.0)} for m in models for j in m.joints)
+
+
+def test_single_body_is_euler_equations():
+    I = np.array([1.0, 2.0, 2.5])
+    g = np.array([0.3, -1.0, -9.81])
+    model = model_from_dict({"name": "rigid", "gravity": list(g), "body": [
+        {"name": "b", "mass": 2.0, "com": [0, 0, 0], "inertia": [*I, 0, 0, 0]}]})
+    rng = np.random.default_rng(3)
+    st = reference.random_state(model, rng)
+    dw = reference.evaluate(model, st).dW01
+    w, v = st.W01[:3], st.W01[3:]
+    R = st.M01[:3, :3]
+    assert np.allclose(dw[:3], -np.cross(w, I * w) / I, rtol=1e-12)
+    assert np.allclose(dw[3:], R.T @ g - np.cross(w, v), rtol=1e-12)
+
+
+def test_momentum_rate_is_gravity_in_free_flight():
+    """dΓ/dt (inertial frame, about its origin) equals the action of gravity."""
+    model = load_model("gymnast")
+    rng = np.random.default_rng(4)
+    st = reference.random_state(model, rng)
+    res = reference.evaluate(model, st)
+    h = 1e-5
+
+    def gamma_at(dt):
+        W = A.twist_matrix(st.W01)
+        dW = A.twist_matrix(res.dW01)
+        M = st.M01 @ (np.eye(4) + W * dt + 0.5 * (dW + W @ W) * dt ** 2)
+        U, _, Vt = np.linalg.svd(M[:3, :3])
+        M[:3, :3] = U @ Vt
+        s = reference.State(M, st.W01 + res.dW01 * dt, st.q + st.qd * dt + 0.5 * st.qdd * dt ** 2,
+                            st.qd + st.qdd * dt, st.qdd, st.p)
+        r = reference.evaluate(model, s)
+        return np.concatenate([r.h, r.p_lin])
+
+    rate = (gamma_at(h) - gamma_at(-h)) / (2 * h)
+    g = np.array(model.gravity)
+    m = res.mass
+    expected = np.concatenate([np.cross(res.com, m * g), m * g])
+    assert np.allclose(rate, expected, atol=1e-4 * np.max(np.abs(expected)))
+
+
+def test_centre_of_mass_velocity_matches_its_derivative():
+    model = random_model(11, 9)
+    rng = np.random.default_rng(5)
+    st = reference.random_state(model, rng)
+    res = reference.evaluate(model, st)
+    h = 1e-6
+
+    def com_at(dt):
+        W = A.twist_matrix(st.W01)
+        M = st.M01 @ (np.eye(4) + W * dt)
+        s = reference.State(M, st.W01, st.q + st.qd * dt, st.qd, st.qdd, st.p)
+        return reference.evaluate(model, s).com
+
+    assert np.allclose((com_at(h) - com_at(-h)) / (2 * h), res.com_vel, atol=1e-6)
