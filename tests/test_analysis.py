@@ -1,0 +1,684 @@
+"""Tests of generator.analysis on synthetic motions with closed-form answers.
+
+The motions are built here with scipy's Rotation, independently of the code
+under test; expected ISAs, pitches and acceleration centres come from the
+closed-form kinematics written next to each test.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from generator.analysis import (
+    ENTRY_NAMES, PoseSequence, Thresholds, acceleration_centre, analyze_file, analyze_motion,
+    auto_window, fit_marker_poses, fit_pose, isa, load_poses, main_analyze, pose_derivatives,
+    relative_motion, velocity_acceleration, write_poses_csv,
+)
+from generator.errors import SpacegenError
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+# --- motion builders ---------------------------------------------------------
+
+def T(R, p):
+    M = np.eye(4)
+    M[:3, :3] = R
+    M[:3, 3] = p
+    return M
+
+
+def rotvec(u, angle):
+    return Rotation.from_rotvec(np.outer(np.atleast_1d(angle), u)).as_matrix()
+
+
+def screw_motion(u, c, theta, pitch=0.0, M0=np.eye(4)):
+    """Rotation by theta about the axis of direction u through c, with a slide
+    pitch*theta along it, applied to the constant pose M0: (N, 4, 4)."""
+    u = np.asarray(u, float)
+    R = rotvec(u, theta)
+    p = c - R @ c + pitch * np.asarray(theta)[:, None] * u
+    return np.einsum("nij,jk->nik", np.array([T(r, q) for r, q in zip(R, p)]), M0)
+
+
+def add_noise(M, rng, pos_sd=0.5e-3, rot_sd_deg=0.2):
+    """Independent Gaussian noise per sample: pos_sd (m) per axis and a
+    rotation of rot_sd_deg (deg) per axis, applied in frame 0."""
+    out = M.copy()
+    rv = rng.normal(size=(len(M), 3)) * math.radians(rot_sd_deg)
+    out[:, :3, :3] = Rotation.from_rotvec(rv).as_matrix() @ M[:, :3, :3]
+    out[:, :3, 3] += rng.normal(size=(len(M), 3)) * pos_sd
+    return out
+
+
+def smooth_path(t, rng, amp_r=0.5, amp_p=0.3):
+    """A smooth arbitrary motion of a body (used for a moving reference body A)."""
+    k = rng.normal(size=(3, 3))
+    ang = amp_r * np.sin(np.outer(t, [0.7, 1.1, 0.9]) + k[0])
+    R = Rotation.from_euler("zyx", ang).as_matrix()
+    p = amp_p * np.sin(np.outer(t, [0.5, 0.8, 1.3]) + k[1])
+    return np.array([T(r, q) for r, q in zip(R, p)])
+
+
+def random_pose(rng):
+    return T(Rotation.random(random_state=rng).as_matrix(), rng.normal(size=3) * 0.1)
+
+
+def perp(c, u):
+    """The point of the line through c along unit u nearest the origin."""
+    return c - (c @ u) * u
+
+
+def same_line_direction(d, u):
+    return min(np.linalg.norm(d - u), np.linalg.norm(d + u))
+
+
+def write_csv(path, t, bodies):
+    """Pose CSV written straight from the documented format."""
+    header = ["t"] + [f"{b}_M{r}{c}" for b in bodies for r in range(3) for c in range(4)]
+    rows = [[t[i]] + [M[i, r, c] for M in bodies.values() for r in range(3) for c in range(4)]
+            for i in range(len(t))]
+    with open(path, "w") as f:
+        f.write(",".join(header) + "\n")
+        for row in rows:
+            f.write(",".join(repr(float(x)) for x in row) + "\n")
+    return path
+
+
+U_AXIS = np.array([1.0, 2.0, 2.0]) / 3.0
+C_AXIS = np.array([0.12, -0.05, 0.08])
+
+
+def hinge(fs=200.0, duration=3.0, pitch=0.0, M0=None):
+    """An elbow-like swing theta = 0.6 + 0.8 sin(pi t) about U_AXIS through C_AXIS."""
+    t = np.arange(0.0, duration, 1.0 / fs)
+    theta = 0.6 + 0.8 * np.sin(np.pi * t)
+    M0 = np.eye(4) if M0 is None else M0
+    return t, theta, screw_motion(U_AXIS, C_AXIS, theta, pitch, M0)
+
+
+def analyse(t, M, a_pose=None, window=0, **kw):
+    bodies = {"B": M} if a_pose is None else {"A": a_pose, "B": a_pose @ M}
+    seq = PoseSequence(t, bodies)
+    motion = relative_motion(seq, "world" if a_pose is None else "A", "B", window=window,
+                             **{k: kw.pop(k) for k in ("derivative", "ends") if k in kw})
+    return analyze_motion(motion, **kw)
+
+
+# --- derivatives --------------------------------------------------------------
+
+def test_w_and_h_match_closed_form_joint_formulas():
+    """For a joint of constant screw L: W = L q', H = L q'' + L^2 q'^2 (MATH.md)."""
+    fs = 200.0
+    t, theta, M = hinge(fs)
+    dq = 0.8 * np.pi * np.cos(np.pi * t)
+    ddq = -0.8 * np.pi**2 * np.sin(np.pi * t)
+    L = np.zeros((4, 4))
+    L[:3, :3] = np.array([[0, -U_AXIS[2], U_AXIS[1]], [U_AXIS[2], 0, -U_AXIS[0]],
+                          [-U_AXIS[1], U_AXIS[0], 0]])
+    L[:3, 3] = -np.cross(U_AXIS, C_AXIS)
+    W_exact = L[None] * dq[:, None, None]
+    H_exact = L[None] * ddq[:, None, None] + (L @ L)[None] * dq[:, None, None] ** 2
+    Ms, dM, ddM = pose_derivatives(M, 1 / fs)
+    W, H = velocity_acceleration(Ms, dM, ddM)
+    # truncation errors: dt^2/6 |M'''| inside and dt^2/3 |M'''| at the one-sided
+    # ends for W; dt^2/12 |M''''| inside and 11 dt^2/12 |M''''| at the ends for H.
+    # R = 1 + sin(q) K + (1 - cos q) K^2 with q' < 2.6, q'' < 8, q''' < 25,
+    # q'''' < 78 gives |(sin q)'''| < q'^3 + 3q'q'' + q''' < 100 and
+    # |(sin q)''''| < 900, so |M'''| < 250 and |M''''| < 2000 entrywise.
+    dt2 = (1 / fs) ** 2
+    assert np.abs(W[1:-1] - W_exact[1:-1]).max() < dt2 / 6 * 250
+    assert np.abs(W[[0, -1]] - W_exact[[0, -1]]).max() < dt2 / 3 * 250
+    assert np.abs(H[1:-1] - H_exact[1:-1]).max() < dt2 / 12 * 2000
+    assert np.abs(H[[0, -1]] - H_exact[[0, -1]]).max() < 11 * dt2 / 12 * 2000
+    # halving dt divides the interior error by about 4 (second order)
+    t2, _, M2 = hinge(2 * fs)
+    W2, H2 = velocity_acceleration(*pose_derivatives(M2, 1 / (2 * fs)))
+    e1 = np.abs(W[1:-1] - W_exact[1:-1]).max()
+    e2 = np.abs(W2[2:-2:2] - W_exact[1:-1]).max()
+    assert 3.0 < e1 / e2 < 5.0
+    h1 = np.abs(H[1:-1] - H_exact[1:-1]).max()
+    h2 = np.abs(H2[2:-2:2] - H_exact[1:-1]).max()
+    assert 3.0 < h1 / h2 < 5.0
+
+
+def test_ends_nan_option_marks_the_end_samples():
+    t, _, M = hinge()
+    _, dM, ddM = pose_derivatives(M, t[1] - t[0], ends="nan")
+    assert np.all(np.isnan(dM[[0, -1]])) and np.all(np.isfinite(dM[1:-1]))
+    an = analyse(t, M, ends="nan")
+    assert an.isa.kind[0] == an.isa.kind[-1] == "undefined"
+    _, dM, _ = pose_derivatives(M, t[1] - t[0], window=11, derivative="savgol", ends="nan")
+    assert np.all(np.isnan(dM[:5])) and np.all(np.isnan(dM[-5:])) and np.all(np.isfinite(dM[5:-5]))
+
+
+def test_relative_motion_frames_follow_the_composition_rules():
+    """W_AB(0) = W_0B - W_0A and H_AB(0) = H_0B - H_0A - 2 W_0A W_AB(0) (MATH.md,
+    composition along a chain); W_AB(B) = M_AB^-1 W_AB(A) M_AB."""
+    rng = np.random.default_rng(3)
+    t, _, M_AB = hinge()
+    MA = smooth_path(t, rng)
+    seq = PoseSequence(t, {"A": MA, "B": MA @ M_AB})
+    w_0a = relative_motion(seq, "world", "A")
+    w_0b = relative_motion(seq, "0", "B")
+    rel0 = relative_motion(seq, "A", "B", frame="world")
+    relA = relative_motion(seq, "A", "B")
+    relB = relative_motion(seq, "A", "B", frame="B")
+    # both sides are O(dt^2) estimates of the same exact quantities
+    s = slice(1, -1)
+    assert np.abs(rel0.W - (w_0b.W - w_0a.W))[s].max() < 1e-3
+    H_expected = w_0b.H - w_0a.H - 2 * w_0a.W @ rel0.W
+    assert np.abs(rel0.H - H_expected)[s].max() < 2e-2
+    Minv = np.linalg.inv(relA.M)
+    assert np.allclose(relB.W, Minv @ relA.W @ relA.M, atol=1e-9)
+
+
+# --- ISA and the revolute test ----------------------------------------------
+
+def test_fixed_axis_rotation_gives_that_axis_and_a_revolute_verdict():
+    rng = np.random.default_rng(1)
+    t, theta, M = hinge(M0=random_pose(rng))
+    MA = smooth_path(t, rng)
+    an = analyse(t, M, a_pose=MA)
+    rot = an.isa.rotation
+    assert rot.sum() > 0.9 * len(t)
+    P_expected = perp(C_AXIS, U_AXIS)
+    for d, P, p in zip(an.isa.direction[rot], an.isa.point[rot], an.isa.pitch[rot]):
+        assert same_line_direction(d, U_AXIS) < 1e-9
+        assert np.linalg.norm(P - P_expected) < 1e-4
+        assert abs(p) < 1e-6
+    fa = an.fixed_axis
+    assert fa.epsilon < 1e-3 and abs(fa.mean_pitch) < 1e-6 and fa.revolute
+    assert same_line_direction(fa.direction, U_AXIS) < 1e-9
+    assert np.linalg.norm(fa.point - P_expected) < 1e-5
+    assert np.linalg.norm(fa.mean_point - P_expected) < 1e-5
+    # the axis is fixed in A; the ISA directions do not change, so no centre
+    assert an.spherical.centre is None and not an.spherical.spherical
+    # G = q'' K + q'^2 K^2 is singular along U: the acceleration centre is the axis
+    lines = [c for c in an.acceleration if c.kind == "line"]
+    assert len(lines) > 0.9 * len(t)
+    for c in lines:
+        assert same_line_direction(c.direction, U_AXIS) < 1e-6
+        assert np.linalg.norm(c.point - P_expected) < 1e-3
+
+
+def test_epsilon_about_the_frame_origin_is_still_small_for_a_fixed_axis():
+    t, _, M = hinge()
+    an = analyse(t, M, origin=(0.0, 0.0, 0.0))
+    assert an.fixed_axis.epsilon < 1e-3 and an.fixed_axis.revolute
+
+
+def test_screw_motion_has_its_pitch_and_fails_the_revolute_test():
+    pitch = 0.02
+    t, _, M = hinge(pitch=pitch)
+    an = analyse(t, M)
+    rot = an.isa.rotation
+    assert np.abs(an.isa.pitch[rot] - pitch).max() < 1e-5
+    assert abs(an.fixed_axis.mean_pitch - pitch) < 1e-5
+    assert an.fixed_axis.epsilon < 1e-3
+    assert not an.fixed_axis.revolute and "p*" in an.fixed_axis.reason
+    assert same_line_direction(an.fixed_axis.direction, U_AXIS) < 1e-9
+    assert np.linalg.norm(an.fixed_axis.point - perp(C_AXIS, U_AXIS)) < 1e-4
+
+
+def test_pure_translation_is_reported_without_division_by_zero():
+    fs = 100.0
+    t = np.arange(0, 2, 1 / fs)
+    d = np.stack([0.1 * t, 0.05 * np.sin(t), 0.02 * t**2], axis=1)
+    v = np.stack([0.1 + 0 * t, 0.05 * np.cos(t), 0.04 * t], axis=1)
+    M = np.array([T(np.eye(3), p) for p in d])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        an = analyse(t, M)
+        still = analyse(t, np.repeat(np.eye(4)[None], len(t), axis=0))
+    assert np.all(an.isa.kind == "translation")
+    # difference error dt^2/6 |d'''| = 1e-4/6 * 0.05 m/s on |v| > 0.1 m/s, x2 at the ends
+    assert np.allclose(an.isa.direction, v / np.linalg.norm(v, axis=1)[:, None], atol=2e-5)
+    assert np.all(np.isinf(an.isa.pitch)) and np.all(np.isnan(an.isa.point))
+    assert an.fixed_axis.n_used == 0 and not an.fixed_axis.revolute
+    assert math.isnan(an.fixed_axis.epsilon)
+    assert all(c.kind == "none" and c.point is None for c in an.acceleration)
+    assert np.all(still.isa.kind == "undefined")
+    d = an.to_dict()
+    assert d["epsilon"] is None and d["revolute"] is False
+    json.dumps(d, allow_nan=False)
+
+
+def test_isa_of_single_twists():
+    W = np.zeros((4, 4))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert isa(W).kind == "undefined"
+        W[:3, 3] = [0.0, 0.3, 0.4]
+        i = isa(W)
+        assert i.kind == "translation" and np.allclose(i.direction, [0, 0.6, 0.8])
+        assert i.speed == 0.5
+    # rotation about z through (1, 2, 0) at 2 rad/s with pitch 0.1: v = -w x P + p w
+    w = np.array([0.0, 0.0, 2.0])
+    P = np.array([1.0, 2.0, 0.0])
+    W[:3, :3] = [[0, -2, 0], [2, 0, 0], [0, 0, 0]]
+    W[:3, 3] = -np.cross(w, P) + 0.1 * w
+    i = isa(W)
+    assert i.kind == "rotation" and np.allclose(i.direction, [0, 0, 1])
+    assert np.allclose(i.point, P) and math.isclose(i.pitch, 0.1) and i.angular_speed == 2.0
+    assert isa(W, omega_min=3.0).kind == "translation"
+
+
+# --- planar motion: rolling disc ---------------------------------------------
+
+def rolling_disc(t, r, phi):
+    """A disc of radius r rolling on the x axis (plane z = 0): centre (r phi, r, 0),
+    rotation -phi about z."""
+    return np.array([T(Rotation.from_rotvec([0, 0, -p]).as_matrix(), [r * p, r, 0]) for p in phi])
+
+
+def rolling_disc_expected(r, phi, dphi, ddphi):
+    """Closed form.  ISA: the contact point (r phi, 0, 0), direction z.
+    Acceleration centre: with rho = x - C, w_z = -phi', alpha_z = -phi'',
+    a(x) = C'' + alpha_z e_z x rho - w_z^2 rho = 0 and C'' = (r phi'', 0) give
+    rho = r phi'' (phi'^2, -phi'') / (phi'^4 + phi''^2); the centre is a line
+    along z through C + rho."""
+    contact = np.stack([r * phi, 0 * phi, 0 * phi], axis=1)
+    k = r * ddphi / (dphi**4 + ddphi**2)
+    centre = np.stack([r * phi + k * dphi**2, r - k * ddphi, 0 * phi], axis=1)
+    return contact, centre
+
+
+def test_rolling_disc_isa_and_acceleration_centre():
+    fs, r = 200.0, 0.1
+    t = np.arange(0, 1.5, 1 / fs)
+    phi, dphi, ddphi = 1.0 * t + 1.0 * t**2, 1.0 + 2.0 * t, 2.0 + 0 * t
+    contact, centre = rolling_disc_expected(r, phi, dphi, ddphi)
+    an = analyse(t, rolling_disc(t, r, phi))
+    assert np.all(an.isa.rotation)
+    # the differences shrink |w| by (phi' dt)^2/6 < 7e-5 (relative) while the
+    # lever arm to the origin reaches 0.37 m: errors of a few 1e-5 m
+    assert np.abs(an.isa.point - contact)[1:-1].max() < 5e-5
+    assert np.abs(an.isa.point - contact).max() < 2e-4
+    assert np.abs(np.abs(an.isa.direction[:, 2]) - 1).max() < 1e-12
+    for c, expected in zip(an.acceleration, centre):
+        assert c.kind == "line" and abs(abs(c.direction[2]) - 1) < 1e-9
+        assert np.linalg.norm(c.point - expected) < 1e-4
+    planar = analyse(t, rolling_disc(t, r, phi), plane_normal=(0, 0, 1))
+    for c, expected in zip(planar.acceleration, centre):
+        assert c.kind == "line" and np.linalg.norm(c.point - expected) < 1e-4
+
+
+def test_acceleration_centre_of_a_constructed_h():
+    rng = np.random.default_rng(5)
+    w, al, P = rng.normal(size=3), rng.normal(size=3), rng.normal(size=3)
+    K = lambda v: np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    G = K(al) + K(w) @ K(w)
+    H = np.zeros((4, 4))
+    H[:3, :3] = G
+    H[:3, 3] = -G @ P   # the point P has zero acceleration
+    cond = np.linalg.cond(G)
+    c = acceleration_centre(H, cond_max=2 * cond)
+    assert c.kind == "point" and np.allclose(c.point, P)
+    assert math.isclose(c.condition, cond)
+    assert acceleration_centre(H, cond_max=cond / 2).point is None
+    # w parallel to alpha and a with a component along them: no point at all
+    H[:3, :3] = K(w) + K(w) @ K(w)
+    H[:3, 3] = w
+    assert acceleration_centre(H).kind == "none"
+
+
+# --- knee-like and spherical joints ------------------------------------------
+
+def test_knee_like_rolling_axis_fails_the_revolute_test():
+    """A femoral condyle of radius rho rolling on the tibial plateau (y = 0 of A)
+    at a constant rate: the ISA is the contact line x = x0 + rho phi; all its
+    L = (e_z, (0, -x, 0)) share U, so epsilon = max|x - mean x| / length_scale
+    = rho (phi_max - phi_min) / 2 / length_scale over the samples used (all but
+    the two end samples, whose differences are one-sided)."""
+    rng = np.random.default_rng(7)
+    fs, rho, x0 = 200.0, 0.03, -0.01
+    t = np.arange(0, 1.0, 1 / fs)
+    phi = 2.0 * t
+    M_AB = np.array([T(Rotation.from_rotvec([0, 0, -p]).as_matrix(), [x0 + rho * p, rho, 0])
+                     for p in phi])
+    an = analyse(t, M_AB, a_pose=smooth_path(t, rng))
+    assert np.abs(an.isa.point[:, 0] - (x0 + rho * phi)).max() < 1e-5
+    expected = rho * (phi[-2] - phi[1]) / 2 / Thresholds().length_scale
+    assert math.isclose(an.fixed_axis.epsilon, expected, rel_tol=1e-3)
+    assert an.fixed_axis.epsilon > Thresholds().eps_max
+    assert not an.fixed_axis.revolute and "epsilon" in an.fixed_axis.reason
+    # with a screw-home-like tibial rotation coupled to flexion the axis also tilts
+    M_tilt = np.array([T(Rotation.from_rotvec([0, 0.15 * p, 0]).as_matrix(), [0, 0, 0]) @ m
+                       for p, m in zip(phi, M_AB)])
+    tilt = analyse(t, M_tilt)
+    assert tilt.fixed_axis.epsilon > an.fixed_axis.epsilon and not tilt.fixed_axis.revolute
+
+
+def spherical_motion(t, c, M0=np.eye(4)):
+    ang = np.stack([0.6 * np.sin(2 * np.pi * 0.4 * t), 0.5 * np.sin(2 * np.pi * 0.3 * t + 1),
+                    0.4 * np.sin(2 * np.pi * 0.55 * t + 2)], axis=1)
+    R = Rotation.from_euler("ZXY", ang).as_matrix()
+    return np.array([T(r, c - r @ c) @ M0 for r in R])
+
+
+def test_spherical_joint_centre_is_recovered():
+    """Rotations about varying axes through c: every ISA passes through c with
+    zero pitch, and c has zero acceleration, so it is the acceleration centre
+    wherever G is invertible."""
+    rng = np.random.default_rng(11)
+    c = np.array([0.02, 0.05, -0.03])
+    t = np.arange(0, 4, 1 / 100.0)
+    an = analyse(t, spherical_motion(t, c, random_pose(rng)))
+    sp = an.spherical
+    assert sp.spherical and np.linalg.norm(sp.centre - c) < 1e-4 and sp.rms_distance < 1e-3
+    assert not an.fixed_axis.revolute
+    points = [x for x in an.acceleration if x.kind == "point"]
+    assert len(points) > 0.9 * len(t)
+    assert np.median([np.linalg.norm(x.point - c) for x in points]) < 1e-3
+
+
+# --- the same motions with measurement noise ---------------------------------
+# 0.5 mm and 0.2 deg (per axis, per sample) at 200 Hz, smoothed over 0.25 s.
+
+def test_noisy_fixed_axis():
+    # over 40 seeds this hinge gave epsilon 0.08 (median), 0.12 (90th
+    # percentile), 0.25 (max) at 200 Hz: see docs/analysis.md
+    rng = np.random.default_rng(21)
+    fs = 200.0
+    t, _, M = hinge(fs, M0=random_pose(rng))
+    an = analyse(t, add_noise(M, rng), window=auto_window(1 / fs, len(t)))
+    fa = an.fixed_axis
+    assert math.degrees(math.acos(abs(fa.direction @ U_AXIS))) < 1.0
+    assert np.linalg.norm(fa.point - perp(C_AXIS, U_AXIS)) < 3e-3
+    assert abs(fa.mean_pitch) < 1e-3
+    assert fa.revolute, fa.reason
+
+
+def test_noisy_screw_motion():
+    rng = np.random.default_rng(22)
+    fs, pitch = 200.0, 0.02
+    t, _, M = hinge(fs, pitch=pitch)
+    an = analyse(t, add_noise(M, rng), window=auto_window(1 / fs, len(t)), derivative="savgol")
+    assert abs(an.fixed_axis.mean_pitch - pitch) < 2e-3
+    assert not an.fixed_axis.revolute
+
+
+def test_noisy_rolling_disc():
+    rng = np.random.default_rng(23)
+    fs, r = 200.0, 0.1
+    t = np.arange(0, 1.5, 1 / fs)
+    phi, dphi, ddphi = 1.0 * t + 1.0 * t**2, 1.0 + 2.0 * t, 2.0 + 0 * t
+    contact, centre = rolling_disc_expected(r, phi, dphi, ddphi)
+    M = add_noise(rolling_disc(t, r, phi), rng)
+    an = analyse(t, M, window=auto_window(1 / fs, len(t)), plane_normal=(0, 0, 1))
+    inner = slice(len(t) // 10, -len(t) // 10)
+    isa_err = np.linalg.norm((an.isa.point - contact)[inner, :2], axis=1)
+    assert np.median(isa_err) < 3e-3 and isa_err.max() < 1.5e-2
+    acc_err = [np.linalg.norm((c.point - e)[:2]) for c, e in
+               zip(an.acceleration[inner], centre[inner]) if c.point is not None]
+    assert len(acc_err) == len(centre[inner])
+    assert np.median(acc_err) < 2e-2
+
+
+def test_noisy_translation():
+    rng = np.random.default_rng(24)
+    fs = 200.0
+    t = np.arange(0, 2, 1 / fs)
+    v = np.array([0.3, -0.1, 0.2])
+    M = np.array([T(np.eye(3), v * ti) for ti in t])
+    an = analyse(t, add_noise(M, rng), window=auto_window(1 / fs, len(t)))
+    tr = an.isa.kind == "translation"
+    assert tr.mean() > 0.9
+    ang = np.degrees(np.arccos(np.clip(an.isa.direction[tr] @ (v / np.linalg.norm(v)), -1, 1)))
+    assert np.median(ang) < 2.0
+    assert not an.fixed_axis.revolute
+
+
+def test_noisy_spherical_joint():
+    rng = np.random.default_rng(25)
+    c = np.array([0.02, 0.05, -0.03])
+    fs = 200.0
+    t = np.arange(0, 4, 1 / fs)
+    an = analyse(t, add_noise(spherical_motion(t, c), rng), window=auto_window(1 / fs, len(t)))
+    assert an.spherical.spherical, an.spherical.reason
+    assert np.linalg.norm(an.spherical.centre - c) < 2e-3
+    # the acceleration centre needs second derivatives: centimetres, not millimetres
+    points = [x.point for x in an.acceleration if x.kind == "point"]
+    assert len(points) > 0.9 * len(t)
+    assert np.median(np.linalg.norm(np.array(points) - c, axis=1)) < 0.05
+
+
+# --- markers -------------------------------------------------------------------
+
+MARKERS = np.array([[0.05, 0.0, 0.0], [0.0, 0.06, 0.01], [-0.04, -0.02, 0.03], [0.01, 0.02, -0.05]])
+
+
+def test_marker_fit_recovers_a_known_pose():
+    rng = np.random.default_rng(31)
+    M = random_pose(rng)
+    exact = MARKERS @ M[:3, :3].T + M[:3, 3]
+    assert np.allclose(fit_pose(MARKERS, exact), M, atol=1e-12)
+    noisy = exact + rng.normal(size=exact.shape) * 0.5e-3
+    F = fit_pose(MARKERS, noisy)
+    angle = np.degrees(Rotation.from_matrix(F[:3, :3] @ M[:3, :3].T).magnitude())
+    assert angle < 1.0 and np.linalg.norm(F[:3, 3] - M[:3, 3]) < 1e-3
+    # a missing marker leaves three: still a fit
+    X = np.stack([exact, exact])
+    X[1, 2] = np.nan
+    poses, rms = fit_marker_poses(MARKERS, X)
+    assert np.allclose(poses[1], M, atol=1e-12) and rms[1] < 1e-12
+
+
+def test_collinear_markers_are_rejected():
+    line = np.array([[0, 0, 0], [0.05, 0.01, 0], [0.1, 0.02, 0]], float)
+    with pytest.raises(SpacegenError, match="collinear"):
+        fit_pose(line, line)
+
+
+def write_marker_csv(path, t, poses, markers):
+    cols, names = [t], ["t"]
+    for body, M in poses.items():
+        X = np.einsum("nij,kj->nki", M[:, :3, :3], markers) + M[:, None, :3, 3]
+        for k in range(len(markers)):
+            for a, axis in enumerate("xyz"):
+                names.append(f"{body}_m{k}_{axis}")
+                cols.append(X[:, k, a])
+    data = np.stack(cols, axis=1)
+    with open(path, "w") as f:
+        f.write(",".join(names) + "\n")
+        for row in data:
+            f.write(",".join(repr(float(x)) for x in row) + "\n")
+
+
+def write_reference(path, bodies, markers):
+    with open(path, "w") as f:
+        f.write("body,marker,x,y,z\n")
+        for b in bodies:
+            for k, m in enumerate(markers):
+                f.write(f"{b},m{k},{m[0]},{m[1]},{m[2]}\n")
+
+
+def test_marker_file_with_reference_gives_the_poses(tmp_path):
+    rng = np.random.default_rng(32)
+    t, _, M = hinge(100.0, 1.0, M0=random_pose(rng))
+    MA = smooth_path(t, rng)
+    write_marker_csv(tmp_path / "m.csv", t, {"A": MA, "B": MA @ M}, MARKERS)
+    write_reference(tmp_path / "ref.csv", ["A", "B"], MARKERS)
+    seq = load_poses(tmp_path / "m.csv", tmp_path / "ref.csv")
+    assert np.allclose(seq.pose("B"), MA @ M, atol=1e-9)
+    an = analyze_file(tmp_path / "m.csv", "A", "B", marker_ref=tmp_path / "ref.csv")
+    assert an.fixed_axis.revolute and same_line_direction(an.fixed_axis.direction, U_AXIS) < 1e-6
+
+
+def test_marker_file_without_reference_defines_frames_at_the_first_sample(tmp_path):
+    t, _, M = hinge(100.0, 1.0)
+    write_marker_csv(tmp_path / "m.csv", t, {"B": M}, MARKERS)
+    seq = load_poses(tmp_path / "m.csv")
+    first = MARKERS @ M[0, :3, :3].T + M[0, :3, 3]
+    assert np.allclose(seq.pose("B")[0], T(np.eye(3), first.mean(axis=0)), atol=1e-12)
+    an = analyze_file(tmp_path / "m.csv", "world", "B")
+    assert same_line_direction(an.fixed_axis.direction, U_AXIS) < 1e-6
+    assert np.linalg.norm(an.fixed_axis.point - perp(C_AXIS, U_AXIS)) < 1e-3
+
+
+def test_collinear_marker_reference_is_rejected(tmp_path, capsys):
+    t, _, M = hinge(100.0, 1.0)
+    line = np.array([[0, 0, 0], [0.05, 0.01, 0], [0.1, 0.02, 0]], float)
+    write_marker_csv(tmp_path / "m.csv", t, {"B": M}, line)
+    write_reference(tmp_path / "ref.csv", ["B"], line)
+    with pytest.raises(SpacegenError, match="m.csv.*collinear"):
+        load_poses(tmp_path / "m.csv", tmp_path / "ref.csv")
+    with pytest.raises(SpacegenError, match="collinear"):
+        load_poses(tmp_path / "m.csv")
+    rc = main_analyze([str(tmp_path / "m.csv"), "--pair", "world", "B", "--markers-ref",
+                       str(tmp_path / "ref.csv")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "collinear" in err and "m.csv" in err and len(err.strip().splitlines()) == 1
+
+
+def test_too_few_markers_in_a_sample_names_the_line(tmp_path):
+    t, _, M = hinge(100.0, 1.0)
+    write_marker_csv(tmp_path / "m.csv", t, {"B": M}, MARKERS[:3])
+    lines = (tmp_path / "m.csv").read_text().splitlines()
+    row = lines[7].split(",")
+    row[1:4] = ["", "", ""]   # marker m0 missing: two remain
+    lines[7] = ",".join(row)
+    (tmp_path / "m.csv").write_text("\n".join(lines) + "\n")
+    with pytest.raises(SpacegenError, match=r"m.csv: line 8: body B: 2 markers present"):
+        load_poses(tmp_path / "m.csv")
+
+
+# --- file formats and the command ---------------------------------------------
+
+@pytest.fixture
+def pose_csv(tmp_path):
+    rng = np.random.default_rng(41)
+    t, _, M = hinge(100.0, 2.0, M0=random_pose(rng))
+    MA = smooth_path(t, rng)
+    return write_csv(tmp_path / "poses.csv", t, {"femur": MA, "ulna": MA @ M})
+
+
+def test_write_poses_csv_round_trip_and_npz(tmp_path, pose_csv):
+    seq = load_poses(pose_csv)
+    assert seq.bodies == ["femur", "ulna"] and math.isclose(seq.dt, 0.01)
+    write_poses_csv(tmp_path / "again.csv", seq.t, seq.poses)
+    again = load_poses(tmp_path / "again.csv")
+    assert np.allclose(again.pose("ulna"), seq.pose("ulna"), rtol=0, atol=1e-14)
+    np.savez(tmp_path / "p.npz", t=seq.t, **{f"{b}_{e}": seq.pose(b)[:, int(e[1]), int(e[2])]
+                                              for b in seq.bodies for e in ENTRY_NAMES})
+    npz = load_poses(tmp_path / "p.npz")
+    assert np.allclose(npz.pose("femur"), seq.pose("femur"), atol=1e-15)
+
+
+def test_cli_json(pose_csv, capsys):
+    rc = main_analyze([str(pose_csv), "--pair", "femur", "ulna", "--json", "--window", "0"])
+    out = capsys.readouterr().out
+    assert rc == 0
+    d = json.loads(out)
+    for key in ("epsilon", "mean_pitch", "axis", "revolute", "spherical", "thresholds"):
+        assert key in d
+    assert len(d["axis"]["direction"]) == 3 and len(d["axis"]["point"]) == 3
+    assert all(isinstance(x, float) for x in d["axis"]["direction"] + d["axis"]["point"])
+    assert d["revolute"] is True and d["epsilon"] < 1e-3
+    assert same_line_direction(np.array(d["axis"]["direction"]), U_AXIS) < 1e-6
+    assert np.linalg.norm(np.array(d["axis"]["point"]) - perp(C_AXIS, U_AXIS)) < 1e-4
+    assert d["thresholds"]["eps_max"] == Thresholds().eps_max
+
+
+def test_cli_text_thresholds_plot_and_series(pose_csv, tmp_path, capsys):
+    fig, series = tmp_path / "fig.png", tmp_path / "series.csv"
+    rc = main_analyze([str(pose_csv), "--pair", "femur", "ulna", "--plot", str(fig),
+                       "--series", str(series), "--pitch-max", "0", "--window", "7"])
+    out = capsys.readouterr().out
+    assert rc == 0 and "epsilon" in out and "revolute joint: no" in out and "p*" in out
+    assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    lines = series.read_text().splitlines()
+    assert lines[0].startswith("t,isa,omega") and len(lines) == 201
+
+
+def test_cli_world_pair(pose_csv, capsys):
+    assert main_analyze([str(pose_csv), "--pair", "world", "femur", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["pair"] == ["world", "femur"]
+
+
+def _bad_inputs(tmp_path, pose_csv):
+    good = pose_csv.read_text().splitlines()
+    cases = {}
+
+    def put(name, lines):
+        p = tmp_path / name
+        p.write_text("\n".join(lines) + "\n")
+        cases[name] = p
+
+    put("short_row.csv", good[:5] + [good[5].rsplit(",", 1)[0]] + good[6:])
+    fields = good[5].split(",")
+    fields[1] = "abc"
+    put("not_number.csv", good[:5] + [",".join(fields)] + good[6:])
+    t_jump = good[7].split(",")
+    t_jump[0] = str(float(t_jump[0]) + 0.004)
+    put("nonuniform.csv", good[:7] + [",".join(t_jump)] + good[8:])
+    put("few.csv", good[:4])
+    nan_row = good[9].split(",")
+    nan_row[3] = "nan"
+    put("nan.csv", good[:9] + [",".join(nan_row)] + good[10:])
+    bad_rot = good[9].split(",")
+    bad_rot[1] = "2.0"
+    put("not_rotation.csv", good[:9] + [",".join(bad_rot)] + good[10:])
+    put("no_columns.csv", ["t,x", "0,1", "1,2", "2,3", "3,4", "4,5", "5,6"])
+    put("missing_entry.csv", [",".join(r.split(",")[:-1]) for r in good])
+    put("empty.csv", [])
+    (tmp_path / "bad.npz").write_bytes(b"not a zip")
+    cases["bad.npz"] = tmp_path / "bad.npz"
+    return cases
+
+
+def test_cli_bad_inputs_exit_2_with_one_line(tmp_path, pose_csv, capsys):
+    cases = _bad_inputs(tmp_path, pose_csv)
+    runs = [([str(p), "--pair", "femur", "ulna"], name) for name, p in cases.items()]
+    runs += [([str(tmp_path / "missing.csv"), "--pair", "femur", "ulna"], "missing.csv"),
+             ([str(pose_csv), "--pair", "femur", "tibia"], "poses.csv"),
+             ([str(pose_csv), "--pair", "femur", "femur"], "poses.csv"),
+             ([str(pose_csv), "--pair", "femur", "ulna", "--window", "4"], "poses.csv"),
+             ([str(pose_csv), "--pair", "femur", "ulna", "--window", "999"], "poses.csv"),
+             ([str(pose_csv), "--pair", "femur", "ulna", "--plot", str(tmp_path / "no" / "f.png")],
+              "f.png")]
+    for argv, name in runs:
+        rc = main_analyze(argv)
+        captured = capsys.readouterr()
+        err = captured.err.strip()
+        assert rc == 2, (name, err)
+        assert name in err and len(err.splitlines()) == 1, (name, err)
+        assert "Traceback" not in err and captured.out == ""
+    messages = {}
+    for name, p in cases.items():
+        main_analyze([str(p), "--pair", "femur", "ulna"])
+        messages[name] = capsys.readouterr().err
+    assert "non-uniform" in messages["nonuniform.csv"]
+    assert "at least" in messages["few.csv"]
+    assert "not finite" in messages["nan.csv"] and "line 10" in messages["nan.csv"]
+    assert "not a rotation" in messages["not_rotation.csv"]
+    assert "fields" in messages["short_row.csv"] and "line 6" in messages["short_row.csv"]
+    assert "not a number" in messages["not_number.csv"]
+    assert "missing columns" in messages["missing_entry.csv"]
+
+
+def test_cli_bad_option_values(pose_csv, capsys):
+    assert main_analyze([str(pose_csv), "--pair", "femur", "ulna", "--eps-max", "-1"]) == 2
+    assert "eps_max" in capsys.readouterr().err
+    assert main_analyze([str(pose_csv)]) == 2
+    assert "--pair" in capsys.readouterr().err
+
+
+def test_cli_subprocess_bad_file(tmp_path):
+    code = ("from generator.analysis import main_analyze; "
+            f"raise SystemExit(main_analyze([{str(tmp_path / 'nope.csv')!r}, '--pair', 'a', 'b']))")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 2
+    assert "nope.csv" in proc.stderr and "Traceback" not in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
