@@ -206,7 +206,7 @@ def expand(model: Model, *, fold_constants: bool = True) -> Expansion:
             Phisub[idx] = A.zeros((4, 4), symbolic=True)
             Gamsub[idx] = A.zeros((4, 4), symbolic=True)
             continue
-        H_tilde = n.D + A.twist_square(n.W)
+        H_tilde = prog.let_array(n.D + A.twist_square(n.W), "Ht", POSE_MASK)
         Jsub[idx] = n.J
         Phisub[idx] = skew_action(H_tilde @ n.J)
         Gamsub[idx] = skew_action(n.W @ n.J)

@@ -89,7 +89,7 @@ extern "C" {
  *   qdd[29]: joint accelerations
  *   p[0]: parameters
  *   dW01[6] (out): trunk acceleration W01' (dwx dwy dwz ax ay az), trunk frame
- * Cost: 3399 flops: 1394 add/sub, 2002 mul, 3 div, 0 sqrt; 58 sin/cos.
+ * Cost: 3176 flops: 1381 add/sub, 1792 mul, 3 div, 0 sqrt; 58 sin/cos.
  */
 void gymnast_trunk_acc(const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict qdd, const double *restrict p, double *restrict dW01);
 
@@ -103,7 +103,7 @@ void gymnast_trunk_acc(const double *restrict M01, const double *restrict W01, c
  *   p[0]: parameters
  *   A[21] (out): upper triangle, row-major, of the symmetric 6x6 matrix
  *   b[6] (out): right-hand side (tau*, f*)
- * Cost: 3325 flops: 1364 add/sub, 1961 mul, 0 div, 0 sqrt; 58 sin/cos.
+ * Cost: 3102 flops: 1351 add/sub, 1751 mul, 0 div, 0 sqrt; 58 sin/cos.
  */
 void gymnast_trunk_system(const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict qdd, const double *restrict p, double *restrict A, double *restrict b);
 

@@ -49,7 +49,7 @@ extern "C" {
  *   qdd[1]: joint accelerations
  *   p[0]: parameters
  *   dW01[6] (out): trunk acceleration W01' (dwx dwy dwz ax ay az), trunk frame
- * Cost: 169 flops: 68 add/sub, 98 mul, 3 div, 0 sqrt; 2 sin/cos.
+ * Cost: 187 flops: 77 add/sub, 107 mul, 3 div, 0 sqrt; 2 sin/cos.
  */
 void two_link_trunk_acc(const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict qdd, const double *restrict p, double *restrict dW01);
 
@@ -63,7 +63,7 @@ void two_link_trunk_acc(const double *restrict M01, const double *restrict W01, 
  *   p[0]: parameters
  *   A[21] (out): upper triangle, row-major, of the symmetric 6x6 matrix
  *   b[6] (out): right-hand side (tau*, f*)
- * Cost: 127 flops: 52 add/sub, 75 mul, 0 div, 0 sqrt; 2 sin/cos.
+ * Cost: 145 flops: 61 add/sub, 84 mul, 0 div, 0 sqrt; 2 sin/cos.
  */
 void two_link_trunk_system(const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict qdd, const double *restrict p, double *restrict A, double *restrict b);
 

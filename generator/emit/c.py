@@ -65,10 +65,19 @@ class CFunction:
     name: str
     doc: str
     params: list[dict]
-    body: list[str]
+    body: list[dict]
     unused: list[str]
     ops: OpCount
     outputs: list[dict]
+
+
+def _print_cached(printer: SpacegenCPrinter, expr) -> str:
+    """Functions of one model share most assignments: print each expression once."""
+    cache = printer.__dict__.setdefault("_spacegen_cache", {})
+    text = cache.get(expr)
+    if text is None:
+        text = cache[expr] = printer.doprint(expr)
+    return text
 
 
 def _c_function(model: Model, fn: Function, printer: SpacegenCPrinter) -> CFunction:
@@ -92,10 +101,9 @@ def _c_function(model: Model, fn: Function, printer: SpacegenCPrinter) -> CFunct
     for a in fn.outputs:
         params.append({"name": a.name, "const": False, "size": a.size, "fixed": True, "doc": a.doc})
         outputs.append({"name": a.name, "size": a.size})
-    body = [f"const double {lhs.name} = {printer.doprint(rhs)};" for lhs, rhs in fn.assignments]
-    for a in fn.outputs:
-        for k, e in enumerate(a.symbols):
-            body.append(f"{a.name}[{k}] = {printer.doprint(sp.sympify(e))};")
+    body = [{"lhs": lhs.name, "rhs": _print_cached(printer, rhs)} for lhs, rhs in fn.assignments]
+    for o in outputs:
+        o["values"] = [printer.doprint(sp.sympify(e)) for e in next(a for a in fn.outputs if a.name == o["name"]).symbols]
     return CFunction(fn.name, fn.doc, params, body, unused, count_ops(fn), outputs)
 
 
