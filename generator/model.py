@@ -37,6 +37,9 @@ _Imaginary _Noreturn _Static_assert _Thread_local bool true false NULL main
 """.split())
 _IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 MAX_NAME = 63
+MAX_ABS = 1e12
+"""Largest magnitude of any number in a model file: far beyond any SI quantity of a
+body chain, and small enough that products of a few of them stay finite."""
 
 TOP_KEYS = {"name", "gravity", "parameters", "body"}
 BODY_KEYS = {"name", "parent", "xyz", "rpy", "joints", "mass", "com", "inertia"}
@@ -129,8 +132,54 @@ class Model:
         return value
 
 
-def _fmt(v: Any) -> str:
-    return repr(v) if not isinstance(v, str) else json.dumps(v)
+def _fmt(v: Any, limit: int = 80) -> str:
+    """A value as it would be written in TOML (not Python's repr), shortened."""
+    s = _toml(v)
+    return s if len(s) <= limit else s[:limit - 3] + "..."
+
+
+def _toml(v: Any, depth: int = 0) -> str:
+    if depth > 8:
+        return "..."
+    if isinstance(v, np.generic):
+        v = v.item()
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return json.dumps(v, ensure_ascii=False)
+    if isinstance(v, int):
+        if v.bit_length() < 200:
+            return str(v)
+        return f"{'-' if v < 0 else ''}an integer of about {round(v.bit_length() * math.log10(2))} digits"
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml(x, depth + 1) for x in v[:10]) + (", ...]" if len(v) > 10 else "]")
+    if isinstance(v, dict):
+        items = list(v.items())
+        body = ", ".join(f"{k} = {_toml(x, depth + 1)}" for k, x in items[:10])
+        return "{ " + body + (", ... }" if len(items) > 10 else " }") if v else "{}"
+    if hasattr(v, "isoformat"):
+        return v.isoformat()
+    return repr(v)
+
+
+def _number(v: Any) -> tuple[float | None, str | None]:
+    """(the float, None) for a usable number, else (None, the reason)."""
+    try:
+        x = float(v)
+    except OverflowError:
+        return None, f"is too large: {_fmt(v)}"
+    if not math.isfinite(x):
+        return None, f"must be finite, got {_fmt(x)}"
+    if abs(x) > MAX_ABS:
+        return None, (f"is too large: {_fmt(x)} (at most {MAX_ABS:g} in magnitude; "
+                      "numbers are SI: m, kg, kg m^2, rad, m/s^2)")
+    return x, None
 
 
 class _Checker:
@@ -172,10 +221,10 @@ class _Checker:
                 self.add(item, fieldname, f"undefined parameter {_fmt(v)}")
                 return None
             return v
-        if not math.isfinite(v):
-            self.add(item, fieldname, f"must be finite, got {v}")
-            return None
-        return float(v)
+        x, why = _number(v)
+        if why:
+            self.add(item, fieldname, why)
+        return x
 
     def vector(self, item: str, fieldname: str, v: Any, n: int, params) -> tuple | None:
         if not isinstance(v, list):
@@ -237,6 +286,7 @@ def model_from_dict(data: Any, source: str = "<memory>", sha256: str | None = No
         name = ck.name("model", "name", data["name"])
 
     params: dict[str, float] = {}
+    param_folded: dict[str, str] = {}
     raw_params = data.get("parameters", {})
     if not isinstance(raw_params, dict):
         ck.add("model", "parameters", "must be a table of name = number")
@@ -248,10 +298,17 @@ def model_from_dict(data: Any, source: str = "<memory>", sha256: str | None = No
         if isinstance(pval, bool) or not isinstance(pval, (int, float)):
             ck.add(item, "value", f"must be a number, got {_fmt(pval)}")
             continue
-        if not math.isfinite(pval):
-            ck.add(item, "value", f"must be finite, got {pval}")
+        x, why = _number(pval)
+        if why:
+            ck.add(item, "value", why)
             continue
-        params[pname] = float(pval)
+        folded = pname.upper()
+        if folded in param_folded:
+            ck.add(item, "name", f"'{pname}' differs from parameter '{param_folded[folded]}' only in case"
+                   " (the generated C macros are upper case)")
+            continue
+        param_folded[folded] = pname
+        params[pname] = x
 
     gravity = ck.vector("model", "gravity", data.get("gravity", list(DEFAULT_GRAVITY)), 3, params)
 
@@ -262,9 +319,13 @@ def model_from_dict(data: Any, source: str = "<memory>", sha256: str | None = No
     elif not isinstance(raw_bodies, list) or not all(isinstance(b, dict) for b in raw_bodies):
         ck.add("model", "body", "must be an array of tables ([[body]])")
         raw_bodies = []
+    elif not raw_bodies:
+        ck.add("model", "body", "is empty: a model needs at least the trunk [[body]]")
 
     names_seen: dict[str, str] = {}
     joint_names: dict[str, str] = {}
+    body_folded: dict[str, tuple[str, str]] = {}
+    joint_folded: dict[str, tuple[str, str]] = {}
     body_names = [b.get("name") if isinstance(b.get("name"), str) else None for b in raw_bodies]
     bodies: list[Body] = []
     parent_index: list[int] = []
@@ -278,8 +339,13 @@ def model_from_dict(data: Any, source: str = "<memory>", sha256: str | None = No
         if bname is not None:
             if bname in names_seen:
                 ck.add(label, "name", f"duplicate body name '{bname}' (also {names_seen[bname]})")
+            elif bname.upper() in body_folded:
+                other, where = body_folded[bname.upper()]
+                ck.add(label, "name", f"body name '{bname}' differs from '{other}' ({where}) only in"
+                       " case (the generated C macros are upper case)")
             else:
                 names_seen[bname] = label
+                body_folded[bname.upper()] = (bname, label)
 
         parent = None
         pidx = -1
@@ -334,10 +400,15 @@ def model_from_dict(data: Any, source: str = "<memory>", sha256: str | None = No
             if jname is not None:
                 if jname in joint_names:
                     ck.add(jl, "name", f"duplicate joint name '{jname}' (also {joint_names[jname]})")
+                elif jname.upper() in joint_folded:
+                    other, where = joint_folded[jname.upper()]
+                    ck.add(jl, "name", f"joint name '{jname}' differs from '{other}' ({where}) only in"
+                           " case (the generated C macros are upper case)")
                 elif jname in params:
                     ck.add(jl, "name", f"joint name '{jname}' is also a parameter name")
                 else:
                     joint_names[jname] = jl
+                    joint_folded[jname.upper()] = (jname, jl)
             jtype = j.get("type")
             if jtype not in JOINT_TYPES:
                 ck.add(jl, "type", f"must be one of {', '.join(JOINT_TYPES)}, got {_fmt(jtype)}")
@@ -352,7 +423,7 @@ def model_from_dict(data: Any, source: str = "<memory>", sha256: str | None = No
         else:
             mass = ck.value(label, "mass", b["mass"], params)
             if mass is not None and not _num(mass, params) > 0.0:
-                ck.add(label, "mass", f"must be positive, got {_num(mass, params)!r}"
+                ck.add(label, "mass", f"must be positive, got {_fmt(_num(mass, params))}"
                        + (f" (parameter '{mass}')" if isinstance(mass, str) else ""))
                 mass = None
         com = ck.vector(label, "com", b["com"], 3, params) if "com" in b else None
@@ -375,9 +446,37 @@ def model_from_dict(data: Any, source: str = "<memory>", sha256: str | None = No
     if gravity is None or ck.problems:
         raise ModelError(ck.problems or [f"{source}: invalid model"])
     if sha256 is None:
-        sha256 = hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
-    return Model(name, gravity, tuple(params.items()), tuple(bodies), source, sha256,
-                 tuple(parent_index))
+        sha256 = hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()
+    model = Model(name, gravity, tuple(params.items()), tuple(bodies), source, sha256,
+                  tuple(parent_index))
+    why = _numeric_problem(model)
+    if why:
+        raise ModelError(f"{source}: model: {why}")
+    return model
+
+
+def _numeric_problem(model: Model) -> str | None:
+    """None when the reference evaluates the model at its neutral pose (what
+    ``spacegen check`` prints) to finite numbers, else the reason.
+
+    Every field is valid by then; this catches numbers of wildly different
+    scales (a centre of mass 1e9 m from the frame of a body of inertia 1, say),
+    whose whole-body inertia is positive definite in exact arithmetic only.
+    """
+    from . import reference
+    with np.errstate(all="ignore"):
+        try:
+            res = reference.evaluate(model, reference.State.neutral(model))
+            ok = all(np.all(np.isfinite(a)) for a in (res.J_star, res.system, res.dW01, *res.M1i))
+            if ok:
+                np.linalg.cholesky(res.system)
+        except (np.linalg.LinAlgError, ArithmeticError, ValueError):
+            ok = False
+    if ok:
+        return None
+    return ("cannot be evaluated at the neutral pose: its whole-body inertia is not"
+            " numerically positive definite (numbers of very different scales? all numbers"
+            " are SI: m, kg, kg m^2, rad, m/s^2)")
 
 
 def _cycle(names: list, raw: list, k: int) -> list[str] | None:
@@ -410,10 +509,12 @@ def _axis(ck: _Checker, item: str, v: Any, params) -> tuple | None:
     vec = ck.vector(item, "axis", v, 3, params)
     if vec is None:
         return None
-    num = np.array([_num(x, params) for x in vec])
+    num = np.array([_num(x, params) for x in vec], dtype=float)
     n = float(np.linalg.norm(num))
     if not n > 1e-9:
-        ck.add(item, "axis", f"is zero: {list(num)}")
+        shown = "[" + ", ".join(_fmt(float(x)) for x in num) + "]"
+        via = " (with the parameters' default values)" if any(isinstance(x, str) for x in vec) else ""
+        ck.add(item, "axis", f"is zero{via}: {shown}; a joint axis needs a direction")
         return None
     if any(isinstance(x, str) for x in vec):
         return vec
@@ -428,9 +529,33 @@ def load_model_text(text: str, source: str = "<string>") -> Model:
     """Parse and validate model TOML text."""
     try:
         data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise ModelError(f"{source}: not valid TOML: {e}") from None
-    return model_from_dict(data, source, hashlib.sha256(text.encode()).hexdigest())
+    except ValueError as e:  # TOMLDecodeError, or an integer literal of over 4300 digits
+        raise ModelError(f"{source}: not valid TOML: {e}{_toml_hint(text, str(e))}") from None
+    except RecursionError:
+        raise ModelError(f"{source}: not readable as TOML: arrays or tables are nested too deeply") from None
+    if not data:
+        raise ModelError(f"{source}: the file is empty (or only comments): a model needs a name"
+                         " and at least the trunk [[body]]")
+    return model_from_dict(data, source, hashlib.sha256(text.encode("utf-8", "surrogatepass")).hexdigest())
+
+
+def _toml_hint(text: str, msg: str) -> str:
+    """The offending line, and what a duplicate key most likely is."""
+    m = re.search(r"at line (\d+)", msg)
+    if not m:
+        return ""
+    lines = text.splitlines()
+    n = int(m.group(1))
+    if not 1 <= n <= len(lines):
+        return ""
+    line = lines[n - 1].strip()
+    hint = f"; line {n}: {line if len(line) <= 80 else line[:77] + '...'}"
+    if "overwrite" in msg or "twice" in msg:
+        k = re.match(r"""^\[*\s*("[^"]*"|'[^']*'|[A-Za-z0-9_.-]+)""", line)
+        key = k.group(1).strip("\"'") if k else ""
+        hint += (f" (key '{key}' is given twice" if key else " (a key is given twice") + \
+            ": names of parameters and fields must be unique)"
+    return hint
 
 
 def bundled_model_path(name: str):
@@ -442,18 +567,23 @@ def load_model(spec: str | Path | None = None) -> Model:
     if spec is None:
         spec = DEFAULT_MODEL
     path = Path(spec)
-    if not path.exists() and str(spec) in BUNDLED_MODELS:
+    try:
+        exists = path.exists()
+    except (OSError, ValueError):
+        exists = False
+    if not exists and str(spec) in BUNDLED_MODELS:
         res = bundled_model_path(str(spec))
         return load_model_text(res.read_text(encoding="utf-8"), f"{spec} (bundled)")
-    if not path.exists():
+    if not exists:
         raise ModelError(f"{spec}: no such file (bundled models: {', '.join(BUNDLED_MODELS)})")
     if path.is_dir():
         raise ModelError(f"{spec}: is a folder, not a model file")
     try:
         raw = path.read_bytes()
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        raise ModelError(f"{spec}: not a UTF-8 text file") from None
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        raise ModelError(f"{spec}: not a UTF-8 text file (byte {raw[e.start]:#04x} at offset"
+                         f" {e.start} is not UTF-8)") from None
     except OSError as e:
         raise ModelError(f"{spec}: cannot read: {e.strerror}") from None
     return load_model_text(text, str(spec))
