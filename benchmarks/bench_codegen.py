@@ -99,8 +99,14 @@ def main() -> int:
     lines.append("")
     lines.append("| stage | flops | add | mul | div | sqrt | sin/cos |")
     lines.append("|---|---|---|---|---|---|---|")
+    from generator.expand import expand
+    from generator.simplify import simplify
+    unfolded = simplify(expand(gym, fold_constants=False).functions["trunk_acc"]).stages
+    for label, ops in unfolded:
+        lines.append(f"| numbers kept as symbols: {label} | {ops.flops} | {ops.add} | {ops.mul} | {ops.div} | "
+                     f"{ops.sqrt} | {ops.trig} |")
     for label, ops in g.stages["trunk_acc"]:
-        lines.append(f"| {label} | {ops.flops} | {ops.add} | {ops.mul} | {ops.div} | {ops.sqrt} | {ops.trig} |")
+        lines.append(f"| numbers folded: {label} | {ops.flops} | {ops.add} | {ops.mul} | {ops.div} | {ops.sqrt} | {ops.trig} |")
     lines.append("")
     lines.append("| function | flops | sin/cos |")
     lines.append("|---|---|---|")

@@ -122,6 +122,27 @@ class CModel:
         return self._call("body_poses", [M01, q, self._p(p)], [16 * n])[0].reshape(n, 4, 4)
 
 
+    def _pair(self, fname, a, b, arrays, extra, n_out):
+        f = getattr(self.lib, f"{self.model.name}_{fname}")
+        f.restype = ctypes.c_int
+        keep = [np.ascontiguousarray(np.asarray(x, dtype=np.float64).ravel()) if x is not None else None
+                for x in arrays]
+        out = np.zeros(n_out)
+        args = [ctypes.c_int(a), ctypes.c_int(b)]
+        args += [k.ctypes.data_as(_DP) if k is not None and k.size else None for k in keep]
+        args += [ctypes.c_double(x) for x in extra] + [out.ctypes.data_as(_DP)]
+        return int(f(*args)), out
+
+    def isa(self, a: int, b: int, q, qd, p=None, omega_min=0.1, v_min=0.01):
+        """(kind, out[8]): kind 1 rotation, 2 translation, 0 undefined, -1 bad index;
+        out = U (3), P (3), pitch, |w|, in a's frame."""
+        return self._pair("isa", a, b, [q, qd, self._p(p)], [omega_min, v_min], 8)
+
+    def acc_centre(self, a: int, b: int, q, qd, qdd, p=None, cond_max=100.0):
+        """(found, out[4]): P* (3) in a's frame and cond_F(G)."""
+        return self._pair("acc_centre", a, b, [q, qd, qdd, self._p(p)], [cond_max], 4)
+
+
 def load(model: Model, files: dict[str, str], **kw) -> CModel:
     """Compile (or reuse from the cache) and load the generated C of ``model``."""
     path = compile_shared({k: v for k, v in files.items() if k.endswith((".c", ".h"))}, **kw)

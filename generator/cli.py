@@ -1,4 +1,4 @@
-"""The ``spacegen`` command line: check, generate, analyze.
+"""The ``spacegen`` command line: check, generate, analyze, simulate.
 
 Bad input is reported as ``spacegen: error: ...`` lines on stderr with exit
 status 2; no Python traceback reaches the user for it.
@@ -102,6 +102,43 @@ def cmd_generate(args) -> int:
     return 0
 
 
+def cmd_simulate(args) -> int:
+    from . import simulate as S
+
+    model = load_model(args.model)
+    M01 = S.parse_pose(args.pose)
+    W01 = S.parse_twist(args.twist)
+    motion = S.read_motion(args.motion, model, smooth=args.smooth)
+    out = _console()
+    err = lambda msg: print(f"spacegen: {msg}", file=sys.stderr)
+    t0 = time.perf_counter()
+    traj = S.simulate(model, motion, dt=args.dt, method=args.method, M01=M01, W01=W01, progress=err)
+    elapsed = time.perf_counter() - t0
+    S.write_csv(traj, args.out)
+    if args.plot:
+        S.plot(traj, args.plot)
+    som, tilt, twist = np.degrees(S.trunk_angles(traj.M01)[-1])
+    drift = S.momentum_drift(traj)[-1]
+    duration = traj.t[-1] - traj.t[0]
+    out.print(f"simulated {model.name} with {traj.method}: {len(traj.t) - 1} steps of {traj.dt:g} s, "
+              f"{duration:g} s of flight, in {elapsed:.2f} s")
+    out.print(f"  final trunk angles (deg): somersault {som:.2f}, tilt {tilt:.2f}, twist {twist:.2f}")
+    out.print(f"  angular momentum about the centre of mass: |h(0)| = {np.linalg.norm(traj.h[0]):.6g} kg m^2/s")
+    out.print(f"  its relative drift at the end: {drift:.3g}")
+    out.print(f"  wrote {args.out} ({len(traj.t)} rows)" + (f" and {args.plot}" if args.plot else ""))
+    return 0
+
+
+def _float_arg(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not np.isfinite(v):
+        raise argparse.ArgumentTypeError(f"{text!r} is not finite")
+    return v
+
+
 def cmd_analyze(argv: list[str]) -> int:
     from .analysis import main_analyze
     return main_analyze(argv)
@@ -115,10 +152,25 @@ def build_parser() -> argparse.ArgumentParser:
     c = sub.add_parser("check", help="validate a model and print its summary")
     c.add_argument("model", nargs="?", default=None, help=models)
     c.set_defaults(func=cmd_check)
-    g = sub.add_parser("generate", help="generate C for a model")
+    g = sub.add_parser("generate", help="generate C and CasADi for a model")
     g.add_argument("model", nargs="?", default=None, help=models)
     g.add_argument("-o", "--output", help="output folder (default generated/<name>/)")
     g.set_defaults(func=cmd_generate)
+    s = sub.add_parser("simulate", help="simulate a flight from prescribed limb motion (docs/simulate.md)")
+    s.add_argument("model", nargs="?", default=None, help=models)
+    s.add_argument("--motion", required=True, metavar="FILE",
+                   help="CSV: t, one column per joint coordinate, optionally <name>_d and <name>_dd")
+    s.add_argument("--dt", type=_float_arg, default=None, metavar="S",
+                   help="step in s (default: the motion file's median sample step)")
+    s.add_argument("--method", choices=("taylor2", "rk4"), default="rk4", help="integrator (default rk4)")
+    s.add_argument("--pose", metavar="P", help="initial M01: 16 comma-separated numbers, row-major (default identity)")
+    s.add_argument("--twist", metavar="T",
+                   help="initial W01: wx,wy,wz,vx,vy,vz in the trunk frame, rad/s and m/s (default zero)")
+    s.add_argument("--smooth", type=_float_arg, default=0.0, metavar="SIGMA",
+                   help="noise standard deviation of q for the smoothing spline (default 0: interpolate)")
+    s.add_argument("--out", required=True, metavar="CSV", help="output trajectory, one row per step")
+    s.add_argument("--plot", metavar="PNG", help="also plot somersault, tilt, twist and the momentum drift")
+    s.set_defaults(func=cmd_simulate)
     sub.add_parser("analyze", help="kinematic analysis of measured poses (see 'spacegen analyze -h')",
                    add_help=False)
     return ap

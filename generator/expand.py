@@ -252,6 +252,25 @@ def expand(model: Model, *, fold_constants: bool = True) -> Expansion:
         M0i = prog.let_array(M01 @ M1i, "M0", POSE_MASK)
         poses.extend(M0i.reshape(-1))
 
+    # ---- motion relative to the trunk, in the trunk frame (for the ISA of body pairs) ----
+    zero6 = [0] * 6
+    W1_nodes, D1_nodes = [zero6], [zero6]
+    for idx, n in enumerate(nodes[1:], start=1):
+        L1 = A.twist_vector_to_frame(M1_nodes[idx], A.twist_vector(sym(chain.joint_screw(n.joint, value))))
+        j = n.joint.index
+        Wp, Dp = W1_nodes[n.parent], D1_nodes[n.parent]
+        W1_nodes.append([prog.let(Wp[k] + L1[k] * qd[j], "W1") for k in range(6)])
+        br = _bracket(Wp, L1)
+        D1_nodes.append([prog.let(Dp[k] + L1[k] * qdd[j] + br[k] * qd[j], "D1") for k in range(6)])
+    rel_M, rel_W, rel_H = [], [], []
+    for i in range(len(model.bodies)):
+        nd = body_node[i]
+        M1i = M1_nodes[nd] @ body_pose_in_node[i]
+        H1i = A.twist_matrix(D1_nodes[nd]) + A.twist_square(A.twist_matrix(W1_nodes[nd]))
+        rel_M.extend(M1i[:3, :].reshape(-1))
+        rel_W.extend(W1_nodes[nd])
+        rel_H.extend(prog.let(e, "H1") for e in H1i[:3, :].reshape(-1))
+
     exp = Expansion(model, prog, ins)
     I = ins
     exp.functions["trunk_acc"] = prog.slice(
@@ -281,7 +300,20 @@ def expand(model: Model, *, fold_constants: bool = True) -> Expansion:
         "body_poses", [I["M01"], I["q"], I["p"]],
         [Array("M0i", tuple(poses), "row-major 4x4 pose M_0i of each body, model order")],
         "Every body's pose M_0i in the inertial frame.")
+    exp.functions["body_kinematics"] = prog.slice(
+        "body_kinematics", [I["q"], I["qd"], I["qdd"], I["p"]],
+        [Array("M1i", tuple(rel_M), "per body, the top 3 rows of M_1i, row-major (12 each)"),
+         Array("W1i", tuple(rel_W), "per body, the twist of W_1i (wx wy wz vx vy vz) (6 each)"),
+         Array("H1i", tuple(rel_H), "per body, the top 3 rows of H_1i = [[G, a]], row-major (12 each)")],
+        "Every body's pose, velocity and acceleration relative to the trunk, in the trunk frame.")
     return exp
+
+
+def _bracket(a, b) -> list:
+    """Twist of ``[A, B] = A B - B A`` for twists a, b (w then v)."""
+    wa, va = np.array(a[:3], dtype=object), np.array(a[3:], dtype=object)
+    wb, vb = np.array(b[:3], dtype=object), np.array(b[3:], dtype=object)
+    return list(np.cross(wa, wb)) + list(np.cross(wa, vb) - np.cross(wb, va))
 
 
 _PLANES = {(1, 0, 0): (1, 2), (0, 1, 0): (2, 0), (0, 0, 1): (0, 1)}

@@ -6,13 +6,15 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable
 
+from . import integrators
+from .emit import casadi as emit_casadi
 from .emit import c as emit_c
 from .expand import Expansion, expand
 from .model import Model
 from .program import Function
 from .simplify import OpCount, simplify_all
 
-FUNCTIONS = ("trunk_acc", "trunk_system", "composite", "momentum", "com", "body_poses")
+FUNCTIONS = ("trunk_acc", "trunk_system", "composite", "momentum", "com", "body_poses", "body_kinematics")
 
 
 @dataclass
@@ -25,7 +27,10 @@ class Generated:
     """The simplified functions, by name (as emitted)."""
     stages: dict[str, list[tuple[str, OpCount]]]
     """Operation count after each simplification stage, per function."""
-    files: dict[str, str] = field(default_factory=dict)
+    files: dict[str, str | bytes] = field(default_factory=dict)
+    """``{filename: content}``: the C (<name>.h/.c), its integrators
+    (<name>_integrators.h/.c), the CasADi module <name>_casadi.py and one
+    <name>_<function>.casadi file per CasADi function."""
     timings: dict[str, float] = field(default_factory=dict)
 
     @property
@@ -33,8 +38,10 @@ class Generated:
         return {k: v[-1][1] for k, v in self.stages.items()}
 
 
-def generate(model: Model, progress: Callable[[str], None] | None = None) -> Generated:
-    """Expand, simplify and emit every function of ``model`` (C target)."""
+def generate(model: Model, progress: Callable[[str], None] | None = None, *,
+             casadi: bool = True) -> Generated:
+    """Expand, simplify and emit every function of ``model`` (C, and CasADi unless
+    ``casadi=False``)."""
     say = progress or (lambda msg: None)
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -50,7 +57,13 @@ def generate(model: Model, progress: Callable[[str], None] | None = None) -> Gen
     timings["simplify"] = time.perf_counter() - t1
     t2 = time.perf_counter()
     say("emitting C")
-    files = emit_c.render(model, functions)
+    files: dict[str, str | bytes] = dict(emit_c.render(model, functions))
+    files.update(integrators.render_c(model))
     timings["emit"] = time.perf_counter() - t2
+    if casadi:
+        t3 = time.perf_counter()
+        say("emitting CasADi")
+        files.update(emit_casadi.render(model, functions))
+        timings["emit_casadi"] = time.perf_counter() - t3
     timings["total"] = time.perf_counter() - t0
     return Generated(model, exp, functions, stages, files, timings)

@@ -5,7 +5,9 @@ Stages, each measured by its effect on :func:`count_ops`:
 1. ``clean``: integral floats become integers (no ``1.0*x`` products);
 2. ``trig``: sin(q)^2 + cos(q)^2 = 1 wherever both squares meet with one
    coefficient in a sum;
-3. ``cse``: common-subexpression elimination over the whole function, last.
+3. ``factor``: greedy factoring of sums (shared coefficients and symbols);
+4. ``cse``: common-subexpression elimination over the whole function (symengine's),
+   then the factoring once more on its output.
 
 The structural identities (zero patterns, skew from X - X^T, block W^2,
 subtree folding, merging of fixed bodies, the solve through the centre of
@@ -15,6 +17,7 @@ mass, division-free inverses) are applied while expanding, in
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass, field, replace
 
 import sympy as sp
@@ -242,6 +245,68 @@ def _toposort(assigns):
     return [assigns[k] for k in order]
 
 
+
+def _factor_add(e: sp.Basic) -> sp.Basic:
+    terms = list(e.args)
+    # 1. a numeric coefficient shared by several terms
+    groups = {}
+    for t in terms:
+        c, rest = t.as_coeff_Mul()
+        groups.setdefault(abs(c), []).append((1 if c > 0 else -1, rest))
+    out = []
+    for c, items in groups.items():
+        inner = [s * r for s, r in items]
+        if len(items) > 1 and c != 1:
+            out.append(sp.Mul(c, _factor_syms(inner), evaluate=False))
+        else:
+            out.extend(sp.Mul(c, x) if c != 1 else x for x in inner)
+    return _factor_syms(out) if len(out) > 1 else out[0]
+
+def _factor_syms(terms):
+    """Greedy: factor out the symbol shared by most product terms (>= 2)."""
+    if len(terms) < 2:
+        return terms[0] if terms else sp.Integer(0)
+    cnt = Counter()
+    for t in terms:
+        for f in set(sp.Mul.make_args(t)):
+            if f.is_Symbol:
+                cnt[f] += 1
+    if not cnt:
+        return sp.Add(*terms, evaluate=False)
+    s, k = max(sorted(cnt.items(), key=lambda kv: kv[0].name), key=lambda kv: kv[1])
+    if k < 2:
+        return sp.Add(*terms, evaluate=False)
+    with_s, without = [], []
+    for t in terms:
+        args = list(sp.Mul.make_args(t))
+        if s in args:
+            args.remove(s)
+            with_s.append(sp.Mul(*args))
+        else:
+            without.append(t)
+    inner = _factor_syms(with_s)
+    head = sp.Mul(s, inner, evaluate=False)
+    if not without:
+        return head
+    rest = _factor_syms(without)
+    return sp.Add(head, rest, evaluate=False)
+
+def factor(e: sp.Basic) -> sp.Basic:
+    """Greedy factoring of every sum: shared numeric coefficients, then the symbol
+    shared by most terms, recursively (``a*x + a*y -> a*(x + y)``).  Unevaluated,
+    so that the saved multiplications reach the printers."""
+    if e.is_Atom:
+        return e
+    args = [factor(a) for a in e.args]
+    if e.is_Add:
+        return _factor_add(sp.Add(*args, evaluate=False))
+    return e.func(*args, evaluate=False) if e.is_Mul or e.is_Pow else e.func(*args)
+
+
+def factor_sums(fn: Function) -> Function:
+    return _map(fn, factor)
+
+
 @dataclass
 class Simplified:
     """A function after all stages, with the operation count after each stage."""
@@ -258,8 +323,10 @@ def simplify(fn: Function, *, trig: bool = True, do_cse: bool = True) -> Simplif
         fn = trig_identities(fn)
         stages.append(("sin^2 + cos^2 = 1", count_ops(fn)))
     if do_cse:
-        fn = cse(fn)
-        stages.append(("common subexpressions", count_ops(fn)))
+        fn = factor_sums(fn)
+        stages.append(("factored sums", count_ops(fn)))
+        fn = factor_sums(cse(fn))
+        stages.append(("common subexpressions, factored again", count_ops(fn)))
     return Simplified(fn, stages)
 
 
@@ -299,6 +366,8 @@ def simplify_all(functions: dict[str, Function], *, trig: bool = True, do_cse: b
         u = trig_identities(u)
         record("sin^2 + cos^2 = 1", u)
     if do_cse:
-        u = cse(u)
-        record("common subexpressions", u)
+        u = factor_sums(u)
+        record("factored sums", u)
+        u = factor_sums(cse(u))
+        record("common subexpressions, factored again", u)
     return result

@@ -89,7 +89,7 @@ extern "C" {
  *   qdd[29]: joint accelerations
  *   p[0]: parameters
  *   dW01[6] (out): trunk acceleration W01' (dwx dwy dwz ax ay az), trunk frame
- * Cost: 3176 flops: 1381 add/sub, 1792 mul, 3 div, 0 sqrt; 58 sin/cos.
+ * Cost: 3099 flops: 1362 add/sub, 1734 mul, 3 div, 0 sqrt; 58 sin/cos.
  */
 void gymnast_trunk_acc(const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict qdd, const double *restrict p, double *restrict dW01);
 
@@ -103,7 +103,7 @@ void gymnast_trunk_acc(const double *restrict M01, const double *restrict W01, c
  *   p[0]: parameters
  *   A[21] (out): upper triangle, row-major, of the symmetric 6x6 matrix
  *   b[6] (out): right-hand side (tau*, f*)
- * Cost: 3102 flops: 1351 add/sub, 1751 mul, 0 div, 0 sqrt; 58 sin/cos.
+ * Cost: 3025 flops: 1332 add/sub, 1693 mul, 0 div, 0 sqrt; 58 sin/cos.
  */
 void gymnast_trunk_system(const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict qdd, const double *restrict p, double *restrict A, double *restrict b);
 
@@ -112,7 +112,7 @@ void gymnast_trunk_system(const double *restrict M01, const double *restrict W01
  *   q[29]: joint coordinates, rad or m
  *   p[0]: parameters
  *   Jstar[10] (out): J* upper triangle: J00 J01 J02 J03 J11 J12 J13 J22 J23 J33
- * Cost: 914 flops: 396 add/sub, 518 mul, 0 div, 0 sqrt; 58 sin/cos.
+ * Cost: 874 flops: 385 add/sub, 489 mul, 0 div, 0 sqrt; 58 sin/cos.
  */
 void gymnast_composite(const double *restrict q, const double *restrict p, double *restrict Jstar);
 
@@ -124,7 +124,7 @@ void gymnast_composite(const double *restrict q, const double *restrict p, doubl
  *   qd[29]: joint rates
  *   p[0]: parameters
  *   Gamma[6] (out): (hx hy hz px py pz): angular momentum about the inertial origin, linear momentum
- * Cost: 1215 flops: 502 add/sub, 713 mul, 0 div, 0 sqrt; 58 sin/cos.
+ * Cost: 1182 flops: 494 add/sub, 688 mul, 0 div, 0 sqrt; 58 sin/cos.
  */
 void gymnast_momentum(const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict p, double *restrict Gamma);
 
@@ -150,6 +150,42 @@ void gymnast_com(const double *restrict M01, const double *restrict W01, const d
  * Cost: 1113 flops: 434 add/sub, 679 mul, 0 div, 0 sqrt; 58 sin/cos.
  */
 void gymnast_body_poses(const double *restrict M01, const double *restrict q, const double *restrict p, double *restrict M0i);
+
+/*
+ * Every body's pose, velocity and acceleration relative to the trunk, in the trunk frame.
+ *   q[29]: joint coordinates, rad or m
+ *   qd[29]: joint rates
+ *   qdd[29]: joint accelerations
+ *   p[0]: parameters
+ *   M1i[168] (out): per body, the top 3 rows of M_1i, row-major (12 each)
+ *   W1i[84] (out): per body, the twist of W_1i (wx wy wz vx vy vz) (6 each)
+ *   H1i[168] (out): per body, the top 3 rows of H_1i = [[G, a]], row-major (12 each)
+ * Cost: 2147 flops: 919 add/sub, 1228 mul, 0 div, 0 sqrt; 58 sin/cos.
+ */
+void gymnast_body_kinematics(const double *restrict q, const double *restrict qd, const double *restrict qdd, const double *restrict p, double *restrict M1i, double *restrict W1i, double *restrict H1i);
+
+/*
+ * Instantaneous screw axis of the motion of body b relative to body a, in a's
+ * frame (a, b: body indices, GYMNAST_BODY_*; 0 is the trunk).
+ *   out[8]: U (unit direction, 3), P (the axis point nearest a's origin, 3),
+ *           pitch (m/rad), angular speed |w| (rad/s).
+ * Returns 1 for a rotation axis (|w| >= omega_min), 2 for pure translation
+ * (|w| < omega_min, |v| >= v_min: U is the direction of v, P is NaN, pitch is
+ * INFINITY), 0 when undefined (all NaN but |w|), -1 for a bad body index.
+ */
+int gymnast_isa(int a, int b, const double *restrict q, const double *restrict qd, const double *restrict p,
+    double omega_min, double v_min, double *restrict out);
+
+/*
+ * Acceleration centre of body b relative to body a, in a's frame: the point P*
+ * with H [P*; 1] = 0, P* = -G^-1 a, for H = [[G, a], [0, 0]].
+ *   out[4]: P* (m, 3), then the condition number of G in the Frobenius norm,
+ *           |G|_F |G^-1|_F (INFINITY when G is singular).
+ * Returns 1 when the centre exists (condition <= cond_max), 0 otherwise (P* NaN),
+ * -1 for a bad body index.
+ */
+int gymnast_acc_centre(int a, int b, const double *restrict q, const double *restrict qd,
+    const double *restrict qdd, const double *restrict p, double cond_max, double *restrict out);
 
 #ifdef __cplusplus
 }

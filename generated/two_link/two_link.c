@@ -3,12 +3,13 @@
  * Model: two_link, sha256 of the model file 2d2e246cd9348507882742a4903d2d302961de9472683de87b9b986ff082405f
  *
  * Operation counts:
- *   two_link_trunk_acc: 187 flops: 77 add/sub, 107 mul, 3 div, 0 sqrt; 2 sin/cos
- *   two_link_trunk_system: 145 flops: 61 add/sub, 84 mul, 0 div, 0 sqrt; 2 sin/cos
+ *   two_link_trunk_acc: 183 flops: 77 add/sub, 103 mul, 3 div, 0 sqrt; 2 sin/cos
+ *   two_link_trunk_system: 141 flops: 61 add/sub, 80 mul, 0 div, 0 sqrt; 2 sin/cos
  *   two_link_composite: 12 flops: 4 add/sub, 8 mul, 0 div, 0 sqrt; 2 sin/cos
  *   two_link_momentum: 94 flops: 41 add/sub, 53 mul, 0 div, 0 sqrt; 2 sin/cos
- *   two_link_com: 67 flops: 26 add/sub, 41 mul, 0 div, 0 sqrt; 2 sin/cos
+ *   two_link_com: 64 flops: 26 add/sub, 38 mul, 0 div, 0 sqrt; 2 sin/cos
  *   two_link_body_poses: 18 flops: 6 add/sub, 12 mul, 0 div, 0 sqrt; 2 sin/cos
+ *   two_link_body_kinematics: 1 flops: 0 add/sub, 1 mul, 0 div, 0 sqrt; 2 sin/cos
  *
  * See two_link.h for the conventions.
  */
@@ -28,99 +29,96 @@ void two_link_trunk_acc(const double *restrict M01, const double *restrict W01, 
     const double t5 = W01[0]*t3 + W01[1]*t4;
     const double t6 = -W01[0]*t4 + W01[1]*t3;
     const double t7 = t5*t6;
-    const double t8 = W01[2] + qd[0];
-    const double t9 = t5*t8;
-    const double t10 = t6*t8;
-    const double t11 = W01[3]*t3 + W01[4]*t4;
-    const double t12 = -W01[3]*t4 + W01[4]*t3;
-    const double t13 = -t11*t6 + t12*t5;
-    const double t14 = 10*t13;
-    const double t15 = -qd[0]*t11;
-    const double t16 = -W01[5]*t5 + t11*t8 + t15;
-    const double t17 = 10*t16;
-    const double t18 = W01[0]*W01[4] - W01[1]*W01[3];
-    const double t19 = 10*t18;
-    const double t20 = -W01[0]*W01[5] + W01[2]*W01[3];
-    const double t21 = 10*t20;
-    const double t22 = 10*t3 + 10;
-    const double t23 = (0.05)*t22;
-    const double t24 = 10*t4;
-    const double t25 = (0.05)*t24;
-    const double t39 = qd[0]*t6;
-    const double t40 = -qd[0]*t5;
-    const double t41 = qd[0]*t12;
-    const double t42 = -W01[1]*W01[1] - W01[2]*W01[2];
-    const double t43 = t0;
-    const double t44 = t1;
-    const double t45 = W01[1]*W01[5] - W01[2]*W01[4];
-    const double t46 = t0;
-    const double t47 = t2;
-    const double t48 = t1;
-    const double t49 = t2;
-    const double t50 = -t6*t6 - t8*t8;
-    const double t51 = -qdd[0] + t7;
-    const double t52 = t40 + t9;
-    const double t53 = W01[5]*t6 - t12*t8 + t41;
-    const double t54 = qdd[0] + t7;
-    const double t55 = t10 - t39;
-    const double t56 = -t40 + t9;
-    const double t57 = t10 + t39;
-    const double t58 = -0.5*t55 + 0.5*t57;
-    const double t59 = -t14 + 0.5*t52 - 10.5*t56;
-    const double t60 = t17 - 0.5*t51 + 10.5*t54;
-    const double t61 = 10*t50 + 10*t53;
-    const double t62 = t17 + 10*t54;
-    const double t63 = t14 + 10*t56;
-    const double t64 = t3*t3 - t4*t4;
-    const double t65 = 2*t3*t4;
-    const double t66 = 5*t64;
-    const double t67 = t66 + 16;
-    const double t68 = 5*t65;
-    const double t69 = 6 - t66;
-    const double t70 = t3*t58 - t4*t59 - 0.5*t47 + 0.5*t49;
-    const double t71 = -t19 + t3*t59 + t4*t58 + 0.5*t44 - 10.5*t48;
-    const double t72 = t21 - 0.5*t43 + 10.5*t46 + t60;
-    const double t73 = t3*t61 - t4*t62 + 10*t42 + 10*t45;
-    const double t74 = t21 + t3*t62 + t4*t61 + 10*t46;
-    const double t75 = t19 + 10*t48 + t63;
-    const double t76 = -9.81*M01[8];
-    const double t77 = -9.81*M01[9];
-    const double t78 = -9.81*M01[10];
-    const double t79 = t24*t78 - t70;
-    const double t80 = -t22*t78 - t71;
-    const double t81 = t22*t77 - t24*t76 - t72;
-    const double t82 = -t73 + 20*t76;
-    const double t83 = -t74 + 20*t77;
-    const double t84 = -t75 + 20*t78;
-    const double t85 = t23;
-    const double t86 = t25;
-    const double t87 = -t22*t85 + t67;
-    const double t88 = -t22*t86 + t68;
-    const double t89 = -t24*t86 + t69;
-    const double t90 = t87 + t89 + 1;
-    const double t91 = t79 - t84*t86;
-    const double t92 = t80 + t84*t85;
-    const double t93 = t81 + t82*t86 - t83*t85;
-    const double t94 = -t87 + t90;
+    const double t8 = -qdd[0];
+    const double t9 = W01[2] + qd[0];
+    const double t10 = t5*t9;
+    const double t11 = t6*t9;
+    const double t12 = 10*(t3 + 1);
+    const double t13 = (0.05)*t12;
+    const double t14 = 10*t4;
+    const double t15 = (0.05)*t14;
+    const double t17 = W01[3]*t3 + W01[4]*t4;
+    const double t19 = -W01[3]*t4 + W01[4]*t3;
+    const double t29 = qd[0]*t6;
+    const double t30 = -qd[0]*t5;
+    const double t31 = qd[0]*t19;
+    const double t32 = -qd[0]*t17;
+    const double t33 = -W01[1]*W01[1] - W01[2]*W01[2];
+    const double t34 = t0;
+    const double t35 = t1;
+    const double t36 = W01[1]*W01[5] - W01[2]*W01[4];
+    const double t37 = t0;
+    const double t38 = t2;
+    const double t39 = -W01[0]*W01[5] + W01[2]*W01[3];
+    const double t40 = t1;
+    const double t41 = t2;
+    const double t42 = W01[0]*W01[4] - W01[1]*W01[3];
+    const double t43 = -t6*t6 - t9*t9;
+    const double t44 = t7 + t8;
+    const double t45 = t10 + t30;
+    const double t46 = W01[5]*t6 - t19*t9 + t31;
+    const double t47 = qdd[0] + t7;
+    const double t48 = t11 - t29;
+    const double t49 = -W01[5]*t5 + t17*t9 + t32;
+    const double t50 = t10 - t30;
+    const double t51 = t11 + t29;
+    const double t52 = -t17*t6 + t19*t5;
+    const double t53 = 0.5*(-t48 + t51);
+    const double t54 = 0.5*t45 - 10.5*t50 - 10*t52;
+    const double t55 = -0.5*t44 + 10.5*t47 + 10*t49;
+    const double t56 = 10*(t43 + t46);
+    const double t57 = 10*(t47 + t49);
+    const double t58 = 10*(t50 + t52);
+    const double t59 = t3*t3 - t4*t4;
+    const double t60 = 2*t3*t4;
+    const double t61 = 5*t59;
+    const double t62 = t61 + 16;
+    const double t63 = 5*t60;
+    const double t64 = 6 - t61;
+    const double t65 = t3*t53 - t4*t54 + 0.5*(-t38 + t41);
+    const double t66 = t3*t54 + 0.5*t35 + t4*t53 - 10.5*t40 - 10*t42;
+    const double t67 = -0.5*t34 + 10.5*t37 + 10*t39 + t55;
+    const double t68 = t3*t56 - t4*t57 + 10*(t33 + t36);
+    const double t69 = t3*t57 + t4*t56 + 10*(t37 + t39);
+    const double t70 = t58 + 10*(t40 + t42);
+    const double t71 = -9.81*M01[8];
+    const double t72 = -9.81*M01[9];
+    const double t73 = -9.81*M01[10];
+    const double t74 = t14*t73 - t65;
+    const double t75 = -t12*t73 - t66;
+    const double t76 = t12*t72 - t14*t71 - t67;
+    const double t77 = -t68 + 20*t71;
+    const double t78 = -t69 + 20*t72;
+    const double t79 = -t70 + 20*t73;
+    const double t80 = t13;
+    const double t81 = t15;
+    const double t82 = -t12*t80 + t62;
+    const double t83 = -t12*t81 + t63;
+    const double t84 = -t14*t81 + t64;
+    const double t85 = t82 + t84 + 1;
+    const double t86 = t74 - t79*t81;
+    const double t87 = t75 + t79*t80;
+    const double t88 = t76 + t77*t81 - t78*t80;
+    const double t89 = -t82 + t85;
+    const double t90 = 1.0/t89;
+    const double t91 = -t83*t90;
+    const double t92 = t83*t91 - t84 + t85;
+    const double t93 = 1.0/t92;
+    const double t94 = t85 - 1;
     const double t95 = 1.0/t94;
-    const double t96 = -t88*t95;
-    const double t97 = t88*t96 - t89 + t90;
-    const double t98 = 1.0/t97;
-    const double t99 = t90 - 1;
-    const double t100 = 1.0/t99;
-    const double t101 = -t91*t96 + t92;
-    const double t102 = t100*t93;
-    const double t103 = t101*t98;
-    const double t104 = -t103*t96 + t91*t95;
-    const double t105 = t102*t86 + (0.05)*t82;
-    const double t106 = -t102*t85 + (0.05)*t83;
-    const double t107 = t103*t85 - t104*t86 + (0.05)*t84;
-    dW01[0] = t104;
-    dW01[1] = t103;
-    dW01[2] = t102;
-    dW01[3] = t105;
-    dW01[4] = t106;
-    dW01[5] = t107;
+    const double t96 = -t86*t91 + t87;
+    const double t97 = t88*t95;
+    const double t98 = t93*t96;
+    const double t99 = t86*t90 - t91*t98;
+    const double t100 = (0.05)*t77 + t81*t97;
+    const double t101 = (0.05)*t78 - t80*t97;
+    const double t102 = (0.05)*t79 + t80*t98 - t81*t99;
+    dW01[0] = t99;
+    dW01[1] = t98;
+    dW01[2] = t97;
+    dW01[3] = t100;
+    dW01[4] = t101;
+    dW01[5] = t102;
 }
 
 void two_link_trunk_system(const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict qdd, const double *restrict p, double *restrict A, double *restrict b)
@@ -134,82 +132,79 @@ void two_link_trunk_system(const double *restrict M01, const double *restrict W0
     const double t5 = W01[0]*t3 + W01[1]*t4;
     const double t6 = -W01[0]*t4 + W01[1]*t3;
     const double t7 = t5*t6;
-    const double t8 = W01[2] + qd[0];
-    const double t9 = t5*t8;
-    const double t10 = t6*t8;
-    const double t11 = W01[3]*t3 + W01[4]*t4;
-    const double t12 = -W01[3]*t4 + W01[4]*t3;
-    const double t13 = -t11*t6 + t12*t5;
-    const double t14 = 10*t13;
-    const double t15 = -qd[0]*t11;
-    const double t16 = -W01[5]*t5 + t11*t8 + t15;
-    const double t17 = 10*t16;
-    const double t18 = W01[0]*W01[4] - W01[1]*W01[3];
-    const double t19 = 10*t18;
-    const double t20 = -W01[0]*W01[5] + W01[2]*W01[3];
-    const double t21 = 10*t20;
-    const double t22 = 10*t3 + 10;
-    const double t24 = 10*t4;
-    const double t39 = qd[0]*t6;
-    const double t40 = -qd[0]*t5;
-    const double t41 = qd[0]*t12;
-    const double t42 = -W01[1]*W01[1] - W01[2]*W01[2];
-    const double t43 = t0;
-    const double t44 = t1;
-    const double t45 = W01[1]*W01[5] - W01[2]*W01[4];
-    const double t46 = t0;
-    const double t47 = t2;
-    const double t48 = t1;
-    const double t49 = t2;
-    const double t50 = -t6*t6 - t8*t8;
-    const double t51 = -qdd[0] + t7;
-    const double t52 = t40 + t9;
-    const double t53 = W01[5]*t6 - t12*t8 + t41;
-    const double t54 = qdd[0] + t7;
-    const double t55 = t10 - t39;
-    const double t56 = -t40 + t9;
-    const double t57 = t10 + t39;
-    const double t58 = -0.5*t55 + 0.5*t57;
-    const double t59 = -t14 + 0.5*t52 - 10.5*t56;
-    const double t60 = t17 - 0.5*t51 + 10.5*t54;
-    const double t61 = 10*t50 + 10*t53;
-    const double t62 = t17 + 10*t54;
-    const double t63 = t14 + 10*t56;
-    const double t64 = t3*t3 - t4*t4;
-    const double t65 = 2*t3*t4;
-    const double t66 = 5*t64;
-    const double t67 = t66 + 16;
-    const double t68 = 5*t65;
-    const double t69 = 6 - t66;
-    const double t70 = t3*t58 - t4*t59 - 0.5*t47 + 0.5*t49;
-    const double t71 = -t19 + t3*t59 + t4*t58 + 0.5*t44 - 10.5*t48;
-    const double t72 = t21 - 0.5*t43 + 10.5*t46 + t60;
-    const double t73 = t3*t61 - t4*t62 + 10*t42 + 10*t45;
-    const double t74 = t21 + t3*t62 + t4*t61 + 10*t46;
-    const double t75 = t19 + 10*t48 + t63;
-    const double t76 = -9.81*M01[8];
-    const double t77 = -9.81*M01[9];
-    const double t78 = -9.81*M01[10];
-    const double t79 = t24*t78 - t70;
-    const double t80 = -t22*t78 - t71;
-    const double t81 = t22*t77 - t24*t76 - t72;
-    const double t82 = -t73 + 20*t76;
-    const double t83 = -t74 + 20*t77;
-    const double t84 = -t75 + 20*t78;
-    A[0] = t69 + 1;
-    A[1] = -t68;
+    const double t8 = -qdd[0];
+    const double t9 = W01[2] + qd[0];
+    const double t10 = t5*t9;
+    const double t11 = t6*t9;
+    const double t12 = 10*(t3 + 1);
+    const double t14 = 10*t4;
+    const double t17 = W01[3]*t3 + W01[4]*t4;
+    const double t19 = -W01[3]*t4 + W01[4]*t3;
+    const double t29 = qd[0]*t6;
+    const double t30 = -qd[0]*t5;
+    const double t31 = qd[0]*t19;
+    const double t32 = -qd[0]*t17;
+    const double t33 = -W01[1]*W01[1] - W01[2]*W01[2];
+    const double t34 = t0;
+    const double t35 = t1;
+    const double t36 = W01[1]*W01[5] - W01[2]*W01[4];
+    const double t37 = t0;
+    const double t38 = t2;
+    const double t39 = -W01[0]*W01[5] + W01[2]*W01[3];
+    const double t40 = t1;
+    const double t41 = t2;
+    const double t42 = W01[0]*W01[4] - W01[1]*W01[3];
+    const double t43 = -t6*t6 - t9*t9;
+    const double t44 = t7 + t8;
+    const double t45 = t10 + t30;
+    const double t46 = W01[5]*t6 - t19*t9 + t31;
+    const double t47 = qdd[0] + t7;
+    const double t48 = t11 - t29;
+    const double t49 = -W01[5]*t5 + t17*t9 + t32;
+    const double t50 = t10 - t30;
+    const double t51 = t11 + t29;
+    const double t52 = -t17*t6 + t19*t5;
+    const double t53 = 0.5*(-t48 + t51);
+    const double t54 = 0.5*t45 - 10.5*t50 - 10*t52;
+    const double t55 = -0.5*t44 + 10.5*t47 + 10*t49;
+    const double t56 = 10*(t43 + t46);
+    const double t57 = 10*(t47 + t49);
+    const double t58 = 10*(t50 + t52);
+    const double t59 = t3*t3 - t4*t4;
+    const double t60 = 2*t3*t4;
+    const double t61 = 5*t59;
+    const double t62 = t61 + 16;
+    const double t63 = 5*t60;
+    const double t64 = 6 - t61;
+    const double t65 = t3*t53 - t4*t54 + 0.5*(-t38 + t41);
+    const double t66 = t3*t54 + 0.5*t35 + t4*t53 - 10.5*t40 - 10*t42;
+    const double t67 = -0.5*t34 + 10.5*t37 + 10*t39 + t55;
+    const double t68 = t3*t56 - t4*t57 + 10*(t33 + t36);
+    const double t69 = t3*t57 + t4*t56 + 10*(t37 + t39);
+    const double t70 = t58 + 10*(t40 + t42);
+    const double t71 = -9.81*M01[8];
+    const double t72 = -9.81*M01[9];
+    const double t73 = -9.81*M01[10];
+    const double t74 = t14*t73 - t65;
+    const double t75 = -t12*t73 - t66;
+    const double t76 = t12*t72 - t14*t71 - t67;
+    const double t77 = -t68 + 20*t71;
+    const double t78 = -t69 + 20*t72;
+    const double t79 = -t70 + 20*t73;
+    A[0] = t64 + 1;
+    A[1] = -t63;
     A[2] = 0;
     A[3] = 0;
     A[4] = 0;
-    A[5] = t24;
-    A[6] = t67 + 1;
+    A[5] = t14;
+    A[6] = t62 + 1;
     A[7] = 0;
     A[8] = 0;
     A[9] = 0;
-    A[10] = -t22;
-    A[11] = t67 + t69;
-    A[12] = -t24;
-    A[13] = t22;
+    A[10] = -t12;
+    A[11] = t62 + t64;
+    A[12] = -t14;
+    A[13] = t12;
     A[14] = 0;
     A[15] = 20;
     A[16] = 0;
@@ -217,12 +212,12 @@ void two_link_trunk_system(const double *restrict M01, const double *restrict W0
     A[18] = 20;
     A[19] = 0;
     A[20] = 20;
-    b[0] = t79;
-    b[1] = t80;
-    b[2] = t81;
-    b[3] = t82;
-    b[4] = t83;
-    b[5] = t84;
+    b[0] = t74;
+    b[1] = t75;
+    b[2] = t76;
+    b[3] = t77;
+    b[4] = t78;
+    b[5] = t79;
 }
 
 void two_link_composite(const double *restrict q, const double *restrict p, double *restrict Jstar)
@@ -230,21 +225,21 @@ void two_link_composite(const double *restrict q, const double *restrict p, doub
     (void)p;
     const double t3 = cos(q[0]);
     const double t4 = sin(q[0]);
-    const double t22 = 10*t3 + 10;
-    const double t24 = 10*t4;
-    const double t64 = t3*t3 - t4*t4;
-    const double t65 = 2*t3*t4;
-    const double t66 = 5*t64;
-    const double t67 = t66 + 16;
-    const double t68 = 5*t65;
-    const double t69 = 6 - t66;
-    Jstar[0] = t67;
-    Jstar[1] = t68;
+    const double t12 = 10*(t3 + 1);
+    const double t14 = 10*t4;
+    const double t59 = t3*t3 - t4*t4;
+    const double t60 = 2*t3*t4;
+    const double t61 = 5*t59;
+    const double t62 = t61 + 16;
+    const double t63 = 5*t60;
+    const double t64 = 6 - t61;
+    Jstar[0] = t62;
+    Jstar[1] = t63;
     Jstar[2] = 0;
-    Jstar[3] = t22;
-    Jstar[4] = t69;
+    Jstar[3] = t12;
+    Jstar[4] = t64;
     Jstar[5] = 0;
-    Jstar[6] = t24;
+    Jstar[6] = t14;
     Jstar[7] = 1;
     Jstar[8] = 0;
     Jstar[9] = 20;
@@ -257,34 +252,31 @@ void two_link_momentum(const double *restrict M01, const double *restrict W01, c
     const double t4 = sin(q[0]);
     const double t5 = W01[0]*t3 + W01[1]*t4;
     const double t6 = -W01[0]*t4 + W01[1]*t3;
-    const double t8 = W01[2] + qd[0];
-    const double t11 = W01[3]*t3 + W01[4]*t4;
-    const double t12 = -W01[3]*t4 + W01[4]*t3;
-    const double t26 = 10*W01[5];
-    const double t27 = -t26;
-    const double t28 = 10*t12;
-    const double t29 = 10*W01[4];
-    const double t30 = 10*t11;
-    const double t31 = t28 + 10*t8;
-    const double t32 = 10*W01[3] + t3*t30 - t31*t4;
-    const double t33 = 10*W01[2] + t29 + t3*t31 + t30*t4;
-    const double t34 = t26 - 10*t6;
-    const double t35 = -10*W01[1] + t26 + t34;
-    const double t36 = M01[0]*t32 + M01[1]*t33 + M01[2]*t35;
-    const double t37 = M01[4]*t32 + M01[5]*t33 + M01[6]*t35;
-    const double t38 = M01[10]*t35 + M01[8]*t32 + M01[9]*t33;
-    const double t108 = t5;
-    const double t109 = t27 + 11*t6;
-    const double t110 = t28 + 11*t8;
-    const double t111 = W01[0] + t108*t3 - t109*t4;
-    const double t112 = 11*W01[1] + t108*t4 + t109*t3 + t27;
-    const double t113 = 11*W01[2] + t110 + t29;
-    Gamma[0] = M01[0]*t111 - M01[11]*t37 + M01[1]*t112 + M01[2]*t113 + M01[7]*t38;
-    Gamma[1] = M01[11]*t36 - M01[3]*t38 + M01[4]*t111 + M01[5]*t112 + M01[6]*t113;
-    Gamma[2] = M01[10]*t113 + M01[3]*t37 - M01[7]*t36 + M01[8]*t111 + M01[9]*t112;
-    Gamma[3] = t36;
-    Gamma[4] = t37;
-    Gamma[5] = t38;
+    const double t9 = W01[2] + qd[0];
+    const double t16 = -10*W01[5];
+    const double t17 = W01[3]*t3 + W01[4]*t4;
+    const double t18 = 10*t17;
+    const double t19 = -W01[3]*t4 + W01[4]*t3;
+    const double t20 = 10*(t19 + t9);
+    const double t21 = 10*W01[3] + t18*t3 - t20*t4;
+    const double t22 = t18*t4 + t20*t3 + 10*(W01[2] + W01[4]);
+    const double t23 = 10*(W01[5] - t6);
+    const double t24 = t23 + 10*(-W01[1] + W01[5]);
+    const double t25 = M01[0]*t21 + M01[1]*t22 + M01[2]*t24;
+    const double t26 = M01[4]*t21 + M01[5]*t22 + M01[6]*t24;
+    const double t27 = M01[10]*t24 + M01[8]*t21 + M01[9]*t22;
+    const double t103 = t5;
+    const double t104 = t16 + 11*t6;
+    const double t105 = 10*t19 + 11*t9;
+    const double t106 = W01[0] + t103*t3 - t104*t4;
+    const double t107 = 11*W01[1] + t103*t4 + t104*t3 + t16;
+    const double t108 = 11*W01[2] + 10*W01[4] + t105;
+    Gamma[0] = M01[0]*t106 - M01[11]*t26 + M01[1]*t107 + M01[2]*t108 + M01[7]*t27;
+    Gamma[1] = M01[11]*t25 - M01[3]*t27 + M01[4]*t106 + M01[5]*t107 + M01[6]*t108;
+    Gamma[2] = M01[10]*t108 + M01[3]*t26 - M01[7]*t25 + M01[8]*t106 + M01[9]*t107;
+    Gamma[3] = t25;
+    Gamma[4] = t26;
+    Gamma[5] = t27;
 }
 
 void two_link_com(const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict p, double *restrict com, double *restrict vcom)
@@ -293,36 +285,33 @@ void two_link_com(const double *restrict M01, const double *restrict W01, const 
     const double t3 = cos(q[0]);
     const double t4 = sin(q[0]);
     const double t6 = -W01[0]*t4 + W01[1]*t3;
-    const double t8 = W01[2] + qd[0];
-    const double t11 = W01[3]*t3 + W01[4]*t4;
-    const double t12 = -W01[3]*t4 + W01[4]*t3;
-    const double t22 = 10*t3 + 10;
-    const double t23 = (0.05)*t22;
-    const double t24 = 10*t4;
-    const double t25 = (0.05)*t24;
-    const double t26 = 10*W01[5];
-    const double t28 = 10*t12;
-    const double t29 = 10*W01[4];
-    const double t30 = 10*t11;
-    const double t31 = t28 + 10*t8;
-    const double t32 = 10*W01[3] + t3*t30 - t31*t4;
-    const double t33 = 10*W01[2] + t29 + t3*t31 + t30*t4;
-    const double t34 = t26 - 10*t6;
-    const double t35 = -10*W01[1] + t26 + t34;
-    const double t36 = M01[0]*t32 + M01[1]*t33 + M01[2]*t35;
-    const double t37 = M01[4]*t32 + M01[5]*t33 + M01[6]*t35;
-    const double t38 = M01[10]*t35 + M01[8]*t32 + M01[9]*t33;
-    const double t114 = t23;
-    const double t115 = t25;
-    const double t116 = t36;
-    const double t117 = t37;
-    const double t118 = t38;
-    com[0] = M01[0]*t114 + M01[1]*t115 + M01[3];
-    com[1] = M01[4]*t114 + M01[5]*t115 + M01[7];
-    com[2] = M01[11] + M01[8]*t114 + M01[9]*t115;
-    vcom[0] = (0.05)*t116;
-    vcom[1] = (0.05)*t117;
-    vcom[2] = (0.05)*t118;
+    const double t9 = W01[2] + qd[0];
+    const double t12 = 10*(t3 + 1);
+    const double t13 = (0.05)*t12;
+    const double t14 = 10*t4;
+    const double t15 = (0.05)*t14;
+    const double t17 = W01[3]*t3 + W01[4]*t4;
+    const double t18 = 10*t17;
+    const double t19 = -W01[3]*t4 + W01[4]*t3;
+    const double t20 = 10*(t19 + t9);
+    const double t21 = 10*W01[3] + t18*t3 - t20*t4;
+    const double t22 = t18*t4 + t20*t3 + 10*(W01[2] + W01[4]);
+    const double t23 = 10*(W01[5] - t6);
+    const double t24 = t23 + 10*(-W01[1] + W01[5]);
+    const double t25 = M01[0]*t21 + M01[1]*t22 + M01[2]*t24;
+    const double t26 = M01[4]*t21 + M01[5]*t22 + M01[6]*t24;
+    const double t27 = M01[10]*t24 + M01[8]*t21 + M01[9]*t22;
+    const double t109 = t13;
+    const double t110 = t15;
+    const double t111 = t25;
+    const double t112 = t26;
+    const double t113 = t27;
+    com[0] = M01[0]*t109 + M01[1]*t110 + M01[3];
+    com[1] = M01[4]*t109 + M01[5]*t110 + M01[7];
+    com[2] = M01[11] + M01[8]*t109 + M01[9]*t110;
+    vcom[0] = (0.05)*t111;
+    vcom[1] = (0.05)*t112;
+    vcom[2] = (0.05)*t113;
 }
 
 void two_link_body_poses(const double *restrict M01, const double *restrict q, const double *restrict p, double *restrict M0i)
@@ -330,12 +319,12 @@ void two_link_body_poses(const double *restrict M01, const double *restrict q, c
     (void)p;
     const double t3 = cos(q[0]);
     const double t4 = sin(q[0]);
-    const double t119 = M01[0]*t3 + M01[1]*t4;
-    const double t120 = -M01[0]*t4 + M01[1]*t3;
-    const double t121 = M01[4]*t3 + M01[5]*t4;
-    const double t122 = -M01[4]*t4 + M01[5]*t3;
-    const double t123 = M01[8]*t3 + M01[9]*t4;
-    const double t124 = -M01[8]*t4 + M01[9]*t3;
+    const double t114 = M01[0]*t3 + M01[1]*t4;
+    const double t115 = -M01[0]*t4 + M01[1]*t3;
+    const double t116 = M01[4]*t3 + M01[5]*t4;
+    const double t117 = -M01[4]*t4 + M01[5]*t3;
+    const double t118 = M01[8]*t3 + M01[9]*t4;
+    const double t119 = -M01[8]*t4 + M01[9]*t3;
     M0i[0] = M01[0];
     M0i[1] = M01[1];
     M0i[2] = M01[2];
@@ -352,16 +341,16 @@ void two_link_body_poses(const double *restrict M01, const double *restrict q, c
     M0i[13] = 0;
     M0i[14] = 0;
     M0i[15] = 1;
-    M0i[16] = t119;
-    M0i[17] = t120;
+    M0i[16] = t114;
+    M0i[17] = t115;
     M0i[18] = M01[2];
     M0i[19] = M01[3];
-    M0i[20] = t121;
-    M0i[21] = t122;
+    M0i[20] = t116;
+    M0i[21] = t117;
     M0i[22] = M01[6];
     M0i[23] = M01[7];
-    M0i[24] = t123;
-    M0i[25] = t124;
+    M0i[24] = t118;
+    M0i[25] = t119;
     M0i[26] = M01[10];
     M0i[27] = M01[11];
     M0i[28] = 0;
@@ -370,3 +359,218 @@ void two_link_body_poses(const double *restrict M01, const double *restrict q, c
     M0i[31] = 1;
 }
 
+void two_link_body_kinematics(const double *restrict q, const double *restrict qd, const double *restrict qdd, const double *restrict p, double *restrict M1i, double *restrict W1i, double *restrict H1i)
+{
+    (void)p;
+    const double t3 = cos(q[0]);
+    const double t4 = sin(q[0]);
+    const double t8 = -qdd[0];
+    const double t28 = -qd[0]*qd[0];
+    const double t120 = t28;
+    const double t121 = t28;
+    M1i[0] = 1;
+    M1i[1] = 0;
+    M1i[2] = 0;
+    M1i[3] = 0;
+    M1i[4] = 0;
+    M1i[5] = 1;
+    M1i[6] = 0;
+    M1i[7] = 0;
+    M1i[8] = 0;
+    M1i[9] = 0;
+    M1i[10] = 1;
+    M1i[11] = 0;
+    M1i[12] = t3;
+    M1i[13] = -t4;
+    M1i[14] = 0;
+    M1i[15] = 0;
+    M1i[16] = t4;
+    M1i[17] = t3;
+    M1i[18] = 0;
+    M1i[19] = 0;
+    M1i[20] = 0;
+    M1i[21] = 0;
+    M1i[22] = 1;
+    M1i[23] = 0;
+    W1i[0] = 0;
+    W1i[1] = 0;
+    W1i[2] = 0;
+    W1i[3] = 0;
+    W1i[4] = 0;
+    W1i[5] = 0;
+    W1i[6] = 0;
+    W1i[7] = 0;
+    W1i[8] = qd[0];
+    W1i[9] = 0;
+    W1i[10] = 0;
+    W1i[11] = 0;
+    H1i[0] = 0;
+    H1i[1] = 0;
+    H1i[2] = 0;
+    H1i[3] = 0;
+    H1i[4] = 0;
+    H1i[5] = 0;
+    H1i[6] = 0;
+    H1i[7] = 0;
+    H1i[8] = 0;
+    H1i[9] = 0;
+    H1i[10] = 0;
+    H1i[11] = 0;
+    H1i[12] = t120;
+    H1i[13] = t8;
+    H1i[14] = 0;
+    H1i[15] = 0;
+    H1i[16] = qdd[0];
+    H1i[17] = t121;
+    H1i[18] = 0;
+    H1i[19] = 0;
+    H1i[20] = 0;
+    H1i[21] = 0;
+    H1i[22] = 0;
+    H1i[23] = 0;
+}
+
+/* Relative motion of body b to body a, in a's frame, from the trunk-frame kinematics:
+ * W_ab(1) = W_1b - W_1a, H_ab(1) = H_1b - H_1a - 2 W_1a W_ab(1), then X(a) = M_1a^-1 X(1) M_1a. */
+static void two_link_pair_motion(int a, int b, const double *q, const double *qd, const double *qdd,
+    const double *p, double w[6], double h[12])
+{
+    double M[12 * TWO_LINK_NBODIES], W[6 * TWO_LINK_NBODIES], H[12 * TWO_LINK_NBODIES];
+    double wr[6], G[9], acc[3], R[9], t[3], Gt[3];
+    const double *Sa;
+    double Sw[9], Sr[9];
+    int i, j, k;
+    two_link_body_kinematics(q, qd, qdd, p, M, W, H);
+    for (k = 0; k < 6; k++) {
+        wr[k] = W[6 * b + k] - W[6 * a + k];
+    }
+    Sa = W + 6 * a;
+    /* skew3 of w_1a and of w_ab */
+    Sw[0] = 0.0; Sw[1] = -Sa[2]; Sw[2] = Sa[1];
+    Sw[3] = Sa[2]; Sw[4] = 0.0; Sw[5] = -Sa[0];
+    Sw[6] = -Sa[1]; Sw[7] = Sa[0]; Sw[8] = 0.0;
+    Sr[0] = 0.0; Sr[1] = -wr[2]; Sr[2] = wr[1];
+    Sr[3] = wr[2]; Sr[4] = 0.0; Sr[5] = -wr[0];
+    Sr[6] = -wr[1]; Sr[7] = wr[0]; Sr[8] = 0.0;
+    for (i = 0; i < 3; i++) {
+        for (j = 0; j < 3; j++) {
+            double s = 0.0;
+            for (k = 0; k < 3; k++) {
+                s += Sw[3 * i + k] * Sr[3 * k + j];
+            }
+            G[3 * i + j] = H[12 * b + 4 * i + j] - H[12 * a + 4 * i + j] - 2.0 * s;
+        }
+        acc[i] = H[12 * b + 4 * i + 3] - H[12 * a + 4 * i + 3]
+                 - 2.0 * (Sw[3 * i] * wr[3] + Sw[3 * i + 1] * wr[4] + Sw[3 * i + 2] * wr[5]);
+        for (j = 0; j < 3; j++) {
+            R[3 * i + j] = M[12 * a + 4 * i + j];
+        }
+        t[i] = M[12 * a + 4 * i + 3];
+    }
+    /* twist: w(a) = R^T w, v(a) = R^T (v + w x t) */
+    {
+        double vt[3];
+        vt[0] = wr[3] + wr[1] * t[2] - wr[2] * t[1];
+        vt[1] = wr[4] + wr[2] * t[0] - wr[0] * t[2];
+        vt[2] = wr[5] + wr[0] * t[1] - wr[1] * t[0];
+        for (i = 0; i < 3; i++) {
+            w[i] = R[i] * wr[0] + R[3 + i] * wr[1] + R[6 + i] * wr[2];
+            w[3 + i] = R[i] * vt[0] + R[3 + i] * vt[1] + R[6 + i] * vt[2];
+        }
+    }
+    /* acceleration: G(a) = R^T G R, a(a) = R^T (G t + a) */
+    for (i = 0; i < 3; i++) {
+        Gt[i] = G[3 * i] * t[0] + G[3 * i + 1] * t[1] + G[3 * i + 2] * t[2] + acc[i];
+    }
+    for (i = 0; i < 3; i++) {
+        for (j = 0; j < 3; j++) {
+            double s = 0.0;
+            int m, n;
+            for (m = 0; m < 3; m++) {
+                for (n = 0; n < 3; n++) {
+                    s += R[3 * m + i] * G[3 * m + n] * R[3 * n + j];
+                }
+            }
+            h[4 * i + j] = s;
+        }
+        h[4 * i + 3] = R[i] * Gt[0] + R[3 + i] * Gt[1] + R[6 + i] * Gt[2];
+    }
+}
+
+int two_link_isa(int a, int b, const double *restrict q, const double *restrict qd, const double *restrict p,
+    double omega_min, double v_min, double *restrict out)
+{
+    double zero[TWO_LINK_NQ > 0 ? TWO_LINK_NQ : 1] = {0.0};
+    double w[6], h[12], wn, vn;
+    int k;
+    if (a < 0 || b < 0 || a >= TWO_LINK_NBODIES || b >= TWO_LINK_NBODIES) {
+        return -1;
+    }
+    two_link_pair_motion(a, b, q, qd, zero, p, w, h);
+    wn = sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+    vn = sqrt(w[3] * w[3] + w[4] * w[4] + w[5] * w[5]);
+    for (k = 0; k < 7; k++) {
+        out[k] = NAN;
+    }
+    out[7] = wn;
+    if (wn >= omega_min && wn > 0.0) {
+        double U[3], B[3];
+        for (k = 0; k < 3; k++) {
+            U[k] = w[k] / wn;
+            B[k] = w[3 + k] / wn;
+        }
+        out[0] = U[0]; out[1] = U[1]; out[2] = U[2];
+        out[3] = U[1] * B[2] - U[2] * B[1];
+        out[4] = U[2] * B[0] - U[0] * B[2];
+        out[5] = U[0] * B[1] - U[1] * B[0];
+        out[6] = U[0] * B[0] + U[1] * B[1] + U[2] * B[2];
+        return 1;
+    }
+    if (vn >= v_min && vn > 0.0) {
+        out[0] = w[3] / vn; out[1] = w[4] / vn; out[2] = w[5] / vn;
+        out[6] = INFINITY;
+        return 2;
+    }
+    return 0;
+}
+
+int two_link_acc_centre(int a, int b, const double *restrict q, const double *restrict qd,
+    const double *restrict qdd, const double *restrict p, double cond_max, double *restrict out)
+{
+    double w[6], h[12], G[9], C[9], det, nG = 0.0, nC = 0.0, cond;
+    int i, j;
+    if (a < 0 || b < 0 || a >= TWO_LINK_NBODIES || b >= TWO_LINK_NBODIES) {
+        return -1;
+    }
+    two_link_pair_motion(a, b, q, qd, qdd, p, w, h);
+    for (i = 0; i < 3; i++) {
+        for (j = 0; j < 3; j++) {
+            G[3 * i + j] = h[4 * i + j];
+        }
+    }
+    /* C = adj(G) = det(G) G^-1 */
+    C[0] = G[4] * G[8] - G[5] * G[7];
+    C[1] = G[2] * G[7] - G[1] * G[8];
+    C[2] = G[1] * G[5] - G[2] * G[4];
+    C[3] = G[5] * G[6] - G[3] * G[8];
+    C[4] = G[0] * G[8] - G[2] * G[6];
+    C[5] = G[2] * G[3] - G[0] * G[5];
+    C[6] = G[3] * G[7] - G[4] * G[6];
+    C[7] = G[1] * G[6] - G[0] * G[7];
+    C[8] = G[0] * G[4] - G[1] * G[3];
+    det = G[0] * C[0] + G[1] * C[3] + G[2] * C[6];
+    for (i = 0; i < 9; i++) {
+        nG += G[i] * G[i];
+        nC += C[i] * C[i];
+    }
+    cond = det != 0.0 ? sqrt(nG) * sqrt(nC) / fabs(det) : INFINITY;
+    out[0] = out[1] = out[2] = NAN;
+    out[3] = cond;
+    if (!(cond <= cond_max)) {
+        return 0;
+    }
+    for (i = 0; i < 3; i++) {
+        out[i] = -(C[3 * i] * h[3] + C[3 * i + 1] * h[7] + C[3 * i + 2] * h[11]) / det;
+    }
+    return 1;
+}

@@ -49,7 +49,7 @@ extern "C" {
  *   qdd[1]: joint accelerations
  *   p[0]: parameters
  *   dW01[6] (out): trunk acceleration W01' (dwx dwy dwz ax ay az), trunk frame
- * Cost: 187 flops: 77 add/sub, 107 mul, 3 div, 0 sqrt; 2 sin/cos.
+ * Cost: 183 flops: 77 add/sub, 103 mul, 3 div, 0 sqrt; 2 sin/cos.
  */
 void two_link_trunk_acc(const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict qdd, const double *restrict p, double *restrict dW01);
 
@@ -63,7 +63,7 @@ void two_link_trunk_acc(const double *restrict M01, const double *restrict W01, 
  *   p[0]: parameters
  *   A[21] (out): upper triangle, row-major, of the symmetric 6x6 matrix
  *   b[6] (out): right-hand side (tau*, f*)
- * Cost: 145 flops: 61 add/sub, 84 mul, 0 div, 0 sqrt; 2 sin/cos.
+ * Cost: 141 flops: 61 add/sub, 80 mul, 0 div, 0 sqrt; 2 sin/cos.
  */
 void two_link_trunk_system(const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict qdd, const double *restrict p, double *restrict A, double *restrict b);
 
@@ -97,7 +97,7 @@ void two_link_momentum(const double *restrict M01, const double *restrict W01, c
  *   p[0]: parameters
  *   com[3] (out): centre of mass, inertial frame, m
  *   vcom[3] (out): its velocity, inertial frame, m/s
- * Cost: 67 flops: 26 add/sub, 41 mul, 0 div, 0 sqrt; 2 sin/cos.
+ * Cost: 64 flops: 26 add/sub, 38 mul, 0 div, 0 sqrt; 2 sin/cos.
  */
 void two_link_com(const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict p, double *restrict com, double *restrict vcom);
 
@@ -110,6 +110,42 @@ void two_link_com(const double *restrict M01, const double *restrict W01, const 
  * Cost: 18 flops: 6 add/sub, 12 mul, 0 div, 0 sqrt; 2 sin/cos.
  */
 void two_link_body_poses(const double *restrict M01, const double *restrict q, const double *restrict p, double *restrict M0i);
+
+/*
+ * Every body's pose, velocity and acceleration relative to the trunk, in the trunk frame.
+ *   q[1]: joint coordinates, rad or m
+ *   qd[1]: joint rates
+ *   qdd[1]: joint accelerations
+ *   p[0]: parameters
+ *   M1i[24] (out): per body, the top 3 rows of M_1i, row-major (12 each)
+ *   W1i[12] (out): per body, the twist of W_1i (wx wy wz vx vy vz) (6 each)
+ *   H1i[24] (out): per body, the top 3 rows of H_1i = [[G, a]], row-major (12 each)
+ * Cost: 1 flops: 0 add/sub, 1 mul, 0 div, 0 sqrt; 2 sin/cos.
+ */
+void two_link_body_kinematics(const double *restrict q, const double *restrict qd, const double *restrict qdd, const double *restrict p, double *restrict M1i, double *restrict W1i, double *restrict H1i);
+
+/*
+ * Instantaneous screw axis of the motion of body b relative to body a, in a's
+ * frame (a, b: body indices, TWO_LINK_BODY_*; 0 is the trunk).
+ *   out[8]: U (unit direction, 3), P (the axis point nearest a's origin, 3),
+ *           pitch (m/rad), angular speed |w| (rad/s).
+ * Returns 1 for a rotation axis (|w| >= omega_min), 2 for pure translation
+ * (|w| < omega_min, |v| >= v_min: U is the direction of v, P is NaN, pitch is
+ * INFINITY), 0 when undefined (all NaN but |w|), -1 for a bad body index.
+ */
+int two_link_isa(int a, int b, const double *restrict q, const double *restrict qd, const double *restrict p,
+    double omega_min, double v_min, double *restrict out);
+
+/*
+ * Acceleration centre of body b relative to body a, in a's frame: the point P*
+ * with H [P*; 1] = 0, P* = -G^-1 a, for H = [[G, a], [0, 0]].
+ *   out[4]: P* (m, 3), then the condition number of G in the Frobenius norm,
+ *           |G|_F |G^-1|_F (INFINITY when G is singular).
+ * Returns 1 when the centre exists (condition <= cond_max), 0 otherwise (P* NaN),
+ * -1 for a bad body index.
+ */
+int two_link_acc_centre(int a, int b, const double *restrict q, const double *restrict qd,
+    const double *restrict qdd, const double *restrict p, double cond_max, double *restrict out);
 
 #ifdef __cplusplus
 }

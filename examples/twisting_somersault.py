@@ -1,0 +1,202 @@
+"""A straight somersault with a full twist, produced by asymmetric arm motion.
+
+Direct multiple shooting on F = gymnast_ode_rk4 (one rk4 step of the free-flying
+gymnast, x = (M01 top rows, W01, q, qd), u = qdd), solved with IPOPT through
+casadi's Opti (limited-memory Hessian).  Only the two shoulder abductions are controlled; the other 27
+joints stay at 0, so they are substituted as constants and casadi folds them
+out of the expressions.
+
+The gymnast takes off upright with both arms overhead, rotating about the
+lateral axis only (no twist).  The optimizer chooses the take-off somersault
+rate and the arm accelerations so that after the flight time the trunk has
+made exactly one somersault and one full twist, lands with no tilt and with the
+arms overhead and at rest, using the least arm acceleration (sum of u^2 dt).
+
+Needs only casadi and numpy, and the generated module
+generated/gymnast/gymnast_casadi.py (``spacegen generate gymnast``).
+
+    python examples/twisting_somersault.py [--intervals 30] [--duration 1.0]
+        [--motion twist.csv]
+
+``--motion`` also writes the optimal joint motion as a motion file for
+``spacegen simulate`` (see docs/simulate.md), which re-runs the flight through the
+generated C.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+import time
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+CONTROLLED = ("shoulder_l_abd", "shoulder_r_abd")
+OVERHEAD = {"shoulder_l_abd": np.pi, "shoulder_r_abd": -np.pi}  # +x abduction: the left arm up via +y
+BOUNDS = {"shoulder_l_abd": (0.0, np.pi), "shoulder_r_abd": (-np.pi, 0.0)}
+TAKEOFF_VZ = 4.9  # m/s, trunk-frame vertical velocity of the trunk origin (irrelevant to the rotation)
+
+
+def trunk_angles(R: np.ndarray) -> np.ndarray:
+    """Somersault, tilt and twist (rad) with R = Ry(somersault) Rx(tilt) Rz(twist)
+    (as spacegen.simulate.trunk_angles); somersault and twist unwrapped."""
+    R = R.reshape(-1, 3, 3)
+    tilt = np.arcsin(np.clip(-R[:, 1, 2], -1, 1))
+    som = np.unwrap(np.arctan2(R[:, 0, 2], R[:, 2, 2]))
+    twist = np.unwrap(np.arctan2(R[:, 1, 0], R[:, 1, 1]))
+    return np.column_stack([som, tilt, twist])
+
+
+def increment(a, b, i, j):
+    """The change of the angle atan2(x[i], x[j]) from node a to node b (smooth for |change| < pi)."""
+    return ca.atan2(b[i] * a[j] - b[j] * a[i], b[j] * a[j] + b[i] * a[i])
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--intervals", type=int, default=30, help="shooting intervals (default 30)")
+    ap.add_argument("--duration", type=float, default=1.0, help="flight time, s (default 1.0)")
+    ap.add_argument("--max-iter", type=int, default=1000, help="IPOPT iteration limit")
+    ap.add_argument("--module-dir", default=str(ROOT / "generated" / "gymnast"),
+                    help="folder of gymnast_casadi.py (default generated/gymnast)")
+    ap.add_argument("--motion", help="write the optimal joint motion here (CSV for spacegen simulate)")
+    ap.add_argument("--exact-hessian", action="store_true",
+                    help="IPOPT with casadi's exact Hessian (default: limited-memory BFGS, faster here)")
+    ap.add_argument("--quiet", action="store_true", help="no IPOPT iteration log")
+    args = ap.parse_args(argv)
+
+    sys.path.insert(0, args.module_dir)
+    m = importlib.import_module("gymnast_casadi")
+    N, T = args.intervals, args.duration
+    dt = T / N
+    names = list(m.COORDINATE_NAMES)
+    idx = [names.index(c) for c in CONTROLLED]
+    nc = len(idx)
+    nx = 18 + 2 * nc
+
+    # F with trunk_acc inlined, the fixed joints substituted by 0: casadi folds them away
+    t0 = time.perf_counter()
+    F = m.ode_rk4(m.trunk_acc())
+    xr, ur = ca.SX.sym("x", nx), ca.SX.sym("u", nc)
+    q, qd, qdd = ca.SX.zeros(m.NQ), ca.SX.zeros(m.NQ), ca.SX.zeros(m.NQ)
+    for k, j in enumerate(idx):
+        q[j], qd[j], qdd[j] = xr[18 + k], xr[18 + nc + k], ur[k]
+    x_next = F(ca.vertcat(xr[:18], q, qd), qdd, ca.DM.zeros(m.NP), dt)
+    keep = list(range(18)) + [18 + j for j in idx] + [18 + m.NQ + j for j in idx]
+    Fr = ca.Function("F_arms", [xr, ur], [x_next[keep]], ["x", "u"], ["x_next"])
+    build_s = time.perf_counter() - t0
+
+    opti = ca.Opti()
+    X = opti.variable(nx, N + 1)
+    U = opti.variable(nc, N)
+    w_som = opti.variable()  # take-off somersault rate, rad/s
+    up = np.array([OVERHEAD[c] for c in CONTROLLED])
+    x0 = ca.vertcat(ca.DM(np.eye(4)[:3].ravel()), 0, w_som, 0, 0, 0, TAKEOFF_VZ, up, np.zeros(nc))
+    opti.subject_to(X[:, 0] == x0)
+    for k in range(N):
+        opti.subject_to(X[:, k + 1] == Fr(X[:, k], U[:, k]))
+    # x[4 r + c] = R[r, c]: somersault from (R02, R22), twist from (R10, R11), tilt from R12
+    somersault = sum(increment(X[:, k], X[:, k + 1], 2, 10) for k in range(N))
+    twist = sum(increment(X[:, k], X[:, k + 1], 4, 5) for k in range(N))
+    opti.subject_to(somersault == 2 * np.pi)
+    opti.subject_to(twist == 2 * np.pi)
+    opti.subject_to(X[6, N] == 0)
+    opti.subject_to(X[18:18 + nc, N] == up)
+    opti.subject_to(X[18 + nc:, N] == 0)
+    for k, c in enumerate(CONTROLLED):
+        opti.subject_to(opti.bounded(BOUNDS[c][0], X[18 + k, :], BOUNDS[c][1]))
+    opti.subject_to(opti.bounded(-500, ca.vec(U), 500))
+    opti.minimize(ca.sumsqr(U) * dt)
+
+    # initial guess: somersault and twist at constant rates, the left arm dipping
+    opti.set_initial(w_som, 2 * np.pi / T)
+    guess = np.zeros((nx, N + 1))
+    for k in range(N + 1):
+        a = 2 * np.pi * k / N
+        Ry = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+        Rz = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+        M = np.eye(4)
+        M[:3, :3] = Ry @ Rz
+        guess[:12, k] = M[:3].ravel()
+        guess[13, k] = guess[14, k] = 2 * np.pi / T
+        guess[18:18 + nc, k] = up
+        guess[18, k] -= np.sin(np.pi * k / N)
+    opti.set_initial(X, guess)
+    ipopt = {"max_iter": args.max_iter, "tol": 1e-8, "print_level": 0 if args.quiet else 5,
+             "hessian_approximation": "exact" if args.exact_hessian else "limited-memory"}
+    opti.solver("ipopt", {"print_time": False}, ipopt)
+
+    print(f"gymnast: {N} intervals of {dt:.4g} s, controls {', '.join(CONTROLLED)}; "
+          f"{opti.nx} variables, {opti.ng} constraints; F built in {build_s:.2f} s "
+          f"({Fr.n_instructions()} SX instructions)")
+    t0 = time.perf_counter()
+    try:
+        sol = opti.solve()
+        value = sol.value
+    except RuntimeError:
+        value = opti.debug.value
+    solve_s = time.perf_counter() - t0
+    stats = opti.stats()
+    print(f"IPOPT: {stats['return_status']} after {stats['iter_count']} iterations in {solve_s:.1f} s")
+
+    Xs, Us, w0 = np.asarray(value(X)), np.asarray(value(U)).reshape(nc, N), float(value(w_som))
+    R = np.stack([Xs[:12, k].reshape(3, 4)[:, :3] for k in range(N + 1)])
+    ang = np.degrees(trunk_angles(R))
+    print(f"take-off: somersault rate {w0:.4f} rad/s")
+    print(f"final: somersault {ang[-1, 0]:.2f} deg, tilt {ang[-1, 1]:.2f} deg, twist {ang[-1, 2]:.2f} deg "
+          f"(largest tilt {np.abs(ang[:, 1]).max():.1f} deg)")
+
+    # the same controls re-integrated with the full F (all 29 joints), 10 rk4 steps per interval
+    sub = 10
+    x = np.concatenate([np.eye(4)[:3].ravel(), [0, w0, 0, 0, 0, TAKEOFF_VZ], np.zeros(2 * m.NQ)])
+    for k, j in enumerate(idx):
+        x[18 + j] = up[k]
+    Rs = [x[:12].reshape(3, 4)[:, :3]]
+    for k in range(N):
+        u = np.zeros(m.NQ)
+        u[idx] = Us[:, k]
+        for _ in range(sub):
+            x = np.asarray(F(x, u, np.zeros(m.NP), dt / sub)).ravel()
+            Rs.append(x[:12].reshape(3, 4)[:, :3])
+    check = np.degrees(trunk_angles(np.stack(Rs)))[-1]
+    print(f"check with {sub} rk4 steps per interval: somersault {check[0]:.2f} deg, tilt {check[1]:.2f} deg, "
+          f"twist {check[2]:.2f} deg")
+
+    if args.motion:
+        write_motion(args.motion, names, idx, up, Us, dt, sub)
+        print(f"wrote {args.motion}; run it through the generated C with\n"
+              f"  spacegen simulate gymnast --motion {args.motion} --twist 0,{w0!r},0,0,0,{TAKEOFF_VZ} "
+              f"--out flight.csv --plot flight.png")
+    return 0 if stats["success"] else 1
+
+
+def write_motion(path, names, idx, q0, Us, dt, sub):
+    """q and qd of every coordinate at `sub` samples per interval, integrated from q0 (at
+    rest) with the controls: qdd is constant in each interval, so the cubic Hermite spline
+    spacegen simulate fits to q and qd is exact."""
+    N = Us.shape[1]
+    h = dt / sub
+    rows = []
+    qk, qdk = np.array(q0, float), np.zeros(len(idx))
+    for k in range(N):
+        for s in range(sub + (k == N - 1)):
+            tau = s * h
+            q = np.zeros(len(names))
+            qd = np.zeros(len(names))
+            q[idx] = qk + tau * qdk + 0.5 * tau * tau * Us[:, k]
+            qd[idx] = qdk + tau * Us[:, k]
+            rows.append([k * dt + tau, *q, *qd])
+        qk, qdk = qk + dt * qdk + 0.5 * dt * dt * Us[:, k], qdk + dt * Us[:, k]
+    header = ["t", *names, *[f"{c}_d" for c in names]]
+    with open(path, "w") as f:
+        f.write(",".join(header) + "\n")
+        for r in rows:
+            f.write(",".join(repr(float(v)) for v in r) + "\n")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

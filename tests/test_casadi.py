@@ -1,0 +1,213 @@
+"""The CasADi target: the saved Functions against the C and the numeric reference,
+loading without spacegen, and the determinism of the serialized files."""
+
+import hashlib
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import generated
+from generator import build, reference
+from generator.emit import casadi as emit_casadi
+from generator.expand import SYM_MASK
+
+ca = pytest.importorskip("casadi")
+
+ROOT = Path(__file__).resolve().parents[1]
+MODELS = ["two_link", "gymnast", "random:3:8:pg"]
+N_STATES = 25
+NAMES = ["trunk_acc", "trunk_system", "composite", "momentum", "com", "body_poses"]
+INPUTS = {
+    "trunk_acc": ["M01", "W01", "q", "qd", "qdd", "p"],
+    "trunk_system": ["M01", "W01", "q", "qd", "qdd", "p"],
+    "composite": ["q", "p"],
+    "momentum": ["M01", "W01", "q", "qd", "p"],
+    "com": ["M01", "W01", "q", "qd", "p"],
+    "body_poses": ["M01", "q", "p"],
+}
+OUTPUTS = {"trunk_acc": ["dW01"], "trunk_system": ["A", "b"], "composite": ["Jstar"],
+           "momentum": ["Gamma"], "com": ["com", "vcom"], "body_poses": ["M0i"]}
+
+
+def rel(a, b):
+    a, b = np.asarray(a, float).ravel(), np.asarray(b, float).ravel()
+    return np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-300)
+
+
+@pytest.fixture(scope="module", params=MODELS)
+def gen(request):
+    return generated(request.param)
+
+
+@pytest.fixture(scope="module")
+def loaded(gen, tmp_path_factory):
+    """The .casadi files of the generated output, written out and loaded back."""
+    d = tmp_path_factory.mktemp("casadi")
+    fns = {}
+    for name, data in gen.files.items():
+        if name.endswith(".casadi"):
+            p = d / name
+            p.write_bytes(data if isinstance(data, bytes) else data.encode("ascii"))
+            fns[name[len(gen.model.name) + 1:-len(".casadi")]] = ca.Function.load(str(p))
+    return fns
+
+
+def test_files_and_names(gen, loaded):
+    name = gen.model.name
+    assert f"{name}_casadi.py" in gen.files
+    for fn in NAMES + ["taylor2_step", "rk4_step", "ode", "ode_rk4"]:
+        assert f"{name}_{fn}.casadi" in gen.files
+        assert loaded[fn].name() == f"{name}_{fn}"
+    for fn in NAMES:
+        f = loaded[fn]
+        assert f.name_in() == INPUTS[fn]
+        assert f.name_out() == OUTPUTS[fn]
+        assert f.is_a("SXFunction")
+    assert loaded["trunk_acc"].name_in() == ["M01", "W01", "q", "qd", "qdd", "p"]
+    assert loaded["trunk_acc"].name_out() == ["dW01"]
+
+
+def _np(x):
+    return np.array(x, dtype=float).ravel()
+
+
+def test_casadi_agrees_with_c_and_reference(gen, loaded):
+    model = gen.model
+    cm = build.load(model, {k: v for k, v in gen.files.items() if k.endswith((".c", ".h"))})
+    rng = np.random.default_rng(11)
+    iu = np.triu_indices(6)
+    worst_c, worst_ref = {}, {}
+    for _ in range(N_STATES):
+        st = reference.random_state(model, rng, p_spread=0.2)
+        p = st.p if model.n_params else np.zeros(0)
+        pc = st.p if model.n_params else None
+        r = reference.evaluate(model, st)
+        M = st.M01.ravel()
+        got = {
+            "trunk_acc": [_np(loaded["trunk_acc"](M, st.W01, st.q, st.qd, st.qdd, p))],
+            "trunk_system": [_np(v) for v in loaded["trunk_system"](M, st.W01, st.q, st.qd, st.qdd, p)],
+            "composite": [_np(loaded["composite"](st.q, p))],
+            "momentum": [_np(loaded["momentum"](M, st.W01, st.q, st.qd, p))],
+            "com": [_np(v) for v in loaded["com"](M, st.W01, st.q, st.qd, p)],
+            "body_poses": [_np(loaded["body_poses"](M, st.q, p))],
+        }
+        c = {
+            "trunk_acc": [cm.trunk_acc(st.M01, st.W01, st.q, st.qd, st.qdd, pc)],
+            "trunk_system": list(cm.trunk_system(st.M01, st.W01, st.q, st.qd, st.qdd, pc)),
+            "composite": [cm.composite(st.q, pc)],
+            "momentum": [cm.momentum(st.M01, st.W01, st.q, st.qd, pc)],
+            "com": list(cm.com(st.M01, st.W01, st.q, st.qd, pc)),
+            "body_poses": [cm.body_poses(st.M01, st.q, pc)],
+        }
+        ref = {
+            "trunk_acc": [r.dW01],
+            "trunk_system": [r.system[iu], r.rhs],
+            "composite": [np.array([r.J_star[rc] for rc in SYM_MASK])],
+            "momentum": [np.concatenate([r.h, r.p_lin])],
+            "com": [r.com, r.com_vel],
+            "body_poses": [np.array(r.M0i)],
+        }
+        for k in NAMES:
+            for a, b, e in zip(got[k], c[k], ref[k]):
+                worst_c[k] = max(worst_c.get(k, 0.0), rel(a, b))
+                worst_ref[k] = max(worst_ref.get(k, 0.0), rel(a, e))
+    assert all(v < 1e-12 for v in worst_c.values()), worst_c
+    assert all(v < 1e-10 for v in worst_ref.values()), worst_ref
+
+
+def test_module_builds_the_saved_functions(gen, loaded):
+    """The module and the .casadi files give the same numbers (the files are its functions)."""
+    mod = emit_casadi.load_module(gen.files[f"{gen.model.name}_casadi.py"])
+    fns = mod.functions()
+    assert set(fns) >= set(loaded)
+    rng = np.random.default_rng(5)
+    st = reference.random_state(gen.model, rng)
+    p = st.p if gen.model.n_params else np.zeros(0)
+    args = (st.M01.ravel(), st.W01, st.q, st.qd, st.qdd, p)
+    assert np.array_equal(_np(fns["trunk_acc"](*args)), _np(loaded["trunk_acc"](*args)))
+
+
+def _isolated_python(code: str, cwd: Path) -> subprocess.CompletedProcess:
+    """``python -I -S`` with only casadi's site-packages on sys.path: no .pth files run,
+    so spacegen's editable install is not importable."""
+    site = str(Path(ca.__file__).resolve().parents[1])
+    prelude = (f"import sys; sys.path.append({site!r}); import importlib.util; "
+               f"assert importlib.util.find_spec('generator') is None, 'spacegen is importable'; "
+               f"assert not any({str(ROOT)!r} in str(p) for p in sys.path), sys.path; ")
+    return subprocess.run([sys.executable, "-I", "-S", "-c", prelude + code], cwd=cwd,
+                          capture_output=True, text=True, timeout=120)
+
+
+def test_loads_without_spacegen(tmp_path):
+    gen = generated("gymnast")
+    name = "gymnast_trunk_acc.casadi"
+    (tmp_path / name).write_text(gen.files[name])
+    rng = np.random.default_rng(3)
+    st = reference.random_state(gen.model, rng)
+    args = ", ".join(repr(list(map(float, np.ravel(a)))) for a in (st.M01, st.W01, st.q, st.qd, st.qdd))
+    code = (f"import casadi; f = casadi.Function.load({name!r}); "
+            f"print(' '.join(repr(float(v)) for v in casadi.DM(f({args}, [])).full().ravel())); "
+            f"print(f.name_in(), f.name_out())")
+    res = _isolated_python(code, tmp_path)
+    assert res.returncode == 0, res.stderr
+    lines = res.stdout.strip().splitlines()
+    got = np.array(lines[0].split(), float)
+    assert rel(got, reference.evaluate(gen.model, st).dW01) < 1e-10
+    assert lines[1] == "['M01', 'W01', 'q', 'qd', 'qdd', 'p'] ['dW01']"
+    # and as the issue writes it, python -I from a folder outside the repository
+    res = subprocess.run([sys.executable, "-I", "-c", f"import casadi; f = casadi.Function.load({name!r}); "
+                          "print(f.name())"], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0 and res.stdout.strip() == "gymnast_trunk_acc", res.stderr
+
+
+def test_module_needs_only_casadi(tmp_path):
+    """The generated module imports and builds its functions without spacegen."""
+    gen = generated("two_link")
+    (tmp_path / "two_link_casadi.py").write_text(gen.files["two_link_casadi.py"])
+    code = ("sys.path.insert(0, '.'); import two_link_casadi as m; fns = m.functions(); "
+            "print(sorted(fns)); print(m.NX, m.NU, m.COORDINATE_NAMES)")
+    res = _isolated_python(code, tmp_path)
+    assert res.returncode == 0, res.stderr
+    names, dims = res.stdout.strip().splitlines()
+    assert eval(names) == sorted(["trunk_acc", "trunk_system", "composite", "momentum", "com", "body_poses",
+                                  "taylor2_step", "rk4_step", "ode", "ode_rk4"]
+                                 + [k for k in gen.functions if k not in NAMES])
+    assert dims == "20 1 ('q1',)"
+
+
+@pytest.mark.parametrize("name", ["two_link"])
+def test_serialization_is_deterministic(name, tmp_path):
+    """Fresh processes, different hash seeds: the checked-in module saves byte-identical
+    .casadi files, equal to the checked-in ones."""
+    golden = ROOT / "generated" / name
+    digests = []
+    for seed in ("0", "4242"):
+        out = tmp_path / seed
+        out.mkdir()
+        env = dict(os.environ, PYTHONHASHSEED=seed)
+        res = subprocess.run([sys.executable, "-c", f"import sys; sys.path.insert(0, {str(golden)!r}); "
+                              f"import {name}_casadi as m; m.save({str(out)!r})"],
+                             env=env, capture_output=True, text=True, timeout=120)
+        assert res.returncode == 0, res.stderr
+        digests.append({p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(out.iterdir())})
+    assert digests[0] == digests[1]
+    checked_in = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(golden.glob("*.casadi"))}
+    assert digests[0] == checked_in
+
+
+def test_printer():
+    import sympy as sp
+    x, y = sp.symbols("x y")
+    pr = emit_casadi.CasadiPrinter()
+    assert pr.doprint(x ** 2) == "x*x"
+    assert pr.doprint(sp.sqrt(x)) == "ca.sqrt(x)"
+    assert pr.doprint(1 / x) == "1.0/x"
+    assert pr.doprint(sp.sin(x) * sp.cos(y)) in ("ca.sin(x)*ca.cos(y)", "ca.cos(y)*ca.sin(x)")
+    env = {"ca": ca, "x": ca.SX.sym("x"), "y": ca.SX.sym("y")}
+    for e in [x / 3 - 2 * y, x ** -2 + sp.Rational(1, 3) * y, -x * y / 7, sp.sqrt(x * x + 1) * sp.sin(y)]:
+        f = ca.Function("f", [env["x"], env["y"]], [eval(pr.doprint(e), env)])
+        assert abs(float(f(0.7, -1.3)) - float(e.subs({x: 0.7, y: -1.3}))) < 1e-15

@@ -1,0 +1,298 @@
+"""``spacegen simulate``: motion files, splines, the output CSV, the plot, the errors."""
+
+import csv
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import generated
+from generator import integrators as I
+from generator import simulate as S
+from generator.cli import main
+from generator.model import load_model
+
+ROOT = Path(__file__).resolve().parents[1]
+EXPECTED_COLUMNS = (["t", "M00", "M01", "M02", "M03", "M10", "M11", "M12", "M13", "M20", "M21", "M22", "M23",
+                     "wx", "wy", "wz", "vx", "vy", "vz", "comx", "comy", "comz", "hx", "hy", "hz"])
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    """A build cache of this module's own, so the first-use generation is exercised."""
+    return tmp_path_factory.mktemp("cache")
+
+
+@pytest.fixture(autouse=True)
+def _cache_env(cache, monkeypatch):
+    monkeypatch.setenv("SPACEGEN_CACHE", str(cache))
+
+
+def q_of_t(t):
+    return 0.8 * np.sin(4 * t) + 0.3 * t
+
+
+def write_motion(path, t, cols: dict, header=None):
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        names = header or ["t", *cols]
+        w.writerow(names)
+        for k in range(len(t)):
+            w.writerow([repr(float(t[k]))] + [repr(float(cols[c][k])) for c in names[1:]])
+
+
+def run_cli(args, cwd):
+    env = dict(os.environ)
+    return subprocess.run([sys.executable, "-m", "generator.cli", *args], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_cli_end_to_end(tmp_path, cache):
+    t = np.linspace(0.0, 1.0, 101)
+    write_motion(tmp_path / "m.csv", t, {"q1": q_of_t(t)})
+    res = run_cli(["simulate", "two_link", "--motion", "m.csv", "--twist", "0,0,2,0.1,0,1",
+                   "--out", "traj.csv", "--plot", "fig.png"], tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert "Traceback" not in res.stderr
+    assert "rk4" in res.stdout and "100 steps of 0.01 s" in res.stdout
+    with open(tmp_path / "traj.csv") as f:
+        rows = list(csv.reader(f))
+    assert rows[0] == EXPECTED_COLUMNS
+    data = np.array(rows[1:], float)
+    assert data.shape == (101, 25)
+    assert np.allclose(np.diff(data[:, 0]), 0.01, rtol=0, atol=1e-12)
+    assert np.allclose(data[0, 1:13], np.eye(4)[:3].ravel()) and np.allclose(data[0, 13:19], [0, 0, 2, 0.1, 0, 1])
+    assert (tmp_path / "fig.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+    # against an independent path: exact analytic limb samples straight into the C loop
+    gen = generated("two_link")
+    _, ci = I.load(gen.model, gen.files)
+
+    def exact(ts, side):
+        return np.stack([q_of_t(ts), 3.2 * np.cos(4 * ts) + 0.3, -12.8 * np.sin(4 * ts)], axis=1)[:, :, None]
+    ref, _, _ = ci.simulate("rk4", np.eye(4), [0, 0, 2, 0.1, 0, 1], I.step_samples(exact, 100, 0.01), 0.01)
+    assert np.abs(data[:, 1:] - ref).max() < 1e-4  # the spline of q vs exact derivatives
+
+    # a second run reuses the cached C (no generation message), unless someone edited the
+    # generator in between (the cache key hashes its sources)
+    key = S._generator_digest()
+    res2 = run_cli(["simulate", "two_link", "--motion", "m.csv", "--method", "taylor2", "--out", "t2.csv"], tmp_path)
+    assert res2.returncode == 0, res2.stderr
+    if key == S._generator_digest():
+        assert "generating" not in res2.stderr
+    d2 = np.loadtxt(tmp_path / "t2.csv", delimiter=",", skiprows=1)
+    assert d2.shape == (101, 25)
+
+
+def test_derivative_columns_are_used_exactly(tmp_path):
+    model = load_model("two_link")
+    t = np.linspace(0.0, 0.5, 11)
+    q, qd, qdd = np.sin(3 * t), 3 * np.cos(3 * t), -9 * np.sin(3 * t)
+    write_motion(tmp_path / "m.csv", t, {"q1": q, "q1_d": qd, "q1_dd": qdd})
+    m = S.read_motion(tmp_path / "m.csv", model)
+    assert m.given == {"q1": "q,qd,qdd"}
+    got = m(t)
+    assert np.abs(got[:, 0, 0] - q).max() < 1e-14
+    assert np.abs(got[:, 1, 0] - qd).max() < 1e-12
+    assert np.abs(got[:, 2, 0] - qdd).max() < 1e-10
+    mid = 0.5 * (t[1:] + t[:-1])
+    assert np.abs(m(mid)[:, 2, 0] + 9 * np.sin(3 * mid)).max() < 1e-3  # quintic Hermite in between
+    write_motion(tmp_path / "m2.csv", t, {"q1": q, "q1_d": qd})
+    assert S.read_motion(tmp_path / "m2.csv", model).given == {"q1": "q,qd"}
+
+
+def test_spline_of_q_only():
+    model = load_model("two_link")
+    t = np.linspace(0.0, 1.0, 101)
+    m = S.motion_from_arrays(model, t, np.sin(3 * t)[:, None])
+    tt = np.linspace(0.05, 0.95, 333)
+    got = m(tt)
+    assert np.abs(got[:, 0, 0] - np.sin(3 * tt)).max() < 1e-10
+    assert np.abs(got[:, 1, 0] - 3 * np.cos(3 * tt)).max() < 1e-7
+    assert np.abs(got[:, 2, 0] + 9 * np.sin(3 * tt)).max() < 1e-5
+    # smoothing: noise of 1e-3 is filtered out of qdd
+    rng = np.random.default_rng(0)
+    noisy = np.sin(3 * t) + 1e-3 * rng.normal(size=t.size)
+    rough = S.motion_from_arrays(model, t, noisy[:, None])(tt)[:, 2, 0]
+    smooth = S.motion_from_arrays(model, t, noisy[:, None], smooth=1e-3)(tt)[:, 2, 0]
+    assert np.abs(smooth + 9 * np.sin(3 * tt)).max() < 0.2 * np.abs(rough + 9 * np.sin(3 * tt)).max()
+
+
+def test_simulate_api_matches_the_c_loop():
+    gen = generated("two_link")
+    model = gen.model
+    t = np.linspace(0.0, 0.4, 41)
+    m = S.motion_from_arrays(model, t, q_of_t(t)[:, None])
+    M0 = np.eye(4)
+    M0[:3, 3] = [1, 2, 3]
+    traj = S.simulate(model, m, dt=0.004, method="rk4", M01=M0, W01=[0.1, 0.2, 0.3, 0, 0, 1], files=gen.files)
+    assert traj.rows.shape == (101, 25)
+    _, ci = I.load(model, gen.files)
+    rows, _, _ = ci.simulate("rk4", M0, [0.1, 0.2, 0.3, 0, 0, 1], I.step_samples(m, 100, 0.004), 0.004)
+    assert np.array_equal(traj.rows[:, 1:], rows)
+    assert np.allclose(traj.M01[0], M0)
+
+
+def test_trunk_angles():
+    from scipy.spatial.transform import Rotation
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        som, tilt, twist = rng.uniform(-3, 3), rng.uniform(-1.4, 1.4), rng.uniform(-3, 3)
+        R = Rotation.from_euler("YXZ", [som, tilt, twist]).as_matrix()  # intrinsic y, x', z''
+        M = np.eye(4)
+        M[:3, :3] = R
+        assert np.allclose(S.trunk_angles(M[None])[0], [som, tilt, twist])
+    # unwrapped: a steady twist of three turns
+    a = np.linspace(0, 6 * np.pi, 200)
+    Ms = np.zeros((200, 4, 4))
+    Ms[:, :3, :3] = Rotation.from_euler("z", a[:, None]).as_matrix()
+    assert np.allclose(S.trunk_angles(Ms)[:, 2], a)
+
+
+GOOD = {"t": np.linspace(0, 0.1, 11), "q1": np.linspace(0, 0.2, 11)}
+
+
+def _err(capsys, args):
+    rc = main(args)
+    cap = capsys.readouterr()
+    assert rc == 2, (rc, cap.out, cap.err)
+    assert "Traceback" not in cap.err
+    assert cap.err.startswith("spacegen: error: ")
+    return cap.err
+
+
+@pytest.mark.parametrize("case, header, rows, expect", [
+    ("missing", ["t"], None, r"missing columns for the joint coordinates q1"),
+    ("unknown", ["t", "q1", "q2"], None, r"unknown column 'q2'"),
+    ("unknown_d", ["t", "q1", "qq1_d"], None, r"unknown column 'qq1_d' \(did you mean q1_d\?\)"),
+    ("no_t", ["time", "q1"], None, r"no time column 't'"),
+    ("dd_only", ["t", "q1", "q1_dd"], None, r"column q1_dd needs q1_d"),
+])
+def test_motion_header_errors(tmp_path, capsys, case, header, rows, expect):
+    import re
+    path = tmp_path / f"{case}.csv"
+    cols = {h: np.linspace(0, 1, 11) for h in header}
+    cols["t"] = GOOD["t"]
+    cols.setdefault("time", GOOD["t"])
+    write_motion(path, GOOD["t"], cols, header=header)
+    err = _err(capsys, ["simulate", "two_link", "--motion", str(path), "--out", str(tmp_path / "o.csv")])
+    assert str(path) in err and re.search(expect, err), err
+    assert not (tmp_path / "o.csv").exists()
+
+
+def _lines(tmp_path, name, lines):
+    p = tmp_path / name
+    p.write_text("\n".join(lines) + "\n")
+    return p
+
+
+@pytest.mark.parametrize("case, lines, expect", [
+    ("not_increasing", ["t,q1", "0,0", "0.01,0", "0.02,0", "0.02,0", "0.04,0", "0.05,0", "0.06,0"],
+     "line 5, column t: time does not increase"),
+    ("nan", ["t,q1", "0,0", "0.01,0", "0.02,nan", "0.03,0", "0.04,0", "0.05,0"],
+     "line 4, column q1: nan is not finite"),
+    ("text", ["t,q1", "0,0", "0.01,zero", "0.02,0", "0.03,0", "0.04,0", "0.05,0"],
+     "line 3, column q1: 'zero' is not a number"),
+    ("few", ["t,q1", "0,0", "0.01,0", "0.02,0"], "3 samples, at least 6 are needed"),
+    ("ragged", ["t,q1", "0,0", "0.01"], "line 3: 1 fields, expected 2"),
+    ("empty", ["# nothing"], "empty file"),
+])
+def test_motion_value_errors(tmp_path, capsys, case, lines, expect):
+    path = _lines(tmp_path, f"{case}.csv", lines)
+    err = _err(capsys, ["simulate", "two_link", "--motion", str(path), "--out", str(tmp_path / "o.csv")])
+    assert f"{path}: " in err and expect in err, err
+
+
+def test_argument_errors(tmp_path, capsys):
+    t = np.linspace(0, 0.1, 11)
+    path = tmp_path / "m.csv"
+    write_motion(path, t, {"q1": t})
+    out = str(tmp_path / "o.csv")
+    base = ["simulate", "two_link", "--motion", str(path), "--out", out]
+    assert "--pose: expected 16" in _err(capsys, base + ["--pose", "1,0,0"])
+    assert "--pose: the rotation block is not a rotation" in _err(
+        capsys, base + ["--pose", "2,0,0,0,0,1,0,0,0,0,1,0,0,0,0,1"])
+    assert "--pose: the bottom row" in _err(capsys, base + ["--pose", "1,0,0,0,0,1,0,0,0,0,1,0,0,0,1,1"])
+    assert "--twist: expected 6" in _err(capsys, base + ["--twist", "1,2"])
+    assert "--twist: 'a,b,c,d,e,f' is not a list of numbers" in _err(capsys, base + ["--twist", "a,b,c,d,e,f"])
+    assert "longer than the motion" in _err(capsys, base + ["--dt", "1"])
+    assert "--dt must be a positive" in _err(capsys, base + ["--dt", "0"])
+    assert "no such file" in _err(capsys, ["simulate", "two_link", "--motion", str(tmp_path / "nope.csv"),
+                                           "--out", out])
+    assert "gymnast" in _err(capsys, ["simulate", "--motion", str(path), "--out", out])  # default model
+    assert not Path(out).exists()
+
+
+def test_pose_option_is_the_initial_pose(tmp_path, capsys):
+    from scipy.spatial.transform import Rotation
+    t = np.linspace(0, 0.1, 11)
+    write_motion(tmp_path / "m.csv", t, {"q1": 0 * t})
+    M = np.eye(4)
+    M[:3, :3] = Rotation.from_rotvec([0.3, -0.2, 0.9]).as_matrix()
+    M[:3, 3] = [1, 2, 3]
+    pose = ",".join(repr(float(v)) for v in M.ravel())
+    rc = main(["simulate", "two_link", "--motion", str(tmp_path / "m.csv"), "--dt", "0.005", f"--pose={pose}",
+               "--out", str(tmp_path / "o.csv")])
+    assert rc == 0, capsys.readouterr().err
+    d = np.loadtxt(tmp_path / "o.csv", delimiter=",", skiprows=1)
+    assert d.shape == (21, 25)
+    assert np.abs(d[0, 1:13] - M[:3].ravel()).max() < 1e-15
+    # no twist, joints at rest: the body falls without turning
+    assert np.abs(d[:, 1:13][:, [0, 1, 2, 4, 5, 6, 8, 9, 10]] - M[:3, :3].ravel()).max() < 1e-12
+    assert np.allclose(d[:, 21] - d[0, 21], -0.5 * 9.81 * d[:, 0] ** 2, atol=1e-12)
+
+
+def test_jumping_qdd_matches_F(tmp_path):
+    """q and qd of a piecewise constant qdd (the optimal-control controls) as a motion file:
+    the cubic Hermite spline is exact, each step takes qdd from the right at its start and
+    from the left at its end, so the simulation equals stepping F = ode_rk4."""
+    gen = generated("two_link")
+    model = gen.model
+    _, ci = I.load(model, gen.files)
+    rng = np.random.default_rng(8)
+    u = rng.uniform(-40, 40, 6)
+    h, sub = 0.01, 5
+    x = np.concatenate([np.eye(4)[:3].ravel(), [0.2, 0.5, 3.0, 0.1, 0.0, 2.0], [0.3], [-1.0]])
+    ts, qs, qds, xs = [0.0], [x[18]], [x[19]], [x]
+    for k, uk in enumerate(u):
+        for s in range(sub):
+            x = ci.ode_rk4(x, [uk], h)
+            xs.append(x)
+            ts.append((k * sub + s + 1) * h)
+            qs.append(x[18])
+            qds.append(x[19])
+    write_motion(tmp_path / "m.csv", np.array(ts), {"q1": np.array(qs), "q1_d": np.array(qds)})
+    motion = S.read_motion(tmp_path / "m.csv", model)
+    at = 0.05 * np.arange(1, 6)
+    right, left = motion(at, "right")[:, 2, 0], motion(at, "left")[:, 2, 0]
+    assert np.allclose(left, u[:5], atol=1e-6) and np.allclose(right, u[1:], atol=1e-6)
+    traj = S.simulate(model, motion, method="rk4", W01=xs[0][12:18], files=gen.files)
+    assert traj.dt == h and len(traj.t) == len(xs)
+    ref = np.array(xs)
+    assert np.abs(traj.rows[:, 1:13] - ref[:, :12]).max() < 1e-9
+    assert np.abs(traj.rows[:, 13:19] - ref[:, 12:18]).max() < 1e-8
+
+
+def test_example_round_trip(tmp_path):
+    """The optimal-control example (a few iterations on a coarse grid) runs, and its motion
+    file re-simulated through the C gives the angles it checked with F."""
+    import re
+    res = subprocess.run([sys.executable, str(ROOT / "examples" / "twisting_somersault.py"), "--quiet",
+                          "--intervals", "6", "--max-iter", "3", "--motion", "m.csv"],
+                         cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert "Traceback" not in res.stderr, res.stderr
+    out = res.stdout
+    assert re.search(r"IPOPT: \w+ after \d+ iterations in [\d.]+ s", out), out
+    assert re.search(r"final: somersault [-\d.]+ deg, tilt [-\d.]+ deg, twist [-\d.]+ deg", out), out
+    check = [float(v) for v in re.search(r"check with 10 rk4 steps per interval: somersault ([-\d.]+) deg, "
+                                         r"tilt ([-\d.]+) deg, twist ([-\d.]+) deg", out).groups()]
+    twist = re.search(r"--twist (\S+)", out).group(1)
+    gen = generated("gymnast")
+    motion = S.read_motion(tmp_path / "m.csv", gen.model)
+    traj = S.simulate(gen.model, motion, W01=S.parse_twist(twist), files=gen.files)
+    assert len(traj.t) == 61
+    final = np.degrees(S.trunk_angles(traj.M01)[-1])
+    assert np.abs(final - check).max() < 0.011, (final, check)
