@@ -53,7 +53,7 @@ def time_generation(model, repeats: int):
     times, gen = [], None
     for _ in range(repeats):
         t0 = time.perf_counter()
-        gen = generate(model)
+        gen = generate(model, casadi=False)
         times.append(time.perf_counter() - t0)
     return statistics.median(times), gen
 
@@ -91,7 +91,7 @@ def main() -> int:
     t_gym, g = time_generation(gym, reps)
     lines.append("### Gymnast (14 bodies, 29 coordinates)")
     lines.append("")
-    lines.append(f"Generation of all functions (C): **{t_gym:.1f} s** (target < 10 s); "
+    lines.append(f"Generation of all C functions (`generate(model, casadi=False)`): **{t_gym:.1f} s** (target < 10 s); "
                  + ", ".join(f"{k} {v:.1f} s" for k, v in g.timings.items() if k != "total") + " in the last run.")
     lines.append("")
     lines.append("Operation count of `gymnast_trunk_acc` after each simplification stage "
@@ -114,7 +114,7 @@ def main() -> int:
         lines.append(f"| `gymnast_{name}` | {ops.flops} | {ops.trig} |")
     lines.append("")
     ns_gym = ns_per_call(g, 20000 if args.quick else 200000, 11)
-    two = generate(load_model("two_link"))
+    two = generate(load_model("two_link"), casadi=False)
     ns_two = ns_per_call(two, 200000 if args.quick else 2000000, 11)
     lines.append(f"Compiled `trunk_acc` (gcc -O2), median of 11 repeats: gymnast **{ns_gym:.0f} ns** per call "
                  f"({g.ops['trunk_acc'].flops / ns_gym:.2f} flop/ns); two_link {ns_two:.0f} ns.")

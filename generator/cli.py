@@ -173,6 +173,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_simulate)
     sub.add_parser("analyze", help="kinematic analysis of measured poses (see 'spacegen analyze -h')",
                    add_help=False)
+    from .interop.commands import register
+    register(sub)
     return ap
 
 

@@ -226,12 +226,12 @@ def expand(model: Model, *, fold_constants: bool = True) -> Expansion:
 
     # ---- the trunk system, solved through the centre of mass -------------------------
     g0 = sym(chain.gravity(model, value))
-    g1 = [prog.let(e, "g") for e in M01[:3, :3].T @ g0]
+    g1 = list(M01[:3, :3].T @ g0)
     Hg = A.gravity_matrix(g1)
     Phi_star = let_action(prog, skew_action(Hg @ J_star) - Phi_bias, "rhs")
     rhs = A.action_vector(Phi_star)
     system = _system_entries(J_star)
-    dW01 = _solve_through_com(prog, J_star, rhs)
+    dW01 = _solve_through_com(prog, J_star, A.action_vector(Phi_bias), g1)
 
     # ---- momentum, centre of mass, poses --------------------------------------------
     gamma0 = A.action_vector_to_frame(M01, A.action_vector(Gamma1))
@@ -320,24 +320,24 @@ _PLANES = {(1, 0, 0): (1, 2), (0, 1, 0): (2, 0), (0, 0, 1): (0, 1)}
 
 
 def _rotate_tensor(prog: Program, n: _Node, J: np.ndarray) -> np.ndarray:
-    """``Xj J Xj^T`` for the node's joint; about a principal axis, with double angles:
-    in the rotated plane (i, j), ``E_ii' = A + B c2 - E_ij s2``, ``E_jj' = A - B c2 + E_ij s2``,
-    ``E_ij' = B s2 + E_ij c2`` with ``A, B = (E_ii +- E_jj)/2``, ``c2, s2 = cos 2q, sin 2q``."""
+    """``Xj J Xj^T`` for the node's joint.  About a principal axis, only the plane
+    (i, j) of the rotation changes; with ``D = E_ii - E_jj``,
+    ``d = s^2 D + 2 s c E_ij``: ``E_ii' = E_ii - d``, ``E_jj' = E_jj + d`` (the trace
+    is kept) and ``E_ij' = s c D + (1 - 2 s^2) E_ij``."""
     joint = n.joint
     axis = tuple(float(v) if not isinstance(v, str) else v for v in joint.axis)
     if joint.type != "revolute" or axis not in _PLANES:
         return A.tensor_to_frame(n.Xj, J)
     i, j = _PLANES[axis]
     c, s = n.Xj[i, i], n.Xj[j, i]
-    c2 = prog.let(c * c - s * s, "c2")
-    s2 = prog.let(2 * s * c, "s2")
+    ss = prog.let(s * s, "ss")
+    sc = prog.let(s * c, "sc")
     out = J.copy()
-    a = prog.let((J[i, i] + J[j, j]) / 2, "Ja")
-    b = prog.let((J[i, i] - J[j, j]) / 2, "Jb")
-    u = prog.let(b * c2 - J[i, j] * s2, "Ju")
-    out[i, i] = a + u
-    out[j, j] = a - u
-    out[i, j] = out[j, i] = b * s2 + J[i, j] * c2
+    delta = prog.let(J[i, i] - J[j, j], "Jd")
+    d = prog.let(ss * delta + prog.let(2 * sc, "s2") * J[i, j], "Jdd")
+    out[i, i] = J[i, i] - d
+    out[j, j] = J[j, j] + d
+    out[i, j] = out[j, i] = sc * delta + prog.let(1 - 2 * ss, "c2") * J[i, j]
     for k in range(4):
         if k in (i, j):
             continue
@@ -379,8 +379,13 @@ def _system_entries(J_star: np.ndarray) -> list:
     return [full[r, c] for r in range(6) for c in range(r, 6)]
 
 
-def _solve_through_com(prog: Program, J_star: np.ndarray, rhs) -> list:
-    """(w', a) from skew(W' J*) = Phi*: ``I_G w' = tau* - c x f*``, ``a = f*/m - w' x c``."""
+def _solve_through_com(prog: Program, J_star: np.ndarray, bias, g1) -> list:
+    """(w', a) from ``skew(W' J*) = skew(H_g J*) - Phi_bias`` through the centre of mass c.
+
+    With the bias action (tau_b, f_b) the right-hand side is (m c x g - tau_b,
+    m g - f_b); gravity has no moment about c, so ``I_G w' = c x f_b - tau_b``,
+    then ``a = g - f_b/m - w' x c``.
+    """
     m = J_star[3, 3]
     inv_m = prog.let(1 / m, "invm")
     mc = J_star[:3, 3]
@@ -390,14 +395,14 @@ def _solve_through_com(prog: Program, J_star: np.ndarray, rhs) -> list:
     for r in range(3):
         for s in range(r):
             EG[r][s] = EG[s][r]
-    tr = prog.let(EG[0][0] + EG[1][1] + EG[2][2], "tr")
-    IG = [[(tr if r == s else 0) - EG[r][s] for s in range(3)] for r in range(3)]
-    tau, f = list(rhs[:3]), list(rhs[3:])
-    cxf = np.cross(np.array(c, dtype=object), np.array(f, dtype=object))
-    t = [prog.let(tau[r] - cxf[r], "tG") for r in range(3)]
+    IG = [[EG[(r + 1) % 3][(r + 1) % 3] + EG[(r + 2) % 3][(r + 2) % 3] if r == s else -EG[r][s]
+           for s in range(3)] for r in range(3)]
+    tau_b, f_b = list(bias[:3]), list(bias[3:])
+    cxf = np.cross(np.array(c, dtype=object), np.array(f_b, dtype=object))
+    t = [prog.let(cxf[r] - tau_b[r], "tG") for r in range(3)]
     w = _ldlt_solve3(prog, IG, t)
     wxc = np.cross(np.array(w, dtype=object), np.array(c, dtype=object))
-    a = [prog.let(f[r] * inv_m - wxc[r], "a") for r in range(3)]
+    a = [prog.let(g1[r] - f_b[r] * inv_m - wxc[r], "a") for r in range(3)]
     return list(w) + a
 
 

@@ -89,7 +89,7 @@ extern "C" {
  *   qdd[29]: joint accelerations
  *   p[0]: parameters
  *   dW01[6] (out): trunk acceleration W01' (dwx dwy dwz ax ay az), trunk frame
- * Cost: 3099 flops: 1362 add/sub, 1734 mul, 3 div, 0 sqrt; 58 sin/cos.
+ * Cost: 2991 flops: 1322 add/sub, 1666 mul, 3 div, 0 sqrt; 58 sin/cos.
  */
 void gymnast_trunk_acc(const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict qdd, const double *restrict p, double *restrict dW01);
 
@@ -103,7 +103,7 @@ void gymnast_trunk_acc(const double *restrict M01, const double *restrict W01, c
  *   p[0]: parameters
  *   A[21] (out): upper triangle, row-major, of the symmetric 6x6 matrix
  *   b[6] (out): right-hand side (tau*, f*)
- * Cost: 3025 flops: 1332 add/sub, 1693 mul, 0 div, 0 sqrt; 58 sin/cos.
+ * Cost: 2934 flops: 1300 add/sub, 1634 mul, 0 div, 0 sqrt; 58 sin/cos.
  */
 void gymnast_trunk_system(const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict qdd, const double *restrict p, double *restrict A, double *restrict b);
 
@@ -112,7 +112,7 @@ void gymnast_trunk_system(const double *restrict M01, const double *restrict W01
  *   q[29]: joint coordinates, rad or m
  *   p[0]: parameters
  *   Jstar[10] (out): J* upper triangle: J00 J01 J02 J03 J11 J12 J13 J22 J23 J33
- * Cost: 874 flops: 385 add/sub, 489 mul, 0 div, 0 sqrt; 58 sin/cos.
+ * Cost: 783 flops: 353 add/sub, 430 mul, 0 div, 0 sqrt; 58 sin/cos.
  */
 void gymnast_composite(const double *restrict q, const double *restrict p, double *restrict Jstar);
 

@@ -49,7 +49,7 @@ extern "C" {
  *   qdd[1]: joint accelerations
  *   p[0]: parameters
  *   dW01[6] (out): trunk acceleration W01' (dwx dwy dwz ax ay az), trunk frame
- * Cost: 183 flops: 77 add/sub, 103 mul, 3 div, 0 sqrt; 2 sin/cos.
+ * Cost: 167 flops: 70 add/sub, 94 mul, 3 div, 0 sqrt; 2 sin/cos.
  */
 void two_link_trunk_acc(const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict qdd, const double *restrict p, double *restrict dW01);
 
@@ -63,7 +63,7 @@ void two_link_trunk_acc(const double *restrict M01, const double *restrict W01, 
  *   p[0]: parameters
  *   A[21] (out): upper triangle, row-major, of the symmetric 6x6 matrix
  *   b[6] (out): right-hand side (tau*, f*)
- * Cost: 141 flops: 61 add/sub, 80 mul, 0 div, 0 sqrt; 2 sin/cos.
+ * Cost: 137 flops: 60 add/sub, 77 mul, 0 div, 0 sqrt; 2 sin/cos.
  */
 void two_link_trunk_system(const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict qdd, const double *restrict p, double *restrict A, double *restrict b);
 
@@ -72,7 +72,7 @@ void two_link_trunk_system(const double *restrict M01, const double *restrict W0
  *   q[1]: joint coordinates, rad or m
  *   p[0]: parameters
  *   Jstar[10] (out): J* upper triangle: J00 J01 J02 J03 J11 J12 J13 J22 J23 J33
- * Cost: 12 flops: 4 add/sub, 8 mul, 0 div, 0 sqrt; 2 sin/cos.
+ * Cost: 9 flops: 3 add/sub, 6 mul, 0 div, 0 sqrt; 2 sin/cos.
  */
 void two_link_composite(const double *restrict q, const double *restrict p, double *restrict Jstar);
 

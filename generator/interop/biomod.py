@@ -1,0 +1,627 @@
+"""bioMod (biorbd, bioptim) import and export, and biorbd's root coordinates.
+
+The bioMod text format is read by our own parser (:func:`parse_biomod`):
+segments with ``parent``, ``RT`` (as a matrix, or as Euler angles, a sequence
+and a translation), ``translations`` and ``rotations``, ``mass``, ``com`` and
+``inertia``; numbers may be arithmetic with ``pi`` and ``$variables``.
+Everything else (markers, meshes, ranges, contacts, muscles...) is skipped
+and listed in the warnings; an unknown keyword is an error.
+
+Import: the root segment's six degrees of freedom (translations x, y, z and
+rotations about x, y, z, in any order) are the free flight of our trunk;
+every other segment's translations then rotations are its joint axes, applied
+in order at its RT origin.  Massless (virtual) segments are merged as
+:func:`generator.interop.tree.fold_massless` describes.
+
+Export: the trunk is a root segment ``translations xyz``, ``rotations xyz``;
+each body is a segment with RT = its placement; joint axes that one segment
+cannot hold (a general axis, a negative one, a translation after a rotation,
+an axis used twice) get massless virtual segments around them.  The joint
+names ride along in ``// spacegen: joints ...`` comment lines, which our
+importer reads back.  biorbd's generalized coordinates are then the six root
+coordinates, followed by our joint coordinates in model order.
+
+Root coordinates (:func:`root_state`, :func:`trunk_acc_from_root`): biorbd's
+root q is the trunk origin position ``p`` in frame 0 and the Euler angles
+``(a, b, c)`` of ``R01 = Rx(a) Ry(b) Rz(c)``; its qdot and qddot are their time
+derivatives.  See docs/interop.md for the derivation.
+"""
+
+from __future__ import annotations
+
+import ast
+import math
+import operator
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .. import algebra as A
+from .. import chain
+from ..errors import ModelError
+from ..model import DEFAULT_GRAVITY, Model
+from .tree import ImportResult, JointSpec, Node, build, fold_massless
+
+LETTERS = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
+
+# Segment keywords that we read past, with their number of values (None: one
+# token; "dofs": two per degree of freedom).
+SKIPPED_SEGMENT_KEYS = {
+    "ranges": "dofs", "rangesq": "dofs", "rangesqdot": "dofs", "rangesqddot": "dofs",
+    "mesh": 3, "meshfile": None, "meshcolor": 3, "meshscale": 3, "meshrt": "rt", "patch": 3,
+    "externalforceindex": 1,
+}
+SKIPPED_SEGMENT_WHAT = {
+    "ranges": "ranges", "rangesq": "ranges", "rangesqdot": "ranges", "rangesqddot": "ranges",
+    "mesh": "meshes", "meshfile": "meshes", "meshcolor": "meshes", "meshscale": "meshes",
+    "meshrt": "meshes", "patch": "meshes", "externalforceindex": "external force indices",
+}
+
+
+# ----------------------------------------------------------------------------- parser
+
+@dataclass
+class Segment:
+    name: str
+    line: int
+    parent: str | None = None
+    rt: np.ndarray = field(default_factory=lambda: np.eye(4))
+    translations: str = ""
+    rotations: str = ""
+    mass: float = 0.0
+    com: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    inertia: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+    joint_names: list[str] | None = None
+    skipped: set[str] = field(default_factory=set)
+
+    @property
+    def ndof(self) -> int:
+        return len(self.translations) + len(self.rotations)
+
+
+@dataclass
+class BioMod:
+    """A parsed bioMod file."""
+
+    version: int | None
+    gravity: tuple[float, float, float] | None
+    segments: list[Segment]
+    name: str | None
+    warnings: list[str]
+
+
+class _Tokens:
+    def __init__(self, text: str, source: str):
+        self.source = source
+        self.items: list[tuple[str, int]] = []
+        self.directives: list[tuple[int, str]] = []
+        self.pos = 0
+        self.variables: dict[str, float] = {}
+        text = re.sub(r"/\*.*?\*/", lambda m: "\n" * m.group(0).count("\n"), text, flags=re.S)
+        for lineno, line in enumerate(text.splitlines(), 1):
+            m = re.match(r"\s*//\s*spacegen:\s*(.*)$", line)
+            if m:
+                self.items.append(("\0spacegen", lineno))
+                self.items.append((m.group(1).strip(), lineno))
+                continue
+            line = line.split("//", 1)[0]
+            self.items += [(t, lineno) for t in line.split()]
+
+    def error(self, line: int, msg: str) -> ModelError:
+        return ModelError(f"{self.source}: line {line}: {msg}")
+
+    def more(self) -> bool:
+        return self.pos < len(self.items)
+
+    def next(self, what: str) -> tuple[str, int]:
+        if not self.more():
+            last = self.items[-1][1] if self.items else 1
+            raise self.error(last, f"the file ends where {what} was expected")
+        tok = self.items[self.pos]
+        self.pos += 1
+        return tok
+
+    def number(self, what: str) -> float:
+        tok, line = self.next(what)
+        return self.evaluate(tok, line, what)
+
+    def numbers(self, n: int, what: str) -> list[float]:
+        return [self.number(what) for _ in range(n)]
+
+    def evaluate(self, tok: str, line: int, what: str) -> float:
+        expr = re.sub(r"\$(\w+)", lambda m: self._var(m.group(1), line), tok)
+        try:
+            value = _arith(ast.parse(expr, mode="eval").body)
+        except (SyntaxError, ValueError, TypeError, ZeroDivisionError, OverflowError):
+            raise self.error(line, f"{what}: {tok!r} is not a number") from None
+        if not math.isfinite(value):
+            raise self.error(line, f"{what}: {tok!r} is not finite")
+        return value
+
+    def _var(self, name: str, line: int) -> str:
+        if name not in self.variables:
+            raise self.error(line, f"undefined variable ${name}")
+        return repr(self.variables[name])
+
+
+_OPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv,
+        ast.Pow: operator.pow}
+
+
+def _arith(node) -> float:
+    """The value of an arithmetic expression: numbers, pi, + - * / ^ and parentheses."""
+    if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)) and not isinstance(node.value, bool):
+        return float(node.value)
+    if isinstance(node, ast.Name) and node.id.lower() == "pi":
+        return math.pi
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.UAdd, ast.USub)):
+        v = _arith(node.operand)
+        return -v if isinstance(node.op, ast.USub) else v
+    if isinstance(node, ast.BinOp) and type(node.op) in _OPS:
+        return float(_OPS[type(node.op)](_arith(node.left), _arith(node.right)))
+    raise ValueError("not arithmetic")
+
+
+def _rt(tk: _Tokens, in_matrix: bool, line: int, what: str) -> np.ndarray:
+    if in_matrix:
+        M = np.array(tk.numbers(16, f"{what} (16 numbers)"), float).reshape(4, 4)
+        R = M[:3, :3]
+        if not (np.allclose(M[3], [0, 0, 0, 1], atol=1e-9) and np.allclose(R.T @ R, np.eye(3), atol=1e-6)
+                and np.linalg.det(R) > 0):
+            raise tk.error(line, f"{what}: not a rotation and translation matrix: {M.tolist()}")
+        return M
+    angles = tk.numbers(3, f"{what} angles")
+    seq, sline = tk.next(f"{what} angle sequence")
+    seq = seq.lower()
+    if len(seq) != 3 or any(c not in LETTERS for c in seq):
+        raise tk.error(sline, f"{what}: the angle sequence must be three of x, y, z (like xyz), got {seq!r}")
+    t = tk.numbers(3, f"{what} translation")
+    return A.pose(euler_matrix(seq, angles), t)
+
+
+def euler_matrix(seq: str, angles) -> np.ndarray:
+    """biorbd's Euler rotation: ``R = R_seq[0](a0) R_seq[1](a1) R_seq[2](a2)`` (rotating axes)."""
+    R = np.eye(3)
+    for c, a in zip(seq, angles):
+        R = R @ {"x": A.rot_x, "y": A.rot_y, "z": A.rot_z}[c](a)
+    return np.asarray(R, float)
+
+
+def parse_biomod(text: str, source: str = "<string>") -> BioMod:
+    """Parse bioMod text; raises ModelError for what is not valid."""
+    tk = _Tokens(text, source)
+    version = gravity = name = None
+    segments: list[Segment] = []
+    skipped_blocks: dict[str, list[str]] = {}
+    warnings: list[str] = []
+    while tk.more():
+        tok, line = tk.next("a keyword")
+        key = tok.lower()
+        if tok == "\0spacegen":
+            words = tk.next("a directive")[0].split()
+            if len(words) == 2 and words[0] == "model":
+                name = words[1]
+            continue
+        if key == "version":
+            version = int(tk.number("the version"))
+        elif key == "gravity":
+            gravity = tuple(tk.numbers(3, "gravity"))
+        elif key == "variables":
+            while True:
+                t, ln = tk.next("endvariables")
+                if t.lower() == "endvariables":
+                    break
+                if not t.startswith("$"):
+                    raise tk.error(ln, f"variables: expected a $name, got {t!r}")
+                tk.variables[t[1:]] = tk.number(f"variable {t}")
+        elif key == "segment":
+            sname, _ = tk.next("a segment name")
+            if any(s.name == sname for s in segments):
+                raise tk.error(line, f"segment '{sname}' is defined twice")
+            segments.append(_segment(tk, sname, line, in_matrix_default=version is not None and version < 4))
+        else:
+            # a block we do not read: skip to its end keyword, and say so
+            bname, _ = tk.next(f"the name of the {tok}") if tk.more() else ("", line)
+            end = "end" + key
+            start = tk.pos
+            while tk.more() and tk.items[tk.pos][0].lower() != end:
+                tk.pos += 1
+            if not tk.more():
+                tk.pos = start
+                raise tk.error(line, f"unknown keyword {tok!r} (not a bioMod keyword that spacegen knows,"
+                                     f" and no '{end}' follows it)")
+            tk.pos += 1
+            skipped_blocks.setdefault(key, []).append(bname)
+    if version is None:
+        warnings.append(f"{source}: no 'version' line; read as version 4")
+    for key, names in skipped_blocks.items():
+        shown = ", ".join(names[:6]) + (f" and {len(names) - 6} more" if len(names) > 6 else "")
+        warnings.append(f"{source}: ignored {len(names)} {key} block(s) ({shown}): not part of a spacegen model")
+    what: dict[str, list[str]] = {}
+    for s in segments:
+        for w in sorted(s.skipped):
+            what.setdefault(w, []).append(s.name)
+    for w, names in what.items():
+        warnings.append(f"{source}: ignored the {w} of {len(names)} segment(s) ({', '.join(names[:6])}"
+                        f"{' ...' if len(names) > 6 else ''}): not part of a spacegen model")
+    return BioMod(version, gravity, segments, name, warnings)
+
+
+def _segment(tk: _Tokens, name: str, line: int, in_matrix_default: bool) -> Segment:
+    seg = Segment(name, line)
+    in_matrix = in_matrix_default
+    label = f"segment '{name}'"
+    while True:
+        tok, ln = tk.next(f"'endsegment' of {label}")
+        key = tok.lower()
+        if tok == "\0spacegen":
+            words = tk.next("a directive")[0].split()
+            if words and words[0] == "joints":
+                seg.joint_names = words[1:]
+            continue
+        if key == "endsegment":
+            break
+        if key == "parent":
+            seg.parent = tk.next(f"the parent of {label}")[0]
+        elif key == "rtinmatrix":
+            in_matrix = bool(int(tk.number(f"{label}: RTinMatrix")))
+        elif key == "rt":
+            seg.rt = _rt(tk, in_matrix, ln, f"{label}: RT")
+        elif key in ("translations", "rotations"):
+            seq, sl = tk.next(f"{label}: {key}")
+            seq = seq.lower()
+            if not seq or any(c not in LETTERS for c in seq):
+                raise tk.error(sl, f"{label}: {key} must be letters among x, y, z (like xyz), got {seq!r}"
+                                   + (" (quaternion rotations are not supported)" if seq == "q" else ""))
+            if len(set(seq)) != len(seq):
+                raise tk.error(sl, f"{label}: {key} {seq!r} names an axis twice")
+            setattr(seg, key, seq)
+        elif key == "mass":
+            seg.mass = tk.number(f"{label}: mass")
+        elif key in ("com", "centerofmass"):
+            seg.com = np.array(tk.numbers(3, f"{label}: com"))
+        elif key == "inertia":
+            seg.inertia = np.array(tk.numbers(9, f"{label}: inertia (9 numbers)")).reshape(3, 3)
+            if not np.allclose(seg.inertia, seg.inertia.T, rtol=1e-9, atol=1e-12):
+                raise tk.error(ln, f"{label}: the inertia matrix is not symmetric: {seg.inertia.tolist()}")
+        elif key == "inertia_xxyyzz":
+            seg.inertia = np.diag(tk.numbers(3, f"{label}: inertia_xxyyzz"))
+        elif key in SKIPPED_SEGMENT_KEYS:
+            n = SKIPPED_SEGMENT_KEYS[key]
+            if n is None:
+                tk.next(f"{label}: {key}")
+            elif n == "dofs":
+                tk.numbers(2 * seg.ndof, f"{label}: {key} (two numbers per degree of freedom)")
+            elif n == "rt":
+                _rt(tk, False, ln, f"{label}: {key}")
+            else:
+                for _ in range(n):
+                    tk.next(f"{label}: {key}")
+            seg.skipped.add(SKIPPED_SEGMENT_WHAT[key])
+        else:
+            raise tk.error(ln, f"{label}: unknown keyword {tok!r} in a segment")
+    if seg.joint_names is not None and len(seg.joint_names) != seg.ndof:
+        raise tk.error(line, f"{label}: the '// spacegen: joints' line names {len(seg.joint_names)} joints,"
+                             f" but the segment has {seg.ndof} degrees of freedom")
+    return seg
+
+
+# ----------------------------------------------------------------------------- import
+
+def import_biomod(path: str | Path, name: str | None = None, free_root: bool = False) -> ImportResult:
+    """Read a bioMod file into a model; raises ModelError listing every problem.
+
+    ``free_root``: accept a root segment with fewer than six degrees of freedom
+    (a planar model, say), and make it free-floating anyway.
+    """
+    path = Path(path)
+    source = str(path)
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise ModelError(f"{source}: no such file") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise ModelError(f"{source}: cannot read: {e}") from None
+    bm = parse_biomod(text, source)
+    return model_from_biomod(bm, source, name or bm.name or path.stem, free_root=free_root)
+
+
+def model_from_biomod(bm: BioMod, source: str, name: str, free_root: bool = False) -> ImportResult:
+    warnings = list(bm.warnings)
+    problems: list[str] = []
+    names = {s.name for s in bm.segments}
+    segs = {s.name: s for s in bm.segments}
+
+    def ground(s: Segment) -> bool:
+        return s.parent is None or (s.parent.lower() == "root" and s.parent not in names)
+
+    for s in bm.segments:
+        if not ground(s) and s.parent not in names:
+            problems.append(f"{source}: segment '{s.name}' (line {s.line}): unknown parent '{s.parent}'")
+        elif not ground(s) and bm.segments.index(segs[s.parent]) > bm.segments.index(s):
+            problems.append(f"{source}: segment '{s.name}' (line {s.line}): its parent '{s.parent}' is"
+                            " defined after it")
+    if problems:
+        raise ModelError(problems)
+    parent = {s.name: (None if ground(s) else s.parent) for s in bm.segments}
+    # Segments fixed to the ground without mass are offsets of the free trunk: drop them.
+    dropped = []
+    for s in bm.segments:
+        if parent[s.name] is None and s.ndof == 0 and s.mass == 0.0:
+            dropped.append(s.name)
+            for c in bm.segments:
+                if parent[c.name] == s.name:
+                    parent[c.name] = None
+    if dropped:
+        warnings.append(f"{source}: massless segment(s) fixed to the ground dropped: {', '.join(dropped)}"
+                        " (spacegen's trunk flies freely, so their RT does not matter)")
+    roots = [s for s in bm.segments if parent[s.name] is None and s.name not in dropped]
+    if len(roots) != 1:
+        raise ModelError(f"{source}: " + ("no segment with mass" if not roots else
+                         f"{len(roots)} segments hang from the ground ({', '.join(s.name for s in roots)}):"
+                         " spacegen needs one tree under one free-floating root segment"))
+    root = roots[0]
+    if sorted(root.translations) != ["x", "y", "z"] or sorted(root.rotations) != ["x", "y", "z"]:
+        what = (f"translations {root.translations or '(none)'} and rotations {root.rotations or '(none)'}")
+        if not free_root:
+            raise ModelError(f"{source}: segment '{root.name}' (line {root.line}), the root, has {what}:"
+                             " spacegen's trunk flies freely in 3D, so the root segment needs translations"
+                             " x, y, z and rotations about x, y and z (import with --free-root to make it"
+                             " free-floating anyway)")
+        warnings.append(f"{source}: segment '{root.name}', the root, has {what}: made free-floating"
+                        " (--free-root), with six degrees of freedom")
+    elif root.translations != "xyz" or root.rotations != "xyz":
+        warnings.append(f"{source}: segment '{root.name}', the root, has translations {root.translations} and"
+                        f" rotations {root.rotations}: spacegen's trunk pose replaces them")
+    order = [root] + [s for s in bm.segments if s is not root and s.name not in dropped]
+    nodes = []
+    for s in order:
+        label = f"segment '{s.name}' (line {s.line})"
+        if s.mass < 0.0:
+            problems.append(f"{source}: {label}: negative mass {s.mass!r}")
+            continue
+        if s.mass == 0.0 and np.any(s.inertia):
+            warnings.append(f"{source}: {label} has no mass: its inertia is ignored")
+        joints = []
+        if s is not root:
+            names_ = s.joint_names or ([f"{s.name}_Trans{c.upper()}" for c in s.translations]
+                                       + [f"{s.name}_Rot{c.upper()}" for c in s.rotations])
+            kinds = ["prismatic"] * len(s.translations) + ["revolute"] * len(s.rotations)
+            joints = [JointSpec(n, k, np.array(LETTERS[c])) for n, k, c in
+                      zip(names_, kinds, s.translations + s.rotations)]
+        nodes.append(Node(s.name, parent[s.name], np.eye(4) if s is root else s.rt, joints, float(s.mass),
+                          s.com.copy(), s.inertia.copy(), label))
+    if problems:
+        raise ModelError(problems)
+    nodes = fold_massless(nodes, source, warnings)
+    header = [f"Imported by spacegen from the bioMod {Path(source).name}.",
+              f"Segment '{root.name}' is the free-floating trunk."]
+    return build(nodes, name, source, warnings, gravity=bm.gravity or DEFAULT_GRAVITY, header=header)
+
+
+# ----------------------------------------------------------------------------- export
+
+def _f(x) -> str:
+    return repr(float(x) + 0.0)
+
+
+def _principal(u: np.ndarray) -> str | None:
+    for c, v in LETTERS.items():
+        if np.array_equal(u, np.array(v)):
+            return c
+    return None
+
+
+def _frame_for(u: np.ndarray) -> np.ndarray:
+    """A rotation C with C e_x = u."""
+    u = u / np.linalg.norm(u)
+    helper = np.array([0.0, 0.0, 1.0]) if abs(u[2]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    v = np.cross(helper, u)
+    v /= np.linalg.norm(v)
+    w = np.cross(u, v)
+    return np.column_stack([u, v, w])
+
+
+def _groups(body, value) -> list[tuple[np.ndarray | None, str, str, list[str]]]:
+    """The joint axes of a body as segments: (C or None, translations, rotations, names)."""
+    groups: list = []
+    cur = None
+    for joint in body.joints:
+        u = np.asarray(chain.joint_axis(joint, value), float)
+        c = _principal(u)
+        prism = joint.type == "prismatic"
+        if c is None:
+            groups.append([_frame_for(u), "x" if prism else "", "" if prism else "x", [joint.name]])
+            cur = None
+            continue
+        if cur is None or (prism and cur[2]) or c in (cur[1] if prism else cur[2]):
+            cur = [None, "", "", []]
+            groups.append(cur)
+        if prism:
+            cur[1] += c
+        else:
+            cur[2] += c
+        cur[3].append(joint.name)
+    return [tuple(g) for g in groups]
+
+
+def _matrix_rt(M: np.ndarray) -> list[str]:
+    rows = ["    RTinMatrix 1", "    RT"]
+    rows += ["        " + " ".join(_f(x) for x in M[r]) for r in range(4)]
+    return rows
+
+
+def export_biomod(model: Model) -> tuple[str, list[str]]:
+    """bioMod text of the model (parameters at their default values) and the warnings.
+
+    biorbd's generalized coordinates of the file are the trunk's six (see
+    :func:`root_state`) followed by the model's coordinates in model order.
+    """
+    value = model.resolver(None)
+    warnings: list[str] = []
+    out = ["version 4", "", f"// spacegen: model {model.name}",
+           f"// Exported by spacegen from model '{model.name}' ({model.source}).",
+           "// The first segment is the free-floating trunk: translations x, y, z of its origin in the",
+           "// inertial frame, then the rotations R = Rx(a) Ry(b) Rz(c). The '// spacegen: joints' lines",
+           "// name the joint coordinates for spacegen's importer (biorbd reads them as comments)."]
+    if model.parameters:
+        out.append("// Parameters at their default values: "
+                   + ", ".join(f"{n} = {v!r}" for n, v in model.parameters))
+    out += ["", "gravity " + " ".join(_f(value(g)) for g in model.gravity), ""]
+    taken = {b.name for b in model.bodies}
+
+    def fresh(base: str) -> str:
+        name, k = base, 2
+        while name in taken:
+            name, k = f"{base}_{k}", k + 1
+        taken.add(name)
+        return name
+
+    def inertial(body) -> list[str]:
+        I = np.asarray(A.inertia_tensor([value(v) for v in body.inertia]), float)
+        rows = [f"    mass {_f(value(body.mass))}",
+                "    com " + " ".join(_f(value(v)) for v in body.com), "    inertia"]
+        return rows + ["        " + " ".join(_f(x) for x in I[r]) for r in range(3)]
+
+    def dofs(trans: str, rot: str, names: list[str]) -> list[str]:
+        rows = []
+        if trans:
+            rows.append(f"    translations {trans}")
+        if rot:
+            rows.append(f"    rotations {rot}")
+        if names:
+            rows.append("    // spacegen: joints " + " ".join(names))
+        return rows
+
+    for i, body in enumerate(model.bodies):
+        if i == 0:
+            out += [f"segment {body.name}", "    translations xyz", "    rotations xyz"]
+            out += inertial(body) + ["endsegment", ""]
+            continue
+        P = np.asarray(chain.placement(body, value), float)
+        rpy = [float(value(v)) for v in body.rpy]
+        xyz = [float(value(v)) for v in body.xyz]
+        euler_rt = ["    RTinMatrix 0",
+                    f"    RT {_f(rpy[2])} {_f(rpy[1])} {_f(rpy[0])} zyx {' '.join(_f(x) for x in xyz)}"]
+        groups = _groups(body, value)
+        parent = body.parent
+        before = None  # rotation to undo at the start of the next segment (None: RT is P)
+        last_own = groups and groups[-1][0] is None
+        for k, (C, trans, rot, names) in enumerate(groups):
+            if k == len(groups) - 1 and last_own:
+                break
+            seg = fresh(f"{body.name}_{names[0]}")
+            if before is None:
+                M = P if C is None else P @ A.pose(C, np.zeros(3))
+            else:
+                M = A.pose(before.T @ (np.eye(3) if C is None else C), np.zeros(3))
+            rt = euler_rt if (before is None and C is None) else _matrix_rt(np.asarray(M, float))
+            out += [f"segment {seg}", "    // virtual segment of spacegen: a joint axis of body"
+                    f" '{body.name}'", f"    parent {parent}"] + rt + dofs(trans, rot, names)
+            out += ["    mass 0", "endsegment", ""]  # biorbd gives a segment without mass 1e-8 kg
+            parent = seg
+            before = np.eye(3) if C is None else C
+        out += [f"segment {body.name}", f"    parent {parent}"]
+        if before is None:
+            out += euler_rt
+        elif np.array_equal(before, np.eye(3)):
+            pass
+        else:
+            out += _matrix_rt(A.pose(before.T, np.zeros(3)))
+        if last_own:
+            _, trans, rot, names = groups[-1]
+            out += dofs(trans, rot, names)
+        out += inertial(body) + ["endsegment", ""]
+    return "\n".join(out), warnings
+
+
+# ----------------------------------------------------------------------------- root coordinates
+
+def euler_xyz(R: np.ndarray) -> np.ndarray:
+    """(a, b, c) with ``R = Rx(a) Ry(b) Rz(c)``, b in [-pi/2, pi/2]."""
+    R = np.asarray(R, float)
+    b = math.atan2(R[0, 2], math.hypot(R[1, 2], R[2, 2]))
+    a = math.atan2(-R[1, 2], R[2, 2])
+    c = math.atan2(-R[0, 1], R[0, 0])
+    return np.array([a, b, c])
+
+
+def euler_rate_matrix(angles) -> np.ndarray:
+    """E with ``w_b = E (a', b', c')``: the trunk-frame angular velocity of ``Rx(a) Ry(b) Rz(c)``."""
+    _, b, c = angles
+    cb, sb, cc, sc = math.cos(b), math.sin(b), math.cos(c), math.sin(c)
+    return np.array([[cb * cc, sc, 0.0], [-cb * sc, cc, 0.0], [sb, 0.0, 1.0]])
+
+
+def euler_rate_matrix_dot(angles, rates) -> np.ndarray:
+    """dE/dt."""
+    _, b, c = angles
+    _, db, dc = rates
+    cb, sb, cc, sc = math.cos(b), math.sin(b), math.cos(c), math.sin(c)
+    return np.array([[-sb * cc * db - cb * sc * dc, cc * dc, 0.0],
+                     [sb * sc * db - cb * cc * dc, -sc * dc, 0.0],
+                     [cb * db, 0.0, 0.0]])
+
+
+def root_state(M01, W01) -> tuple[np.ndarray, np.ndarray]:
+    """biorbd's root (q, qdot) (6 each) for our trunk pose M01 and twist W01 = (w_b, v_b).
+
+    q = (p, a, b, c) with p the trunk origin in frame 0 and R01 = Rx(a) Ry(b) Rz(c);
+    qdot = (p', a', b', c') with p' = R01 v_b and (a', b', c') = E^-1 w_b.
+    """
+    M01 = np.asarray(M01, float)
+    W01 = np.asarray(W01, float)
+    R = M01[:3, :3]
+    th = euler_xyz(R)
+    q = np.concatenate([M01[:3, 3], th])
+    qd = np.concatenate([R @ W01[3:], np.linalg.solve(euler_rate_matrix(th), W01[:3])])
+    return q, qd
+
+
+def trunk_acc_from_root(q, qd, qdd) -> np.ndarray:
+    """Our W01' = (w_b', v_b') from biorbd's root (q, qdot, qddot).
+
+    w_b = E th' gives w_b' = E th'' + E' th'; v_b = R^T p' gives
+    v_b' = R^T p'' - w_b x v_b.
+    """
+    q, qd, qdd = (np.asarray(x, float) for x in (q, qd, qdd))
+    th, dth, ddth = q[3:], qd[3:], qdd[3:]
+    R = euler_matrix("xyz", th)
+    E = euler_rate_matrix(th)
+    w = E @ dth
+    v = R.T @ qd[:3]
+    dw = E @ ddth + euler_rate_matrix_dot(th, dth) @ dth
+    dv = R.T @ qdd[:3] - np.cross(w, v)
+    return np.concatenate([dw, dv])
+
+
+def root_acc_from_trunk(M01, W01, dW01) -> np.ndarray:
+    """biorbd's root qddot (6) for our trunk state and W01': the inverse of
+    :func:`trunk_acc_from_root`."""
+    q, qd = root_state(M01, W01)
+    dW01 = np.asarray(dW01, float)
+    th, dth = q[3:], qd[3:]
+    R = euler_matrix("xyz", th)
+    E = euler_rate_matrix(th)
+    w, v = np.asarray(W01, float)[:3], np.asarray(W01, float)[3:]
+    ddth = np.linalg.solve(E, dW01[:3] - euler_rate_matrix_dot(th, dth) @ dth)
+    ddp = R @ (dW01[3:] + np.cross(w, v))
+    return np.concatenate([ddp, ddth])
+
+
+def biorbd_forward_dynamics(path: str | Path):
+    """A casadi Function ``(Q, Qdot, QddotJoints) -> Qddot_root`` of biorbd_casadi's
+    ``ForwardDynamicsFreeFloatingBase`` for a bioMod file, and the biorbd model."""
+    import biorbd_casadi as biorbd
+    import casadi as ca
+
+    m = biorbd.Model(str(path))
+    nq = m.nbQ()
+    Q = ca.MX.sym("Q", nq)
+    Qd = ca.MX.sym("Qdot", nq)
+    Qdd = ca.MX.sym("QddotJoints", nq - 6)
+    out = m.ForwardDynamicsFreeFloatingBase(Q, Qd, Qdd).to_mx()
+    return ca.Function("biorbd_free_floating_base", [Q, Qd, Qdd], [out],
+                       ["Q", "Qdot", "QddotJoints"], ["Qddot_root"]), m

@@ -1,0 +1,141 @@
+"""The ``spacegen import`` and ``spacegen export`` subcommands.
+
+``register(subparsers)`` adds both to the argparse subparsers of the command
+line; each sets ``func`` to a function of the parsed arguments that returns the
+exit status and raises :class:`~generator.errors.SpacegenError` for bad input.
+
+    spacegen import FILE -o model.toml [--format urdf|biomod|yeadon] [--name NAME]
+                    [--free-root] [--density-set SET] [--asymmetric]
+    spacegen export MODEL --format urdf|biomod -o FILE
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from ..errors import SpacegenError
+
+IMPORT_FORMATS = ("urdf", "biomod", "yeadon")
+EXPORT_FORMATS = ("urdf", "biomod")
+SUFFIXES = {".urdf": "urdf", ".xml": "urdf", ".biomod": "biomod", ".txt": "yeadon", ".yaml": "yeadon",
+            ".yml": "yeadon"}
+
+
+def register(subparsers) -> None:
+    """Add the ``import`` and ``export`` subcommands to an argparse subparsers object."""
+    from .yeadon_import import DENSITY_SETS
+
+    p = subparsers.add_parser(
+        "import", help="make a model file from a URDF, a bioMod or a yeadon measurement file",
+        description="Read a URDF (robotics), a bioMod (biorbd/bioptim) or a yeadon measurement file"
+                    " and write a spacegen model file. What the model does not keep is listed as"
+                    " warnings on stderr.")
+    p.add_argument("file", help="the file to import")
+    p.add_argument("-o", "--output", required=True, help="the model file to write (TOML)")
+    p.add_argument("--format", choices=IMPORT_FORMATS,
+                   help="the input format (default: from the suffix: .urdf/.xml, .bioMod, .txt/.yaml)")
+    p.add_argument("--name", help="the model name (default: the robot's name, or the file name)")
+    p.add_argument("--free-root", action="store_true",
+                   help="bioMod: make the root segment free-floating even when it has fewer than six"
+                        " degrees of freedom")
+    p.add_argument("--density-set", default="Dempster", choices=DENSITY_SETS,
+                   help="yeadon: the segment densities (default Dempster)")
+    p.add_argument("--asymmetric", action="store_true",
+                   help="yeadon: keep the left and right limbs apart (yeadon averages them by default)")
+    p.set_defaults(func=cmd_import)
+
+    e = subparsers.add_parser(
+        "export", help="write a model as URDF (Pinocchio...) or bioMod (biorbd)",
+        description="Write a model as a URDF or a bioMod file, so that the same body loads in"
+                    " Pinocchio and in biorbd. Parameters are written at their default values.")
+    e.add_argument("model", help="a model file, or a bundled model (gymnast, two_link)")
+    e.add_argument("--format", choices=EXPORT_FORMATS,
+                   help="the output format (default: from the suffix of -o: .urdf or .bioMod)")
+    e.add_argument("-o", "--output", required=True, help="the file to write")
+    e.set_defaults(func=cmd_export)
+
+
+def _format(path: str, given: str | None, choices: tuple[str, ...], what: str) -> str:
+    if given:
+        return given
+    fmt = SUFFIXES.get(Path(path).suffix.lower())
+    if fmt not in choices:
+        raise SpacegenError(f"{path}: cannot tell the {what} format from the suffix"
+                            f" '{Path(path).suffix}': give --format ({'|'.join(choices)})")
+    return fmt
+
+
+def import_file(path: str, fmt: str, *, name=None, free_root=False, density_set="Dempster",
+                symmetric=True):
+    """The :class:`~generator.interop.tree.ImportResult` of one file."""
+    if fmt == "urdf":
+        from .urdf import import_urdf
+        return import_urdf(path, name=name)
+    if fmt == "biomod":
+        from .biomod import import_biomod
+        return import_biomod(path, name=name, free_root=free_root)
+    if fmt == "yeadon":
+        from .yeadon_import import import_yeadon
+        return import_yeadon(path, name=name, symmetric=symmetric, density_set=density_set)
+    raise SpacegenError(f"unknown import format {fmt!r}")
+
+
+def export_model(model, fmt: str) -> tuple[str, list[str]]:
+    if fmt == "urdf":
+        from .urdf import export_urdf
+        return export_urdf(model)
+    if fmt == "biomod":
+        from .biomod import export_biomod
+        return export_biomod(model)
+    raise SpacegenError(f"unknown export format {fmt!r}")
+
+
+def write_text(path: Path, text: str) -> None:
+    """Write through a temporary file in the same folder, renamed into place."""
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise SpacegenError(f"{path}: the folder {folder} does not exist")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=folder)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except OSError as e:
+        raise SpacegenError(f"{path}: cannot write: {e.strerror}") from None
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def _warn(lines) -> None:
+    for line in lines:
+        print(f"spacegen: warning: {line}", file=sys.stderr)
+
+
+def cmd_import(args) -> int:
+    fmt = _format(args.file, args.format, IMPORT_FORMATS, "input")
+    res = import_file(args.file, fmt, name=args.name, free_root=args.free_root,
+                      density_set=args.density_set, symmetric=not args.asymmetric)
+    write_text(Path(args.output), res.toml())
+    _warn(res.warnings)
+    m = res.model
+    print(f"imported {args.file} ({fmt}) as model '{m.name}': {len(m.bodies)} bodies, {m.nq} joint"
+          f" coordinates, {sum(float(m.resolver()(b.mass)) for b in m.bodies):.6g} kg -> {args.output}")
+    return 0
+
+
+def cmd_export(args) -> int:
+    from ..model import load_model
+
+    fmt = _format(args.output, args.format, EXPORT_FORMATS, "output")
+    model = load_model(args.model)
+    text, warnings = export_model(model, fmt)
+    write_text(Path(args.output), text)
+    _warn(warnings)
+    print(f"exported model '{model.name}' ({len(model.bodies)} bodies, {model.nq} joint coordinates)"
+          f" as {fmt} -> {args.output}")
+    return 0

@@ -1,0 +1,69 @@
+"""Names from other formats made into the C identifiers that a model needs."""
+
+from __future__ import annotations
+
+import re
+
+from ..model import C_KEYWORDS, MAX_NAME
+
+_BAD = re.compile(r"[^A-Za-z0-9_]")
+
+
+def c_identifier(name: str, prefix: str) -> str:
+    """``name`` made into a valid model name: every other character becomes
+    '_', a leading digit (or an empty name) gets ``prefix``, and C keywords and
+    reserved names (a leading '__', or '_' and a capital) are changed.
+
+    The result may still be longer than the model allows; the caller reports it.
+    """
+    s = _BAD.sub("_", name)
+    if not s or s[0].isdigit():
+        s = f"{prefix}_{s}"
+    if s.startswith("__") or (s.startswith("_") and len(s) > 1 and s[1].isupper()):
+        s = prefix + s
+    if s in C_KEYWORDS:
+        s = s + "_"
+    return s
+
+
+class NameTable:
+    """Sanitises the names of one kind (bodies, or joints) and checks them.
+
+    ``add(original)`` returns the new name; ``problems`` lists the names that
+    are too long or that two originals share (also when they differ only in
+    case: the generated C macros are upper case); ``renamed`` lists the changes.
+    """
+
+    def __init__(self, kind: str, prefix: str, source: str, reserved: dict[str, str] | None = None):
+        self.kind = kind
+        self.prefix = prefix
+        self.source = source
+        self.folded: dict[str, str] = {} if reserved is None else {k.upper(): v for k, v in reserved.items()}
+        self.problems: list[str] = []
+        self.renamed: list[tuple[str, str]] = []
+
+    def add(self, original: str) -> str:
+        new = c_identifier(original, self.prefix)
+        if new != original:
+            self.renamed.append((original, new))
+        if len(new) > MAX_NAME:
+            self.problems.append(f"{self.source}: {self.kind} '{original}': the name is longer than"
+                                 f" {MAX_NAME} characters (spacegen's names become C identifiers);"
+                                 " shorten it in the source file")
+        key = new.upper()
+        if key in self.folded:
+            other = self.folded[key]
+            self.problems.append(f"{self.source}: {self.kind} '{original}': its C name '{new}' clashes"
+                                 f" with that of '{other}' (names become C identifiers, compared"
+                                 " without case); rename one of them in the source file")
+        else:
+            self.folded[key] = original
+        return new
+
+    def warnings(self) -> list[str]:
+        if not self.renamed:
+            return []
+        shown = ", ".join(f"'{a}' -> '{b}'" for a, b in self.renamed[:8])
+        more = f" and {len(self.renamed) - 8} more" if len(self.renamed) > 8 else ""
+        return [f"{self.source}: {len(self.renamed)} {self.kind} name(s) changed into C identifiers:"
+                f" {shown}{more}"]

@@ -1,0 +1,314 @@
+"""URDF import (through yourdfpy) and export (through xml.etree).
+
+Import: the root link becomes the free-floating trunk; revolute, continuous,
+prismatic and fixed joints map to our joints; a joint's origin is the child
+body's placement; a link's ``<inertial>`` origin (xyz and rpy) gives the centre
+of mass, and its inertia is rotated into the link frame.  Mimic, planar and
+floating joints below the root are reported as errors.  Links without mass are
+merged as described in :func:`generator.interop.tree.fold_massless`.  What a
+model does not keep (limits, damping, geometry, transmissions...) is listed in
+the warnings.
+
+Export: one link per body, and for a body with several joint axes a chain of
+massless links (named ``<body>__<joint>``) at the same origin, one joint each.
+Revolute joints are written as ``continuous`` (no limits), prismatic ones with
+wide limits.  Parameters are written at their default values.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+from .. import chain
+from ..errors import ModelError
+from ..model import DEFAULT_GRAVITY, Model
+from .tree import ImportResult, JointSpec, Node, build, fold_massless
+
+MOVING = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}
+PRISMATIC_LIMIT = 1e6
+"""Limits written on exported prismatic joints (m): URDF requires some."""
+
+
+def _load(path: Path):
+    import logging
+
+    import yourdfpy
+
+    source = str(path)
+    if not path.is_file():
+        raise ModelError(f"{source}: no such file")
+    try:
+        ET.parse(source)
+    except ET.ParseError as e:
+        raise ModelError(f"{source}: not a valid XML file: {e}") from None
+    logger = logging.getLogger("yourdfpy")
+    level = logger.level
+    logger.setLevel(logging.CRITICAL)
+    try:
+        return yourdfpy.URDF.load(source, build_scene_graph=False, build_collision_scene_graph=False,
+                                  load_meshes=False, load_collision_meshes=False)
+    except (KeyError, AttributeError, ValueError, TypeError) as e:
+        raise ModelError(f"{source}: not a valid URDF file (yourdfpy: {type(e).__name__}: {e})") from None
+    finally:
+        logger.setLevel(level)
+
+
+def import_urdf(path: str | Path, name: str | None = None, gravity=None) -> ImportResult:
+    """Read a URDF file into a model; raises ModelError listing every problem.
+
+    ``name``: the model name (default: the robot's name); ``gravity``: the
+    model's gravity (URDF has none; default ``[0, 0, -9.81]``).
+    """
+    path = Path(path)
+    source = str(path)
+    urdf = _load(path)
+    robot = urdf.robot
+    warnings: list[str] = []
+    problems: list[str] = []
+    links = {}
+    for link in robot.links:
+        if link.name in links:
+            problems.append(f"{source}: link '{link.name}' is defined twice")
+        links[link.name] = link
+    parent_joint = {}
+    children: dict[str, list] = {n: [] for n in links}
+    seen_joints = set()
+    for j in robot.joints:
+        if j.name in seen_joints:
+            problems.append(f"{source}: joint '{j.name}' is defined twice")
+        seen_joints.add(j.name)
+        for role, link in (("parent", j.parent), ("child", j.child)):
+            if link not in links:
+                problems.append(f"{source}: joint '{j.name}': its {role} link '{link}' is not defined")
+        if j.child in parent_joint:
+            problems.append(f"{source}: link '{j.child}' is the child of two joints ('{parent_joint[j.child].name}'"
+                            f" and '{j.name}'): a URDF must be a tree")
+        parent_joint[j.child] = j
+        if j.parent in children:
+            children[j.parent].append(j)
+    if problems:
+        raise ModelError(problems)
+    roots = [n for n in links if n not in parent_joint]
+    if len(roots) != 1:
+        raise ModelError(f"{source}: " + ("no root link (the joints form a loop)" if not roots else
+                                          f"{len(roots)} root links ({', '.join(roots)}): the links must"
+                                          " form one tree"))
+    root = roots[0]
+
+    # A massless root whose only joint is floating (a "world" link): the child is the trunk.
+    if _mass(links[root]) == 0.0 and len(children[root]) == 1 and children[root][0].type == "floating":
+        j = children[root][0]
+        warnings.append(f"{source}: root link '{root}' has no mass and its floating joint '{j.name}' is the"
+                        f" free flight of link '{j.child}': link '{j.child}' is the trunk, '{root}' is dropped")
+        root = j.child
+
+    # parents first, otherwise in the order of the <link> elements
+    order: list = []
+    placed: set = set()
+
+    def place(link):
+        if link in placed:
+            return
+        if link != root:
+            place(parent_joint[link].parent)
+        placed.add(link)
+        order.append(link)
+
+    for link in links:
+        if link == root or _below(link, root, parent_joint):
+            place(link)
+
+    nodes: list[Node] = []
+    fixed_mimic: list[str] = []
+    for link in order:
+        node = _node(links[link], source)
+        if link == root:
+            if _mass(links[link]) == 0.0 and link.lower() == "world":
+                warnings.append(f"{source}: root link '{link}' has no mass: the robot is fixed to the world in"
+                                " this URDF, but spacegen's trunk always flies freely")
+            nodes.append(node)
+            continue
+        j = parent_joint[link]
+        jl = f"joint '{j.name}' (type {j.type}, child link '{link}')"
+        if j.type in ("floating", "planar"):
+            problems.append(f"{source}: {jl}: {j.type} joints are not supported below the root (spacegen"
+                            " supports revolute, continuous, prismatic and fixed joints); only the root"
+                            " link flies freely")
+            continue
+        if j.type not in MOVING and j.type != "fixed":
+            problems.append(f"{source}: {jl}: unknown joint type {j.type!r}")
+            continue
+        if j.mimic is not None:
+            if j.type == "fixed":
+                fixed_mimic.append(j.name)
+            else:
+                problems.append(f"{source}: {jl} mimics joint '{j.mimic.joint}' (multiplier"
+                                f" {j.mimic.multiplier}, offset {j.mimic.offset}): mimic joints are not"
+                                " supported (spacegen has no coupled coordinates); make it fixed, or an"
+                                " independent joint by removing the <mimic>")
+                continue
+        node.parent = j.parent
+        node.placement = np.eye(4) if j.origin is None else np.asarray(j.origin, float)
+        if j.type in MOVING:
+            axis = np.array([1.0, 0.0, 0.0]) if j.axis is None else np.asarray(j.axis, float)
+            if not np.linalg.norm(axis) > 1e-9:
+                problems.append(f"{source}: {jl}: the axis is zero")
+                continue
+            node.joints = [JointSpec(j.name, MOVING[j.type], axis / np.linalg.norm(axis))]
+        nodes.append(node)
+    if fixed_mimic:
+        warnings.append(f"{source}: the <mimic> of {len(fixed_mimic)} fixed joint(s) is ignored, since"
+                        f" they do not move: {', '.join(fixed_mimic)}")
+    if problems:
+        raise ModelError(problems)
+    # a link dropped for an error above cannot be a parent: only reached without problems
+    nodes = fold_massless(nodes, source, warnings)
+    warnings += _ignored(path, robot)
+    model_name = name or robot.name or path.stem
+    header = [f"Imported by spacegen from the URDF {path.name} (robot '{robot.name}').",
+              f"Root link '{nodes[0].name}' is the free-floating trunk." + ("" if gravity is not None else
+                                                                           " Gravity is the default (URDF has none).")]
+    return build(nodes, model_name, source, warnings, header=header,
+                 gravity=DEFAULT_GRAVITY if gravity is None else gravity)
+
+
+def _below(link: str, root: str, parent_joint: dict) -> bool:
+    """Whether ``link`` hangs (indirectly) from ``root``."""
+    while link in parent_joint:
+        link = parent_joint[link].parent
+        if link == root:
+            return True
+    return False
+
+
+def _mass(link) -> float:
+    inertial = link.inertial
+    if inertial is None or inertial.mass is None:
+        return 0.0
+    return float(inertial.mass)
+
+
+def _node(link, source: str) -> Node:
+    label = f"link '{link.name}'"
+    mass = _mass(link)
+    com = np.zeros(3)
+    I = np.zeros((3, 3))
+    inertial = link.inertial
+    if inertial is not None and mass != 0.0:
+        T = np.eye(4) if inertial.origin is None else np.asarray(inertial.origin, float)
+        I_in = np.zeros((3, 3)) if inertial.inertia is None else np.asarray(inertial.inertia, float)
+        R = T[:3, :3]
+        com = T[:3, 3].copy()
+        I = R @ I_in @ R.T
+        I = 0.5 * (I + I.T)
+    if mass < 0.0:
+        raise ModelError(f"{source}: {label}: negative mass {mass!r}")
+    return Node(link.name, None, np.eye(4), [], mass, com, I, label)
+
+
+def _ignored(path: Path, robot) -> list[str]:
+    """One warning naming what the model does not keep."""
+    source = str(path)
+    parts = []
+    for attr, what in (("limit", "limits"), ("dynamics", "damping/friction"),
+                       ("safety_controller", "safety controllers"), ("calibration", "calibrations")):
+        n = sum(1 for j in robot.joints if getattr(j, attr, None) is not None)
+        if n:
+            parts.append(f"{what} of {n} joint(s)")
+    nv = sum(1 for link in robot.links if link.visuals)
+    nc = sum(1 for link in robot.links if link.collisions)
+    if nv or nc:
+        parts.append(f"visual geometry of {nv} and collision geometry of {nc} link(s)")
+    top = Counter(el.tag for el in ET.parse(str(path)).getroot()
+                  if isinstance(el.tag, str) and el.tag not in ("link", "joint", "material"))
+    if robot.materials:
+        top["material"] = len(robot.materials)
+    parts += [f"{n} <{tag}> element(s)" for tag, n in sorted(top.items())]
+    if not parts:
+        return []
+    return [f"{source}: ignored (not part of a spacegen model): " + "; ".join(parts)]
+
+
+# ----------------------------------------------------------------------------- export
+
+def _f(x) -> str:
+    return repr(float(x) + 0.0)
+
+
+def _vec(v) -> str:
+    return " ".join(_f(x) for x in v)
+
+
+def export_urdf(model: Model) -> tuple[str, list[str]]:
+    """URDF text of the model (parameters at their defaults) and the warnings."""
+    value = model.resolver(None)
+    warnings: list[str] = []
+    g = [float(value(v)) for v in model.gravity]
+    if np.max(np.abs(np.array(g) - DEFAULT_GRAVITY)) > 0.0:
+        warnings.append(f"{model.source}: gravity {g} is not written: URDF has no gravity (simulators"
+                        f" assume {list(DEFAULT_GRAVITY)})")
+    robot = ET.Element("robot", {"name": model.name})
+    robot.append(ET.Comment(
+        f" Exported by spacegen from model '{model.name}' ({model.source}). The first link is the"
+        " free-floating trunk: load it with a free-flyer root joint."
+        + (f" Parameters at their default values: {', '.join(f'{n} = {v!r}' for n, v in model.parameters)}."
+           if model.parameters else "") + " "))
+    taken = {b.name for b in model.bodies} | {j.name for j in model.joints}
+
+    def fresh(base: str) -> str:
+        name, k = base, 2
+        while name in taken:
+            name, k = f"{base}_{k}", k + 1
+        taken.add(name)
+        return name
+
+    links, joints = [], []
+    for i, body in enumerate(model.bodies):
+        link = ET.Element("link", {"name": body.name})
+        inertial = ET.SubElement(link, "inertial")
+        ET.SubElement(inertial, "origin", {"xyz": _vec(value(v) for v in body.com), "rpy": "0 0 0"})
+        ET.SubElement(inertial, "mass", {"value": _f(value(body.mass))})
+        ixx, iyy, izz, ixy, iyz, ixz = (value(v) for v in body.inertia)
+        ET.SubElement(inertial, "inertia", {"ixx": _f(ixx), "ixy": _f(ixy), "ixz": _f(ixz),
+                                            "iyy": _f(iyy), "iyz": _f(iyz), "izz": _f(izz)})
+        if i == 0:
+            links.append(link)
+            continue
+        xyz = tuple(float(value(v)) for v in body.xyz)
+        rpy = tuple(float(value(v)) for v in body.rpy)
+        parent = body.parent
+        if not body.joints:
+            joints.append(_joint(fresh(f"{body.name}_fixed"), "fixed", parent, body.name, xyz, rpy, None))
+        for k, joint in enumerate(body.joints):
+            last = k == len(body.joints) - 1
+            child = body.name if last else fresh(f"{body.name}__{joint.name}")
+            if not last:
+                links.append(ET.Element("link", {"name": child}))
+            u = np.asarray(chain.joint_axis(joint, value), float)
+            kind = "continuous" if joint.type == "revolute" else "prismatic"
+            joints.append(_joint(joint.name, kind, parent, child, xyz if k == 0 else (0, 0, 0),
+                                 rpy if k == 0 else (0, 0, 0), u))
+            parent = child
+        links.append(link)
+    for el in links + joints:
+        robot.append(el)
+    ET.indent(robot, space="  ")
+    text = '<?xml version="1.0"?>\n' + ET.tostring(robot, encoding="unicode") + "\n"
+    return text, warnings
+
+
+def _joint(name, kind, parent, child, xyz, rpy, axis) -> ET.Element:
+    j = ET.Element("joint", {"name": name, "type": kind})
+    ET.SubElement(j, "parent", {"link": parent})
+    ET.SubElement(j, "child", {"link": child})
+    ET.SubElement(j, "origin", {"xyz": _vec(xyz), "rpy": _vec(rpy)})
+    if axis is not None:
+        ET.SubElement(j, "axis", {"xyz": _vec(axis)})
+    if kind == "prismatic":
+        ET.SubElement(j, "limit", {"lower": _f(-PRISMATIC_LIMIT), "upper": _f(PRISMATIC_LIMIT),
+                                   "effort": _f(PRISMATIC_LIMIT), "velocity": _f(PRISMATIC_LIMIT)})
+    return j

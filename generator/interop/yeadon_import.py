@@ -1,0 +1,132 @@
+"""Body models from yeadon measurement files (95 anthropometric measurements).
+
+The ``yeadon`` package (Dembia, Moore and Hubbard's implementation of Yeadon's
+1990 inertia model) turns the measurements into 40 solids (stadium solids and
+a semi-ellipsoid) and their masses, centres of mass and inertias.  We group its
+solids into the 14 segments of the bundled gymnast, with the same joints and
+axes (29 coordinates), in the neutral pose of yeadon's zero configuration:
+upright, arms hanging along the sides, legs straight, and the feet along the
+legs (toes pointed: yeadon's foot solids continue the shank).
+
+Frames (ours, as the gymnast's): x forward, y to the subject's left, z up.
+yeadon's frame has x to the subject's left, y backward, z up, with its origin
+at the centre of the hip-joint level (Ls0): our vector is ``Rz(90 deg)`` times
+yeadon's.  The trunk frame is at yeadon's origin (the mid-point between the
+hip joint centres); every other body frame is at its proximal joint.
+
+| body | yeadon solids | joint centre (proximal) |
+|---|---|---|
+| trunk | s0-s4 (hip level to acromion; segments P, T and the chest of C) | origin |
+| head | s5-s7 (neck and head, the rest of C) | bottom of s5 (acromion level) |
+| upper_arm_l / _r | a0-a1 / b0-b1 (A1 / B1) | shoulder (A1 / B1 origin) |
+| forearm_l / _r | a2-a3 / b2-b3 | elbow (A2 / B2 origin) |
+| hand_l / _r | a4-a6 / b4-b6 | wrist (top of a4 / b4) |
+| thigh_l / _r | j0-j2 / k0-k2 (J1 / K1) | hip (J1 / K1 origin) |
+| shank_l / _r | j3-j4 / k3-k4 | knee (J2 / K2 origin) |
+| foot_l / _r | j5-j8 / k5-k8 | ankle (top of j5 / k5) |
+"""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ModelError
+from ..model import load_model
+from .tree import ImportResult, JointSpec, Node, build
+
+#: (body, parent, yeadon solids, where the joint is: a yeadon segment name or "top:<solid>")
+SEGMENTS = (
+    ("trunk", None, ("s0", "s1", "s2", "s3", "s4"), None),
+    ("head", "trunk", ("s5", "s6", "s7"), "bottom:s5"),
+    ("upper_arm_l", "trunk", ("a0", "a1"), "A1"),
+    ("forearm_l", "upper_arm_l", ("a2", "a3"), "A2"),
+    ("hand_l", "forearm_l", ("a4", "a5", "a6"), "top:a4"),
+    ("upper_arm_r", "trunk", ("b0", "b1"), "B1"),
+    ("forearm_r", "upper_arm_r", ("b2", "b3"), "B2"),
+    ("hand_r", "forearm_r", ("b4", "b5", "b6"), "top:b4"),
+    ("thigh_l", "trunk", ("j0", "j1", "j2"), "J1"),
+    ("shank_l", "thigh_l", ("j3", "j4"), "J2"),
+    ("foot_l", "shank_l", ("j5", "j6", "j7", "j8"), "top:j5"),
+    ("thigh_r", "trunk", ("k0", "k1", "k2"), "K1"),
+    ("shank_r", "thigh_r", ("k3", "k4"), "K2"),
+    ("foot_r", "shank_r", ("k5", "k6", "k7", "k8"), "top:k5"),
+)
+
+#: our axes from yeadon's: x forward = -y_yeadon, y left = x_yeadon, z up = z_yeadon
+R_OURS_YEADON = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+
+DENSITY_SETS = ("Dempster", "Chandler", "Clauser")
+
+
+def _solids(human) -> dict:
+    keys = [f"s{i}" for i in range(8)] + [f"a{i}" for i in range(7)] + [f"b{i}" for i in range(7)] \
+        + [f"j{i}" for i in range(9)] + [f"k{i}" for i in range(9)]
+    vals = human._s + human._a_solids + human._b_solids + human._j_solids + human._k_solids
+    return dict(zip(keys, vals))
+
+
+def _joint_point(human, solids: dict, where: str) -> np.ndarray:
+    if where.startswith(("top:", "bottom:")):
+        kind, key = where.split(":")
+        s = solids[key]
+        a, b = np.asarray(s.pos, float).ravel(), np.asarray(s.end_pos, float).ravel()
+        return max(a, b, key=lambda p: p[2]) if kind == "top" else min(a, b, key=lambda p: p[2])
+    return np.asarray(getattr(human, where).pos, float).ravel()
+
+
+def import_yeadon(path: str | Path, name: str | None = None, *, symmetric: bool = True,
+                  density_set: str = "Dempster") -> ImportResult:
+    """Read a yeadon measurement file into a 14-segment, 29-coordinate model.
+
+    ``symmetric`` (yeadon's default) averages the left and right limbs;
+    ``density_set`` is one of yeadon's: Dempster (default), Chandler, Clauser.
+    """
+    import yeadon
+
+    path = Path(path)
+    source = str(path)
+    if not path.is_file():
+        raise ModelError(f"{source}: no such file")
+    if density_set not in DENSITY_SETS:
+        raise ModelError(f"{source}: unknown density set {density_set!r} (yeadon has {', '.join(DENSITY_SETS)})")
+    # yeadon scales its class-level density table in place when the file gives a
+    # total mass: keep it intact for the next import in this process.
+    saved = copy.deepcopy(yeadon.Human.segmental_densities)
+    try:
+        human = yeadon.Human(str(path), symmetric=symmetric, density_set=density_set)
+    except Exception as e:  # yeadon raises bare Exceptions for bad files
+        raise ModelError(f"{source}: not a valid yeadon measurement file: {e}") from None
+    finally:
+        yeadon.Human.segmental_densities = saved
+    warnings: list[str] = []
+    if not symmetric:
+        warnings.append(f"{source}: yeadon {getattr(yeadon, '__version__', '')} builds the right arm's solids"
+                        " from the left arm's perimeters and widths (only the right arm's lengths are used)")
+    solids = _solids(human)
+    gym = load_model("gymnast")
+    joints_of = {b.name: b.joints for b in gym.bodies}
+    R = R_OURS_YEADON
+    origin: dict[str, np.ndarray] = {}
+    nodes = []
+    for body, parent, keys, where in SEGMENTS:
+        point = np.zeros(3) if where is None else _joint_point(human, solids, where)
+        origin[body] = point
+        m, com, I = human.combine_inertia(list(keys))
+        com = np.asarray(com, float).ravel()
+        placement = np.eye(4)
+        if parent is not None:
+            placement[:3, 3] = R @ (point - origin[parent])
+        joints = [JointSpec(j.name, j.type, np.array(j.axis, float)) for j in joints_of[body]]
+        nodes.append(Node(body, parent, placement, joints, float(m), R @ (com - point),
+                          R @ np.asarray(I, float) @ R.T, f"segment '{body}' (yeadon solids {', '.join(keys)})"))
+    total = sum(n.mass for n in nodes)
+    header = [f"Imported by spacegen from the yeadon measurement file {path.name}"
+              f" (yeadon {getattr(yeadon, '__version__', '?')}, density set {density_set},"
+              f" symmetric={symmetric}).",
+              f"Total mass {total:.6g} kg; 14 segments and the joints of the bundled gymnast"
+              " (see docs/interop.md for the segment mapping)."]
+    default = path.stem if path.stem.lower().startswith("yeadon") else f"yeadon_{path.stem}"
+    return build(nodes, name or default, source, warnings, header=header)
