@@ -97,3 +97,33 @@ def test_pure_translation_and_bad_index():
     assert c.isa(0, 5, [0.0], [0.0])[0] == -1
     ok, out = c.acc_centre(0, 1, [0.0], [1.0], [0.0])
     assert ok == 0 and np.isinf(out[3])
+
+
+@pytest.mark.parametrize("name", ["gymnast", "random:3:8:pg"])
+def test_casadi_pair_functions_equal_the_c(name):
+    from generator.emit.casadi import load_module
+    gen = generated(name)
+    model = gen.model
+    c = build.load(model, gen.files)
+    mod = load_module(gen.files[f"{model.name}_casadi.py"], f"{model.name}_casadi_pairs")
+    rng = np.random.default_rng(9)
+    nb = len(model.bodies)
+    for _ in range(6):
+        a, b = (int(x) for x in rng.choice(nb, 2, replace=False))
+        st = reference.random_state(model, rng, p_spread=0.1)
+        p = st.p if model.n_params else None
+        pc = st.p if model.n_params else np.zeros(0)
+        kind, out = c.isa(a, b, st.q, st.qd, p)
+        res = mod.isa(a, b)(st.q, st.qd, pc)
+        assert int(res[0]) == kind
+        got = np.concatenate([np.ravel(np.array(res[1])), np.ravel(np.array(res[2])), [float(res[3]), float(res[4])]])
+        assert np.allclose(got, out, rtol=1e-10, atol=1e-12, equal_nan=True)
+        ok, out = c.acc_centre(a, b, st.q, st.qd, st.qdd, p, cond_max=1e6)
+        res = mod.acc_centre(a, b, 1e6)(st.q, st.qd, st.qdd, pc)
+        assert int(res[0]) == ok
+        got = np.ravel(np.array(res[1]))
+        assert np.allclose(got, out[:3], rtol=1e-8, atol=1e-12, equal_nan=True)
+        if out[3] < 1e8:
+            assert np.isclose(float(res[2]), out[3], rtol=1e-8)
+        else:  # numerically singular G: both huge, their roundoff differs
+            assert float(res[2]) > 1e8

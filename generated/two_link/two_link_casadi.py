@@ -640,6 +640,68 @@ def functions():
     return out
 
 
+def _skew(w):
+    return ca.vertcat(ca.horzcat(0, -w[2], w[1]), ca.horzcat(w[2], 0, -w[0]), ca.horzcat(-w[1], w[0], 0))
+
+
+def _pair_motion(a, b, q, qd, qdd, p):
+    """Twist (6) and [[G, a]] (3x4) of body b relative to body a, in a's frame, as in
+    two_link.c: W_ab(1) = W_1b - W_1a, H_ab(1) = H_1b - H_1a - 2 W_1a W_ab(1),
+    then X(a) = M_1a^-1 X(1) M_1a."""
+    if not (0 <= a < NBODIES and 0 <= b < NBODIES):
+        raise ValueError("body indices must be in 0..%d, got %r, %r" % (NBODIES - 1, a, b))
+    M, W, H = body_kinematics()(q, qd, qdd, p)
+    wr = W[6 * b:6 * b + 6] - W[6 * a:6 * a + 6]
+    Sa = _skew(W[6 * a:6 * a + 3])
+    Hb = ca.reshape(H[12 * b:12 * b + 12], 4, 3).T
+    Ha = ca.reshape(H[12 * a:12 * a + 12], 4, 3).T
+    Ma = ca.reshape(M[12 * a:12 * a + 12], 4, 3).T
+    R, t = Ma[:, :3], Ma[:, 3]
+    G = Hb[:, :3] - Ha[:, :3] - 2 * ca.mtimes(Sa, _skew(wr[:3]))
+    acc = Hb[:, 3] - Ha[:, 3] - 2 * ca.mtimes(Sa, wr[3:])
+    w = ca.vertcat(ca.mtimes(R.T, wr[:3]), ca.mtimes(R.T, wr[3:] + ca.cross(wr[:3], t)))
+    return w, ca.mtimes(ca.mtimes(R.T, G), R), ca.mtimes(R.T, ca.mtimes(G, t) + acc)
+
+
+def isa(a, b, omega_min=0.1, v_min=0.01):
+    """ISA of body b relative to body a in a's frame, as two_link_isa in C:
+    Function (q, qd, p) -> (kind, U[3], P[3], pitch, speed); kind 1 rotation,
+    2 translation (U the direction of v, P NaN, pitch inf), 0 undefined (NaN)."""
+    q, qd, p = ca.SX.sym("q", NQ), ca.SX.sym("qd", NQ), ca.SX.sym("p", NP)
+    w, _, _ = _pair_motion(a, b, q, qd, ca.SX.zeros(NQ), p)
+    wn, vn = ca.norm_2(w[:3]), ca.norm_2(w[3:])
+    rot = ca.logic_and(wn >= omega_min, wn > 0)
+    tra = ca.logic_and(ca.logic_not(rot), ca.logic_and(vn >= v_min, vn > 0))
+    nan = ca.SX(float("nan"))
+    U_rot, B = w[:3] / wn, w[3:] / wn
+    U = ca.if_else(rot, U_rot, ca.if_else(tra, w[3:] / vn, ca.repmat(nan, 3, 1)))
+    P = ca.if_else(rot, ca.cross(U_rot, B), ca.repmat(nan, 3, 1))
+    pitch = ca.if_else(rot, ca.dot(U_rot, B), ca.if_else(tra, ca.SX(float("inf")), nan))
+    kind = ca.if_else(rot, 1, ca.if_else(tra, 2, 0))
+    return ca.Function("two_link_isa_%d_%d" % (a, b), [q, qd, p], [kind, U, P, pitch, wn],
+                       ["q", "qd", "p"], ["kind", "U", "P", "pitch", "speed"])
+
+
+def acc_centre(a, b, cond_max=100.0):
+    """Acceleration centre of body b relative to body a in a's frame, as
+    two_link_acc_centre in C: Function (q, qd, qdd, p) -> (found, P[3], cond),
+    P = -G^-1 a when cond_F(G) = |G|_F |G^-1|_F <= cond_max, else NaN."""
+    q, qd, qdd, p = (ca.SX.sym(n, k) for n, k in (("q", NQ), ("qd", NQ), ("qdd", NQ), ("p", NP)))
+    _, G, acc = _pair_motion(a, b, q, qd, qdd, p)
+    det = ca.det(G)
+    adj = ca.SX(3, 3)
+    for i in range(3):
+        for j in range(3):
+            r = [k for k in range(3) if k != j]
+            c = [k for k in range(3) if k != i]
+            adj[i, j] = (-1) ** (i + j) * (G[r[0], c[0]] * G[r[1], c[1]] - G[r[0], c[1]] * G[r[1], c[0]])
+    cond = ca.if_else(det != 0, ca.norm_fro(G) * ca.norm_fro(adj) / ca.fabs(det), ca.SX(float("inf")))
+    found = cond <= cond_max
+    P = ca.if_else(found, -ca.mtimes(adj, acc) / det, ca.repmat(ca.SX(float("nan")), 3, 1))
+    return ca.Function("two_link_acc_centre_%d_%d" % (a, b), [q, qd, qdd, p], [found, P, cond],
+                       ["q", "qd", "qdd", "p"], ["found", "P", "cond"])
+
+
 def save(folder="."):
     """Write every function to <folder>/two_link_<name>.casadi (Function.save)."""
     import os
