@@ -137,7 +137,7 @@ def _isolated_python(code: str, cwd: Path) -> subprocess.CompletedProcess:
     site = str(Path(ca.__file__).resolve().parents[1])
     prelude = (f"import sys; sys.path.append({site!r}); import importlib.util; "
                f"assert importlib.util.find_spec('generator') is None, 'spacegen is importable'; "
-               f"assert not any({str(ROOT)!r} in str(p) for p in sys.path), sys.path; ")
+               f"assert {str(ROOT)!r} not in sys.path and '' not in sys.path, sys.path; ")
     return subprocess.run([sys.executable, "-I", "-S", "-c", prelude + code], cwd=cwd,
                           capture_output=True, text=True, timeout=120)
 
