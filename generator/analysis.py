@@ -29,6 +29,7 @@ import numpy as np
 
 from .algebra import inv_pose, skew3, twist_vector, velocity_to_frame
 from .errors import SpacegenError
+from .tables import Table, blank_or_comment as _blank_or_comment, read_table
 
 __all__ = [
     "WORLD", "MIN_SAMPLES", "ENTRY_NAMES", "Thresholds", "Table", "PoseSequence", "Motion",
@@ -93,104 +94,6 @@ class Thresholds:
 
 # ---------------------------------------------------------------------------
 # Input
-
-
-@dataclass(frozen=True)
-class Table:
-    columns: dict[str, np.ndarray]
-    lines: np.ndarray | None
-    source: str
-
-    def where(self, i: int) -> str:
-        return f"line {int(self.lines[i])}" if self.lines is not None else f"row {i}"
-
-
-def read_table(path: str | Path) -> Table:
-    """Read a CSV (header row, ``#`` comments) or NPZ file into named 1-D float columns.
-
-    Empty CSV fields read as NaN; what may be NaN is decided by the caller.
-    """
-    src = str(path)
-    p = Path(path)
-    if not p.exists():
-        raise SpacegenError(f"{src}: no such file")
-    if p.is_dir():
-        raise SpacegenError(f"{src}: is a directory, not a data file")
-    if p.suffix.lower() == ".npz":
-        return _read_npz(p, src)
-    return _read_csv(p, src)
-
-
-def _read_npz(p: Path, src: str) -> Table:
-    columns: dict[str, np.ndarray] = {}
-    try:
-        data = np.load(p, allow_pickle=False)
-        if not hasattr(data, "files"):
-            raise SpacegenError(f"{src}: a single array, not an NPZ archive of named arrays")
-        with data:
-            for name in data.files:
-                a = data[name]
-                if a.ndim != 1 or not np.issubdtype(a.dtype, np.number):
-                    raise SpacegenError(f"{src}: array {name!r} must be a 1-D numeric array, "
-                                        f"has shape {a.shape} and dtype {a.dtype}")
-                columns[name] = a.astype(float)
-    except SpacegenError:
-        raise
-    except Exception as err:
-        raise SpacegenError(f"{src}: not a readable NPZ file "
-                            f"({type(err).__name__}: {err})") from None
-    lengths = {len(a) for a in columns.values()}
-    if len(lengths) > 1:
-        raise SpacegenError(f"{src}: the arrays have different lengths {sorted(lengths)}")
-    return Table(columns, None, src)
-
-
-def _blank_or_comment(fields: list[str]) -> bool:
-    return not fields or all(not f.strip() for f in fields) or fields[0].lstrip().startswith("#")
-
-
-def _read_csv(p: Path, src: str) -> Table:
-    try:
-        text = p.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as err:
-        raise SpacegenError(f"{src}: cannot read ({err})") from None
-    header: list[str] | None = None
-    rows: list[list[float]] = []
-    lines: list[int] = []
-    try:
-        for lineno, fields in enumerate(csv.reader(text.splitlines()), start=1):
-            if _blank_or_comment(fields):
-                continue
-            if header is None:
-                header = [f.strip() for f in fields]
-                if any(not h for h in header):
-                    raise SpacegenError(f"{src}: line {lineno}: empty column name in the header")
-                dup = sorted({h for h in header if header.count(h) > 1})
-                if dup:
-                    raise SpacegenError(f"{src}: line {lineno}: duplicate columns {', '.join(dup)}")
-                continue
-            if len(fields) != len(header):
-                raise SpacegenError(f"{src}: line {lineno}: {len(fields)} fields, "
-                                    f"the header has {len(header)}")
-            row = []
-            for name, f in zip(header, fields):
-                f = f.strip()
-                if not f:
-                    row.append(math.nan)
-                    continue
-                try:
-                    row.append(float(f))
-                except ValueError:
-                    raise SpacegenError(f"{src}: line {lineno}, column {name}: "
-                                        f"not a number: {f!r}") from None
-            rows.append(row)
-            lines.append(lineno)
-    except csv.Error as err:
-        raise SpacegenError(f"{src}: malformed CSV ({err})") from None
-    if header is None:
-        raise SpacegenError(f"{src}: empty file, expected a header row")
-    data = np.array(rows, dtype=float).reshape(len(rows), len(header))
-    return Table({h: data[:, j] for j, h in enumerate(header)}, np.array(lines), src)
 
 
 def _check_time(table: Table, time_tol: float) -> tuple[np.ndarray, float]:

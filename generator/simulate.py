@@ -34,6 +34,7 @@ from . import __version__
 from .errors import SpacegenError
 from .integrators import DEFAULT_METHOD, METHODS, SIM_COLUMNS, CIntegrators, step_samples
 from .model import Model
+from .tables import read_table
 
 MIN_ROWS = 6
 """Samples a motion file needs at least (a quintic spline has 6 coefficients)."""
@@ -157,48 +158,19 @@ def read_motion(path: str | Path, model: Model, *, smooth: float = 0.0) -> Motio
     ``<name>_d`` and ``<name>_dd``.  Lines starting with ``#`` and blank lines are
     skipped.  Every problem names the file, and the line and column where it applies.
     """
-    p = Path(path)
     src = str(path)
-    if not p.exists():
-        raise SpacegenError(f"{src}: no such file")
-    if p.is_dir():
-        raise SpacegenError(f"{src}: is a directory, not a motion file")
-    try:
-        text = p.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as err:
-        raise SpacegenError(f"{src}: cannot read ({err})") from None
-    header: list[str] | None = None
-    rows: list[list[float]] = []
-    linenos: list[int] = []
-    try:
-        for lineno, fields in enumerate(csv.reader(text.splitlines()), start=1):
-            if not fields or all(not f.strip() for f in fields) or fields[0].lstrip().startswith("#"):
-                continue
-            fields = [f.strip() for f in fields]
-            if header is None:
-                header = fields
-                _check_header(header, model, src, lineno)
-                continue
-            if len(fields) != len(header):
-                raise SpacegenError(f"{src}: line {lineno}: {len(fields)} fields, "
-                                    f"expected {len(header)} as in the header")
-            vals = []
-            for name, f in zip(header, fields):
-                try:
-                    v = float(f)
-                except ValueError:
-                    raise SpacegenError(f"{src}: line {lineno}, column {name}: "
-                                        f"{f!r} is not a number") from None
-                if not math.isfinite(v):
-                    raise SpacegenError(f"{src}: line {lineno}, column {name}: {f} is not finite "
-                                        f"(NaN or infinite values are not allowed)")
-                vals.append(v)
-            rows.append(vals)
-            linenos.append(lineno)
-    except csv.Error as err:
-        raise SpacegenError(f"{src}: malformed CSV ({err})") from None
-    if header is None:
-        raise SpacegenError(f"{src}: empty file, expected a header row with t and the joint coordinates")
+    if Path(path).suffix.lower() == ".npz":
+        raise SpacegenError(f"{src}: a motion file is CSV")
+    table = read_table(path, "motion file")
+    header = list(table.columns)
+    _check_header(header, model, src, table.header_line)
+    for name, col in table.columns.items():
+        bad = np.flatnonzero(~np.isfinite(col))
+        if bad.size:
+            raise SpacegenError(f"{src}: {table.where(int(bad[0]))}, column {name}: not a finite number "
+                                f"(empty, NaN or infinite values are not allowed)")
+    rows = np.column_stack([table.columns[h] for h in header]) if header else np.zeros((0, 0))
+    linenos = list(table.lines)
     if len(rows) < MIN_ROWS:
         raise SpacegenError(f"{src}: {len(rows)} samples, at least {MIN_ROWS} are needed")
     data = np.array(rows)

@@ -193,11 +193,11 @@ def _lines(tmp_path, name, lines):
     ("not_increasing", ["t,q1", "0,0", "0.01,0", "0.02,0", "0.02,0", "0.04,0", "0.05,0", "0.06,0"],
      "line 5, column t: time does not increase"),
     ("nan", ["t,q1", "0,0", "0.01,0", "0.02,nan", "0.03,0", "0.04,0", "0.05,0"],
-     "line 4, column q1: nan is not finite"),
+     "line 4, column q1: not a finite number"),
     ("text", ["t,q1", "0,0", "0.01,zero", "0.02,0", "0.03,0", "0.04,0", "0.05,0"],
-     "line 3, column q1: 'zero' is not a number"),
+     "line 3, column q1: not a number: 'zero'"),
     ("few", ["t,q1", "0,0", "0.01,0", "0.02,0"], "3 samples, at least 6 are needed"),
-    ("ragged", ["t,q1", "0,0", "0.01"], "line 3: 1 fields, expected 2"),
+    ("ragged", ["t,q1", "0,0", "0.01"], "line 3: 1 fields, the header has 2"),
     ("empty", ["# nothing"], "empty file"),
 ])
 def test_motion_value_errors(tmp_path, capsys, case, lines, expect):
