@@ -93,6 +93,21 @@ class _Node:
     D: np.ndarray | None = None
     J: np.ndarray | None = None  # constant pseudo-inertia of the bodies rigidly on this frame
     merged: list = field(default_factory=list)  # (body index, pose in this frame)
+    qd: object = 0  # the joint rate of this frame (a sum for merged same-axis joints)
+    qdd: object = 0
+
+
+def _same_axis_groups(joints) -> list[list]:
+    """Consecutive joints of one body about (or along) the same axis, grouped: at one
+    origin, ``Rot(u, q1) Rot(u, q2) = Rot(u, q1 + q2)`` (and translations add), so each
+    group is one frame moved by the sum of its coordinates."""
+    groups: list[list] = []
+    for j in joints:
+        if groups and groups[-1][-1].type == j.type and tuple(groups[-1][-1].axis) == tuple(j.axis):
+            groups[-1].append(j)
+        else:
+            groups.append([j])
+    return groups
 
 
 def _trig_let(prog: Program, q):
@@ -168,11 +183,16 @@ def expand(model: Model, *, fold_constants: bool = True) -> Expansion:
             body_node.append(n_parent)
             body_pose_in_node.append(P)
             continue
-        for jn, joint in enumerate(body.joints):
-            Xj = simplify_entries(sym(chain.joint_pose(joint, value, q[joint.index])))
+        for jn, group in enumerate(_same_axis_groups(body.joints)):
+            joint = group[0]
+            qs = sum(q[g.index] for g in group)
+            Xj = simplify_entries(sym(chain.joint_pose(joint, value, qs)))
             X = P @ Xj if jn == 0 else Xj
             Pn = P if jn == 0 else A.eye(4, True)
-            nodes.append(_Node(i, n_parent, simplify_entries(X), joint, Pn, Xj))
+            node = _Node(i, n_parent, simplify_entries(X), joint, Pn, Xj)
+            node.qd = sum(qd[g.index] for g in group)
+            node.qdd = sum(qdd[g.index] for g in group)
+            nodes.append(node)
             n_parent = len(nodes) - 1
         body_node.append(n_parent)
         body_pose_in_node.append(A.eye(4, True))
@@ -190,11 +210,10 @@ def expand(model: Model, *, fold_constants: bool = True) -> Expansion:
     for n in nodes[1:]:
         par = nodes[n.parent]
         L = sym(chain.joint_screw(n.joint, value))
-        j = n.joint.index
         Wp = let_twist(prog, A.twist_matrix(A.twist_vector_from_frame(n.X, A.twist_vector(par.W))), "Wp")
-        n.W = let_twist(prog, Wp + L * qd[j], "W")
+        n.W = let_twist(prog, Wp + L * n.qd, "W")
         Dp = A.twist_matrix(A.twist_vector_from_frame(n.X, A.twist_vector(par.D)))
-        n.D = let_twist(prog, Dp + L * qdd[j] + (Wp @ L - L @ Wp) * qd[j], "D")
+        n.D = let_twist(prog, Dp + L * n.qdd + (Wp @ L - L @ Wp) * n.qd, "D")
 
     # ---- per node: actions and momenta of the bodies on it --------------------------
     Jsub: list = [None] * len(nodes)
@@ -257,11 +276,10 @@ def expand(model: Model, *, fold_constants: bool = True) -> Expansion:
     W1_nodes, D1_nodes = [zero6], [zero6]
     for idx, n in enumerate(nodes[1:], start=1):
         L1 = A.twist_vector_to_frame(M1_nodes[idx], A.twist_vector(sym(chain.joint_screw(n.joint, value))))
-        j = n.joint.index
         Wp, Dp = W1_nodes[n.parent], D1_nodes[n.parent]
-        W1_nodes.append([prog.let(Wp[k] + L1[k] * qd[j], "W1") for k in range(6)])
+        W1_nodes.append([prog.let(Wp[k] + L1[k] * n.qd, "W1") for k in range(6)])
         br = _bracket(Wp, L1)
-        D1_nodes.append([prog.let(Dp[k] + L1[k] * qdd[j] + br[k] * qd[j], "D1") for k in range(6)])
+        D1_nodes.append([prog.let(Dp[k] + L1[k] * n.qdd + br[k] * n.qd, "D1") for k in range(6)])
     rel_M, rel_W, rel_H = [], [], []
     for i in range(len(model.bodies)):
         nd = body_node[i]

@@ -20,7 +20,7 @@ from generator.lambdify import lambdify_function
 from generator.program import Array, Function, input_array
 
 ROOT = Path(__file__).resolve().parents[1]
-MODELS = ["two_link", "gymnast", "random:3:8:pg", "random:21:12:g"]
+MODELS = ["two_link", "gymnast", "random:3:8:pg", "random:21:12:g", str(ROOT / "tests" / "data" / "same_axis.toml")]
 N_STATES = 200
 
 
@@ -126,6 +126,17 @@ def test_sanitizers(gen, tmp_path):
     assert len(rows) == len(sts)
     for st, row in zip(sts, rows):
         assert rel(row[:6], reference.evaluate(model, st).dW01) < 1e-12
+
+
+def test_same_axis_joints_share_one_angle():
+    """j1 and j2 (about z at one origin) and r1, r2 are expanded as one rotation by the
+    sum of their angles: three sin/cos pairs for five revolute coordinates."""
+    gen = generated(str(ROOT / "tests" / "data" / "same_axis.toml"))
+    assert gen.model.nq == 7
+    trig = {rhs for fn in gen.functions.values() for _, rhs in fn.assignments if isinstance(rhs, (sp.sin, sp.cos))}
+    assert len(trig) == 6
+    expanded = {rhs for _, rhs in gen.expansion.program.assignments if isinstance(rhs, sp.sin)}
+    assert sp.sin(sp.Symbol("q[0]") + sp.Symbol("q[1]")) in expanded
 
 
 def test_refuses_free_symbols():
