@@ -50,25 +50,36 @@ def compile_shared(files: dict[str, str], *, cc: str | None = None, opt: str = "
     lib = target_dir / "lib.so"
     if lib.exists():
         return lib
-    cache_dir().mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=".build-", dir=cache_dir()))
-    try:
-        for name, text in files.items():
-            (tmp / name).write_text(text)
+    def build(tmp: Path) -> None:
         sources = [str(tmp / n) for n in sorted(files) if n.endswith(".c")]
         res = subprocess.run([cc, *flags, *sources, "-o", str(tmp / "lib.so"), "-lm"],
                              capture_output=True, text=True)
         if res.returncode != 0:
             raise SpacegenError(f"C compilation failed ({cc}):\n{res.stderr.strip()}")
+
+    publish_folder(files, target_dir, build)
+    return lib
+
+
+def publish_folder(files: dict[str, str], folder: Path, finish=None) -> None:
+    """Write ``files`` into a temporary sibling of ``folder``, run ``finish(tmp)`` on it,
+    then rename it to ``folder``: readers see all of it or nothing.  A concurrent
+    writer that got there first wins; its folder is kept."""
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=".stage-", dir=folder.parent))
+    try:
+        for name, text in files.items():
+            (tmp / name).write_text(text)
+        if finish is not None:
+            finish(tmp)
         try:
-            tmp.rename(target_dir)
+            tmp.rename(folder)
         except OSError:
-            if not lib.exists():
+            if not folder.is_dir():
                 raise
     finally:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
-    return lib
 
 
 _DP = ctypes.POINTER(ctypes.c_double)

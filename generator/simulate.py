@@ -21,8 +21,6 @@ import csv
 import difflib
 import hashlib
 import math
-import shutil
-import tempfile
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -241,7 +239,7 @@ def _generator_digest() -> str:
 def c_sources(model: Model, progress: Callable[[str], None] | None = None) -> dict[str, str]:
     """The generated C of ``model`` with its integrators, cached by the model's hash
     (and the generator's): generated on first use only."""
-    from .build import cache_dir
+    from .build import cache_dir, publish_folder
 
     key = hashlib.sha256(f"{model.name}\0{model.sha256}\0{_generator_digest()}".encode()).hexdigest()[:24]
     folder = cache_dir() / "sources" / f"{model.name}-{key}"
@@ -254,19 +252,7 @@ def c_sources(model: Model, progress: Callable[[str], None] | None = None) -> di
 
     gen = generate(model, casadi=False)
     files = {n: gen.files[n] for n in names}
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=".src-", dir=folder.parent))
-    try:
-        for n, text in files.items():
-            (tmp / n).write_text(text)
-        try:
-            tmp.rename(folder)
-        except OSError:
-            if not folder.is_dir():
-                raise
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
+    publish_folder(files, folder)
     return files
 
 
