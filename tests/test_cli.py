@@ -1,0 +1,45 @@
+"""`spacegen generate`: output folder, summary, and no half-written output on failure."""
+
+from pathlib import Path
+
+import pytest
+
+from generator import cli
+from generator.errors import SpacegenError
+
+
+def test_generate_writes_and_summarises(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert cli.main(["generate", "two_link", "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "two_link_trunk_acc" in text and "flops" in text and "generated two_link in" in text
+    names = {p.name for p in out.iterdir()}
+    assert {"two_link.h", "two_link.c", "two_link_casadi.py", "two_link_trunk_acc.casadi"} <= names
+    assert not [n for n in names if n.startswith(".")], "temporary files left behind"
+
+
+def test_failure_leaves_earlier_files_untouched(tmp_path, capsys, monkeypatch):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "two_link.c").write_text("old\n")
+    (out / "two_link.h").write_text("old header\n")
+    from generator import pipeline
+
+    def broken(*a, **k):
+        raise SpacegenError("emission failed on purpose")
+
+    monkeypatch.setattr(pipeline.emit_casadi, "render", broken)
+    assert cli.main(["generate", "two_link", "-o", str(out)]) == 2
+    assert "emission failed on purpose" in capsys.readouterr().err
+    assert (out / "two_link.c").read_text() == "old\n"
+    assert (out / "two_link.h").read_text() == "old header\n"
+    assert sorted(p.name for p in out.iterdir()) == ["two_link.c", "two_link.h"]
+
+
+def test_bad_model_for_generate(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\n[[body]]\nname = "t"\nmass = 0\ncom = [0, 0, 0]\ninertia = [1, 1, 1, 0, 0, 0]\n')
+    assert cli.main(["generate", str(bad), "-o", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert f"{bad}: body #1 't', field 'mass'" in err and "Traceback" not in err
+    assert not (tmp_path / "o").exists()
