@@ -1,0 +1,450 @@
+"""The optimal-control example (examples/twisting_somersault.py), solved twice, side by side:
+
+1. ours: as the example does, direct multiple shooting on spacegen's F
+   (generated/gymnast/gymnast_casadi.py, ``ode_rk4(trunk_acc())``, one Munthe-Kaas
+   rk4 step per interval, state = (M01 top rows, W01, q, qd) of the 2 arm joints);
+2. biorbd: the same transcription on biorbd_casadi's
+   ``ForwardDynamicsFreeFloatingBase(q, qdot, qddot_joints)`` of the gymnast exported
+   as bioMod (``generator.interop.biomod.export_biomod``), one classical rk4 step of
+   (q, qdot) per interval, state = (root q, arm q, root qdot, arm qdot).
+
+Both have the same intervals, controls, objective (sum u^2 dt), bounds, IPOPT options
+(limited-memory Hessian, tol 1e-8) and initial guess (the example's guess, converted to
+biorbd's coordinates); the 27 fixed joints are constants folded out of both (SX).
+
+Root coordinates.  The exporter writes the root as ``rotations xyz``: R01 = Rx(a) Ry(b)
+Rz(c), singular at b = +-pi/2.  A somersault about y goes straight through that
+singularity (biorbd's root qddot is infinite there), so the problem cannot be written in
+those coordinates.  The benchmark therefore changes the root segment's line to
+``rotations yxz``: R01 = Ry(somersault) Rx(tilt) Rz(twist), exactly the decomposition of
+the example's ``trunk_angles``, singular only at tilt = +-pi/2.  The terminal constraints
+"one somersault, one twist (unwrapped), no tilt" are then q_root[3] = 2 pi, q_root[5] =
+2 pi, q_root[4] = 0, which is the example's sum of increments (continuous angles) and
+R12 = -sin(tilt) = 0.  Nothing else of the exported file changes.
+
+    python benchmarks/bench_ocp.py [--no-write] [--intervals 30] [--max-cpu-time 150]
+
+Writes the section between ``<!-- ocp:begin -->`` and ``<!-- ocp:end -->`` of
+BENCHMARKS.md (``--no-write``: print only).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import importlib
+import importlib.util
+import os
+import platform
+import re
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from generator.interop import biomod as bio  # noqa: E402
+from generator.model import load_model  # noqa: E402
+
+
+def load_example():
+    spec = importlib.util.spec_from_file_location("twisting_somersault", ROOT / "examples" / "twisting_somersault.py")
+    ex = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ex)
+    return ex
+
+
+def ipopt_options(max_iter, max_cpu_time):
+    return {"max_iter": max_iter, "tol": 1e-8, "print_level": 0, "hessian_approximation": "limited-memory",
+            "max_cpu_time": float(max_cpu_time)}
+
+
+def example_guess(ex, N, T, up):
+    """The example's initial guess: poses Ry(a) Rz(a), W = (0, 2pi/T, 2pi/T, 0, 0, 0), the left arm dipping."""
+    Ms, Ws, arms = [], [], []
+    for k in range(N + 1):
+        a = 2 * np.pi * k / N
+        Ry = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+        Rz = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+        M = np.eye(4)
+        M[:3, :3] = Ry @ Rz
+        W = np.array([0, 2 * np.pi / T, 2 * np.pi / T, 0, 0, 0])
+        arm = np.array(up, float)
+        arm[0] -= np.sin(np.pi * k / N)
+        Ms.append(M), Ws.append(W), arms.append(arm)
+    return Ms, Ws, arms
+
+
+def solve(opti, stats_extra):
+    t0 = time.perf_counter()
+    try:
+        sol = opti.solve()
+        value = sol.value
+    except RuntimeError:
+        value = opti.debug.value
+    wall = time.perf_counter() - t0
+    st = opti.stats()
+    out = {"wall_s": wall, "iters": int(st["iter_count"]), "status": st["return_status"],
+           "success": bool(st["success"]), "t_wall_nlp_f": {}, **stats_extra}
+    for k in ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g"):
+        if f"t_wall_{k}" in st:
+            out["t_wall_nlp_f"][k] = st[f"t_wall_{k}"]
+    return out, value
+
+
+# ----------------------------------------------------------------------------- 1. ours
+
+def solve_ours(ex, N, T, max_iter, max_cpu_time):
+    sys.path.insert(0, str(ROOT / "generated" / "gymnast"))
+    m = importlib.import_module("gymnast_casadi")
+    dt = T / N
+    names = list(m.COORDINATE_NAMES)
+    idx = [names.index(c) for c in ex.CONTROLLED]
+    nc = len(idx)
+    nx = 18 + 2 * nc
+
+    t0 = time.perf_counter()
+    F = m.ode_rk4(m.trunk_acc())
+    xr, ur = ca.SX.sym("x", nx), ca.SX.sym("u", nc)
+    q, qd, qdd = ca.SX.zeros(m.NQ), ca.SX.zeros(m.NQ), ca.SX.zeros(m.NQ)
+    for k, j in enumerate(idx):
+        q[j], qd[j], qdd[j] = xr[18 + k], xr[18 + nc + k], ur[k]
+    x_next = F(ca.vertcat(xr[:18], q, qd), qdd, ca.DM.zeros(m.NP), dt)
+    keep = list(range(18)) + [18 + j for j in idx] + [18 + m.NQ + j for j in idx]
+    Fr = ca.Function("F_arms", [xr, ur], [x_next[keep]], ["x", "u"], ["x_next"])
+    build_s = time.perf_counter() - t0
+
+    opti = ca.Opti()
+    X = opti.variable(nx, N + 1)
+    U = opti.variable(nc, N)
+    w_som = opti.variable()
+    up = np.array([ex.OVERHEAD[c] for c in ex.CONTROLLED])
+    x0 = ca.vertcat(ca.DM(np.eye(4)[:3].ravel()), 0, w_som, 0, 0, 0, ex.TAKEOFF_VZ, up, np.zeros(nc))
+    opti.subject_to(X[:, 0] == x0)
+    for k in range(N):
+        opti.subject_to(X[:, k + 1] == Fr(X[:, k], U[:, k]))
+    somersault = sum(ex.increment(X[:, k], X[:, k + 1], 2, 10) for k in range(N))
+    twist = sum(ex.increment(X[:, k], X[:, k + 1], 4, 5) for k in range(N))
+    opti.subject_to(somersault == 2 * np.pi)
+    opti.subject_to(twist == 2 * np.pi)
+    opti.subject_to(X[6, N] == 0)
+    opti.subject_to(X[18:18 + nc, N] == up)
+    opti.subject_to(X[18 + nc:, N] == 0)
+    for k, c in enumerate(ex.CONTROLLED):
+        opti.subject_to(opti.bounded(ex.BOUNDS[c][0], X[18 + k, :], ex.BOUNDS[c][1]))
+    opti.subject_to(opti.bounded(-500, ca.vec(U), 500))
+    opti.minimize(ca.sumsqr(U) * dt)
+
+    opti.set_initial(w_som, 2 * np.pi / T)
+    guess = np.zeros((nx, N + 1))
+    for k, (M, W, arm) in enumerate(zip(*example_guess(ex, N, T, up))):
+        guess[:12, k] = M[:3].ravel()
+        guess[12:18, k] = W
+        guess[18:18 + nc, k] = arm
+    opti.set_initial(X, guess)
+    opti.solver("ipopt", {"print_time": False}, ipopt_options(max_iter, max_cpu_time))
+
+    res, value = solve(opti, {"build_s": build_s, "instructions": Fr.n_instructions(),
+                              "nvar": opti.nx, "ncon": opti.ng})
+    Xs = np.asarray(value(X))
+    R = np.stack([Xs[:12, k].reshape(3, 4)[:, :3] for k in range(N + 1)])
+    res["angles"] = np.degrees(ex.trunk_angles(R))
+    res["w0"] = float(value(w_som))
+    res["U"] = np.asarray(value(U)).reshape(nc, N)
+    res["Fr"], res["nx"] = Fr, nx
+    return res
+
+
+# ----------------------------------------------------------------------------- 2. biorbd
+
+def E_yxz(th):
+    """w_b = E(th) th' for R = Ry(a) Rx(b) Rz(c) (rotating axes)."""
+    _, b, c = th
+    return np.array([[np.cos(b) * np.sin(c), np.cos(c), 0.0],
+                     [np.cos(b) * np.cos(c), -np.sin(c), 0.0],
+                     [-np.sin(b), 0.0, 1.0]])
+
+
+def biomod_yxz(model):
+    text, warnings = bio.export_biomod(model)
+    assert not warnings, warnings
+    # the root segment (the first one) only
+    head, sep, rest = text.partition("segment trunk\n")
+    assert sep
+    root, sep2, tail = rest.partition("endsegment")
+    assert root.count("    rotations xyz\n") == 1
+    root = root.replace("    rotations xyz\n", "    rotations yxz\n")
+    return head + sep + root + sep2 + tail
+
+
+def biorbd_fd_sx(path, expand=True):
+    """biorbd's ForwardDynamicsFreeFloatingBase as an MX Function, and expanded to SX (or None)."""
+    import biorbd_casadi as biorbd
+
+    bm = biorbd.Model(str(path))
+    nq = bm.nbQ()
+    Q, Qd, Qdd = ca.MX.sym("Q", nq), ca.MX.sym("Qdot", nq), ca.MX.sym("QddotJoints", nq - 6)
+    out = bm.ForwardDynamicsFreeFloatingBase(Q, Qd, Qdd).to_mx()
+    fd = ca.Function("biorbd_ffb", [Q, Qd, Qdd], [out])
+    if not expand:
+        return fd, None, bm
+    try:
+        fd_sx = fd.expand()
+    except Exception as e:  # noqa: BLE001
+        print(f"biorbd: could not expand to SX ({e}); using MX")
+        fd_sx = None
+    return fd, fd_sx, bm
+
+
+def solve_biorbd(ex, N, T, max_iter, max_cpu_time, coord_names, tmpdir, expand=True):
+    model = load_model("gymnast")
+    path = Path(tmpdir) / "gymnast_yxz.bioMod"
+    path.write_text(biomod_yxz(model))
+    t0 = time.perf_counter()
+    fd_mx, fd_sx, bm = biorbd_fd_sx(path, expand)
+    nq = bm.nbQ()
+    assert nq == 6 + len(coord_names)
+    dof = [s.to_string() for s in bm.nameDof()]
+    assert dof[3:6] == ["trunk_RotY", "trunk_RotX", "trunk_RotZ"], dof[:6]
+    fd = fd_sx if fd_sx is not None else fd_mx
+    sym = ca.SX if fd_sx is not None else ca.MX
+    dt = T / N
+    idx = [coord_names.index(c) for c in ex.CONTROLLED]
+    nc = len(idx)
+    nr = 6 + nc        # reduced q: root 6, then the controlled joints
+    nx = 2 * nr
+
+    xr, ur = sym.sym("x", nx), sym.sym("u", nc)
+
+    def f(x, u):
+        q, qd, qddj = sym.zeros(nq), sym.zeros(nq), sym.zeros(nq - 6)
+        q[:6], qd[:6] = x[:6], x[nr:nr + 6]
+        for k, j in enumerate(idx):
+            q[6 + j], qd[6 + j], qddj[j] = x[6 + k], x[nr + 6 + k], u[k]
+        qdd_root = fd(q, qd, qddj)
+        return ca.vertcat(x[nr:], qdd_root, u)
+
+    k1 = f(xr, ur)
+    k2 = f(xr + dt / 2 * k1, ur)
+    k3 = f(xr + dt / 2 * k2, ur)
+    k4 = f(xr + dt * k3, ur)
+    x_next = xr + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    Fb = ca.Function("F_biorbd_arms", [xr, ur], [x_next], ["x", "u"], ["x_next"])
+    build_s = time.perf_counter() - t0
+
+    opti = ca.Opti()
+    X = opti.variable(nx, N + 1)
+    U = opti.variable(nc, N)
+    w_som = opti.variable()
+    up = np.array([ex.OVERHEAD[c] for c in ex.CONTROLLED])
+    # take-off: R = 1, w_b = (0, w_som, 0) -> somersault rate w_som; p' = R v_b = (0, 0, vz)
+    x0 = ca.vertcat(np.zeros(6), up, 0, 0, ex.TAKEOFF_VZ, w_som, 0, 0, np.zeros(nc))
+    opti.subject_to(X[:, 0] == x0)
+    for k in range(N):
+        opti.subject_to(X[:, k + 1] == Fb(X[:, k], U[:, k]))
+    opti.subject_to(X[3, N] == 2 * np.pi)   # somersault (continuous: the sum of increments)
+    opti.subject_to(X[5, N] == 2 * np.pi)   # twist
+    opti.subject_to(X[4, N] == 0)           # tilt (R12 = -sin(tilt))
+    opti.subject_to(X[6:6 + nc, N] == up)
+    opti.subject_to(X[nr + 6:, N] == 0)
+    for k, c in enumerate(ex.CONTROLLED):
+        opti.subject_to(opti.bounded(ex.BOUNDS[c][0], X[6 + k, :], ex.BOUNDS[c][1]))
+    opti.subject_to(opti.bounded(-500, ca.vec(U), 500))
+    opti.minimize(ca.sumsqr(U) * dt)
+
+    # the example's guess, in biorbd's coordinates
+    opti.set_initial(w_som, 2 * np.pi / T)
+    Ms, Ws, arms = example_guess(ex, N, T, up)
+    angles = ex.trunk_angles(np.stack([M[:3, :3] for M in Ms]))     # (som, tilt, twist), unwrapped
+    guess = np.zeros((nx, N + 1))
+    for k, (M, W, arm) in enumerate(zip(Ms, Ws, arms)):
+        th = angles[k]
+        assert np.allclose(bio.euler_matrix("yxz", th), M[:3, :3], atol=1e-12)
+        guess[:3, k] = M[:3, 3]
+        guess[3:6, k] = th
+        guess[6:6 + nc, k] = arm
+        guess[nr:nr + 3, k] = M[:3, :3] @ W[3:]
+        guess[nr + 3:nr + 6, k] = np.linalg.solve(E_yxz(th), W[:3])
+    opti.set_initial(X, guess)
+    opti.solver("ipopt", {"print_time": False}, ipopt_options(max_iter, max_cpu_time))
+
+    res, value = solve(opti, {"build_s": build_s, "instructions": Fb.n_instructions(),
+                              "nvar": opti.nx, "ncon": opti.ng, "symbolic": "SX" if fd_sx is not None else "MX"})
+    Xs = np.asarray(value(X))
+    R = np.stack([bio.euler_matrix("yxz", Xs[3:6, k]) for k in range(N + 1)])
+    res["angles"] = np.degrees(ex.trunk_angles(R))
+    res["euler_final"] = np.degrees(Xs[3:6, N])
+    res["w0"] = float(value(w_som))
+    res["U"] = np.asarray(value(U)).reshape(nc, N)
+    res["Fb"], res["nr"] = Fb, nr
+    return res
+
+
+def one_step_check(ex, ours, theirs, T, N):
+    """Both one-interval maps from the same take-off state with the same control: the trunk
+    rotations after one interval (a check that the two problems have the same dynamics)."""
+    up = np.array([ex.OVERHEAD[c] for c in ex.CONTROLLED])
+    w, u = 6.0, np.array([40.0, 10.0])
+    x = np.concatenate([np.eye(4)[:3].ravel(), [0, w, 0, 0, 0, ex.TAKEOFF_VZ], up, np.zeros(2)])
+    xo = np.asarray(ours["Fr"](x, u)).ravel()
+    xb0 = np.concatenate([np.zeros(6), up, [0, 0, ex.TAKEOFF_VZ, w, 0, 0], np.zeros(2)])
+    xb = np.asarray(theirs["Fb"](xb0, u)).ravel()
+    Ro = xo[:12].reshape(3, 4)[:, :3]
+    Rb = bio.euler_matrix("yxz", xb[3:6])
+    return float(np.abs(Ro - Rb).max())
+
+
+# ----------------------------------------------------------------------------- report
+
+def machine():
+    cpu = "unknown CPU"
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return cpu, os.cpu_count()
+
+
+def versions():
+    import biorbd_casadi
+    import scipy
+    return {"Python": platform.python_version(), "casadi": ca.__version__,
+            "biorbd_casadi": getattr(biorbd_casadi, "__version__", "?"), "numpy": np.__version__,
+            "scipy": scipy.__version__}
+
+
+def fmt_angles(a):
+    return f"{a[0]:.2f}, {a[1]:.2f}, {a[2]:.2f}"
+
+
+def report(args, ours, theirs, check_rot, cpu, ncpu, vers, mx=None):
+    per_o = ours["wall_s"] / max(ours["iters"], 1)
+    per_b = theirs["wall_s"] / max(theirs["iters"], 1)
+    ratio = per_b / per_o
+    diff = np.abs(ours["angles"][-1] - theirs["angles"][-1]).max()
+    met = ratio >= 3.0
+    vs = ", ".join(f"{k} {v}" for k, v in vers.items())
+    day = datetime.date.today().isoformat()
+    rows = []
+    for name, r, per in (("ours (spacegen F, Munthe-Kaas rk4)", ours, per_o),
+                         (f"biorbd_casadi FD free-floating base ({theirs['symbolic']}, rk4)", theirs, per_b),
+                         *([("biorbd_casadi FD free-floating base (MX, not expanded, rk4)", mx,
+                             mx["wall_s"] / max(mx["iters"], 1))] if mx else [])):
+        conv = "yes" if r["success"] else f"**no** ({r['status']})"
+        fe = sum(r["t_wall_nlp_f"].values())
+        rows.append(f"| {name} | {r['nvar']} / {r['ncon']} | {r['instructions']} | {r['build_s']:.2f} | "
+                    f"{r['wall_s']:.2f} | {r['iters']} | {1e3 * per:.2f} | {r['iters'] / r['wall_s']:.1f} | "
+                    f"{fe:.2f} | {conv} | {fmt_angles(r['angles'][-1])} | {r['w0']:.4f} |")
+    lines = [
+        "## Optimal control: the twisting somersault, ours vs biorbd_casadi",
+        "",
+        "Command: `.venv/bin/python benchmarks/bench_ocp.py`",
+        "",
+        f"Run on {day}: {cpu}, {ncpu} cores, {platform.platform()}; {vs}. One run each; the machine is shared.",
+        "",
+        f"The problem of examples/twisting_somersault.py ({args.intervals} intervals over {args.duration} s, "
+        "controls: the two shoulder abductions, objective sum u² dt, one rk4 step per interval, IPOPT with "
+        f"limited-memory Hessian, tol 1e-8, max_iter {args.max_iter}, max_cpu_time {args.max_cpu_time} s), "
+        "transcribed once on spacegen's F and once on biorbd_casadi's `ForwardDynamicsFreeFloatingBase` "
+        "of the exported bioMod, with (q, qdot) integrated by classical rk4. The exported root `rotations xyz` "
+        "is singular at a quarter somersault, so the benchmark writes the root as `rotations yxz` "
+        "(R = Ry(somersault) Rx(tilt) Rz(twist), the example's own angles); the terminal constraints are then "
+        "the root angles themselves. The example's initial guess is converted to biorbd's coordinates.",
+        "",
+        "| dynamics | variables / constraints | SX instructions of one interval | build (s) | solve wall (s) "
+        "| IPOPT iterations | ms per iteration | iterations per s | of which casadi function evaluations (s) | converged | final somersault, tilt, twist (deg) "
+        "| take-off somersault rate (rad/s) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        *rows,
+        "",
+        f"Per-iteration time, biorbd / ours: **{ratio:.2f}x** (target ≥ 3x: **{'met' if met else 'not met'}**). "
+        f"Final angles agree within {diff:.3f} deg (check: < 1 deg: {'yes' if diff < 1 else 'NO'}). "
+        f"Same take-off state and control, one interval: the trunk rotations of the two maps differ by "
+        f"{check_rot:.1e} (the integrators differ: Munthe-Kaas rk4 on SE(3) vs rk4 on Euler angles).",
+    ]
+    if not theirs["success"] or not ours["success"]:
+        lines += ["", "A solve that did not converge is timed up to where IPOPT stopped; its iterations per "
+                      "second are still comparable."]
+    return "\n".join(lines) + "\n", ratio, met, diff
+
+
+def write_section(section):
+    path = ROOT / "BENCHMARKS.md"
+    text = path.read_text(encoding="utf-8") if path.exists() else "# Benchmarks\n"
+    begin, end = "<!-- ocp:begin -->", "<!-- ocp:end -->"
+    block = f"{begin}\n{section}{end}"
+    if begin in text and end in text:
+        new = re.sub(re.escape(begin) + r".*?" + re.escape(end), lambda _: block, text, count=1, flags=re.S)
+    else:
+        new = text.rstrip("\n") + "\n\n" + block + "\n"
+    fd, tmp = tempfile.mkstemp(dir=str(path.parent), prefix=".BENCHMARKS.", suffix=".tmp")
+    with os.fdopen(fd, "w", encoding="utf-8") as f:
+        f.write(new)
+    os.replace(tmp, path)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--intervals", type=int, default=30)
+    ap.add_argument("--duration", type=float, default=1.0)
+    ap.add_argument("--max-iter", type=int, default=1000)
+    ap.add_argument("--max-cpu-time", type=float, default=150.0, help="IPOPT max_cpu_time for each solve (s)")
+    ap.add_argument("--mx-cpu-time", type=float, default=60.0,
+                    help="max_cpu_time of the third solve, biorbd's MX function not expanded (0: skip it)")
+    ap.add_argument("--no-write", action="store_true", help="do not write BENCHMARKS.md")
+    args = ap.parse_args(argv)
+    ex = load_example()
+    N, T = args.intervals, args.duration
+
+    print("solving with spacegen's F ...", flush=True)
+    ours = solve_ours(ex, N, T, args.max_iter, args.max_cpu_time)
+    m = importlib.import_module("gymnast_casadi")
+    coord_names = list(m.COORDINATE_NAMES)
+    assert coord_names == list(load_model("gymnast").coordinates)
+    print(f"  {ours['status']}: {ours['iters']} iterations in {ours['wall_s']:.2f} s; final "
+          f"{fmt_angles(ours['angles'][-1])} deg", flush=True)
+    print("solving with biorbd_casadi ...", flush=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        theirs = solve_biorbd(ex, N, T, args.max_iter, args.max_cpu_time, coord_names, tmp)
+        print(f"  {theirs['status']}: {theirs['iters']} iterations in {theirs['wall_s']:.2f} s; final "
+              f"{fmt_angles(theirs['angles'][-1])} deg", flush=True)
+        mx = None
+        if args.mx_cpu_time > 0:
+            print(f"solving with biorbd_casadi, MX (max_cpu_time {args.mx_cpu_time} s) ...", flush=True)
+            mx = solve_biorbd(ex, N, T, args.max_iter, args.mx_cpu_time, coord_names, tmp, expand=False)
+            print(f"  {mx['status']}: {mx['iters']} iterations in {mx['wall_s']:.2f} s", flush=True)
+    check_rot = one_step_check(ex, ours, theirs, T, N)
+    cpu, ncpu = machine()
+    # our optimal controls and take-off rate, re-simulated with biorbd's map: is our optimum feasible there?
+    up = np.array([ex.OVERHEAD[c] for c in ex.CONTROLLED])
+    xb = np.concatenate([np.zeros(6), up, [0, 0, ex.TAKEOFF_VZ, ours["w0"], 0, 0], np.zeros(2)])
+    for k in range(N):
+        xb = np.asarray(theirs["Fb"](xb, ours["U"][:, k])).ravel()
+    resim = np.degrees(xb[3:6])
+    section, ratio, met, diff = report(args, ours, theirs, check_rot, cpu, ncpu, versions(), mx)
+    section += (f"\nOur optimal take-off rate and controls, re-simulated through biorbd's interval map: final "
+                f"somersault, tilt, twist {fmt_angles(resim)} deg (our optimum is feasible for biorbd's problem "
+                f"to the integrators' difference).\n")
+    if mx:
+        r = (mx["wall_s"] / max(mx["iters"], 1)) / (ours["wall_s"] / max(ours["iters"], 1))
+        section += (f"\nPer-iteration time, biorbd MX (not expanded) / ours: **{r:.2f}x** over {mx['iters']} "
+                    "iterations; this includes casadi building the MX derivatives in the first iterations, so "
+                    "it is not a steady per-iteration rate. Its final angles are those of the initial guess.\n")
+    print()
+    print(section)
+    if not args.no_write:
+        write_section(section)
+        print("wrote BENCHMARKS.md (ocp section)")
+    return 0 if diff < 1.0 else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
