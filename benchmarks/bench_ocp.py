@@ -12,15 +12,15 @@ Both have the same intervals, controls, objective (sum u^2 dt), bounds, IPOPT op
 (limited-memory Hessian, tol 1e-8) and initial guess (the example's guess, converted to
 biorbd's coordinates); the 27 fixed joints are constants folded out of both (SX).
 
-Root coordinates.  The exporter writes the root as ``rotations xyz``: R01 = Rx(a) Ry(b)
-Rz(c), singular at b = +-pi/2.  A somersault about y goes straight through that
+Root coordinates.  The exporter's default root, ``rotations xyz`` (R01 = Rx(a) Ry(b)
+Rz(c)), is singular at b = +-pi/2: a somersault about y goes straight through that
 singularity (biorbd's root qddot is infinite there), so the problem cannot be written in
-those coordinates.  The benchmark therefore changes the root segment's line to
-``rotations yxz``: R01 = Ry(somersault) Rx(tilt) Rz(twist), exactly the decomposition of
-the example's ``trunk_angles``, singular only at tilt = +-pi/2.  The terminal constraints
+those coordinates.  The benchmark therefore exports the root as ``rotations yxz``
+(``export_biomod(model, root_rotations="yxz")``): R01 = Ry(somersault) Rx(tilt) Rz(twist),
+exactly the decomposition of the example's ``trunk_angles``, singular only at tilt = +-pi/2.  The terminal constraints
 "one somersault, one twist (unwrapped), no tilt" are then q_root[3] = 2 pi, q_root[5] =
 2 pi, q_root[4] = 0, which is the example's sum of increments (continuous angles) and
-R12 = -sin(tilt) = 0.  Nothing else of the exported file changes.
+R12 = -sin(tilt) = 0.
 
     python benchmarks/bench_ocp.py [--no-write] [--intervals 30] [--max-cpu-time 150]
 
@@ -162,24 +162,11 @@ def solve_ours(ex, N, T, max_iter, max_cpu_time):
 
 # ----------------------------------------------------------------------------- 2. biorbd
 
-def E_yxz(th):
-    """w_b = E(th) th' for R = Ry(a) Rx(b) Rz(c) (rotating axes)."""
-    _, b, c = th
-    return np.array([[np.cos(b) * np.sin(c), np.cos(c), 0.0],
-                     [np.cos(b) * np.cos(c), -np.sin(c), 0.0],
-                     [-np.sin(b), 0.0, 1.0]])
-
-
 def biomod_yxz(model):
-    text, warnings = bio.export_biomod(model)
+    """The exported bioMod with the root as ``rotations yxz`` (somersault, tilt, twist)."""
+    text, warnings = bio.export_biomod(model, root_rotations="yxz")
     assert not warnings, warnings
-    # the root segment (the first one) only
-    head, sep, rest = text.partition("segment trunk\n")
-    assert sep
-    root, sep2, tail = rest.partition("endsegment")
-    assert root.count("    rotations xyz\n") == 1
-    root = root.replace("    rotations xyz\n", "    rotations yxz\n")
-    return head + sep + root + sep2 + tail
+    return text
 
 
 def biorbd_fd_sx(path, expand=True):
@@ -269,7 +256,7 @@ def solve_biorbd(ex, N, T, max_iter, max_cpu_time, coord_names, tmpdir, expand=T
         guess[3:6, k] = th
         guess[6:6 + nc, k] = arm
         guess[nr:nr + 3, k] = M[:3, :3] @ W[3:]
-        guess[nr + 3:nr + 6, k] = np.linalg.solve(E_yxz(th), W[:3])
+        guess[nr + 3:nr + 6, k] = np.linalg.solve(bio.euler_rate_matrix(th, "yxz"), W[:3])
     opti.set_initial(X, guess)
     opti.solver("ipopt", {"print_time": False}, ipopt_options(max_iter, max_cpu_time))
 
@@ -354,9 +341,10 @@ def report(args, ours, theirs, check_rot, cpu, ncpu, vers, mx=None):
         "controls: the two shoulder abductions, objective sum u² dt, one rk4 step per interval, IPOPT with "
         f"limited-memory Hessian, tol 1e-8, max_iter {args.max_iter}, max_cpu_time {args.max_cpu_time} s), "
         "transcribed once on spacegen's F and once on biorbd_casadi's `ForwardDynamicsFreeFloatingBase` "
-        "of the exported bioMod, with (q, qdot) integrated by classical rk4. The exported root `rotations xyz` "
-        "is singular at a quarter somersault, so the benchmark writes the root as `rotations yxz` "
-        "(R = Ry(somersault) Rx(tilt) Rz(twist), the example's own angles); the terminal constraints are then "
+        "of the exported bioMod, with (q, qdot) integrated by classical rk4. The exporter's default root "
+        "`rotations xyz` is singular at a quarter somersault, so the benchmark exports the root as "
+        "`rotations yxz` (`--root-rotations yxz`: R = Ry(somersault) Rx(tilt) Rz(twist), the example's own "
+        "angles); the terminal constraints are then "
         "the root angles themselves. The example's initial guess is converted to biorbd's coordinates.",
         "",
         "| dynamics | variables / constraints | SX instructions of one interval | build (s) | solve wall (s) "

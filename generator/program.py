@@ -97,6 +97,37 @@ def needed_assignments(assignments, outputs: Sequence[Array]) -> list:
     return keep
 
 
+def depth_first(assignments, outputs: Sequence[Array]) -> list:
+    """The assignments ``outputs`` need, each placed just before its first use:
+    a post-order walk from the outputs, operands in program order.
+
+    Same values, shorter live ranges: a compiler given straight-line code keeps
+    fewer temporaries alive at once (fewer register spills) than in expansion
+    order, where each node's values wait for the whole pass.
+    """
+    pos = {lhs: k for k, (lhs, _) in enumerate(assignments)}
+    deps = [sorted((pos[s] for s in rhs.free_symbols if s in pos)) for _, rhs in assignments]
+    done, out = set(), []
+    for a in outputs:
+        for e in a.symbols:
+            roots = sorted(pos[s] for s in sp.sympify(e).free_symbols if s in pos)
+            for r in roots:
+                stack = [(r, 0)]
+                while stack:
+                    k, i = stack.pop()
+                    if k in done:
+                        continue
+                    if i < len(deps[k]):
+                        stack.append((k, i + 1))
+                        d = deps[k][i]
+                        if d not in done:
+                            stack.append((d, 0))
+                    else:
+                        done.add(k)
+                        out.append(assignments[k])
+    return out
+
+
 def union(functions: Sequence[Function]) -> Function:
     """One function with the outputs of all (assignments merged in program order)."""
     seen: set = set()

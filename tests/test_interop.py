@@ -519,26 +519,27 @@ def _trajectory(t):
     return p, th
 
 
-def _pose(t):
+def _pose(t, seq="xyz"):
     p, th = _trajectory(t)
-    return A.pose(bio.euler_matrix("xyz", th), p)
+    return A.pose(bio.euler_matrix(seq, th), p)
 
 
-def test_root_conversion_against_finite_differences():
+@pytest.mark.parametrize("seq", bio.ROOT_SEQUENCES)
+def test_root_conversion_against_finite_differences(seq):
     h = 1e-4
     for t in (-0.8, 0.1, 0.9):
-        M, Mp, Mm = _pose(t), _pose(t + h), _pose(t - h)
+        M, Mp, Mm = _pose(t, seq), _pose(t + h, seq), _pose(t - h, seq)
         dM = (Mp - Mm) / (2 * h)
         W = A.inv_pose(M) @ dM                                     # W01 in the trunk frame
         w_b, v_b = A.unskew3(W[:3, :3]), W[:3, 3]
 
         def twist(s):
-            Ms = _pose(s)
-            Ws = A.inv_pose(Ms) @ ((_pose(s + h) - _pose(s - h)) / (2 * h))
+            Ms = _pose(s, seq)
+            Ws = A.inv_pose(Ms) @ ((_pose(s + h, seq) - _pose(s - h, seq)) / (2 * h))
             return np.concatenate([A.unskew3(Ws[:3, :3]), Ws[:3, 3]])
 
         dW = (twist(t + h) - twist(t - h)) / (2 * h)
-        q, qd = bio.root_state(M, np.concatenate([w_b, v_b]))
+        q, qd = bio.root_state(M, np.concatenate([w_b, v_b]), seq)
         p, th = _trajectory(t)
         dp = (_trajectory(t + h)[0] - _trajectory(t - h)[0]) / (2 * h)
         dth = (_trajectory(t + h)[1] - _trajectory(t - h)[1]) / (2 * h)
@@ -546,17 +547,44 @@ def test_root_conversion_against_finite_differences():
         ddth = (_trajectory(t + h)[1] - 2 * th + _trajectory(t - h)[1]) / h ** 2
         assert np.allclose(q, np.concatenate([p, th]), atol=1e-12)
         assert np.allclose(qd, np.concatenate([dp, dth]), atol=1e-6)
-        ours = bio.trunk_acc_from_root(q, qd, np.concatenate([ddp, ddth]))
+        ours = bio.trunk_acc_from_root(q, qd, np.concatenate([ddp, ddth]), seq)
         assert np.allclose(ours, dW, atol=2e-5), (ours, dW)
-        back = bio.root_acc_from_trunk(M, np.concatenate([w_b, v_b]), ours)
+        back = bio.root_acc_from_trunk(M, np.concatenate([w_b, v_b]), ours, seq)
         assert np.allclose(back, np.concatenate([ddp, ddth]), atol=1e-10)
+
+
+@pytest.mark.parametrize("seq", ["yxz", "zyx"])
+def test_biomod_root_sequence_in_biorbd(tmp_path, seq):
+    """Another root sequence: the file says it, biorbd reads it, the dynamics agree,
+    and our importer reads the model back unchanged."""
+    m = model_of("random:21:12")
+    text, _ = bio.export_biomod(m, root_rotations=seq)
+    assert f"segment {m.bodies[0].name}\n    translations xyz\n    rotations {seq}\n" in text
+    path = write(tmp_path, "m.bioMod", text)
+    assert_same_model(m, bio.import_biomod(path).model)
+    f, _ = bio.biorbd_forward_dynamics(path)
+    checked = 0
+    for st in states(m, 5, 11):
+        q6, qd6 = bio.root_state(st.M01, st.W01, seq)
+        if abs(math.cos(q6[4])) < 0.2:
+            continue
+        out = np.array(f(np.concatenate([q6, st.q]), np.concatenate([qd6, st.qd]), st.qdd)).ravel()
+        assert rel(reference.evaluate(m, st).dW01, bio.trunk_acc_from_root(q6, qd6, out, seq)) < 1e-9
+        checked += 1
+    assert checked >= 3
+
+
+def test_biomod_root_sequence_is_validated():
+    with pytest.raises(SpacegenError, match="root rotation sequence 'xxy'"):
+        bio.export_biomod(load_model("two_link"), root_rotations="xxy")
 
 
 def test_euler_angles_round_trip():
     rng = np.random.default_rng(3)
-    for _ in range(50):
-        th = rng.uniform([-np.pi, -1.5, -np.pi], [np.pi, 1.5, np.pi])
-        assert np.allclose(bio.euler_xyz(bio.euler_matrix("xyz", th)), th, atol=1e-12)
+    for seq in bio.ROOT_SEQUENCES:
+        for _ in range(20):
+            th = rng.uniform([-np.pi, -1.5, -np.pi], [np.pi, 1.5, np.pi])
+            assert np.allclose(bio.euler_angles(bio.euler_matrix(seq, th), seq), th, atol=1e-12)
 
 
 # ----------------------------------------------------------------------------- yeadon
@@ -628,7 +656,8 @@ def test_cli_import_and_export(tmp_path, capsys):
 
     for fmt, suffix in (("urdf", ".urdf"), ("biomod", ".bioMod")):
         target = tmp_path / f"gym{suffix}"
-        assert _cli(["export", "gymnast", "-o", str(target)]) == 0
+        assert _cli(["export", "gymnast", "-o", str(target)]
+                    + (["--root-rotations", "yxz"] if fmt == "biomod" else [])) == 0
         assert _cli(["export", str(out), "--format", fmt, "-o", str(tmp_path / f"arm_out.{fmt}")]) == 0
         back = tmp_path / f"gym_{fmt}.toml"
         assert _cli(["import", str(target), "-o", str(back)]) == 0
@@ -646,4 +675,9 @@ def test_cli_bad_input(tmp_path):
         _cli(["export", "gymnast", "-o", str(tmp_path / "no" / "dir" / "x.urdf")])
     with pytest.raises(SystemExit):
         _cli(["export", "gymnast", "--format", "sdf", "-o", str(tmp_path / "x.sdf")])
+    with pytest.raises(SpacegenError, match="root rotation sequence 'xy'"):
+        _cli(["export", "gymnast", "--root-rotations", "xy", "-o", str(tmp_path / "x.bioMod")])
+    with pytest.raises(SpacegenError, match="applies to bioMod only"):
+        _cli(["export", "gymnast", "--root-rotations", "yxz", "-o", str(tmp_path / "x.urdf")])
     assert not (tmp_path / "x.toml").exists()
+    assert not (tmp_path / "x.bioMod").exists() and not (tmp_path / "x.urdf").exists()

@@ -10,7 +10,7 @@ from sympy.printing.c import C99CodePrinter
 from .. import __version__
 from ..errors import SpacegenError
 from ..model import Model
-from ..program import Function
+from ..program import Function, depth_first
 from ..simplify import OpCount, count_ops
 from . import environment
 
@@ -101,7 +101,8 @@ def _c_function(model: Model, fn: Function, printer: SpacegenCPrinter) -> CFunct
     for a in fn.outputs:
         params.append({"name": a.name, "const": False, "size": a.size, "fixed": True, "doc": a.doc})
         outputs.append({"name": a.name, "size": a.size})
-    body = [{"lhs": lhs.name, "rhs": _print_cached(printer, rhs)} for lhs, rhs in fn.assignments]
+    body = [{"lhs": lhs.name, "rhs": _print_cached(printer, rhs)}
+            for lhs, rhs in depth_first(fn.assignments, fn.outputs)]
     for o in outputs:
         o["values"] = [printer.doprint(sp.sympify(e)) for e in next(a for a in fn.outputs if a.name == o["name"]).symbols]
     return CFunction(fn.name, fn.doc, params, body, unused, count_ops(fn), outputs)

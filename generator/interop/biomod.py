@@ -13,7 +13,8 @@ every other segment's translations then rotations are its joint axes, applied
 in order at its RT origin.  Massless (virtual) segments are merged as
 :func:`generator.interop.tree.fold_massless` describes.
 
-Export: the trunk is a root segment ``translations xyz``, ``rotations xyz``;
+Export: the trunk is a root segment ``translations xyz``, ``rotations xyz`` (or
+another Tait-Bryan sequence, ``root_rotations``);
 each body is a segment with RT = its placement; joint axes that one segment
 cannot hold (a general axis, a negative one, a translation after a rotation,
 an axis used twice) get massless virtual segments around them.  The joint
@@ -23,7 +24,7 @@ coordinates, followed by our joint coordinates in model order.
 
 Root coordinates (:func:`root_state`, :func:`trunk_acc_from_root`): biorbd's
 root q is the trunk origin position ``p`` in frame 0 and the Euler angles
-``(a, b, c)`` of ``R01 = Rx(a) Ry(b) Rz(c)``; its qdot and qddot are their time
+``(a, b, c)`` of ``R01 = Rx(a) Ry(b) Rz(c)`` (or the file's sequence); its qdot and qddot are their time
 derivatives.  See docs/interop.md for the derivation.
 """
 
@@ -40,7 +41,7 @@ import numpy as np
 
 from .. import algebra as A
 from .. import chain
-from ..errors import ModelError
+from ..errors import ModelError, SpacegenError
 from ..model import DEFAULT_GRAVITY, Model
 from .tree import ImportResult, JointSpec, Node, build, fold_massless
 
@@ -453,18 +454,23 @@ def _matrix_rt(M: np.ndarray) -> list[str]:
     return rows
 
 
-def export_biomod(model: Model) -> tuple[str, list[str]]:
+def export_biomod(model: Model, root_rotations: str = "xyz") -> tuple[str, list[str]]:
     """bioMod text of the model (parameters at their default values) and the warnings.
 
     biorbd's generalized coordinates of the file are the trunk's six (see
-    :func:`root_state`) followed by the model's coordinates in model order.
+    :func:`root_state`, with ``seq = root_rotations``) followed by the model's
+    coordinates in model order.  The root's Euler angles are singular where the
+    middle one is +-pi/2: choose ``root_rotations`` so that the motion stays away
+    from it (a somersault about y: ``yxz``, somersault, tilt, twist).
     """
+    seq = check_sequence(root_rotations)
+    R_doc = " ".join(f"R{c}({a})" for c, a in zip(seq, "abc"))
     value = model.resolver(None)
     warnings: list[str] = []
     out = ["version 4", "", f"// spacegen: model {model.name}",
            f"// Exported by spacegen from model '{model.name}' ({model.source}).",
            "// The first segment is the free-floating trunk: translations x, y, z of its origin in the",
-           "// inertial frame, then the rotations R = Rx(a) Ry(b) Rz(c). The '// spacegen: joints' lines",
+           f"// inertial frame, then the rotations R = {R_doc}. The '// spacegen: joints' lines",
            "// name the joint coordinates for spacegen's importer (biorbd reads them as comments)."]
     if model.parameters:
         out.append("// Parameters at their default values: "
@@ -497,7 +503,7 @@ def export_biomod(model: Model) -> tuple[str, list[str]]:
 
     for i, body in enumerate(model.bodies):
         if i == 0:
-            out += [f"segment {body.name}", "    translations xyz", "    rotations xyz"]
+            out += [f"segment {body.name}", "    translations xyz", f"    rotations {seq}"]
             out += inertial(body) + ["endsegment", ""]
             continue
         P = np.asarray(chain.placement(body, value), float)
@@ -539,48 +545,76 @@ def export_biomod(model: Model) -> tuple[str, list[str]]:
 
 # ----------------------------------------------------------------------------- root coordinates
 
+ROOT_SEQUENCES = ("xyz", "xzy", "yxz", "yzx", "zxy", "zyx")
+_AXES = {"x": 0, "y": 1, "z": 2}
+
+
+def check_sequence(seq: str) -> str:
+    """``seq`` if it is a Tait-Bryan sequence (three different axes), else a SpacegenError."""
+    if seq not in ROOT_SEQUENCES:
+        raise SpacegenError(f"root rotation sequence {seq!r}: give three different axes, one of"
+                            f" {', '.join(ROOT_SEQUENCES)}")
+    return seq
+
+
+def euler_angles(R: np.ndarray, seq: str = "xyz") -> np.ndarray:
+    """(a, b, c) with ``R = R_seq[0](a) R_seq[1](b) R_seq[2](c)`` (rotating axes), b in
+    [-pi/2, pi/2]; singular where b = +-pi/2."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(np.asarray(R, float)).as_euler(check_sequence(seq).upper())
+
+
 def euler_xyz(R: np.ndarray) -> np.ndarray:
     """(a, b, c) with ``R = Rx(a) Ry(b) Rz(c)``, b in [-pi/2, pi/2]."""
-    R = np.asarray(R, float)
-    b = math.atan2(R[0, 2], math.hypot(R[1, 2], R[2, 2]))
-    a = math.atan2(-R[1, 2], R[2, 2])
-    c = math.atan2(-R[0, 1], R[0, 0])
-    return np.array([a, b, c])
+    return euler_angles(R, "xyz")
 
 
-def euler_rate_matrix(angles) -> np.ndarray:
-    """E with ``w_b = E (a', b', c')``: the trunk-frame angular velocity of ``Rx(a) Ry(b) Rz(c)``."""
-    _, b, c = angles
-    cb, sb, cc, sc = math.cos(b), math.sin(b), math.cos(c), math.sin(c)
-    return np.array([[cb * cc, sc, 0.0], [-cb * sc, cc, 0.0], [sb, 0.0, 1.0]])
+def _hat(k: int) -> np.ndarray:
+    e = np.zeros(3)
+    e[k] = 1.0
+    return np.asarray(A.skew3(e), float)
 
 
-def euler_rate_matrix_dot(angles, rates) -> np.ndarray:
-    """dE/dt."""
-    _, b, c = angles
+def euler_rate_matrix(angles, seq: str = "xyz") -> np.ndarray:
+    """E with ``w_b = E (a', b', c')``: the angular velocity, in the rotated (trunk)
+    frame, of ``R = R_i(a) R_j(b) R_k(c)``: its columns are ``R_k^T R_j^T e_i``,
+    ``R_k^T e_j`` and ``e_k``."""
+    i, j, k = (_AXES[c] for c in check_sequence(seq))
+    Rj, Rk = euler_matrix(seq[1], angles[1:2]), euler_matrix(seq[2], angles[2:3])
+    e = np.eye(3)
+    return np.column_stack([Rk.T @ Rj.T @ e[i], Rk.T @ e[j], e[k]])
+
+
+def euler_rate_matrix_dot(angles, rates, seq: str = "xyz") -> np.ndarray:
+    """dE/dt, from ``d(R_m^T)/dt = -theta_m' [e_m]x R_m^T``."""
+    i, j, k = (_AXES[c] for c in check_sequence(seq))
+    Rj, Rk = euler_matrix(seq[1], angles[1:2]), euler_matrix(seq[2], angles[2:3])
     _, db, dc = rates
-    cb, sb, cc, sc = math.cos(b), math.sin(b), math.cos(c), math.sin(c)
-    return np.array([[-sb * cc * db - cb * sc * dc, cc * dc, 0.0],
-                     [sb * sc * db - cb * cc * dc, -sc * dc, 0.0],
-                     [cb * db, 0.0, 0.0]])
+    e = np.eye(3)
+    Sj, Sk = _hat(j), _hat(k)
+    col0 = -dc * Sk @ Rk.T @ Rj.T @ e[i] - db * Rk.T @ Sj @ Rj.T @ e[i]
+    col1 = -dc * Sk @ Rk.T @ e[j]
+    return np.column_stack([col0, col1, np.zeros(3)])
 
 
-def root_state(M01, W01) -> tuple[np.ndarray, np.ndarray]:
+def root_state(M01, W01, seq: str = "xyz") -> tuple[np.ndarray, np.ndarray]:
     """biorbd's root (q, qdot) (6 each) for our trunk pose M01 and twist W01 = (w_b, v_b).
 
-    q = (p, a, b, c) with p the trunk origin in frame 0 and R01 = Rx(a) Ry(b) Rz(c);
-    qdot = (p', a', b', c') with p' = R01 v_b and (a', b', c') = E^-1 w_b.
+    q = (p, a, b, c) with p the trunk origin in frame 0 and R01 = R_seq(a, b, c)
+    (:func:`euler_matrix`); qdot = (p', a', b', c') with p' = R01 v_b and
+    (a', b', c') = E^-1 w_b.
     """
     M01 = np.asarray(M01, float)
     W01 = np.asarray(W01, float)
     R = M01[:3, :3]
-    th = euler_xyz(R)
+    th = euler_angles(R, seq)
     q = np.concatenate([M01[:3, 3], th])
-    qd = np.concatenate([R @ W01[3:], np.linalg.solve(euler_rate_matrix(th), W01[:3])])
+    qd = np.concatenate([R @ W01[3:], np.linalg.solve(euler_rate_matrix(th, seq), W01[:3])])
     return q, qd
 
 
-def trunk_acc_from_root(q, qd, qdd) -> np.ndarray:
+def trunk_acc_from_root(q, qd, qdd, seq: str = "xyz") -> np.ndarray:
     """Our W01' = (w_b', v_b') from biorbd's root (q, qdot, qddot).
 
     w_b = E th' gives w_b' = E th'' + E' th'; v_b = R^T p' gives
@@ -588,25 +622,25 @@ def trunk_acc_from_root(q, qd, qdd) -> np.ndarray:
     """
     q, qd, qdd = (np.asarray(x, float) for x in (q, qd, qdd))
     th, dth, ddth = q[3:], qd[3:], qdd[3:]
-    R = euler_matrix("xyz", th)
-    E = euler_rate_matrix(th)
+    R = euler_matrix(seq, th)
+    E = euler_rate_matrix(th, seq)
     w = E @ dth
     v = R.T @ qd[:3]
-    dw = E @ ddth + euler_rate_matrix_dot(th, dth) @ dth
+    dw = E @ ddth + euler_rate_matrix_dot(th, dth, seq) @ dth
     dv = R.T @ qdd[:3] - np.cross(w, v)
     return np.concatenate([dw, dv])
 
 
-def root_acc_from_trunk(M01, W01, dW01) -> np.ndarray:
+def root_acc_from_trunk(M01, W01, dW01, seq: str = "xyz") -> np.ndarray:
     """biorbd's root qddot (6) for our trunk state and W01': the inverse of
     :func:`trunk_acc_from_root`."""
-    q, qd = root_state(M01, W01)
+    q, qd = root_state(M01, W01, seq)
     dW01 = np.asarray(dW01, float)
     th, dth = q[3:], qd[3:]
-    R = euler_matrix("xyz", th)
-    E = euler_rate_matrix(th)
+    R = euler_matrix(seq, th)
+    E = euler_rate_matrix(th, seq)
     w, v = np.asarray(W01, float)[:3], np.asarray(W01, float)[3:]
-    ddth = np.linalg.solve(E, dW01[:3] - euler_rate_matrix_dot(th, dth) @ dth)
+    ddth = np.linalg.solve(E, dW01[:3] - euler_rate_matrix_dot(th, dth, seq) @ dth)
     ddp = R @ (dW01[3:] + np.cross(w, v))
     return np.concatenate([ddp, ddth])
 

@@ -55,6 +55,10 @@ def register(subparsers) -> None:
     e.add_argument("--format", choices=EXPORT_FORMATS,
                    help="the output format (default: from the suffix of -o: .urdf or .bioMod)")
     e.add_argument("-o", "--output", required=True, help="the file to write")
+    e.add_argument("--root-rotations", metavar="SEQ",
+                   help="bioMod: the root segment's Euler sequence, R = R_SEQ[0] R_SEQ[1] R_SEQ[2]"
+                        " (default xyz; singular where the middle angle is +-90 deg, so for a"
+                        " somersault about y use yxz)")
     e.set_defaults(func=cmd_export)
 
 
@@ -83,13 +87,16 @@ def import_file(path: str, fmt: str, *, name=None, free_root=False, density_set=
     raise SpacegenError(f"unknown import format {fmt!r}")
 
 
-def export_model(model, fmt: str) -> tuple[str, list[str]]:
+def export_model(model, fmt: str, root_rotations: str | None = None) -> tuple[str, list[str]]:
     if fmt == "urdf":
+        if root_rotations is not None:
+            raise SpacegenError("--root-rotations: a URDF has no root coordinates (its floating"
+                                " root is the free-flyer of the loader); it applies to bioMod only")
         from .urdf import export_urdf
         return export_urdf(model)
     if fmt == "biomod":
         from .biomod import export_biomod
-        return export_biomod(model)
+        return export_biomod(model, root_rotations or "xyz")
     raise SpacegenError(f"unknown export format {fmt!r}")
 
 
@@ -133,7 +140,7 @@ def cmd_export(args) -> int:
 
     fmt = _format(args.output, args.format, EXPORT_FORMATS, "output")
     model = load_model(args.model)
-    text, warnings = export_model(model, fmt)
+    text, warnings = export_model(model, fmt, args.root_rotations)
     write_text(Path(args.output), text)
     _warn(warnings)
     print(f"exported model '{model.name}' ({len(model.bodies)} bodies, {model.nq} joint coordinates)"
