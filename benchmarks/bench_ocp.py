@@ -91,10 +91,32 @@ def solve(opti, stats_extra):
     st = opti.stats()
     out = {"wall_s": wall, "iters": int(st["iter_count"]), "status": st["return_status"],
            "success": bool(st["success"]), "t_wall_nlp_f": {}, **stats_extra}
+    out["n_call"] = {}
     for k in ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g"):
         if f"t_wall_{k}" in st:
             out["t_wall_nlp_f"][k] = st[f"t_wall_{k}"]
+            out["n_call"][k] = int(st.get(f"n_call_{k}", 0))
     return out, value
+
+
+def jacobian_instructions(F) -> int:
+    """SX instructions of the symbolic Jacobian of one interval map F(x, u) w.r.t. (x, u)."""
+    x, u = ca.SX.sym("x", F.size1_in(0)), ca.SX.sym("u", F.size1_in(1))
+    return ca.Function("J", [x, u], [ca.jacobian(F(x, u), ca.vertcat(x, u))]).n_instructions()
+
+
+def per_call_table(ours, theirs):
+    """Mean ms per call of the constraint function and its Jacobian, and their ratio."""
+    rows = ["| casadi function | ours: calls, ms per call | biorbd: calls, ms per call | biorbd / ours per call |",
+            "|---|---|---|---|"]
+    for k in ("nlp_g", "nlp_jac_g"):
+        per = []
+        for r in (ours, theirs):
+            n = r["n_call"].get(k, 0)
+            per.append((n, 1e3 * r["t_wall_nlp_f"].get(k, 0.0) / max(n, 1)))
+        rows.append(f"| `{k}` | {per[0][0]}, {per[0][1]:.2f} | {per[1][0]}, {per[1][1]:.2f} | "
+                    f"{per[1][1] / per[0][1]:.2f} |")
+    return rows
 
 
 # ----------------------------------------------------------------------------- 1. ours
@@ -418,6 +440,21 @@ def main(argv=None) -> int:
         xb = np.asarray(theirs["Fb"](xb, ours["U"][:, k])).ravel()
     resim = np.degrees(xb[3:6])
     section, ratio, met, diff = report(args, ours, theirs, check_rot, cpu, ncpu, versions(), mx)
+    jo, jb = jacobian_instructions(ours["Fr"]), jacobian_instructions(theirs["Fb"])
+    share = ours["t_wall_nlp_f"].get("nlp_jac_g", 0.0) / ours["wall_s"]
+    section += "\n" + "\n".join([
+        "Where an iteration's time goes (IPOPT with a limited-memory Hessian evaluates the constraints and "
+        f"their Jacobian; the Jacobian is {100 * share:.0f}% of our solve):",
+        "",
+        *per_call_table(ours, theirs),
+        "",
+        f"One interval map: {ours['instructions']} SX instructions (ours) against {theirs['instructions']} "
+        f"(biorbd); its symbolic Jacobian with respect to (x, u): {jo} against {jb} "
+        f"({jb / jo:.2f}x). (x, u) has {ours['nx'] + 2} columns for ours (the pose is 12 entries of M01) "
+        f"against {2 * theirs['nr'] + 2} for biorbd's Euler angles; the per-call ratio of `nlp_jac_g` "
+        "is below both ratios per evaluation, consistent with casadi's derivative work growing with "
+        "the columns it differentiates.",
+        ""])
     section += (f"\nOur optimal take-off rate and controls, re-simulated through biorbd's interval map: final "
                 f"somersault, tilt, twist {fmt_angles(resim)} deg (our optimum is feasible for biorbd's problem "
                 f"to the integrators' difference).\n")

@@ -1,6 +1,6 @@
 """spacegen's generated trunk_acc against Pinocchio and biorbd, side by side in one run.
 
-Run: .venv/bin/python benchmarks/bench_vs_libraries.py [--quick] [--models gymnast,two_link,talos]
+Run: .venv/bin/python benchmarks/bench_vs_libraries.py [--quick] [--models gymnast,two_link,talos] [--native]
 
 For each model (the gymnast, two_link, and the talos humanoid of example-robot-data,
 imported from its URDF), on the same seeded states, in the same run, interleaved
@@ -20,6 +20,10 @@ Every code's results are checked against the numeric reference on every state.
 Figures are medians over rounds; ratios are time / spacegen C. The Pinocchio
 binary is built once and cached in ~/.cache/spacegen/bench (about a minute).
 Writes the section between the libraries markers of BENCHMARKS.md.
+
+``--native`` adds -march=native to every code's flags (Pinocchio's too, built and
+cached apart) and writes its own section (the libraries-native markers): what this
+CPU's instruction set (FMA, wider and more vector registers) changes.
 """
 
 from __future__ import annotations
@@ -353,11 +357,19 @@ def machine() -> dict[str, str]:
                                                           "yourdfpy", "example-robot-data", "cmeel-eigen")}}
 
 
-LABELS = {"spacegen C": "spacegen generated C `trunk_acc` (gcc -O2)",
+LABELS = {"spacegen C": "spacegen generated C `trunk_acc` (gcc {c})",
           "crba_rnea": "Pinocchio C++: `crba` + `rnea` + 6x6 Cholesky",
           "rnea_composite": "Pinocchio C++: `rnea` + root composite inertia + 6x6 Cholesky",
-          "biorbd CasADi C": "biorbd_casadi `ForwardDynamicsFreeFloatingBase`, SX-expanded, CasADi C (gcc -O2)",
-          "spacegen CasADi C": "spacegen CasADi SX `trunk_acc`, CasADi C (gcc -O2)"}
+          "biorbd CasADi C": "biorbd_casadi `ForwardDynamicsFreeFloatingBase`, SX-expanded, CasADi C (gcc {c})",
+          "spacegen CasADi C": "spacegen CasADi SX `trunk_acc`, CasADi C (gcc {c})"}
+
+
+def label(k: str) -> str:
+    return LABELS[k].format(c=" ".join(C_FLAGS[1:]))
+
+
+def native() -> bool:
+    return "-march=native" in C_FLAGS
 
 
 def report(results: list[dict], info: dict, rounds: int) -> str:
@@ -372,8 +384,10 @@ def report(results: list[dict], info: dict, rounds: int) -> str:
              "noisy). Each code gets its own native inputs, prepared beforehand (Pinocchio: q with a quaternion, "
              "local root velocity; biorbd: Euler-angle root coordinates). Every code's results were checked "
              f"against spacegen's numeric reference on every state (largest relative error shown; all < {CHECK_TOL:g}). "
-             "Pinocchio is compiled with -O3 -DNDEBUG (header-only instantiation), on the model that its own "
-             "URDF parser makes (continuous joints as bounded revolute ones); no code uses -march=native. "
+             f"Pinocchio is compiled with {' '.join(PIN_FLAGS[1:3])} (header-only instantiation), on the model that "
+             "its own URDF parser makes (continuous joints as bounded revolute ones); "
+             + ("every code is compiled with -march=native, for this CPU's instruction set. " if native() else
+                "no code uses -march=native. ") +
              "`time / spacegen C` is how many times longer a call takes than spacegen's generated C.", "",
              "Pinocchio routes for the root acceleration with prescribed joint accelerations: "
              "(1) `crba` for M(q), `rnea(q, v, [0, qdd])` for the bias, then M[:6,:6] a_root = -tau[:6] "
@@ -392,8 +406,8 @@ def report(results: list[dict], info: dict, rounds: int) -> str:
                   f"nv = {r['pin_nv']}; biorbd: nQ = {r['biorbd_nq']}.", "",
                   "| code | ns per call | time / spacegen C | largest rel. error |", "|---|---|---|---|"]
         for k in ("spacegen C", "crba_rnea", "rnea_composite", "biorbd CasADi C", "spacegen CasADi C"):
-            lines.append(f"| {LABELS[k]} | {t[k]:.0f} | {t[k] / base:.2f} | {r['errors'][k]:.1e} |")
-        lines += ["", f"Fastest Pinocchio route: {LABELS[fastest_pin].split(': ', 1)[1]}.", "",
+            lines.append(f"| {label(k)} | {t[k]:.0f} | {t[k] / base:.2f} | {r['errors'][k]:.1e} |")
+        lines += ["", f"Fastest Pinocchio route: {label(fastest_pin).split(': ', 1)[1]}.", "",
                   "| CasADi Function | n_instructions | call from Python (us, median; `f.call` on DM inputs) |", "|---|---|---|"]
         for k in ("spacegen SX", "biorbd SX (expanded)", "biorbd MX"):
             lines.append(f"| {k} | {r['instructions'][k]} | {r['python_us'][k]:.1f} |")
@@ -405,7 +419,7 @@ def report(results: list[dict], info: dict, rounds: int) -> str:
         t = gym["times"]
         pin_ratio = min(t["crba_rnea"], t["rnea_composite"]) / t["spacegen C"]
         bio_ratio = t["biorbd CasADi C"] / t["spacegen C"]
-        lines += ["### Targets (gymnast)", "",
+        lines += ["### Targets (gymnast)" + (", every code with -march=native" if native() else ""), "",
                   f"- generated C at least 5x faster than Pinocchio: **{pin_ratio:.1f}x** "
                   f"({'met' if pin_ratio >= 5 else 'not met'});",
                   f"- at least 3x faster than biorbd's CasADi-generated C: **{bio_ratio:.1f}x** "
@@ -419,7 +433,14 @@ def main() -> int:
     ap.add_argument("--models", default="gymnast,two_link,talos", help="comma-separated: gymnast, two_link, talos")
     ap.add_argument("--no-write", action="store_true", help="print only; leave BENCHMARKS.md alone")
     ap.add_argument("--work", help="keep the generated sources, binaries and state files in this folder")
+    ap.add_argument("--native", action="store_true", help="every code with -march=native (its own section)")
     args = ap.parse_args()
+    begin, end, title = BEGIN, END, "Against Pinocchio and biorbd"
+    if args.native:
+        C_FLAGS.append("-march=native")
+        PIN_FLAGS.append("-march=native")
+        begin, end = "<!-- libraries-native:begin -->", "<!-- libraries-native:end -->"
+        title = "Against Pinocchio and biorbd, every code with -march=native"
     rounds, seconds = (3, 0.05) if args.quick else (9, 0.2)
     pin_exe = pinocchio_binary()
     info = machine()
@@ -434,10 +455,10 @@ def main() -> int:
     if not args.no_write:
         bench = ROOT / "BENCHMARKS.md"
         old = bench.read_text(encoding="utf-8") if bench.exists() else "# Benchmarks\n\n"
-        section = (f"{BEGIN}\n## Against Pinocchio and biorbd\n\n"
-                   f"Command: `.venv/bin/python benchmarks/bench_vs_libraries.py`\n\n{text}\n{END}")
-        if BEGIN in old and END in old:
-            new = old[:old.index(BEGIN)] + section + old[old.index(END) + len(END):]
+        cmd = ".venv/bin/python benchmarks/bench_vs_libraries.py" + (" --native" if args.native else "")
+        section = f"{begin}\n## {title}\n\nCommand: `{cmd}`\n\n{text}\n{end}"
+        if begin in old and end in old:
+            new = old[:old.index(begin)] + section + old[old.index(end) + len(end):]
         else:
             new = old.rstrip() + "\n\n" + section + "\n"
         fd, tmp = tempfile.mkstemp(prefix=".BENCHMARKS.", dir=ROOT)

@@ -181,3 +181,21 @@ def test_checked_in_files_are_up_to_date(name, update_golden):
                                                 str(path), "regenerated", n=1))
             problems.append(diff[:4000])
     assert not problems, "generated/ is stale; run `pytest tests/test_codegen.py --update-golden`:\n" + "\n".join(problems)
+
+
+def test_depth_first_order_is_a_valid_schedule():
+    """Every needed assignment exactly once, after all that it reads; unneeded ones dropped;
+    each placed after the previous output's values (the point of the order)."""
+    from generator.program import depth_first
+
+    x = sp.symbols("x0:4")
+    a = sp.symbols("a0:7")
+    assigns = [(a[0], x[0] * x[1]), (a[1], x[2] + x[3]), (a[2], a[0] * a[1]),
+               (a[3], x[0] - 1), (a[4], a[3] * a[3]), (a[5], a[2] + a[4]), (a[6], x[1] ** 2)]
+    outs = [Array("y", (a[4], a[5]))]
+    order = depth_first(assigns, outs)
+    lhs = [s for s, _ in order]
+    assert sorted(lhs, key=str) == sorted([a[0], a[1], a[2], a[3], a[4], a[5]], key=str)
+    for k, (s, e) in enumerate(order):
+        assert all(d not in lhs[k:] for d in e.free_symbols), s
+    assert lhs[:2] == [a[3], a[4]]   # y[0] first: its two statements, then the rest of y[1]

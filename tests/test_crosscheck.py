@@ -26,7 +26,7 @@ from generator.pipeline import generate
 
 TOL = 1e-9
 N_STATES = 50
-ROBOTS = ["solo12", "talos"]
+ROBOTS = ["solo12", "anymal", "anymal_c", "talos"]
 
 
 def rel(a, b):

@@ -58,6 +58,9 @@ class CConfig:
 
     restrict: bool = True
     real: str = "double"
+    schedule: str = "depth-first"
+    """Statement order: ``depth-first`` (each value just before its first use, fewer
+    register spills) or ``program`` (the order of expansion)."""
 
 
 @dataclass
@@ -80,7 +83,8 @@ def _print_cached(printer: SpacegenCPrinter, expr) -> str:
     return text
 
 
-def _c_function(model: Model, fn: Function, printer: SpacegenCPrinter) -> CFunction:
+def _c_function(model: Model, fn: Function, printer: SpacegenCPrinter,
+                config: CConfig = CConfig()) -> CFunction:
     free = fn.free_symbols()
     if free:
         names = ", ".join(sorted(s.name for s in free))
@@ -101,8 +105,13 @@ def _c_function(model: Model, fn: Function, printer: SpacegenCPrinter) -> CFunct
     for a in fn.outputs:
         params.append({"name": a.name, "const": False, "size": a.size, "fixed": True, "doc": a.doc})
         outputs.append({"name": a.name, "size": a.size})
-    body = [{"lhs": lhs.name, "rhs": _print_cached(printer, rhs)}
-            for lhs, rhs in depth_first(fn.assignments, fn.outputs)]
+    if config.schedule == "depth-first":
+        assignments = depth_first(fn.assignments, fn.outputs)
+    elif config.schedule == "program":
+        assignments = fn.assignments
+    else:
+        raise SpacegenError(f"unknown C statement schedule {config.schedule!r}")
+    body = [{"lhs": lhs.name, "rhs": _print_cached(printer, rhs)} for lhs, rhs in assignments]
     for o in outputs:
         o["values"] = [printer.doprint(sp.sympify(e)) for e in next(a for a in fn.outputs if a.name == o["name"]).symbols]
     return CFunction(fn.name, fn.doc, params, body, unused, count_ops(fn), outputs)
@@ -112,7 +121,7 @@ def render(model: Model, functions: dict[str, Function], config: CConfig = CConf
            extra_docs: dict | None = None) -> dict[str, str]:
     """``{filename: text}`` for the header and the source of ``model``."""
     printer = SpacegenCPrinter()
-    cfuncs = [_c_function(model, fn, printer) for fn in functions.values()]
+    cfuncs = [_c_function(model, fn, printer, config) for fn in functions.values()]
     env = environment()
     ctx = {
         "model": model,

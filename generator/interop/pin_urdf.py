@@ -77,6 +77,7 @@ class PinURDF:
 EXAMPLE_ROBOTS = {
     "solo12": "solo_description/robots/solo12.urdf",
     "anymal": "anymal_b_simple_description/robots/anymal.urdf",
+    "anymal_c": "anymal_c_simple_description/urdf/anymal.urdf",
     "talos": "talos_data/robots/talos_reduced.urdf",
 }
 
