@@ -8,6 +8,7 @@ and prints them.  Figures are medians; the machine and versions are recorded.
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import shutil
 import statistics
@@ -77,6 +78,7 @@ def ns_per_call(gen, calls: int, repeats: int) -> float:
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="fewer repeats and trees up to 40 bodies")
+    ap.add_argument("--no-write", action="store_true", help="print only; leave BENCHMARKS.md alone")
     args = ap.parse_args()
     reps = 1 if args.quick else 3
     sizes = [10, 20, 40] if args.quick else [10, 20, 40, 80]
@@ -146,6 +148,8 @@ def main() -> int:
     lines.append("")
     text = "\n".join(lines)
     print(text)
+    if args.no_write:
+        return 0
     bench = ROOT / "BENCHMARKS.md"
     old = bench.read_text() if bench.exists() else "# Benchmarks\n\n"
     section = f"{BEGIN}\n## Code generation and generated C\n\nCommand: `.venv/bin/python benchmarks/bench_codegen.py`\n\n{text}\n{END}"
@@ -153,7 +157,10 @@ def main() -> int:
         new = old[:old.index(BEGIN)] + section + old[old.index(END) + len(END):]
     else:
         new = old.rstrip() + "\n\n" + section + "\n"
-    bench.write_text(new)
+    fd, tmp = tempfile.mkstemp(prefix=".BENCHMARKS.", dir=ROOT)
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        fh.write(new)
+    os.replace(tmp, bench)
     return 0
 
 

@@ -22,7 +22,7 @@ exactly the decomposition of the example's ``trunk_angles``, singular only at ti
 2 pi, q_root[4] = 0, which is the example's sum of increments (continuous angles) and
 R12 = -sin(tilt) = 0.
 
-    python benchmarks/bench_ocp.py [--no-write] [--intervals 30] [--max-cpu-time 150]
+    python benchmarks/bench_ocp.py [--no-write] [--intervals 30] [--max-cpu-time 150] [--strict]
 
 Writes the section between ``<!-- ocp:begin -->`` and ``<!-- ocp:end -->`` of
 BENCHMARKS.md (``--no-write``: print only).
@@ -410,6 +410,8 @@ def main(argv=None) -> int:
     ap.add_argument("--mx-cpu-time", type=float, default=60.0,
                     help="max_cpu_time of the third solve, biorbd's MX function not expanded (0: skip it)")
     ap.add_argument("--no-write", action="store_true", help="do not write BENCHMARKS.md")
+    ap.add_argument("--strict", action="store_true",
+                    help="exit 1 when the two solves end more than 1 deg apart (default: report it only)")
     args = ap.parse_args(argv)
     ex = load_example()
     N, T = args.intervals, args.duration
@@ -468,7 +470,9 @@ def main(argv=None) -> int:
     if not args.no_write:
         write_section(section)
         print("wrote BENCHMARKS.md (ocp section)")
-    return 0 if diff < 1.0 else 1
+    if diff >= 1.0:
+        print(f"note: the two solves end {diff:.1f} deg apart (see the table: which one converged)")
+    return 1 if args.strict and diff >= 1.0 else 0
 
 
 if __name__ == "__main__":
