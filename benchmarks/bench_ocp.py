@@ -49,7 +49,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from generator.interop import biomod as bio  # noqa: E402
+from generator.emit import casadi as emit_casadi  # noqa: E402
+from generator.lock import lock_joints  # noqa: E402
 from generator.model import load_model  # noqa: E402
+from generator.pipeline import generate  # noqa: E402
 
 
 def load_example():
@@ -57,6 +60,10 @@ def load_example():
     ex = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(ex)
     return ex
+
+
+TIMING_ITERS = (10, 60)
+"""The two iteration limits of the timing solves (the per-iteration figures)."""
 
 
 def ipopt_options(max_iter, max_cpu_time):
@@ -121,9 +128,11 @@ def per_call_table(ours, theirs):
 
 # ----------------------------------------------------------------------------- 1. ours
 
-def solve_ours(ex, N, T, max_iter, max_cpu_time):
-    sys.path.insert(0, str(ROOT / "generated" / "gymnast"))
-    m = importlib.import_module("gymnast_casadi")
+def solve_ours(ex, N, T, max_iter, max_cpu_time, m=None):
+    """The example's problem on our F; ``m``: a generated CasADi module (default: generated/gymnast)."""
+    if m is None:
+        sys.path.insert(0, str(ROOT / "generated" / "gymnast"))
+        m = importlib.import_module("gymnast_casadi")
     dt = T / N
     names = list(m.COORDINATE_NAMES)
     idx = [names.index(c) for c in ex.CONTROLLED]
@@ -210,9 +219,10 @@ def biorbd_fd_sx(path, expand=True):
     return fd, fd_sx, bm
 
 
-def solve_biorbd(ex, N, T, max_iter, max_cpu_time, coord_names, tmpdir, expand=True):
-    model = load_model("gymnast")
-    path = Path(tmpdir) / "gymnast_yxz.bioMod"
+def solve_biorbd(ex, N, T, max_iter, max_cpu_time, coord_names, tmpdir, expand=True, model=None):
+    """The same problem on biorbd's dynamics of ``model`` exported as bioMod (default: the gymnast)."""
+    model = model or load_model("gymnast")
+    path = Path(tmpdir) / f"{model.name}_yxz.bioMod"
     path.write_text(biomod_yxz(model))
     t0 = time.perf_counter()
     fd_mx, fd_sx, bm = biorbd_fd_sx(path, expand)
@@ -334,10 +344,11 @@ def fmt_angles(a):
     return f"{a[0]:.2f}, {a[1]:.2f}, {a[2]:.2f}"
 
 
-def report(args, ours, theirs, check_rot, cpu, ncpu, vers, mx=None):
+def report(args, ours, theirs, check_rot, cpu, ncpu, vers, mx=None, timing=None):
     per_o = ours["wall_s"] / max(ours["iters"], 1)
     per_b = theirs["wall_s"] / max(theirs["iters"], 1)
-    ratio = per_b / per_o
+    single = per_b / per_o
+    ratio = timing["ratio"] if timing else single
     diff = np.abs(ours["angles"][-1] - theirs["angles"][-1]).max()
     met = ratio >= 3.0
     vs = ", ".join(f"{k} {v}" for k, v in vers.items())
@@ -357,7 +368,8 @@ def report(args, ours, theirs, check_rot, cpu, ncpu, vers, mx=None):
         "",
         "Command: `.venv/bin/python benchmarks/bench_ocp.py`",
         "",
-        f"Run on {day}: {cpu}, {ncpu} cores, {platform.platform()}; {vs}. One run each; the machine is shared.",
+        f"Run on {day}: {cpu}, {ncpu} cores, {platform.platform()}; {vs}. Each full solve runs once; the "
+        f"per-iteration ratios are medians over alternate solves (the machine is shared).",
         "",
         f"The problem of examples/twisting_somersault.py ({args.intervals} intervals over {args.duration} s, "
         "controls: the two shoulder abductions, objective sum u² dt, one rk4 step per interval, IPOPT with "
@@ -375,7 +387,10 @@ def report(args, ours, theirs, check_rot, cpu, ncpu, vers, mx=None):
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
         *rows,
         "",
-        f"Per-iteration time, biorbd / ours: **{ratio:.2f}x** (target ≥ 3x: **{'met' if met else 'not met'}**). "
+        (f"Per-iteration time, {timing_words(timing)}: **{ratio:.2f}x** "
+         f"(target ≥ 3x: **{'met' if met else 'not met'}**); in the single solves of the table: {single:.2f}x. "
+         if timing else
+         f"Per-iteration time, biorbd / ours: **{ratio:.2f}x** (target ≥ 3x: **{'met' if met else 'not met'}**). ") +
         f"Final angles agree within {diff:.3f} deg (check: < 1 deg: {'yes' if diff < 1 else 'NO'}). "
         f"Same take-off state and control, one interval: the trunk rotations of the two maps differ by "
         f"{check_rot:.1e} (the integrators differ: Munthe-Kaas rk4 on SE(3) vs rk4 on Euler angles).",
@@ -383,7 +398,63 @@ def report(args, ours, theirs, check_rot, cpu, ncpu, vers, mx=None):
     if not theirs["success"] or not ours["success"]:
         lines += ["", "A solve that did not converge is timed up to where IPOPT stopped; its iterations per "
                       "second are still comparable."]
+    lines += ["", "The single solves' ms per iteration (solve wall / iterations) include what casadi does once "
+                  "per solve (building the solver and its derivative functions), which weighs more on a solve "
+                  "of 114 iterations than on one of 1000; the per-iteration ratio above leaves it out."]
     return "\n".join(lines) + "\n", ratio, met, diff
+
+
+def time_iterations(solve_a, solve_b, rounds: int):
+    """Median ms per IPOPT iteration of two problems, from solves run alternately ``rounds``
+    times: each round solves each problem stopped at TIMING_ITERS[0] and at TIMING_ITERS[1]
+    iterations, and the difference of the wall times over the difference of the iterations
+    leaves out what every solve pays once (casadi building the solver and its derivatives)."""
+    lo, hi = TIMING_ITERS
+    a, b = [], []
+    for _ in range(rounds):
+        for fn, acc in ((solve_a, a), (solve_b, b)):
+            r_lo, r_hi = fn(lo), fn(hi)
+            acc.append(1e3 * (r_hi["wall_s"] - r_lo["wall_s"]) / max(r_hi["iters"] - r_lo["iters"], 1))
+    ma, mb = float(np.median(a)), float(np.median(b))
+    return {"ours_ms": ma, "biorbd_ms": mb, "ratio": mb / ma, "rounds": rounds, "ours_all": a, "biorbd_all": b}
+
+
+def timing_words(t) -> str:
+    lo, hi = TIMING_ITERS
+    return (f"biorbd / ours, medians over {t['rounds']} rounds of the iterations {lo + 1} to {hi} "
+            f"(solves stopped at {lo} and at {hi} iterations, run alternately; "
+            f"{t['biorbd_ms']:.1f} ms against {t['ours_ms']:.1f} ms; ours from "
+            f"{min(t['ours_all']):.1f} to {max(t['ours_all']):.1f}, biorbd from {min(t['biorbd_all']):.1f} "
+            f"to {max(t['biorbd_all']):.1f})")
+
+
+def locked_section(ours, theirs, small, timing=None) -> str:
+    """Both solves on the gymnast with the 27 other joints locked (the same problem, a smaller model)."""
+    rows = ["| dynamics | variables / constraints | SX instructions of one interval | its Jacobian "
+            "| solve wall (s) | IPOPT iterations | ms per iteration | converged | final somersault, tilt, twist (deg) |",
+            "|---|---|---|---|---|---|---|---|---|"]
+    for name, r, F in (("ours (spacegen F of the locked model)", ours, ours["Fr"]),
+                       ("biorbd_casadi FD free-floating base of the locked bioMod (SX)", theirs, theirs["Fb"])):
+        conv = "yes" if r["success"] else f"**no** ({r['status']})"
+        rows.append(f"| {name} | {r['nvar']} / {r['ncon']} | {r['instructions']} | {jacobian_instructions(F)} | "
+                    f"{r['wall_s']:.2f} | {r['iters']} | {1e3 * r['wall_s'] / max(r['iters'], 1):.2f} | {conv} | "
+                    f"{fmt_angles(r['angles'][-1])} |")
+    single = (theirs["wall_s"] / max(theirs["iters"], 1)) / (ours["wall_s"] / max(ours["iters"], 1))
+    per = (f"{timing_words(timing)}: **{timing['ratio']:.2f}x**; in the single solves: {single:.2f}x"
+           if timing else f"biorbd / ours: **{single:.2f}x**")
+    return "\n".join([
+        "",
+        f"### The same problem on the locked model ({small.name}: `spacegen lock gymnast --keep "
+        "shoulder_l_abd,shoulder_r_abd`)",
+        "",
+        f"The 27 joints that the example holds at 0 are locked in the model itself ({small.nq} coordinates); "
+        "both libraries get that model (ours generated from it, biorbd's from its bioMod export), so the "
+        "frozen bodies are one rigid composite for both.",
+        "",
+        *rows,
+        "",
+        f"Per-iteration time on the locked model, {per}.",
+        ""])
 
 
 def write_section(section):
@@ -410,6 +481,9 @@ def main(argv=None) -> int:
     ap.add_argument("--mx-cpu-time", type=float, default=60.0,
                     help="max_cpu_time of the third solve, biorbd's MX function not expanded (0: skip it)")
     ap.add_argument("--no-write", action="store_true", help="do not write BENCHMARKS.md")
+    ap.add_argument("--timing-rounds", type=int, default=5,
+                    help="rounds of alternate solves stopped at 10 and 60 iterations, for the per-iteration"
+                         " medians (0: use the single solves)")
     ap.add_argument("--strict", action="store_true",
                     help="exit 1 when the two solves end more than 1 deg apart (default: report it only)")
     args = ap.parse_args(argv)
@@ -433,6 +507,35 @@ def main(argv=None) -> int:
             print(f"solving with biorbd_casadi, MX (max_cpu_time {args.mx_cpu_time} s) ...", flush=True)
             mx = solve_biorbd(ex, N, T, args.max_iter, args.mx_cpu_time, coord_names, tmp, expand=False)
             print(f"  {mx['status']}: {mx['iters']} iterations in {mx['wall_s']:.2f} s", flush=True)
+    print("the gymnast with every other joint locked (spacegen lock --keep "
+          f"{','.join(ex.CONTROLLED)}), both libraries ...", flush=True)
+    full = load_model("gymnast")
+    small = lock_joints(full, {c: 0.0 for c in full.coordinates if c not in ex.CONTROLLED},
+                        name="gymnast_arms").model
+    gen = generate(small, casadi=False)
+    m_small = emit_casadi.load_module(emit_casadi.render_module(small, gen.functions), "gymnast_arms_casadi")
+    ours_l = solve_ours(ex, N, T, args.max_iter, args.max_cpu_time, m=m_small)
+    print(f"  ours: {ours_l['status']}: {ours_l['iters']} iterations in {ours_l['wall_s']:.2f} s", flush=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        theirs_l = solve_biorbd(ex, N, T, args.max_iter, args.max_cpu_time, list(small.coordinates), tmp,
+                                model=small)
+    print(f"  biorbd: {theirs_l['status']}: {theirs_l['iters']} iterations in {theirs_l['wall_s']:.2f} s",
+          flush=True)
+    timing = timing_l = None
+    if args.timing_rounds > 0:
+        print(f"timing: {args.timing_rounds} rounds of solves stopped at {TIMING_ITERS[0]} and"
+              f" {TIMING_ITERS[1]} iterations ...", flush=True)
+        names = list(full.coordinates)
+        with tempfile.TemporaryDirectory() as tmp:
+            timing = time_iterations(lambda k: solve_ours(ex, N, T, k, args.max_cpu_time),
+                                     lambda k: solve_biorbd(ex, N, T, k, args.max_cpu_time, names, tmp),
+                                     args.timing_rounds)
+            timing_l = time_iterations(
+                lambda k: solve_ours(ex, N, T, k, args.max_cpu_time, m=m_small),
+                lambda k: solve_biorbd(ex, N, T, k, args.max_cpu_time, list(small.coordinates), tmp,
+                                       model=small),
+                args.timing_rounds)
+        print(f"  full model {timing['ratio']:.2f}x, locked model {timing_l['ratio']:.2f}x", flush=True)
     check_rot = one_step_check(ex, ours, theirs, T, N)
     cpu, ncpu = machine()
     # our optimal controls and take-off rate, re-simulated with biorbd's map: is our optimum feasible there?
@@ -441,7 +544,7 @@ def main(argv=None) -> int:
     for k in range(N):
         xb = np.asarray(theirs["Fb"](xb, ours["U"][:, k])).ravel()
     resim = np.degrees(xb[3:6])
-    section, ratio, met, diff = report(args, ours, theirs, check_rot, cpu, ncpu, versions(), mx)
+    section, ratio, met, diff = report(args, ours, theirs, check_rot, cpu, ncpu, versions(), mx, timing)
     jo, jb = jacobian_instructions(ours["Fr"]), jacobian_instructions(theirs["Fb"])
     share = ours["t_wall_nlp_f"].get("nlp_jac_g", 0.0) / ours["wall_s"]
     section += "\n" + "\n".join([
@@ -460,6 +563,7 @@ def main(argv=None) -> int:
     section += (f"\nOur optimal take-off rate and controls, re-simulated through biorbd's interval map: final "
                 f"somersault, tilt, twist {fmt_angles(resim)} deg (our optimum is feasible for biorbd's problem "
                 f"to the integrators' difference).\n")
+    section += locked_section(ours_l, theirs_l, small, timing_l)
     if mx:
         r = (mx["wall_s"] / max(mx["iters"], 1)) / (ours["wall_s"] / max(ours["iters"], 1))
         section += (f"\nPer-iteration time, biorbd MX (not expanded) / ours: **{r:.2f}x** over {mx['iters']} "

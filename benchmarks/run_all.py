@@ -31,7 +31,7 @@ def steps(quick: bool) -> list[tuple[str, list[str]]]:
         ("code generation", ["bench_codegen.py", *q]),
         ("against the libraries", ["bench_vs_libraries.py", *q]),
         ("against the libraries, -march=native", ["bench_vs_libraries.py", "--native", *q]),
-        ("optimal control", ["bench_ocp.py", *nw] + (["--max-cpu-time", "40", "--mx-cpu-time", "0"] if quick else [])),
+        ("optimal control", ["bench_ocp.py", *nw] + (["--max-cpu-time", "40", "--mx-cpu-time", "0", "--timing-rounds", "2"] if quick else [])),
         ("diagnosis of trunk_acc", ["diagnose_trunk_acc.py", *nw] + (["--rounds", "5"] if quick else [])),
     ]
 

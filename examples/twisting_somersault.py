@@ -13,7 +13,13 @@ made exactly one somersault and one full twist, lands with no tilt and with the
 arms overhead and at rest, using the least arm acceleration (sum of u^2 dt).
 
 Needs only casadi and numpy, and the generated module
-generated/gymnast/gymnast_casadi.py (``spacegen generate gymnast``).
+generated/gymnast/gymnast_casadi.py (``spacegen generate gymnast``).  The same
+problem on the gymnast with the 27 other joints locked in the model (a smaller F,
+the same optimum):
+
+    spacegen lock gymnast --keep shoulder_l_abd,shoulder_r_abd --name gymnast_arms -o arms.toml
+    spacegen generate arms.toml
+    python examples/twisting_somersault.py --module-dir generated/gymnast_arms --module gymnast_arms_casadi
 
     python examples/twisting_somersault.py [--intervals 30] [--duration 1.0]
         [--motion twist.csv]
@@ -62,7 +68,10 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=1.0, help="flight time, s (default 1.0)")
     ap.add_argument("--max-iter", type=int, default=1000, help="IPOPT iteration limit")
     ap.add_argument("--module-dir", default=str(ROOT / "generated" / "gymnast"),
-                    help="folder of gymnast_casadi.py (default generated/gymnast)")
+                    help="folder of the generated CasADi module (default generated/gymnast)")
+    ap.add_argument("--module", default="gymnast_casadi",
+                    help="its name (default gymnast_casadi); e.g. gymnast_arms_casadi for the model of"
+                         " 'spacegen lock gymnast --keep shoulder_l_abd,shoulder_r_abd --name gymnast_arms'")
     ap.add_argument("--motion", help="write the optimal joint motion here (CSV for spacegen simulate)")
     ap.add_argument("--exact-hessian", action="store_true",
                     help="IPOPT with casadi's exact Hessian (default: limited-memory BFGS, faster here)")
@@ -70,7 +79,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     sys.path.insert(0, args.module_dir)
-    m = importlib.import_module("gymnast_casadi")
+    m = importlib.import_module(args.module)
     N, T = args.intervals, args.duration
     dt = T / N
     names = list(m.COORDINATE_NAMES)

@@ -1,4 +1,4 @@
-"""The ``spacegen`` command line: check, generate, analyze, simulate.
+"""The ``spacegen`` command line: check, generate, lock, analyze, simulate, import, export.
 
 Bad input is reported as ``spacegen: error: ...`` lines on stderr with exit
 status 2; no Python traceback reaches the user for it.
@@ -102,6 +102,22 @@ def cmd_generate(args) -> int:
     return 0
 
 
+def cmd_lock(args) -> int:
+    from .interop.commands import write_text
+    from .lock import lock_joints, parse_lock_spec
+
+    model = load_model(args.model)
+    locked = parse_lock_spec(model, args.keep, args.lock)
+    res = lock_joints(model, locked, name=args.name)
+    write_text(Path(args.output), res.toml())
+    for line in res.warnings:
+        print(f"spacegen: warning: {line}", file=sys.stderr)
+    m = res.model
+    print(f"locked {len(locked)} of the {model.nq} joints of '{model.name}': model '{m.name}' with"
+          f" {m.nq} joint coordinates ({', '.join(m.coordinates) or 'none'}) -> {args.output}")
+    return 0
+
+
 def cmd_simulate(args) -> int:
     from . import simulate as S
 
@@ -156,6 +172,18 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("model", nargs="?", default=None, help=models)
     g.add_argument("-o", "--output", help="output folder (default generated/<name>/)")
     g.set_defaults(func=cmd_generate)
+    k = sub.add_parser("lock", help="write the model with some joints held fixed (smaller generated code)",
+                       description="Write a model file in which the given joints are held at fixed values:"
+                                   " the bodies they moved become rigid parts of their parents, and the"
+                                   " generated functions only carry the joints that move.")
+    k.add_argument("model", help=models)
+    k.add_argument("--lock", metavar="NAME[=VALUE],...",
+                   help="joints to hold, at VALUE (rad or m; default 0)")
+    k.add_argument("--keep", metavar="NAME,...", help="the joints that stay free; every other is held at 0"
+                   " (or at its --lock value)")
+    k.add_argument("--name", help="the new model's name (default: the model's name)")
+    k.add_argument("-o", "--output", required=True, help="the model file to write (TOML)")
+    k.set_defaults(func=cmd_lock)
     s = sub.add_parser("simulate", help="simulate a flight from prescribed limb motion (docs/simulate.md)")
     s.add_argument("model", nargs="?", default=None, help=models)
     s.add_argument("--motion", required=True, metavar="FILE",
