@@ -23,6 +23,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from benchfile import write_section  # noqa: E402
 from generator.model import load_model  # noqa: E402
 from generator.pipeline import generate  # noqa: E402
 from generator.random_model import random_model  # noqa: E402
@@ -44,7 +45,6 @@ def machine() -> dict[str, str]:
     except OSError:
         pass
     gcc = subprocess.run(["gcc", "--version"], capture_output=True, text=True).stdout.splitlines()[0]
-    import os
     return {"cpu": cpu, "cores": str(os.cpu_count()), "os": platform.platform(), "python": platform.python_version(),
             "gcc": gcc, "sympy": sympy.__version__, "symengine": symengine.__version__,
             "numpy": np.__version__, "casadi": casadi.__version__}
@@ -150,17 +150,8 @@ def main() -> int:
     print(text)
     if args.no_write:
         return 0
-    bench = ROOT / "BENCHMARKS.md"
-    old = bench.read_text() if bench.exists() else "# Benchmarks\n\n"
-    section = f"{BEGIN}\n## Code generation and generated C\n\nCommand: `.venv/bin/python benchmarks/bench_codegen.py`\n\n{text}\n{END}"
-    if BEGIN in old:
-        new = old[:old.index(BEGIN)] + section + old[old.index(END) + len(END):]
-    else:
-        new = old.rstrip() + "\n\n" + section + "\n"
-    fd, tmp = tempfile.mkstemp(prefix=".BENCHMARKS.", dir=ROOT)
-    with os.fdopen(fd, "w", encoding="utf-8") as fh:
-        fh.write(new)
-    os.replace(tmp, bench)
+    write_section(BEGIN, END, "## Code generation and generated C\n\n"
+                  f"Command: `.venv/bin/python benchmarks/bench_codegen.py`\n\n{text}")
     return 0
 
 

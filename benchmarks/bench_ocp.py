@@ -36,7 +36,6 @@ import importlib
 import importlib.util
 import os
 import platform
-import re
 import sys
 import tempfile
 import time
@@ -49,6 +48,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from generator.interop import biomod as bio  # noqa: E402
+from benchfile import write_section  # noqa: E402
 from generator.emit import casadi as emit_casadi  # noqa: E402
 from generator.lock import lock_joints  # noqa: E402
 from generator.model import load_model  # noqa: E402
@@ -457,21 +457,6 @@ def locked_section(ours, theirs, small, timing=None) -> str:
         ""])
 
 
-def write_section(section):
-    path = ROOT / "BENCHMARKS.md"
-    text = path.read_text(encoding="utf-8") if path.exists() else "# Benchmarks\n"
-    begin, end = "<!-- ocp:begin -->", "<!-- ocp:end -->"
-    block = f"{begin}\n{section}{end}"
-    if begin in text and end in text:
-        new = re.sub(re.escape(begin) + r".*?" + re.escape(end), lambda _: block, text, count=1, flags=re.S)
-    else:
-        new = text.rstrip("\n") + "\n\n" + block + "\n"
-    fd, tmp = tempfile.mkstemp(dir=str(path.parent), prefix=".BENCHMARKS.", suffix=".tmp")
-    with os.fdopen(fd, "w", encoding="utf-8") as f:
-        f.write(new)
-    os.replace(tmp, path)
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--intervals", type=int, default=30)
@@ -572,7 +557,7 @@ def main(argv=None) -> int:
     print()
     print(section)
     if not args.no_write:
-        write_section(section)
+        write_section("<!-- ocp:begin -->", "<!-- ocp:end -->", section)
         print("wrote BENCHMARKS.md (ocp section)")
     if diff >= 1.0:
         print(f"note: the two solves end {diff:.1f} deg apart (see the table: which one converged)")

@@ -47,6 +47,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from benchfile import write_section  # noqa: E402
 from generator import build, reference  # noqa: E402
 from generator.interop import biomod as bio  # noqa: E402
 from generator.interop.pin_urdf import PinURDF, example_robot  # noqa: E402
@@ -453,18 +454,8 @@ def main() -> int:
     text = report(results, info, rounds)
     print(text)
     if not args.no_write:
-        bench = ROOT / "BENCHMARKS.md"
-        old = bench.read_text(encoding="utf-8") if bench.exists() else "# Benchmarks\n\n"
         cmd = ".venv/bin/python benchmarks/bench_vs_libraries.py" + (" --native" if args.native else "")
-        section = f"{begin}\n## {title}\n\nCommand: `{cmd}`\n\n{text}\n{end}"
-        if begin in old and end in old:
-            new = old[:old.index(begin)] + section + old[old.index(end) + len(end):]
-        else:
-            new = old.rstrip() + "\n\n" + section + "\n"
-        fd, tmp = tempfile.mkstemp(prefix=".BENCHMARKS.", dir=ROOT)
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(new)
-        os.replace(tmp, bench)   # the other sections stay as they were, even if this fails
+        write_section(begin, end, f"## {title}\n\nCommand: `{cmd}`\n\n{text}")
     return 0
 
 

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import os
 import re
 import shutil
 import statistics
@@ -37,6 +36,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from bench_codegen import machine  # noqa: E402
+from benchfile import write_section  # noqa: E402
 from generator import integrators  # noqa: E402
 from generator.emit import c as emit_c  # noqa: E402
 from generator.model import load_model  # noqa: E402
@@ -146,17 +146,7 @@ def main(argv=None) -> int:
     ])
     print(section)
     if not args.no_write:
-        path = ROOT / "BENCHMARKS.md"
-        text = path.read_text(encoding="utf-8")
-        block = f"{BEGIN}\n{section}{END}"
-        if BEGIN in text and END in text:
-            text = re.sub(re.escape(BEGIN) + r".*?" + re.escape(END), lambda _: block, text, count=1, flags=re.S)
-        else:
-            text = text.rstrip("\n") + "\n\n" + block + "\n"
-        fd, tmpf = tempfile.mkstemp(dir=str(path.parent), prefix=".BENCHMARKS.", suffix=".tmp")
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmpf, path)
+        write_section(BEGIN, END, section)
         print("wrote BENCHMARKS.md (diagnose section)")
     return 0
 

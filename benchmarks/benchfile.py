@@ -1,0 +1,28 @@
+"""BENCHMARKS.md: each benchmark owns one section between its two marker comments."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+BENCHMARKS = Path(__file__).resolve().parents[1] / "BENCHMARKS.md"
+
+
+def write_section(begin: str, end: str, body: str, path: Path = BENCHMARKS) -> None:
+    """Replace the text between ``begin`` and ``end`` by ``body`` (appended when the markers
+    are missing); the file is replaced atomically, so the other sections stay as they were."""
+    text = path.read_text(encoding="utf-8") if path.exists() else "# Benchmarks\n"
+    block = f"{begin}\n{body.rstrip(chr(10))}\n{end}"
+    if begin in text and end in text and text.index(begin) < text.index(end):
+        new = text[:text.index(begin)] + block + text[text.index(end) + len(end):]
+    else:
+        new = text.rstrip("\n") + "\n\n" + block + "\n"
+    fd, tmp = tempfile.mkstemp(dir=str(path.parent), prefix=".BENCHMARKS.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(new)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
