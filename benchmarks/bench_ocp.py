@@ -128,8 +128,9 @@ def per_call_table(ours, theirs):
 
 # ----------------------------------------------------------------------------- 1. ours
 
-def solve_ours(ex, N, T, max_iter, max_cpu_time, m=None):
-    """The example's problem on our F; ``m``: a generated CasADi module (default: generated/gymnast)."""
+def solve_ours(ex, N, T, max_iter, max_cpu_time, m=None, map_options=None):
+    """The example's problem on our F; ``m``: a generated CasADi module (default: generated/gymnast);
+    ``map_options``: casadi options of the interval map (default: the example's MAP_OPTIONS)."""
     if m is None:
         sys.path.insert(0, str(ROOT / "generated" / "gymnast"))
         m = importlib.import_module("gymnast_casadi")
@@ -147,7 +148,8 @@ def solve_ours(ex, N, T, max_iter, max_cpu_time, m=None):
         q[j], qd[j], qdd[j] = xr[18 + k], xr[18 + nc + k], ur[k]
     x_next = F(ca.vertcat(xr[:18], q, qd), qdd, ca.DM.zeros(m.NP), dt)
     keep = list(range(18)) + [18 + j for j in idx] + [18 + m.NQ + j for j in idx]
-    Fr = ca.Function("F_arms", [xr, ur], [x_next[keep]], ["x", "u"], ["x_next"])
+    Fr = ca.Function("F_arms", [xr, ur], [x_next[keep]], ["x", "u"], ["x_next"],
+                     dict(ex.MAP_OPTIONS if map_options is None else map_options))
     build_s = time.perf_counter() - t0
 
     opti = ca.Opti()
@@ -219,8 +221,10 @@ def biorbd_fd_sx(path, expand=True):
     return fd, fd_sx, bm
 
 
-def solve_biorbd(ex, N, T, max_iter, max_cpu_time, coord_names, tmpdir, expand=True, model=None):
-    """The same problem on biorbd's dynamics of ``model`` exported as bioMod (default: the gymnast)."""
+def solve_biorbd(ex, N, T, max_iter, max_cpu_time, coord_names, tmpdir, expand=True, model=None,
+                 map_options=None):
+    """The same problem on biorbd's dynamics of ``model`` exported as bioMod (default: the gymnast),
+    with the same interval-map options as :func:`solve_ours`."""
     model = model or load_model("gymnast")
     path = Path(tmpdir) / f"{model.name}_yxz.bioMod"
     path.write_text(biomod_yxz(model))
@@ -253,7 +257,8 @@ def solve_biorbd(ex, N, T, max_iter, max_cpu_time, coord_names, tmpdir, expand=T
     k3 = f(xr + dt / 2 * k2, ur)
     k4 = f(xr + dt * k3, ur)
     x_next = xr + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    Fb = ca.Function("F_biorbd_arms", [xr, ur], [x_next], ["x", "u"], ["x_next"])
+    Fb = ca.Function("F_biorbd_arms", [xr, ur], [x_next], ["x", "u"], ["x_next"],
+                     dict(ex.MAP_OPTIONS if map_options is None else map_options))
     build_s = time.perf_counter() - t0
 
     opti = ca.Opti()
@@ -344,7 +349,7 @@ def fmt_angles(a):
     return f"{a[0]:.2f}, {a[1]:.2f}, {a[2]:.2f}"
 
 
-def report(args, ours, theirs, check_rot, cpu, ncpu, vers, mx=None, timing=None):
+def report(args, ours, theirs, check_rot, cpu, ncpu, vers, mx=None, timing=None, timing_d=None, map_options=None):
     per_o = ours["wall_s"] / max(ours["iters"], 1)
     per_b = theirs["wall_s"] / max(theirs["iters"], 1)
     single = per_b / per_o
@@ -379,7 +384,10 @@ def report(args, ours, theirs, check_rot, cpu, ncpu, vers, mx=None, timing=None)
         "`rotations xyz` is singular at a quarter somersault, so the benchmark exports the root as "
         "`rotations yxz` (`--root-rotations yxz`: R = Ry(somersault) Rx(tilt) Rz(twist), the example's own "
         "angles); the terminal constraints are then "
-        "the root angles themselves. The example's initial guess is converted to biorbd's coordinates.",
+        "the root angles themselves. The example's initial guess is converted to biorbd's coordinates. "
+        f"Both interval maps F(x, u) get the example's casadi options {map_options!r}: casadi then "
+        "differentiates each map through its symbolic Jacobian instead of one forward sweep per direction "
+        "(same derivatives; faster for both).",
         "",
         "| dynamics | variables / constraints | SX instructions of one interval | build (s) | solve wall (s) "
         "| IPOPT iterations | ms per iteration | iterations per s | of which casadi function evaluations (s) | converged | final somersault, tilt, twist (deg) "
@@ -391,6 +399,8 @@ def report(args, ours, theirs, check_rot, cpu, ncpu, vers, mx=None, timing=None)
          f"(target ≥ 3x: **{'met' if met else 'not met'}**); in the single solves of the table: {single:.2f}x. "
          if timing else
          f"Per-iteration time, biorbd / ours: **{ratio:.2f}x** (target ≥ 3x: **{'met' if met else 'not met'}**). ") +
+        (f"With casadi's default derivatives (no options, for both), {timing_words(timing_d)}: "
+         f"**{timing_d['ratio']:.2f}x**. " if timing_d else "") +
         f"Final angles agree within {diff:.3f} deg (check: < 1 deg: {'yes' if diff < 1 else 'NO'}). "
         f"Same take-off state and control, one interval: the trunk rotations of the two maps differ by "
         f"{check_rot:.1e} (the integrators differ: Munthe-Kaas rk4 on SE(3) vs rk4 on Euler angles).",
@@ -399,8 +409,9 @@ def report(args, ours, theirs, check_rot, cpu, ncpu, vers, mx=None, timing=None)
         lines += ["", "A solve that did not converge is timed up to where IPOPT stopped; its iterations per "
                       "second are still comparable."]
     lines += ["", "The single solves' ms per iteration (solve wall / iterations) include what casadi does once "
-                  "per solve (building the solver and its derivative functions), which weighs more on a solve "
-                  "of 114 iterations than on one of 1000; the per-iteration ratio above leaves it out."]
+                  "per solve (building the solver and its derivative functions), which weighs more on a short "
+                  f"solve ({ours['iters']} iterations for ours, {theirs['iters']} for biorbd's) than on a long "
+                  "one; the per-iteration ratio above leaves it out."]
     return "\n".join(lines) + "\n", ratio, met, diff
 
 
@@ -506,7 +517,7 @@ def main(argv=None) -> int:
                                 model=small)
     print(f"  biorbd: {theirs_l['status']}: {theirs_l['iters']} iterations in {theirs_l['wall_s']:.2f} s",
           flush=True)
-    timing = timing_l = None
+    timing = timing_l = timing_d = None
     if args.timing_rounds > 0:
         print(f"timing: {args.timing_rounds} rounds of solves stopped at {TIMING_ITERS[0]} and"
               f" {TIMING_ITERS[1]} iterations ...", flush=True)
@@ -520,7 +531,12 @@ def main(argv=None) -> int:
                 lambda k: solve_biorbd(ex, N, T, k, args.max_cpu_time, list(small.coordinates), tmp,
                                        model=small),
                 args.timing_rounds)
-        print(f"  full model {timing['ratio']:.2f}x, locked model {timing_l['ratio']:.2f}x", flush=True)
+            timing_d = time_iterations(
+                lambda k: solve_ours(ex, N, T, k, args.max_cpu_time, map_options={}),
+                lambda k: solve_biorbd(ex, N, T, k, args.max_cpu_time, names, tmp, map_options={}),
+                args.timing_rounds)
+        print(f"  full model {timing['ratio']:.2f}x, locked model {timing_l['ratio']:.2f}x, "
+              f"casadi's default derivatives {timing_d['ratio']:.2f}x", flush=True)
     check_rot = one_step_check(ex, ours, theirs, T, N)
     cpu, ncpu = machine()
     # our optimal controls and take-off rate, re-simulated with biorbd's map: is our optimum feasible there?
@@ -529,7 +545,8 @@ def main(argv=None) -> int:
     for k in range(N):
         xb = np.asarray(theirs["Fb"](xb, ours["U"][:, k])).ravel()
     resim = np.degrees(xb[3:6])
-    section, ratio, met, diff = report(args, ours, theirs, check_rot, cpu, ncpu, versions(), mx, timing)
+    section, ratio, met, diff = report(args, ours, theirs, check_rot, cpu, ncpu, versions(), mx, timing,
+                                       timing_d, ex.MAP_OPTIONS)
     jo, jb = jacobian_instructions(ours["Fr"]), jacobian_instructions(theirs["Fb"])
     share = ours["t_wall_nlp_f"].get("nlp_jac_g", 0.0) / ours["wall_s"]
     section += "\n" + "\n".join([
@@ -541,9 +558,10 @@ def main(argv=None) -> int:
         f"One interval map: {ours['instructions']} SX instructions (ours) against {theirs['instructions']} "
         f"(biorbd); its symbolic Jacobian with respect to (x, u): {jo} against {jb} "
         f"({jb / jo:.2f}x). (x, u) has {ours['nx'] + 2} columns for ours (the pose is 12 entries of M01) "
-        f"against {2 * theirs['nr'] + 2} for biorbd's Euler angles; the per-call ratio of `nlp_jac_g` "
-        "is below both ratios per evaluation, consistent with casadi's derivative work growing with "
-        "the columns it differentiates.",
+        f"against {2 * theirs['nr'] + 2} for biorbd's Euler angles. With casadi's default derivatives "
+        "(one forward sweep per direction) the cost of `nlp_jac_g` grows with the columns times the map's "
+        f"size, {ours['nx'] + 2} x {ours['instructions']} against {2 * theirs['nr'] + 2} x "
+        f"{theirs['instructions']} here, which is why the full-Jacobian option helps ours more.",
         ""])
     section += (f"\nOur optimal take-off rate and controls, re-simulated through biorbd's interval map: final "
                 f"somersault, tilt, twist {fmt_angles(resim)} deg (our optimum is feasible for biorbd's problem "

@@ -22,7 +22,7 @@ the same optimum):
     python examples/twisting_somersault.py --module-dir generated/gymnast_arms --module gymnast_arms_casadi
 
     python examples/twisting_somersault.py [--intervals 30] [--duration 1.0]
-        [--motion twist.csv]
+        [--motion twist.csv] [--exact-hessian] [--directional-ad]
 
 ``--motion`` also writes the optimal joint motion as a motion file for
 ``spacegen simulate`` (see docs/simulate.md), which re-runs the flight through the
@@ -45,6 +45,13 @@ CONTROLLED = ("shoulder_l_abd", "shoulder_r_abd")
 OVERHEAD = {"shoulder_l_abd": np.pi, "shoulder_r_abd": -np.pi}  # +x abduction: the left arm up via +y
 BOUNDS = {"shoulder_l_abd": (0.0, np.pi), "shoulder_r_abd": (-np.pi, 0.0)}
 TAKEOFF_VZ = 4.9  # m/s, trunk-frame vertical velocity of the trunk origin (irrelevant to the rotation)
+
+# Options of the interval map F(x, u).  jac_penalty 0: when the NLP's Jacobian asks F for
+# derivatives in several directions, casadi evaluates F's symbolic Jacobian (one SX function,
+# built once) and multiplies it by the seeds, instead of one forward sweep per direction.
+# Same derivatives; on this problem each IPOPT iteration takes about half the time
+# (benchmarks/bench_ocp.py times both settings).  {} restores casadi's default.
+MAP_OPTIONS = {"jac_penalty": 0}
 
 
 def trunk_angles(R: np.ndarray) -> np.ndarray:
@@ -75,6 +82,9 @@ def main(argv=None) -> int:
     ap.add_argument("--motion", help="write the optimal joint motion here (CSV for spacegen simulate)")
     ap.add_argument("--exact-hessian", action="store_true",
                     help="IPOPT with casadi's exact Hessian (default: limited-memory BFGS, faster here)")
+    ap.add_argument("--directional-ad", action="store_true",
+                    help="casadi's default derivatives of F (forward sweeps per direction) instead of its "
+                         "full Jacobian (MAP_OPTIONS)")
     ap.add_argument("--quiet", action="store_true", help="no IPOPT iteration log")
     args = ap.parse_args(argv)
 
@@ -96,7 +106,8 @@ def main(argv=None) -> int:
         q[j], qd[j], qdd[j] = xr[18 + k], xr[18 + nc + k], ur[k]
     x_next = F(ca.vertcat(xr[:18], q, qd), qdd, ca.DM.zeros(m.NP), dt)
     keep = list(range(18)) + [18 + j for j in idx] + [18 + m.NQ + j for j in idx]
-    Fr = ca.Function("F_arms", [xr, ur], [x_next[keep]], ["x", "u"], ["x_next"])
+    Fr = ca.Function("F_arms", [xr, ur], [x_next[keep]], ["x", "u"], ["x_next"],
+                     {} if args.directional_ad else dict(MAP_OPTIONS))
     build_s = time.perf_counter() - t0
 
     opti = ca.Opti()

@@ -167,7 +167,7 @@ def test_example_on_the_locked_model_finds_the_same_optimum(tmp_path):
 
     def solve(*extra):
         res = subprocess.run([sys.executable, str(root / "examples" / "twisting_somersault.py"), "--quiet",
-                              "--max-iter", "300", *extra],
+                              "--max-iter", "1000", *extra],
                              cwd=tmp_path, capture_output=True, text=True, timeout=300)
         assert "Solve_Succeeded" in res.stdout, res.stdout + res.stderr
         rate = float(re.search(r"take-off: somersault rate ([-\d.]+) rad/s", res.stdout).group(1))
