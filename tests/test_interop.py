@@ -587,6 +587,23 @@ def test_euler_angles_round_trip():
             assert np.allclose(bio.euler_angles(bio.euler_matrix(seq, th), seq), th, atol=1e-12)
 
 
+
+@pytest.mark.parametrize("seq", ["xyz", "yxz"])
+def test_root_state_at_the_sequence_singularity_is_a_clear_error(seq):
+    import warnings
+
+    th = np.array([0.3, np.pi / 2, 0.2])
+    M01 = np.eye(4)
+    M01[:3, :3] = bio.euler_matrix(seq, th)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ang = bio.euler_angles(M01[:3, :3], seq)          # defined (a + c or a - c), no warning
+    assert np.allclose(bio.euler_matrix(seq, ang), M01[:3, :3], atol=1e-12)
+    with pytest.raises(SpacegenError, match=f"root rotations {seq}: the middle angle is 90 deg"):
+        bio.root_state(M01, np.ones(6), seq)
+    with pytest.raises(SpacegenError, match="singularity"):
+        bio.root_acc_from_trunk(M01, np.ones(6), np.ones(6), seq)
+
 # ----------------------------------------------------------------------------- yeadon
 
 def test_yeadon_import_keeps_yeadons_inertia():

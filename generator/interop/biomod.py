@@ -560,9 +560,13 @@ def check_sequence(seq: str) -> str:
 def euler_angles(R: np.ndarray, seq: str = "xyz") -> np.ndarray:
     """(a, b, c) with ``R = R_seq[0](a) R_seq[1](b) R_seq[2](c)`` (rotating axes), b in
     [-pi/2, pi/2]; singular where b = +-pi/2."""
+    import warnings
+
     from scipy.spatial.transform import Rotation
 
-    return Rotation.from_matrix(np.asarray(R, float)).as_euler(check_sequence(seq).upper())
+    with warnings.catch_warnings():   # gimbal lock: scipy sets c = 0, which still gives R
+        warnings.filterwarnings("ignore", message="Gimbal lock detected")
+        return Rotation.from_matrix(np.asarray(R, float)).as_euler(check_sequence(seq).upper())
 
 
 def euler_xyz(R: np.ndarray) -> np.ndarray:
@@ -598,6 +602,16 @@ def euler_rate_matrix_dot(angles, rates, seq: str = "xyz") -> np.ndarray:
     return np.column_stack([col0, col1, np.zeros(3)])
 
 
+def _solve_rates(E: np.ndarray, rhs: np.ndarray, th: np.ndarray, seq: str) -> np.ndarray:
+    """``E^-1 rhs``; a SpacegenError at the sequence's singularity (middle angle +-pi/2),
+    where the Euler-angle rates of a rotation are undefined."""
+    if abs(np.linalg.det(E)) < 1e-12:
+        raise SpacegenError(f"root rotations {seq}: the middle angle is {math.degrees(th[1]):.6g} deg, at the "
+                            "singularity of this sequence, where its angle rates are undefined; export the "
+                            "root with another sequence (--root-rotations)")
+    return np.linalg.solve(E, rhs)
+
+
 def root_state(M01, W01, seq: str = "xyz") -> tuple[np.ndarray, np.ndarray]:
     """biorbd's root (q, qdot) (6 each) for our trunk pose M01 and twist W01 = (w_b, v_b).
 
@@ -610,7 +624,7 @@ def root_state(M01, W01, seq: str = "xyz") -> tuple[np.ndarray, np.ndarray]:
     R = M01[:3, :3]
     th = euler_angles(R, seq)
     q = np.concatenate([M01[:3, 3], th])
-    qd = np.concatenate([R @ W01[3:], np.linalg.solve(euler_rate_matrix(th, seq), W01[:3])])
+    qd = np.concatenate([R @ W01[3:], _solve_rates(euler_rate_matrix(th, seq), W01[:3], th, seq)])
     return q, qd
 
 
@@ -640,7 +654,7 @@ def root_acc_from_trunk(M01, W01, dW01, seq: str = "xyz") -> np.ndarray:
     R = euler_matrix(seq, th)
     E = euler_rate_matrix(th, seq)
     w, v = np.asarray(W01, float)[:3], np.asarray(W01, float)[3:]
-    ddth = np.linalg.solve(E, dW01[:3] - euler_rate_matrix_dot(th, dth, seq) @ dth)
+    ddth = _solve_rates(E, dW01[:3] - euler_rate_matrix_dot(th, dth, seq) @ dth, th, seq)
     ddp = R @ (dW01[3:] + np.cross(w, v))
     return np.concatenate([ddp, ddth])
 
