@@ -52,12 +52,13 @@ LETTERS = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 SKIPPED_SEGMENT_KEYS = {
     "ranges": "dofs", "rangesq": "dofs", "rangesqdot": "dofs", "rangesqddot": "dofs",
     "mesh": 3, "meshfile": None, "meshcolor": 3, "meshscale": 3, "meshrt": "rt", "patch": 3,
-    "externalforceindex": 1,
+    "externalforceindex": 1, "forceplate": 1, "jointdampings": "dof",
 }
 SKIPPED_SEGMENT_WHAT = {
     "ranges": "ranges", "rangesq": "ranges", "rangesqdot": "ranges", "rangesqddot": "ranges",
     "mesh": "meshes", "meshfile": "meshes", "meshcolor": "meshes", "meshscale": "meshes",
     "meshrt": "meshes", "patch": "meshes", "externalforceindex": "external force indices",
+    "forceplate": "external force indices", "jointdampings": "joint dampings",
 }
 
 
@@ -93,6 +94,37 @@ class BioMod:
     warnings: list[str]
 
 
+def _lines_and_comments(text: str, source: str):
+    """(line number, code, text of its // comment or None) for each line, with ``/* ... */``
+    blocks removed: one pass, so that a ``/*`` inside a ``//`` comment (or a ``//`` inside a
+    block) is only comment text, as biorbd reads it."""
+    out = []
+    in_block = None   # line where the open block comment began
+    for lineno, line in enumerate(text.splitlines(), 1):
+        code, comment, k = [], None, 0
+        while k < len(line):
+            if in_block is not None:
+                end = line.find("*/", k)
+                if end < 0:
+                    k = len(line)
+                    break
+                in_block, k = None, end + 2
+                code.append(" ")
+                continue
+            if line.startswith("//", k):
+                comment = line[k + 2:]
+                break
+            if line.startswith("/*", k):
+                in_block, k = lineno, k + 2
+                continue
+            code.append(line[k])
+            k += 1
+        out.append((lineno, "".join(code), comment))
+    if in_block is not None:
+        raise ModelError(f"{source}: line {in_block}: a '/*' comment is never closed with '*/'")
+    return out
+
+
 class _Tokens:
     def __init__(self, text: str, source: str):
         self.source = source
@@ -100,14 +132,13 @@ class _Tokens:
         self.directives: list[tuple[int, str]] = []
         self.pos = 0
         self.variables: dict[str, float] = {}
-        text = re.sub(r"/\*.*?\*/", lambda m: "\n" * m.group(0).count("\n"), text, flags=re.S)
-        for lineno, line in enumerate(text.splitlines(), 1):
-            m = re.match(r"\s*//\s*spacegen:\s*(.*)$", line)
+        self.warnings: list[str] = []
+        for lineno, line, comment in _lines_and_comments(text, source):
+            m = re.match(r"\s*spacegen:\s*(.*)$", comment) if comment is not None and not line.strip() else None
             if m:
                 self.items.append(("\0spacegen", lineno))
                 self.items.append((m.group(1).strip(), lineno))
                 continue
-            line = line.split("//", 1)[0]
             self.items += [(t, lineno) for t in line.split()]
 
     def error(self, line: int, msg: str) -> ModelError:
@@ -133,6 +164,11 @@ class _Tokens:
 
     def evaluate(self, tok: str, line: int, what: str) -> float:
         expr = re.sub(r"\$(\w+)", lambda m: self._var(m.group(1), line), tok)
+        if "^" in expr or "**" in expr:
+            raise self.error(line, f"{what}: {tok!r}: powers are not bioMod arithmetic (biorbd reads"
+                                   " + - * / and parentheses); write the value")
+        if "_" in re.sub(r"[A-Za-z]\w*", "", expr):
+            raise self.error(line, f"{what}: {tok!r} is not a number")
         try:
             value = _arith(ast.parse(expr, mode="eval").body)
         except (SyntaxError, ValueError, TypeError, ZeroDivisionError, OverflowError):
@@ -147,12 +183,11 @@ class _Tokens:
         return repr(self.variables[name])
 
 
-_OPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv,
-        ast.Pow: operator.pow}
+_OPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv}
 
 
 def _arith(node) -> float:
-    """The value of an arithmetic expression: numbers, pi, + - * / ^ and parentheses."""
+    """The value of an arithmetic expression: numbers, pi, + - * / and parentheses."""
     if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)) and not isinstance(node.value, bool):
         return float(node.value)
     if isinstance(node, ast.Name) and node.id.lower() == "pi":
@@ -172,6 +207,14 @@ def _rt(tk: _Tokens, in_matrix: bool, line: int, what: str) -> np.ndarray:
         if not (np.allclose(M[3], [0, 0, 0, 1], atol=1e-9) and np.allclose(R.T @ R, np.eye(3), atol=1e-6)
                 and np.linalg.det(R) > 0):
             raise tk.error(line, f"{what}: not a rotation and translation matrix: {M.tolist()}")
+        U, _, Vt = np.linalg.svd(R)
+        Rn = U @ Vt
+        dev = float(np.max(np.abs(Rn - R)))
+        if dev > 1e-12:
+            tk.warnings.append(f"{tk.source}: line {line}: {what}: the rotation is orthonormal only to"
+                               f" {dev:.2g} (rounded digits): replaced by the nearest rotation matrix")
+        M = M.copy()
+        M[:3, :3] = Rn
         return M
     angles = tk.numbers(3, f"{what} angles")
     seq, sline = tk.next(f"{what} angle sequence")
@@ -206,7 +249,10 @@ def parse_biomod(text: str, source: str = "<string>") -> BioMod:
                 name = words[1]
             continue
         if key == "version":
-            version = int(tk.number("the version"))
+            v = tk.number("the version")
+            if v not in (1, 2, 3, 4):
+                raise tk.error(line, f"version {v:g}: biorbd reads bioMod versions 1 to 4")
+            version = int(v)
         elif key == "gravity":
             gravity = tuple(tk.numbers(3, "gravity"))
         elif key == "variables":
@@ -216,19 +262,24 @@ def parse_biomod(text: str, source: str = "<string>") -> BioMod:
                     break
                 if not t.startswith("$"):
                     raise tk.error(ln, f"variables: expected a $name, got {t!r}")
+                if t[1:] in tk.variables:
+                    raise tk.error(ln, f"variable {t} is defined twice")
                 tk.variables[t[1:]] = tk.number(f"variable {t}")
         elif key == "segment":
             sname, _ = tk.next("a segment name")
             if any(s.name == sname for s in segments):
                 raise tk.error(line, f"segment '{sname}' is defined twice")
-            segments.append(_segment(tk, sname, line, in_matrix_default=version is not None and version < 4))
+            segments.append(_segment(tk, sname, line, in_matrix_default=version is not None and version < 3))
         else:
             # a block we do not read: skip to its end keyword, and say so
             bname, _ = tk.next(f"the name of the {tok}") if tk.more() else ("", line)
             end = "end" + key
             start = tk.pos
-            while tk.more() and tk.items[tk.pos][0].lower() != end:
+            while tk.more() and tk.items[tk.pos][0].lower() not in (end, "segment", key):
                 tk.pos += 1
+            if tk.more() and tk.items[tk.pos][0].lower() != end:
+                t, ln = tk.items[tk.pos]
+                raise tk.error(line, f"{tok} {bname!r}: no '{end}' before the {t!r} on line {ln}")
             if not tk.more():
                 tk.pos = start
                 raise tk.error(line, f"unknown keyword {tok!r} (not a bioMod keyword that spacegen knows,"
@@ -247,12 +298,13 @@ def parse_biomod(text: str, source: str = "<string>") -> BioMod:
     for w, names in what.items():
         warnings.append(f"{source}: ignored the {w} of {len(names)} segment(s) ({', '.join(names[:6])}"
                         f"{' ...' if len(names) > 6 else ''}): not part of a spacegen model")
-    return BioMod(version, gravity, segments, name, warnings)
+    return BioMod(version, gravity, segments, name, tk.warnings + warnings)
 
 
 def _segment(tk: _Tokens, name: str, line: int, in_matrix_default: bool) -> Segment:
     seg = Segment(name, line)
     in_matrix = in_matrix_default
+    rt_line = inertia_line = None
     label = f"segment '{name}'"
     while True:
         tok, ln = tk.next(f"'endsegment' of {label}")
@@ -267,9 +319,16 @@ def _segment(tk: _Tokens, name: str, line: int, in_matrix_default: bool) -> Segm
         if key == "parent":
             seg.parent = tk.next(f"the parent of {label}")[0]
         elif key == "rtinmatrix":
-            in_matrix = bool(int(tk.number(f"{label}: RTinMatrix")))
+            if rt_line is not None:
+                raise tk.error(ln, f"{label}: RTinMatrix after the RT of line {rt_line} (biorbd needs it"
+                                   " before)")
+            v = tk.number(f"{label}: RTinMatrix")
+            if v not in (0, 1):
+                raise tk.error(ln, f"{label}: RTinMatrix must be 0 or 1, got {v:g}")
+            in_matrix = bool(v)
         elif key == "rt":
             seg.rt = _rt(tk, in_matrix, ln, f"{label}: RT")
+            rt_line = ln
         elif key in ("translations", "rotations"):
             seq, sl = tk.next(f"{label}: {key}")
             seq = seq.lower()
@@ -283,11 +342,15 @@ def _segment(tk: _Tokens, name: str, line: int, in_matrix_default: bool) -> Segm
             seg.mass = tk.number(f"{label}: mass")
         elif key in ("com", "centerofmass"):
             seg.com = np.array(tk.numbers(3, f"{label}: com"))
-        elif key == "inertia":
+        elif key in ("inertia", "inertiamatrix", "inertia_xxyyzz") and inertia_line is not None:
+            raise tk.error(ln, f"{label}: a second inertia ({tok}; the first is on line {inertia_line})")
+        elif key in ("inertia", "inertiamatrix"):
+            inertia_line = ln
             seg.inertia = np.array(tk.numbers(9, f"{label}: inertia (9 numbers)")).reshape(3, 3)
             if not np.allclose(seg.inertia, seg.inertia.T, rtol=1e-9, atol=1e-12):
                 raise tk.error(ln, f"{label}: the inertia matrix is not symmetric: {seg.inertia.tolist()}")
         elif key == "inertia_xxyyzz":
+            inertia_line = ln
             seg.inertia = np.diag(tk.numbers(3, f"{label}: inertia_xxyyzz"))
         elif key in SKIPPED_SEGMENT_KEYS:
             n = SKIPPED_SEGMENT_KEYS[key]
@@ -295,6 +358,8 @@ def _segment(tk: _Tokens, name: str, line: int, in_matrix_default: bool) -> Segm
                 tk.next(f"{label}: {key}")
             elif n == "dofs":
                 tk.numbers(2 * seg.ndof, f"{label}: {key} (two numbers per degree of freedom)")
+            elif n == "dof":
+                tk.numbers(seg.ndof, f"{label}: {key} (one number per degree of freedom)")
             elif n == "rt":
                 _rt(tk, False, ln, f"{label}: {key}")
             else:
@@ -339,7 +404,9 @@ def model_from_biomod(bm: BioMod, source: str, name: str, free_root: bool = Fals
         return s.parent is None or (s.parent.lower() == "root" and s.parent not in names)
 
     for s in bm.segments:
-        if not ground(s) and s.parent not in names:
+        if s.parent == s.name:
+            problems.append(f"{source}: segment '{s.name}' (line {s.line}) is its own parent")
+        elif not ground(s) and s.parent not in names:
             problems.append(f"{source}: segment '{s.name}' (line {s.line}): unknown parent '{s.parent}'")
         elif not ground(s) and bm.segments.index(segs[s.parent]) > bm.segments.index(s):
             problems.append(f"{source}: segment '{s.name}' (line {s.line}): its parent '{s.parent}' is"
@@ -383,8 +450,6 @@ def model_from_biomod(bm: BioMod, source: str, name: str, free_root: bool = Fals
         if s.mass < 0.0:
             problems.append(f"{source}: {label}: negative mass {s.mass!r}")
             continue
-        if s.mass == 0.0 and np.any(s.inertia):
-            warnings.append(f"{source}: {label} has no mass: its inertia is ignored")
         joints = []
         if s is not root:
             names_ = s.joint_names or ([f"{s.name}_Trans{c.upper()}" for c in s.translations]
@@ -485,6 +550,15 @@ def export_biomod(model: Model, root_rotations: str = "xyz") -> tuple[str, list[
         taken.add(name)
         return name
 
+    # biorbd reads 'parent root' as the ground: a body named root (any case) gets another name
+    seg_of = {}
+    for body in model.bodies:
+        seg_of[body.name] = body.name
+        if body.name.lower() == "root":
+            seg_of[body.name] = fresh(f"{body.name}_segment")
+            warnings.append(f"body '{body.name}' is written as segment '{seg_of[body.name]}': biorbd reads"
+                            f" 'parent {body.name}' as the ground")
+
     def inertial(body) -> list[str]:
         I = np.asarray(A.inertia_tensor([value(v) for v in body.inertia]), float)
         rows = [f"    mass {_f(value(body.mass))}",
@@ -503,7 +577,7 @@ def export_biomod(model: Model, root_rotations: str = "xyz") -> tuple[str, list[
 
     for i, body in enumerate(model.bodies):
         if i == 0:
-            out += [f"segment {body.name}", "    translations xyz", f"    rotations {seq}"]
+            out += [f"segment {seg_of[body.name]}", "    translations xyz", f"    rotations {seq}"]
             out += inertial(body) + ["endsegment", ""]
             continue
         P = np.asarray(chain.placement(body, value), float)
@@ -512,7 +586,7 @@ def export_biomod(model: Model, root_rotations: str = "xyz") -> tuple[str, list[
         euler_rt = ["    RTinMatrix 0",
                     f"    RT {_f(rpy[2])} {_f(rpy[1])} {_f(rpy[0])} zyx {' '.join(_f(x) for x in xyz)}"]
         groups = _groups(body, value)
-        parent = body.parent
+        parent = seg_of[body.parent]
         before = None  # rotation to undo at the start of the next segment (None: RT is P)
         last_own = groups and groups[-1][0] is None
         for k, (C, trans, rot, names) in enumerate(groups):
@@ -529,7 +603,7 @@ def export_biomod(model: Model, root_rotations: str = "xyz") -> tuple[str, list[
             out += ["    mass 0", "endsegment", ""]  # biorbd gives a segment without mass 1e-8 kg
             parent = seg
             before = np.eye(3) if C is None else C
-        out += [f"segment {body.name}", f"    parent {parent}"]
+        out += [f"segment {seg_of[body.name]}", f"    parent {parent}"]
         if before is None:
             out += euler_rt
         elif np.array_equal(before, np.eye(3)):

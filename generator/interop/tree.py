@@ -72,16 +72,21 @@ class ImportResult:
 
 
 def pseudo(node: Node) -> np.ndarray:
-    """J of the node about its body frame origin (zero for a massless node)."""
+    """J of the node about its body frame origin.  Without mass, only the rotational
+    part: ``E = tr(I)/2 1 - I`` (zero for a massless node without inertia)."""
     if node.mass == 0.0:
-        return np.zeros((4, 4))
+        J = np.zeros((4, 4))
+        I = np.asarray(node.inertia, float)
+        J[:3, :3] = 0.5 * np.trace(I) * np.eye(3) - I
+        return J
     return A.pseudo_inertia(node.mass, node.com, node.inertia)
 
 
 def set_from_pseudo(node: Node, J: np.ndarray) -> None:
     m = float(J[3, 3])
     if m <= 0.0:
-        node.mass, node.com, node.inertia = 0.0, np.zeros(3), np.zeros((3, 3))
+        E = 0.5 * (J[:3, :3] + J[:3, :3].T)
+        node.mass, node.com, node.inertia = 0.0, np.zeros(3), np.trace(E) * np.eye(3) - E
         return
     m, c, I_G = A.inertia_from_pseudo(J)
     node.mass, node.com, node.inertia = float(m), np.asarray(c, float), 0.5 * (I_G + I_G.T)
@@ -140,6 +145,11 @@ def fold_massless(nodes: list[Node], source: str, warnings: list[str]) -> list[N
         if not is_root and n.mass == 0.0 and len(kids[n.name]) == 1 and \
                 np.linalg.norm(kids[n.name][0].placement[:3, 3]) <= ZERO_TRANSLATION:
             child = kids[n.name][0]
+            if np.any(np.abs(n.inertia) > 0.0):
+                warnings.append(f"{source}: {n.label} has no mass but an inertia (largest entry"
+                                f" {float(np.max(np.abs(n.inertia))):.3g} kg m^2) and is moved by joint(s)"
+                                f" {', '.join(repr(j.name) for j in n.joints)}: merged into {child.label}"
+                                " below it, its inertia is ignored")
             _merge_into_child(nodes, n, child)
             into_child[child.name] = into_child.pop(n.name, []) + [n.label]
             continue
@@ -195,13 +205,18 @@ def rpy_from_matrix(R: np.ndarray) -> tuple[float, float, float]:
     R = np.asarray(R, float)
     cp = math.hypot(R[0, 0], R[1, 0])
     pitch = math.atan2(-R[2, 0], cp)
-    if cp > 1e-9:
-        roll = math.atan2(R[2, 1], R[2, 2])
-        yaw = math.atan2(R[1, 0], R[0, 0])
-    else:
-        roll, yaw = math.atan2(-R[1, 2], R[1, 1]), 0.0
-    out = tuple(_clean(x) for x in (roll, pitch, yaw))
-    err = np.max(np.abs(A.rpy_matrix(out) - R))
+    # the general formula, and near pitch = +-pi/2 (roll and yaw then turn about one axis)
+    # the one with yaw = 0: whichever reproduces R better
+    candidates = [(math.atan2(-R[1, 2], R[1, 1]), pitch, 0.0)]
+    if cp > 0.0:
+        candidates.append((math.atan2(R[2, 1], R[2, 2]), pitch, math.atan2(R[1, 0], R[0, 0])))
+    best = None
+    for c in candidates:
+        c = tuple(_clean(x) for x in c)
+        e = float(np.max(np.abs(A.rpy_matrix(c) - R)))
+        if best is None or e < best[0]:
+            best = (e, c)
+    err, out = best
     if not err < 1e-9:
         raise ValueError(f"not a rotation matrix (error {err:.3g})")
     return out

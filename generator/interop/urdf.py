@@ -17,6 +17,7 @@ wide limits.  Parameters are written at their default values.
 
 from __future__ import annotations
 
+import math
 import xml.etree.ElementTree as ET
 from collections import Counter
 from pathlib import Path
@@ -42,9 +43,10 @@ def _load(path: Path):
     if not path.is_file():
         raise ModelError(f"{source}: no such file")
     try:
-        ET.parse(source)
+        tree = ET.parse(source)
     except ET.ParseError as e:
         raise ModelError(f"{source}: not a valid XML file: {e}") from None
+    _check_structure(source, tree.getroot())
     logger = logging.getLogger("yourdfpy")
     level = logger.level
     logger.setLevel(logging.CRITICAL)
@@ -55,6 +57,34 @@ def _load(path: Path):
         raise ModelError(f"{source}: not a valid URDF file (yourdfpy: {type(e).__name__}: {e})") from None
     finally:
         logger.setLevel(level)
+
+
+def _check_structure(source: str, root: ET.Element) -> None:
+    """What yourdfpy needs, checked first so that a malformed file gets a message naming the
+    element (yourdfpy itself raises KeyError or AttributeError)."""
+    problems = []
+    if root.tag != "robot":
+        raise ModelError(f"{source}: not a URDF file: the root element is <{root.tag}>, not <robot>")
+    if not root.get("name"):
+        problems.append(f"{source}: <robot> has no name attribute")
+    links = root.findall("link")
+    if not links:
+        problems.append(f"{source}: <robot> has no <link>")
+    for k, link in enumerate(links):
+        if not link.get("name"):
+            problems.append(f"{source}: <link> number {k + 1} has no name attribute")
+    for k, joint in enumerate(root.findall("joint")):
+        label = f"<joint> '{joint.get('name')}'" if joint.get("name") else f"<joint> number {k + 1}"
+        if not joint.get("name"):
+            problems.append(f"{source}: {label} has no name attribute")
+        if not joint.get("type"):
+            problems.append(f"{source}: {label} has no type attribute")
+        for role in ("parent", "child"):
+            el = joint.find(role)
+            if el is None or not el.get("link"):
+                problems.append(f"{source}: {label} has no <{role} link=...>")
+    if problems:
+        raise ModelError(problems)
 
 
 def import_urdf(path: str | Path, name: str | None = None, gravity=None) -> ImportResult:
@@ -153,8 +183,18 @@ def import_urdf(path: str | Path, name: str | None = None, gravity=None) -> Impo
                 continue
         node.parent = j.parent
         node.placement = np.eye(4) if j.origin is None else np.asarray(j.origin, float)
+        if not np.all(np.isfinite(node.placement)):
+            problems.append(f"{source}: {jl}: its <origin> has non-finite entries")
+            continue
         if j.type in MOVING:
-            axis = np.array([1.0, 0.0, 0.0]) if j.axis is None else np.asarray(j.axis, float)
+            axis = np.array([1.0, 0.0, 0.0]) if j.axis is None else np.asarray(j.axis, float).ravel()
+            if axis.shape != (3,):
+                problems.append(f"{source}: {jl}: its <axis xyz> has {axis.size} number(s), not 3")
+                continue
+            if not np.all(np.isfinite(axis)) or np.max(np.abs(axis)) > 1e12:
+                problems.append(f"{source}: {jl}: its <axis xyz> has non-finite or huge entries"
+                                f" ({' '.join(repr(float(v)) for v in axis)})")
+                continue
             if not np.linalg.norm(axis) > 1e-9:
                 problems.append(f"{source}: {jl}: the axis is zero")
                 continue
@@ -193,20 +233,29 @@ def _mass(link) -> float:
 
 
 def _node(link, source: str) -> Node:
+    """The link's inertial as a node.  A link with mass 0 keeps its rotational inertia
+    (as Pinocchio does), about no particular point."""
     label = f"link '{link.name}'"
     mass = _mass(link)
+    if not math.isfinite(mass):
+        raise ModelError(f"{source}: {label}: its mass is not a finite number ({mass!r})")
+    if mass < 0.0:
+        raise ModelError(f"{source}: {label}: negative mass {mass!r}")
     com = np.zeros(3)
     I = np.zeros((3, 3))
     inertial = link.inertial
-    if inertial is not None and mass != 0.0:
+    if inertial is not None:
         T = np.eye(4) if inertial.origin is None else np.asarray(inertial.origin, float)
         I_in = np.zeros((3, 3)) if inertial.inertia is None else np.asarray(inertial.inertia, float)
+        if not np.all(np.isfinite(T)):
+            raise ModelError(f"{source}: {label}: its <inertial><origin> has non-finite entries")
+        if not np.all(np.isfinite(I_in)):
+            raise ModelError(f"{source}: {label}: its <inertia> has non-finite entries")
         R = T[:3, :3]
-        com = T[:3, 3].copy()
+        if mass != 0.0:
+            com = T[:3, 3].copy()
         I = R @ I_in @ R.T
         I = 0.5 * (I + I.T)
-    if mass < 0.0:
-        raise ModelError(f"{source}: {label}: negative mass {mass!r}")
     return Node(link.name, None, np.eye(4), [], mass, com, I, label)
 
 

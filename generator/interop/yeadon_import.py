@@ -29,6 +29,9 @@ hip joint centres); every other body frame is at its proximal joint.
 from __future__ import annotations
 
 import copy
+import math
+import re
+import warnings as pywarnings
 from pathlib import Path
 
 import numpy as np
@@ -77,6 +80,50 @@ def _joint_point(human, solids: dict, where: str) -> np.ndarray:
     return np.asarray(getattr(human, where).pos, float).ravel()
 
 
+MASS_RANGE = (5.0, 400.0)
+"""Whole-body masses (kg) outside which an import is flagged as implausible."""
+MAX_EXTENT = 2.5
+"""The largest plausible distance (m) of a joint from the hips."""
+
+
+def _check_measurements(path: Path) -> None:
+    """The measurement file as yeadon will read it, checked first: one ``key: number`` per
+    key, finite, a positive conversion factor and total mass (yeadon itself ignores a
+    total mass that is not positive and keeps the last of two equal keys)."""
+    import yaml
+
+    source = str(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+        data = yaml.safe_load(text)
+    except (OSError, UnicodeDecodeError) as e:
+        raise ModelError(f"{source}: cannot read: {e}") from None
+    except yaml.YAMLError as e:
+        raise ModelError(f"{source}: not a yeadon measurement file (YAML `key: value` lines): {e}") from None
+    if not isinstance(data, dict) or not data:
+        raise ModelError(f"{source}: not a yeadon measurement file: expected `key: value` lines"
+                         " (95 measurements and measurementconversionfactor)")
+    problems = []
+    seen: dict[str, int] = {}
+    for lineno, line in enumerate(text.splitlines(), 1):
+        m = re.match(r"\s*([A-Za-z_]\w*)\s*:", line.split("#", 1)[0])
+        if m:
+            if m.group(1) in seen:
+                problems.append(f"{source}: line {lineno}: {m.group(1)} is given twice (first on line"
+                                f" {seen[m.group(1)]})")
+            seen.setdefault(m.group(1), lineno)
+    for key, val in data.items():
+        where = f"{source}: line {seen.get(str(key), '?')}: {key}"
+        if isinstance(val, bool) or not isinstance(val, (int, float)):
+            problems.append(f"{where}: {val!r} is not a number")
+        elif not math.isfinite(val):
+            problems.append(f"{where}: {val!r} is not finite")
+        elif key in ("totalmass", "measurementconversionfactor") and not val > 0:
+            problems.append(f"{where}: must be positive, got {val!r}")
+    if problems:
+        raise ModelError(problems)
+
+
 def import_yeadon(path: str | Path, name: str | None = None, *, symmetric: bool = True,
                   density_set: str = "Dempster") -> ImportResult:
     """Read a yeadon measurement file into a 14-segment, 29-coordinate model.
@@ -92,16 +139,21 @@ def import_yeadon(path: str | Path, name: str | None = None, *, symmetric: bool 
         raise ModelError(f"{source}: no such file")
     if density_set not in DENSITY_SETS:
         raise ModelError(f"{source}: unknown density set {density_set!r} (yeadon has {', '.join(DENSITY_SETS)})")
+    _check_measurements(path)
     # yeadon scales its class-level density table in place when the file gives a
     # total mass: keep it intact for the next import in this process.
     saved = copy.deepcopy(yeadon.Human.segmental_densities)
+    warnings: list[str] = []
     try:
-        human = yeadon.Human(str(path), symmetric=symmetric, density_set=density_set)
+        with pywarnings.catch_warnings(record=True) as caught:
+            pywarnings.simplefilter("always")
+            human = yeadon.Human(str(path), symmetric=symmetric, density_set=density_set)
     except Exception as e:  # yeadon raises bare Exceptions for bad files
         raise ModelError(f"{source}: not a valid yeadon measurement file: {e}") from None
     finally:
         yeadon.Human.segmental_densities = saved
-    warnings: list[str] = []
+    for w in dict.fromkeys(str(c.message).strip() for c in caught):
+        warnings.append(f"{source}: yeadon: {w}")
     if not symmetric:
         warnings.append(f"{source}: yeadon {getattr(yeadon, '__version__', '')} builds the right arm's solids"
                         " from the left arm's perimeters and widths (only the right arm's lengths are used)")
@@ -123,6 +175,11 @@ def import_yeadon(path: str | Path, name: str | None = None, *, symmetric: bool 
         nodes.append(Node(body, parent, placement, joints, float(m), R @ (com - point),
                           R @ np.asarray(I, float) @ R.T, f"segment '{body}' (yeadon solids {', '.join(keys)})"))
     total = sum(n.mass for n in nodes)
+    extent = max(float(np.linalg.norm(p)) for p in origin.values())
+    if not (MASS_RANGE[0] <= total <= MASS_RANGE[1]) or extent > MAX_EXTENT:
+        warnings.append(f"{source}: implausible for a person: total mass {total:.4g} kg, a joint"
+                        f" {extent:.4g} m from the hips; check measurementconversionfactor (1 for"
+                        " metres, 0.01 for centimetres, 0.001 for millimetres) and totalmass")
     header = [f"Imported by spacegen from the yeadon measurement file {path.name}"
               f" (yeadon {getattr(yeadon, '__version__', '?')}, density set {density_set},"
               f" symmetric={symmetric}).",

@@ -1,0 +1,248 @@
+"""Unusual but valid input, and malformed input, for the importers and exporters.
+
+Valid files are checked against the library that defines the format on the same
+file (Pinocchio's URDF parser, biorbd's bioMod reader); malformed ones must give a
+ModelError naming the file and the item.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from generator import algebra as A
+from generator import reference
+from generator.errors import ModelError
+from generator.interop import biomod as bio
+from generator.interop.pin_urdf import PinURDF
+from generator.interop.tree import rpy_from_matrix
+from generator.interop.urdf import import_urdf
+from generator.interop.yeadon_import import import_yeadon
+from generator.model import load_model, load_model_text
+
+from test_interop import YEADON_FILE, rel, states, write
+
+
+def _pin_agrees(path, m):
+    pu = PinURDF(path, m)
+    for st in states(m, 7, n=6):
+        assert rel(reference.evaluate(m, st).dW01, pu.trunk_acc(st)) < 1e-12
+
+
+def _biorbd_agrees(path, m, seq="xyz", tol=1e-9):
+    f, bm = bio.biorbd_forward_dynamics(path)
+    assert bm.nbQ() == 6 + m.nq
+    checked = 0
+    for st in states(m, 8, n=10):
+        q6, qd6 = bio.root_state(st.M01, st.W01, seq)
+        if abs(math.cos(q6[4])) < 0.2:
+            continue
+        out = np.array(f(np.concatenate([q6, st.q]), np.concatenate([qd6, st.qd]), st.qdd)).ravel()
+        assert rel(reference.evaluate(m, st).dW01, bio.trunk_acc_from_root(q6, qd6, out, seq)) < tol
+        checked += 1
+    assert checked >= 3
+
+
+# ----------------------------------------------------------------------------- URDF
+
+BOX = '<inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial>'
+
+
+def test_urdf_massless_link_with_inertia_keeps_it_as_pinocchio(tmp_path):
+    text = f"""<robot name="r">
+  <link name="base">{BOX}</link>
+  <link name="a"><inertial><origin xyz="0 0 -0.1"/><mass value="1"/>
+    <inertia ixx="0.01" iyy="0.02" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="foot"><inertial><origin xyz="0.05 0 0" rpy="0.3 0.2 0.1"/><mass value="0"/>
+    <inertia ixx="0.01" iyy="0.02" izz="0.03" ixy="0.001" ixz="0" iyz="0"/></inertial></link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="a"/><origin xyz="0 0.1 0"/>
+    <axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="jf" type="fixed"><parent link="a"/><child link="foot"/><origin xyz="0 0 -0.2" rpy="0.1 0 0"/></joint>
+</robot>"""
+    path = write(tmp_path, "m0.urdf", text)
+    m = import_urdf(path).model
+    assert [b.name for b in m.bodies] == ["base", "a"]
+    _pin_agrees(path, m)
+
+
+@pytest.mark.parametrize("body, expected", [
+    ('<link name="a">B</link><link name="b">B</link><joint name="j" type="revolute"><parent link="a"/>'
+     '<child link="b"/><axis xyz="0 1"/></joint>', "its <axis xyz> has 2 number(s), not 3"),
+    ('<link name="a">B</link><link name="b">B</link><joint name="j" type="revolute"><parent link="a"/>'
+     '<child link="b"/><axis xyz="1 0 0 0"/></joint>', "its <axis xyz> has 4 number(s), not 3"),
+    ('<link name="a">B</link><link name="b">B</link><joint name="j" type="revolute"><parent link="a"/>'
+     '<child link="b"/><axis xyz="nan 0 0"/></joint>', "its <axis xyz> has non-finite or huge entries"),
+    ('<link name="a">B</link><link name="b">B</link><joint name="j" type="revolute"><parent link="a"/>'
+     '<child link="b"/><origin xyz="nan 0 0"/><axis xyz="1 0 0"/></joint>', "its <origin> has non-finite"),
+    ('<link name="a"><inertial><mass value="nan"/></inertial></link>', "link 'a': its mass is not a finite number"),
+    ('<link name="a"><inertial><mass value="1"/><inertia ixx="nan" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/>'
+     '</inertial></link>', "link 'a': its <inertia> has non-finite entries"),
+    ('<link name="a">B</link><link name="b">B</link><joint name="j" type="fixed"><child link="b"/></joint>',
+     "<joint> 'j' has no <parent link=...>"),
+    ('', "<robot> has no <link>"),
+])
+def test_urdf_malformed_elements_are_named(tmp_path, body, expected):
+    path = write(tmp_path, "bad.urdf", f'<robot name="r">{body.replace("B", BOX)}</robot>')
+    with pytest.raises(ModelError) as err:
+        import_urdf(path)
+    assert expected in str(err.value) and str(path) in str(err.value)
+
+
+def test_urdf_root_element_and_robot_name(tmp_path):
+    with pytest.raises(ModelError, match="the root element is <model>, not <robot>"):
+        import_urdf(write(tmp_path, "a.urdf", '<model name="r"/>'))
+    with pytest.raises(ModelError, match="<robot> has no name attribute"):
+        import_urdf(write(tmp_path, "b.urdf", f'<robot><link name="a">{BOX}</link></robot>'))
+
+
+def test_rpy_from_matrix_near_pitch_90_degrees():
+    rng = np.random.default_rng(11)
+    for _ in range(3000):
+        pitch = math.pi / 2 - rng.choice([-1, 1]) * 10 ** rng.uniform(-12, -3)
+        r = (rng.uniform(-3, 3), rng.choice([-1, 1]) * pitch, rng.uniform(-3, 3))
+        R = np.asarray(A.rpy_matrix(r), float)
+        out = rpy_from_matrix(R)
+        assert np.max(np.abs(np.asarray(A.rpy_matrix(out), float) - R)) < 1e-9
+
+
+# ----------------------------------------------------------------------------- bioMod
+
+TWO = """version 4
+segment base
+    translations xyz
+    rotations xyz
+    mass 2
+    inertia
+        0.1 0 0
+        0 0.2 0
+        0 0 0.15
+endsegment
+segment a
+    parent base
+    RT 0.1 -0.2 0.3 xyz 0.05 0.1 0.3
+    rotations yx
+    mass 1.5
+    com 0 0.01 -0.2
+    inertia
+        0.02 0 0
+        0 0.03 0
+        0 0 0.01
+endsegment
+"""
+
+
+def test_biomod_block_comment_opener_inside_a_line_comment(tmp_path):
+    text = "// meshes are in geometry/*.vtp\n" + TWO + "/* end */\n"
+    path = write(tmp_path, "c.bioMod", text)
+    m = bio.import_biomod(path).model
+    assert [b.name for b in m.bodies] == ["base", "a"]
+    _biorbd_agrees(path, m)
+    with pytest.raises(ModelError, match="line 1: a '/\\*' comment is never closed"):
+        bio.parse_biomod("/* open\n" + TWO, "open.bioMod")
+
+
+def test_biomod_version_3_reads_rt_as_euler_angles_as_biorbd(tmp_path):
+    path = write(tmp_path, "v3.bioMod", TWO.replace("version 4", "version 3"))
+    m = bio.import_biomod(path).model
+    _biorbd_agrees(path, m)
+
+
+def test_biomod_rt_matrix_with_few_digits_is_made_a_rotation(tmp_path):
+    R = np.asarray(A.rot_x(0.3) @ A.rot_y(-0.45) @ A.rot_z(1.1), float)
+    rows = [" ".join(f"{x:.6f}" for x in R[r]) + f" {t}" for r, t in zip(range(3), (0.05, 0.1, 0.3))]
+    rt = "    RTinMatrix 1\n    RT\n        " + "\n        ".join(rows) + "\n        0 0 0 1\n"
+    path = write(tmp_path, "rt6.bioMod", TWO.replace("    RT 0.1 -0.2 0.3 xyz 0.05 0.1 0.3\n", rt))
+    res = bio.import_biomod(path)
+    assert any("replaced by the nearest rotation matrix" in w for w in res.warnings)
+    Rm = np.asarray(A.rpy_matrix(res.model.bodies[1].rpy), float)
+    assert np.max(np.abs(Rm.T @ Rm - np.eye(3))) < 1e-14 and np.max(np.abs(Rm - R)) < 1e-6
+    # biorbd uses the rounded matrix as written: the two agree to its rounding
+    _biorbd_agrees(path, res.model, tol=1e-5)
+
+
+def test_biomod_massless_fixed_segment_keeps_its_inertia_as_biorbd(tmp_path):
+    extra = """segment tip
+    parent a
+    RT 0 0 0 xyz 0 0 -0.3
+    mass 0
+    inertia
+        0.01 0.001 0
+        0.001 0.02 0
+        0 0 0.03
+endsegment
+"""
+    path = write(tmp_path, "tip.bioMod", TWO.replace("mass 1.5", "mass 1.5\n    jointDampings 0.1 0.2") + extra)
+    res = bio.import_biomod(path)
+    assert [b.name for b in res.model.bodies] == ["base", "a"]
+    assert any("joint dampings" in w for w in res.warnings)
+    _biorbd_agrees(path, res.model)
+
+
+@pytest.mark.parametrize("text, expected", [
+    (TWO.replace("segment a", "marker M1\n    parent base\n    position 0 0 0\nsegment a"),
+     "line 11: marker 'M1': no 'endmarker' before the 'segment' on line 14"),
+    (TWO.replace("version 4", "version 5"), "line 1: version 5: biorbd reads bioMod versions 1 to 4"),
+    (TWO.replace("    rotations yx\n", "    rotations yx\n    RTinMatrix 0\n"),
+     "segment 'a': RTinMatrix after the RT of line"),
+    ("version 4\nvariables\n $a 1\n $a 2\nendvariables\n" + TWO[10:], "line 4: variable $a is defined twice"),
+    (TWO.replace("mass 1.5", "mass 1.5\n    inertia_xxyyzz 1 1 1"), "segment 'a': a second inertia"),
+    (TWO.replace("mass 1.5", "mass 2^3"), "powers are not bioMod arithmetic"),
+    (TWO.replace("mass 1.5", "mass 1_5"), "segment 'a': mass: '1_5' is not a number"),
+])
+def test_biomod_malformed_input_is_named(text, expected):
+    with pytest.raises(ModelError) as err:
+        bio.parse_biomod(text, "bad.bioMod")
+    assert expected in str(err.value) and "bad.bioMod" in str(err.value)
+
+
+def test_biomod_inertiamatrix_is_inertia(tmp_path):
+    a = bio.parse_biomod(TWO, "a.bioMod").segments[1].inertia
+    b = bio.parse_biomod(TWO.replace("inertia\n        0.02", "inertiamatrix\n        0.02"), "b.bioMod").segments[1]
+    assert np.array_equal(a, b.inertia)
+
+
+def test_biomod_segment_that_is_its_own_parent(tmp_path):
+    path = write(tmp_path, "self.bioMod", TWO.replace("parent base", "parent a"))
+    with pytest.raises(ModelError, match="segment 'a' \\(line 11\\) is its own parent"):
+        bio.import_biomod(path)
+
+
+def test_biomod_export_of_a_body_named_root(tmp_path):
+    from pathlib import Path
+
+    import generator
+
+    src = (Path(generator.__file__).parent / "models" / "two_link.toml").read_text()
+    for name in ("root", "Root"):
+        m = load_model_text(src.replace('"link1"', f'"{name}"'), f"{name}.toml")
+        assert m.bodies[0].name == name
+        out, warnings = bio.export_biomod(m)
+        assert any(f"biorbd reads 'parent {name}' as the ground" in w for w in warnings)
+        _biorbd_agrees(write(tmp_path, f"{name}.bioMod", out), m)
+
+
+# ----------------------------------------------------------------------------- yeadon
+
+@pytest.mark.parametrize("change, expected", [
+    (("Ls1L: 0.055", "Ls1L: abc"), "Ls1L: 'abc' is not a number"),
+    (("totalmass: 74.0", "totalmass: -5"), "totalmass: must be positive, got -5"),
+    (("totalmass: 74.0", "totalmass: .nan"), "totalmass: nan is not finite"),
+    (("Ls2L: 0.190", "Ls2L: 0.190\nLs2L: 0.2"), "Ls2L is given twice"),
+])
+def test_yeadon_bad_values_are_named(tmp_path, change, expected):
+    path = write(tmp_path, "bad.txt", YEADON_FILE.read_text().replace(*change))
+    with pytest.raises(ModelError) as err:
+        import_yeadon(path)
+    assert expected in str(err.value) and str(path) in str(err.value)
+
+
+def test_yeadon_empty_file_and_implausible_units(tmp_path):
+    with pytest.raises(ModelError, match="not a yeadon measurement file"):
+        import_yeadon(write(tmp_path, "empty.txt", ""))
+    mm = write(tmp_path, "mm.txt", YEADON_FILE.read_text().replace("measurementconversionfactor: 1",
+                                                                    "measurementconversionfactor: 1000"))
+    res = import_yeadon(mm)
+    assert any("implausible for a person" in w for w in res.warnings)
+    assert not any("implausible" in w for w in import_yeadon(YEADON_FILE).warnings)
