@@ -18,7 +18,7 @@ from generator.expand import SYM_MASK
 ca = pytest.importorskip("casadi")
 
 ROOT = Path(__file__).resolve().parents[1]
-MODELS = ["two_link", "gymnast", "random:3:8:pg"]
+MODELS = ["two_link", "gymnast", "random:3:8:pg", str(Path(__file__).parent / "data" / "param_axes.toml")]
 N_STATES = 25
 NAMES = ["trunk_acc", "trunk_system", "composite", "momentum", "com", "body_poses"]
 INPUTS = {

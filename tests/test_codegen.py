@@ -20,7 +20,8 @@ from generator.lambdify import lambdify_function
 from generator.program import Array, Function, input_array
 
 ROOT = Path(__file__).resolve().parents[1]
-MODELS = ["two_link", "gymnast", "random:3:8:pg", "random:21:12:g", str(ROOT / "tests" / "data" / "same_axis.toml")]
+MODELS = ["two_link", "gymnast", "random:3:8:pg", "random:21:12:g", str(ROOT / "tests" / "data" / "same_axis.toml"),
+          str(ROOT / "tests" / "data" / "param_axes.toml")]
 N_STATES = 200
 
 

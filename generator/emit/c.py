@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import sympy as sp
 from sympy.printing.c import C99CodePrinter
+from sympy.printing.precedence import PRECEDENCE
 
 from .. import __version__
 from ..errors import SpacegenError
@@ -15,7 +16,29 @@ from ..simplify import OpCount, count_ops
 from . import environment
 
 
-class SpacegenCPrinter(C99CodePrinter):
+class PowerDenominators:
+    """Mixin for printers that write small integer powers as products (``x*x``).
+
+    sympy's Mul printer writes a factor ``x**-2`` as ``/`` followed by the printed
+    ``x**2``, unparenthesised since a power binds tighter than a product; once the
+    power is printed as ``x*x`` that reads ``a/x*x``, which is ``(a/x)*x``.  A Mul with
+    such a factor is printed here as ``numerator/(denominator)`` instead.
+    """
+
+    def _print_Mul(self, expr):
+        def inverse(f):
+            return f.is_Pow and f.exp.is_number and f.exp.is_negative
+
+        if not any(inverse(f) and f.exp.is_Integer and int(f.exp) < -1 for f in expr.args):
+            return super()._print_Mul(expr)
+        num = [f for f in expr.args if not inverse(f)]
+        den = [f.base if f.exp == -1 else sp.Pow(f.base, -f.exp, evaluate=False) for f in expr.args if inverse(f)]
+        n = self.parenthesize(sp.Mul(*num, evaluate=False), PRECEDENCE["Mul"], strict=True) if num else "1.0"
+        d = "*".join(self.parenthesize(f, PRECEDENCE["Mul"], strict=True) for f in den)
+        return f"{n}/({d})"
+
+
+class SpacegenCPrinter(PowerDenominators, C99CodePrinter):
     """C99 printer: squares as products, shortest round-trip float literals."""
 
     def _print_Symbol(self, expr):

@@ -30,7 +30,7 @@ from ..model import Model
 from ..program import Function
 from ..simplify import count_ops
 from . import environment
-from .c import float_literal
+from .c import PowerDenominators, float_literal
 
 #: The expression functions every model gets (any others the pipeline makes follow them).
 EXPRESSION_FUNCTIONS = ("trunk_acc", "trunk_system", "composite", "momentum", "com", "body_poses")
@@ -38,7 +38,7 @@ EXPRESSION_FUNCTIONS = ("trunk_acc", "trunk_system", "composite", "momentum", "c
 INTEGRATOR_FUNCTIONS = ("taylor2_step", "rk4_step", "ode", "ode_rk4")
 
 
-class CasadiPrinter(PythonCodePrinter):
+class CasadiPrinter(PowerDenominators, PythonCodePrinter):
     """Python source of casadi SX arithmetic: ``ca.sin``, ``ca.cos``, ``ca.sqrt``;
     integer powers as products (as the C printer writes them), float literals
     that round-trip."""
