@@ -69,9 +69,9 @@ def test_urdf_massless_link_with_inertia_keeps_it_as_pinocchio(tmp_path):
 
 @pytest.mark.parametrize("body, expected", [
     ('<link name="a">B</link><link name="b">B</link><joint name="j" type="revolute"><parent link="a"/>'
-     '<child link="b"/><axis xyz="0 1"/></joint>', "its <axis xyz> has 2 number(s), not 3"),
+     '<child link="b"/><axis xyz="0 1"/></joint>', "joint 'j': <axis xyz=\"0 1\">: expected 3 number(s)"),
     ('<link name="a">B</link><link name="b">B</link><joint name="j" type="revolute"><parent link="a"/>'
-     '<child link="b"/><axis xyz="1 0 0 0"/></joint>', "its <axis xyz> has 4 number(s), not 3"),
+     '<child link="b"/><axis xyz="1 0 0 0"/></joint>', "joint 'j': <axis xyz=\"1 0 0 0\">: expected 3 number(s)"),
     ('<link name="a">B</link><link name="b">B</link><joint name="j" type="revolute"><parent link="a"/>'
      '<child link="b"/><axis xyz="nan 0 0"/></joint>', "its <axis xyz> has non-finite or huge entries"),
     ('<link name="a">B</link><link name="b">B</link><joint name="j" type="revolute"><parent link="a"/>'
@@ -82,6 +82,14 @@ def test_urdf_massless_link_with_inertia_keeps_it_as_pinocchio(tmp_path):
     ('<link name="a">B</link><link name="b">B</link><joint name="j" type="fixed"><child link="b"/></joint>',
      "<joint> 'j' has no <parent link=...>"),
     ('', "<robot> has no <link>"),
+    ('<link name="a">B</link><link name="b">B</link><joint name="j" type="revolute"><parent link="a"/>'
+     '<child link="b"/><origin rpy="0 0"/><axis xyz="1 0 0"/></joint>',
+     "joint 'j': <origin rpy=\"0 0\">: expected 3 number(s)"),
+    ('<link name="a"><inertial><mass value="heavy"/></inertial></link>', "link 'a': <mass value=\"heavy\">"),
+    ('<link name="base">B</link><link name="a">B</link><link name="b">B</link>'
+     '<joint name="j1" type="fixed"><parent link="a"/><child link="b"/></joint>'
+     '<joint name="j2" type="fixed"><parent link="b"/><child link="a"/></joint>',
+     "link(s) a, b are not connected to the root link 'base'"),
 ])
 def test_urdf_malformed_elements_are_named(tmp_path, body, expected):
     path = write(tmp_path, "bad.urdf", f'<robot name="r">{body.replace("B", BOX)}</robot>')

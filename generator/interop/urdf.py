@@ -83,8 +83,34 @@ def _check_structure(source: str, root: ET.Element) -> None:
             el = joint.find(role)
             if el is None or not el.get("link"):
                 problems.append(f"{source}: {label} has no <{role} link=...>")
+    for el in root.iter():
+        for attr, n in _NUMERIC.get(el.tag, ()):
+            text = el.get(attr)
+            if text is None:
+                continue
+            try:
+                values = [float(v) for v in text.split()]
+            except ValueError:
+                values = None
+            if values is None or len(values) != n:
+                owner = _owner(root, el)
+                problems.append(f"{source}: {owner}<{el.tag} {attr}=\"{text}\">: expected {n} number(s)")
     if problems:
         raise ModelError(problems)
+
+
+_NUMERIC = {"origin": (("xyz", 3), ("rpy", 3)), "axis": (("xyz", 3),), "mass": (("value", 1),),
+            "inertia": tuple((a, 1) for a in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"))}
+"""Numeric attributes that yourdfpy reads, with their number of values."""
+
+
+def _owner(root: ET.Element, el: ET.Element) -> str:
+    """``link 'a': `` or ``joint 'j': `` for an element inside that link or joint."""
+    for kind in ("link", "joint"):
+        for top in root.findall(kind):
+            if any(e is el for e in top.iter()):
+                return f"{kind} '{top.get('name')}': "
+    return ""
 
 
 def import_urdf(path: str | Path, name: str | None = None, gravity=None) -> ImportResult:
@@ -151,6 +177,10 @@ def import_urdf(path: str | Path, name: str | None = None, gravity=None) -> Impo
     for link in links:
         if link == root or _below(link, root, parent_joint):
             place(link)
+    apart = [n for n in links if n not in placed and not (root != roots[0] and n == roots[0])]
+    if apart:
+        raise ModelError(f"{source}: link(s) {', '.join(apart)} are not connected to the root link"
+                         f" '{roots[0]}' (their joints form a loop): the links must form one tree")
 
     nodes: list[Node] = []
     fixed_mimic: list[str] = []
@@ -217,11 +247,15 @@ def import_urdf(path: str | Path, name: str | None = None, gravity=None) -> Impo
 
 
 def _below(link: str, root: str, parent_joint: dict) -> bool:
-    """Whether ``link`` hangs (indirectly) from ``root``."""
+    """Whether ``link`` hangs (indirectly) from ``root`` (False for a loop apart from it)."""
+    seen = {link}
     while link in parent_joint:
         link = parent_joint[link].parent
         if link == root:
             return True
+        if link in seen:
+            return False
+        seen.add(link)
     return False
 
 
