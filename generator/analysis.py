@@ -885,9 +885,16 @@ class AccelerationCentre:
     condition: float
 
 
+def acceleration_floor(M: np.ndarray, dt: float) -> float:
+    """The size of H (1/s^2, m/s^2) that differentiating poses ``M`` (N, 4, 4) sampled every
+    ``dt`` s leaves from rounding alone: 1e3 eps |M| / dt^2.  Below it, H is no motion."""
+    scale = max(1.0, float(np.max(np.abs(np.asarray(M, float)[:, :3, :])))) if len(M) else 1.0
+    return 1e3 * np.finfo(float).eps * scale / (dt * dt)
+
+
 def acceleration_centre(H: np.ndarray, cond_max: float = Thresholds.cond_max,
                         normal: Sequence[float] | None = None,
-                        line_rtol: float = 1e-3) -> AccelerationCentre:
+                        line_rtol: float = 1e-3, floor: float = 0.0) -> AccelerationCentre:
     """Acceleration centre of H (4, 4) ``[[G, a], [0, 0]]`` (1/s^2, m/s^2).
 
     normal: (3,) for a planar analysis: only the acceleration components in
@@ -896,6 +903,7 @@ def acceleration_centre(H: np.ndarray, cond_max: float = Thresholds.cond_max,
     planar motion, whose 3D G is nearly singular.
     line_rtol: a singular 3D system is taken as consistent when its residual
     is at most this fraction of ``|a|``.
+    floor: H entries at most this large are rounding (:func:`acceleration_floor`): no centre.
     """
     H = np.asarray(H, float)
     if not np.all(np.isfinite(H)):
@@ -907,12 +915,12 @@ def acceleration_centre(H: np.ndarray, cond_max: float = Thresholds.cond_max,
         Q = np.linalg.svd(n[None])[2][1:].T
         S2 = np.linalg.svd(Q.T @ G @ Q, compute_uv=False)
         cond2 = float(S2[0] / S2[1]) if S2[1] > 0 else math.inf
-        if S2[0] > 0 and cond2 <= cond_max:
+        if S2[0] > max(floor, 0.0) and cond2 <= cond_max:
             return AccelerationCentre("line", -Q @ np.linalg.solve(Q.T @ G @ Q, Q.T @ a), n, cond2)
         return AccelerationCentre("none", None, None, cond2)
     U, S, Vt = np.linalg.svd(G)
     cond = float(S[0] / S[2]) if S[2] > 0 else math.inf
-    tiny = 1e-12 * max(1.0, float(np.abs(H).max()))
+    tiny = max(1e-12 * max(1.0, float(np.abs(H).max())), floor)
     if S[0] <= tiny:
         return AccelerationCentre("none", None, None, cond)
     if cond <= cond_max:
@@ -993,12 +1001,13 @@ def analyze_motion(motion: Motion, thresholds: Thresholds = Thresholds(),
     origin: see :func:`fixed_axis_test`; plane_normal: see :func:`acceleration_centre`.
     """
     th = thresholds
+    floor = acceleration_floor(motion.M, motion.dt)
     s = isa_series(motion.t, motion.W, th.omega_min, th.v_min)
     return Analysis(motion, s, fixed_axis_test(s, th.eps_max, th.pitch_max, origin,
                                                th.length_scale, th.omega_frac, motion.centred),
                     spherical_test(s, th.sphere_tol, th.min_spread, th.pitch_max, th.omega_frac,
                                    motion.centred),
-                    [acceleration_centre(h, th.cond_max, plane_normal) for h in motion.H],
+                    [acceleration_centre(h, th.cond_max, plane_normal, floor=floor) for h in motion.H],
                     th, source, dict(options or {}))
 
 

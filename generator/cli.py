@@ -54,6 +54,11 @@ def write_atomically(files: dict[str, str | bytes], outdir: Path) -> list[Path]:
 
     Nothing in ``outdir`` changes unless all files were written.
     """
+    if outdir.exists() and not outdir.is_dir():
+        raise SpacegenError(f"{outdir}: exists and is not a folder")
+    for name in files:
+        if (outdir / name).is_dir():
+            raise SpacegenError(f"{outdir / name}: is a folder; nothing was written")
     outdir.mkdir(parents=True, exist_ok=True)
     tmpdir = Path(tempfile.mkdtemp(prefix=".spacegen-", dir=outdir))
     written = []
@@ -122,6 +127,9 @@ def cmd_simulate(args) -> int:
     from . import simulate as S
 
     model = load_model(args.model)
+    S.check_output(args.out, "the trajectory (--out)")
+    if args.plot:
+        S.check_output(args.plot, "the plot (--plot)", S.PLOT_FORMATS)
     M01 = S.parse_pose(args.pose)
     W01 = S.parse_twist(args.twist)
     motion = S.read_motion(args.motion, model, smooth=args.smooth)
@@ -132,7 +140,11 @@ def cmd_simulate(args) -> int:
     elapsed = time.perf_counter() - t0
     S.write_csv(traj, args.out)
     if args.plot:
-        S.plot(traj, args.plot)
+        try:
+            S.plot(traj, args.plot)
+        except SpacegenError:
+            Path(args.out).unlink(missing_ok=True)
+            raise
     som, tilt, twist = np.degrees(S.trunk_angles(traj.M01)[-1])
     drift = S.momentum_drift(traj)[-1]
     duration = traj.t[-1] - traj.t[0]
@@ -209,14 +221,19 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv and argv[0] == "analyze":
-        return cmd_analyze(argv[1:])
-    ap = build_parser()
-    args = ap.parse_args(argv)
+        run = lambda: cmd_analyze(argv[1:])  # noqa: E731
+    else:
+        args = build_parser().parse_args(argv)
+        run = lambda: args.func(args)  # noqa: E731
     try:
-        return args.func(args)
+        return run()
     except SpacegenError as e:
         for line in e.problems:
             print(f"spacegen: error: {line}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OSError as e:   # an output path that cannot be created or written
+        where = e.filename if e.filename is not None else "output"
+        print(f"spacegen: error: {where}: {e.strerror or e}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("spacegen: interrupted", file=sys.stderr)

@@ -182,6 +182,38 @@ def _number(v: Any) -> tuple[float | None, str | None]:
     return x, None
 
 
+MAX_MODEL_NAME = 40
+"""The model name prefixes every generated identifier (``<name>_body_kinematics``...),
+which must stay within C99's 63 significant characters."""
+RESERVED_BODY_NAMES = frozenset({"NAMES"})
+"""Upper-cased body names whose ``<MODEL>_BODY_<NAME>`` macro the header uses itself."""
+C_HEADERS = frozenset("""
+assert complex ctype errno fenv float inttypes iso646 limits locale math setjmp signal stdalign
+stdarg stdatomic stdbool stddef stdint stdio stdlib stdnoreturn string tgmath threads time uchar
+wchar wctype
+""".split())
+"""Standard C headers: a model of that name would write ``<name>.h`` over them."""
+
+
+def _model_name(ck: "_Checker", name: str) -> str | None:
+    """The model name's extra rules: it becomes the file names and the prefix of every C and
+    CasADi function (casadi accepts only names with a leading letter, no '__' and no
+    trailing '_')."""
+    if not name[0].isalpha() or "__" in name or name.endswith("_"):
+        ck.add("model", "name", f"{_fmt(name)}: a model name must start with a letter and have no"
+               " '__' and no trailing '_' (it prefixes the generated C and CasADi functions)")
+        return None
+    if len(name) > MAX_MODEL_NAME:
+        ck.add("model", "name", f"{_fmt(name)} is longer than {MAX_MODEL_NAME} characters (it prefixes"
+               " the generated identifiers, which C99 keeps distinct to 63 characters)")
+        return None
+    if name.lower() in C_HEADERS or name.lower().removesuffix("_integrators") in C_HEADERS:
+        ck.add("model", "name", f"{_fmt(name)}: the generated {name}.h would hide the standard C header"
+               f" <{name.lower()}.h>")
+        return None
+    return name
+
+
 class _Checker:
     """Collects problems; each names the file, the item and the field."""
 
@@ -284,6 +316,8 @@ def model_from_dict(data: Any, source: str = "<memory>", sha256: str | None = No
         ck.add("model", "name", "missing")
     else:
         name = ck.name("model", "name", data["name"])
+        if name is not None:
+            name = _model_name(ck, name)
 
     params: dict[str, float] = {}
     param_folded: dict[str, str] = {}
@@ -336,6 +370,10 @@ def model_from_dict(data: Any, source: str = "<memory>", sha256: str | None = No
         bname = ck.name(label, "name", b["name"]) if "name" in b else None
         if "name" not in b:
             ck.add(label, "name", "missing")
+        if bname is not None and bname.upper() in RESERVED_BODY_NAMES:
+            ck.add(label, "name", f"'{bname}' is reserved: the header defines <MODEL>_BODY_{bname.upper()}"
+                   " for the list of body names")
+            bname = None
         if bname is not None:
             if bname in names_seen:
                 ck.add(label, "name", f"duplicate body name '{bname}' (also {names_seen[bname]})")

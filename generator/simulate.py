@@ -21,6 +21,7 @@ import csv
 import difflib
 import hashlib
 import math
+import os
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -364,28 +365,67 @@ def simulate(model: Model, motion: Motion, *, dt: float | None = None, method: s
     if nsteps < 1:
         raise SpacegenError(f"--dt {dt:g} s is longer than the motion ({motion.duration:g} s in "
                             f"{motion.source})")
+    need = 8.0 * (nsteps + 1) * (9 * max(model.nq, 1) + 2 * (1 + SIM_COLUMNS))
+    if need > MAX_BYTES:
+        raise SpacegenError(f"--dt {dt:g} s gives {nsteps} steps over {motion.duration:g} s, about"
+                            f" {need / 1e9:.3g} GB of samples and results (the limit is"
+                            f" {MAX_BYTES / 1e9:g} GB): use a larger --dt")
     M01 = np.eye(4) if M01 is None else check_pose(M01)
     W01 = np.zeros(6) if W01 is None else np.asarray(W01, dtype=float).reshape(6)
     if integrators is None:
         _, integrators = compiled(model, files, progress)
     limb = step_samples(motion, nsteps, dt, motion.t[0])
     out, _, _ = integrators.simulate(method, M01, W01, limb, dt, p)
-    rows = np.column_stack([motion.t[0] + dt * np.arange(nsteps + 1), out])
+    t = motion.t[0] + dt * np.arange(nsteps + 1)
+    bad = ~np.all(np.isfinite(out), axis=1)
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise SpacegenError(f"the simulation diverged: the state is not finite from step {k} (t = {t[k]:g} s)"
+                            " on; check the take-off twist, the motion and --dt (nothing was written)")
+    rows = np.column_stack([t, out])
     assert rows.shape[1] == 1 + SIM_COLUMNS
     return Trajectory(model, method, dt, rows)
+
+
+MAX_BYTES = 2e9
+"""The most memory (bytes) a simulation may take for its samples and results."""
+
+PLOT_FORMATS = ("png", "pdf", "svg", "svgz", "eps", "ps", "jpg", "jpeg", "tif", "tiff", "webp")
+"""File types that --plot writes (matplotlib's, chosen by the suffix)."""
+
+
+def check_output(path: str | Path, what: str, formats: tuple[str, ...] | None = None) -> Path:
+    """``path`` if a file can be written there (its folder exists or can be made, it is not a
+    folder, and its suffix is one of ``formats``), else a SpacegenError; writes nothing."""
+    path = Path(path)
+    if path.is_dir():
+        raise SpacegenError(f"{path}: is a folder; give a file name for {what}")
+    if formats is not None and path.suffix.lower().lstrip(".") not in formats:
+        raise SpacegenError(f"{path}: {what} must end with one of .{', .'.join(formats)}")
+    folder = path.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not folder.is_dir() or not os.access(folder, os.W_OK):
+        raise SpacegenError(f"{path}: cannot write {what} in {folder}")
+    return path
 
 
 def write_csv(traj: Trajectory, path: str | Path) -> None:
     """The trajectory as CSV, one row per step, %.17g (see :data:`COLUMNS`)."""
     path = Path(path)
+    tmp = path.with_name(f".{path.name}.partial")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        with open(path, "w", newline="", encoding="utf-8") as f:
+        with open(tmp, "w", newline="", encoding="utf-8") as f:
             f.write(",".join(COLUMNS) + "\n")
             for row in traj.rows:
                 f.write(",".join("%.17g" % v for v in row) + "\n")
+        os.replace(tmp, path)
     except OSError as err:
         raise SpacegenError(f"{path}: cannot write ({err.strerror or err})") from None
+    finally:
+        if tmp.exists():
+            tmp.unlink()
 
 
 # ---------------------------------------------------------------- angles and plot

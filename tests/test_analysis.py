@@ -249,6 +249,14 @@ def test_pure_translation_is_reported_without_division_by_zero():
     assert all(c.kind == "none" and c.point is None for c in an.acceleration)
     assert np.all(still.isa.kind == "undefined")
     d = an.to_dict()
+    # at rest, the rounding of the differentiated poses is no acceleration centre
+    for fs, n, p0 in ((100.0, 200, (0.0, 0.0, 0.0)), (50.0, 50, (0.3, -1.2, 0.8)), (1000.0, 300, (2.0, 0.0, 0.0))):
+        tt = np.arange(n) / fs
+        rest = np.repeat(T(Rotation.from_rotvec([0.3, -0.2, 0.5]).as_matrix(), p0)[None], n, axis=0)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            at_rest = analyse(tt, rest)
+        assert all(c.kind == "none" for c in at_rest.acceleration), fs
     assert d["epsilon"] is None and d["revolute"] is False
     json.dumps(d, allow_nan=False)
 

@@ -43,3 +43,27 @@ def test_bad_model_for_generate(tmp_path, capsys):
     err = capsys.readouterr().err
     assert f"{bad}: body #1 't', field 'mass'" in err and "Traceback" not in err
     assert not (tmp_path / "o").exists()
+
+
+def test_unwritable_outputs_are_errors_not_tracebacks(tmp_path, capsys):
+    blocker = tmp_path / "file.txt"
+    blocker.write_text("x")
+    for argv in (["generate", "two_link", "-o", str(blocker)],
+                 ["generate", "two_link", "-o", str(blocker / "sub")],
+                 ["lock", "two_link", "--lock", "q1", "-o", str(blocker / "m.toml")],
+                 ["export", "two_link", "-o", str(tmp_path)]):
+        assert cli.main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert "spacegen: error:" in err and "Traceback" not in err, argv
+    assert blocker.read_text() == "x"
+
+
+def test_a_folder_in_the_way_leaves_every_file_untouched(tmp_path, capsys):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "two_link.c").write_text("old\n")
+    (out / "two_link_integrators.c").mkdir()
+    assert cli.main(["generate", "two_link", "-o", str(out)]) == 2
+    assert "two_link_integrators.c: is a folder; nothing was written" in capsys.readouterr().err
+    assert (out / "two_link.c").read_text() == "old\n"
+    assert sorted(p.name for p in out.iterdir()) == ["two_link.c", "two_link_integrators.c"]

@@ -433,9 +433,12 @@ def test_names_reserved_in_c(tmp_path, kind, name):
 
 @pytest.mark.parametrize("kind", ["model", "body", "joint", "parameter"])
 def test_names_too_long(tmp_path, kind):
-    d, item, field = _with_name(kind, "a" * (MAX_NAME + 1))
-    assert_problem(problems(tmp_path, d), item, f"field '{field}'", f"longer than {MAX_NAME}")
-    d, *_ = _with_name(kind, "a" * MAX_NAME)
+    from generator.model import MAX_MODEL_NAME
+
+    limit = MAX_MODEL_NAME if kind == "model" else MAX_NAME   # the model name prefixes identifiers
+    d, item, field = _with_name(kind, "a" * (limit + 1))
+    assert_problem(problems(tmp_path, d), item, f"field '{field}'", f"longer than {limit}")
+    d, *_ = _with_name(kind, "a" * limit)
     model_from_dict(d)  # the limit itself is fine
 
 
@@ -459,11 +462,11 @@ def test_missing_names(tmp_path):
 
 def test_valid_unusual_names_load():
     d = two_link()
-    d["name"] = "_robot2"
+    d["name"] = "robot_2b"   # a model name also has casadi's rules (test_model_names_that_cannot_...)
     d["body"][1]["name"] = "Link_2b"
     d["body"][1]["joints"][0]["name"] = "_q1"
     d["parameters"] = {"p_": 1.0}
-    assert model_from_dict(d).name == "_robot2"
+    assert model_from_dict(d).name == "robot_2b"
 
 
 # ----------------------------------------------------------------- keys and types
@@ -1181,3 +1184,26 @@ def test_random_mutations_of_model_files(tmp_path_factory):
 
     run()
     assert seen["error"] >= 10, seen
+
+
+@pytest.mark.parametrize("name, expect", [
+    ("m_", "a model name must start with a letter and have no '__' and no trailing '_'"),
+    ("_m", "a model name must start with a letter"),
+    ("a__b", "no '__'"),
+    ("math", "would hide the standard C header <math.h>"),
+    ("Stdio", "would hide the standard C header <stdio.h>"),
+    ("m" * 41, "is longer than 40 characters"),
+])
+def test_model_names_that_cannot_prefix_the_generated_code(tmp_path, name, expect):
+    text = (f'name = "{name}"\n[[body]]\nname = "trunk"\nmass = 1.0\ncom = [0.0, 0.0, 0.0]\n'
+            'inertia = [1.0, 1.0, 1.0, 0.0, 0.0, 0.0]\n')
+    with pytest.raises(ModelError) as err:
+        load_model_text(text, "n.toml")
+    assert expect in str(err.value) and "n.toml: model, field 'name'" in str(err.value)
+
+
+def test_body_name_reserved_by_the_header(tmp_path):
+    text = ('name = "ok"\n[[body]]\nname = "Names"\nmass = 1.0\ncom = [0.0, 0.0, 0.0]\n'
+            'inertia = [1.0, 1.0, 1.0, 0.0, 0.0, 0.0]\n')
+    with pytest.raises(ModelError, match="'Names' is reserved: the header defines <MODEL>_BODY_NAMES"):
+        load_model_text(text, "n.toml")

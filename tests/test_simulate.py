@@ -223,7 +223,13 @@ def test_argument_errors(tmp_path, capsys):
     assert "no such file" in _err(capsys, ["simulate", "two_link", "--motion", str(tmp_path / "nope.csv"),
                                            "--out", out])
     assert "gymnast" in _err(capsys, ["simulate", "--motion", str(path), "--out", out])  # default model
-    assert not Path(out).exists()
+    assert "use a larger --dt" in _err(capsys, base + ["--dt", "1e-10"])          # refused before allocating
+    assert "the simulation diverged" in _err(capsys, base + ["--twist=1e300,0,0,0,0,0"])
+    assert "is a folder; give a file name for the plot" in _err(capsys, base + ["--plot", str(tmp_path)])
+    assert "must end with one of .png" in _err(capsys, base + ["--plot", str(tmp_path / "p.xyz")])
+    assert "is a folder; give a file name for the trajectory" in _err(
+        capsys, ["simulate", "two_link", "--motion", str(path), "--out", str(tmp_path)])
+    assert not Path(out).exists() and not list(tmp_path.glob(".*"))
 
 
 def test_pose_option_is_the_initial_pose(tmp_path, capsys):
