@@ -25,6 +25,7 @@ the warnings say so.
 
 from __future__ import annotations
 
+import math
 from typing import Mapping
 
 import numpy as np
@@ -33,7 +34,7 @@ from . import algebra as A
 from . import chain
 from .errors import ModelError
 from .interop.tree import ImportResult, JointSpec, Node, build
-from .model import Model
+from .model import MAX_ABS, Model
 
 TOL = 1e-12
 
@@ -125,21 +126,29 @@ def parse_lock_spec(model: Model, keep: str | None, lock: str | None) -> dict[st
     """``--keep A,B`` (every other joint locked at 0) and ``--lock A=0.3,B`` (B at 0) as a dict."""
     problems: list[str] = []
     locked: dict[str, float] = {}
+    joints = f" (the joints are {', '.join(model.coordinates)})" if model.coordinates else " (it has no joints)"
     for item in filter(None, (s.strip() for s in (lock or "").split(","))):
         name, _, val = item.partition("=")
         name = name.strip()
         if name not in model.coordinates:
-            problems.append(f"--lock {item}: {model.source} has no joint '{name}'"
-                            f" (the joints are {', '.join(model.coordinates)})")
+            problems.append(f"--lock {item}: {model.source} has no joint '{name}'{joints}")
+        if name in locked:
+            problems.append(f"--lock {item}: joint '{name}' is given twice")
         try:
-            locked[name] = float(val) if val.strip() else 0.0
+            v = float(val) if val.strip() else 0.0
         except ValueError:
             problems.append(f"--lock {item}: the value '{val}' is not a number")
+            continue
+        if not (math.isfinite(v) and abs(v) <= MAX_ABS):
+            problems.append(f"--lock {item}: the value must be finite and at most {MAX_ABS:g} in magnitude")
+            continue
+        locked[name] = v
     kept = [s.strip() for s in (keep or "").split(",") if s.strip()]
-    for k in kept:
+    for n, k in enumerate(kept):
         if k not in model.coordinates:
-            problems.append(f"--keep {k}: {model.source} has no joint '{k}'"
-                            f" (the joints are {', '.join(model.coordinates)})")
+            problems.append(f"--keep {k}: {model.source} has no joint '{k}'{joints}")
+        if k in kept[:n]:
+            problems.append(f"--keep {k}: joint '{k}' is given twice")
         if k in locked:
             problems.append(f"joint '{k}' is both kept and locked")
     if problems:

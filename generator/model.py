@@ -294,7 +294,8 @@ def check_inertia(I: np.ndarray, tol: float = 1e-12) -> str | None:
     eig = np.linalg.eigvalsh(I)
     scale = max(1.0, float(np.max(np.abs(eig))))
     if eig[0] <= tol * scale:
-        return f"is not positive definite (eigenvalues {', '.join(f'{e:.6g}' for e in eig)})"
+        return (f"is not positive definite (eigenvalues {', '.join(f'{e:.6g}' for e in eig)}; the smallest"
+                f" must exceed {tol:g} x max(1, largest) kg m^2)")
     a, b, c = eig
     if a + b < c * (1 - 1e-9):
         return (f"breaks the triangle inequality: principal moments {a:.6g} + {b:.6g} < {c:.6g}")
@@ -448,7 +449,9 @@ def model_from_dict(data: Any, source: str = "<memory>", sha256: str | None = No
                     joint_names[jname] = jl
                     joint_folded[jname.upper()] = (jname, jl)
             jtype = j.get("type")
-            if jtype not in JOINT_TYPES:
+            if "type" not in j:
+                ck.add(jl, "type", f"missing (one of {', '.join(JOINT_TYPES)})")
+            elif jtype not in JOINT_TYPES:
                 ck.add(jl, "type", f"must be one of {', '.join(JOINT_TYPES)}, got {_fmt(jtype)}")
             axis = _axis(ck, jl, j.get("axis"), params)
             if jname is not None and jtype in JOINT_TYPES and axis is not None:

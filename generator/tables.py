@@ -47,7 +47,11 @@ def read_table(path: str | Path, what: str = "data file") -> Table:
 
 
 def _read_npz(p: Path, src: str) -> Table:
+    import zipfile
+
     columns: dict[str, np.ndarray] = {}
+    if not zipfile.is_zipfile(p):
+        raise SpacegenError(f"{src}: not an NPZ file (numpy.savez writes a zip archive of named arrays)")
     try:
         data = np.load(p, allow_pickle=False)
         if not hasattr(data, "files"):

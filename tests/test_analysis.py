@@ -673,6 +673,7 @@ def test_cli_bad_inputs_exit_2_with_one_line(tmp_path, pose_csv, capsys):
     assert "fields" in messages["short_row.csv"] and "line 6" in messages["short_row.csv"]
     assert "not a number" in messages["not_number.csv"]
     assert "missing columns" in messages["missing_entry.csv"]
+    assert "not an NPZ file" in messages["bad.npz"]
 
 
 def test_cli_bad_option_values(pose_csv, capsys):

@@ -4,6 +4,7 @@ flight, convergence orders, orthonormality, and clean compilation."""
 import os
 import shutil
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -346,3 +347,20 @@ def test_casadi_F_is_differentiable_at_rest():
     e = 1e-6
     fd = np.column_stack([(f(x0 + e * d) - f(x0 - e * d)) / (2 * e) for d in np.eye(nx)])
     assert np.abs(fd - jac).max() < 1e-8
+
+
+@pytest.mark.parametrize("cc", ["gcc", "clang"])
+def test_model_without_joints_compiles_cleanly(cc, tmp_path):
+    """nq = 0: the strict build at every optimisation level (gcc -O2 once warned of an
+    uninitialised limb array)."""
+    assert shutil.which(cc), f"{cc} is not installed"
+    g = generated(str(Path(__file__).parent / "data" / "no_joints.toml"))
+    assert g.model.nq == 0
+    for fname, text in g.files.items():
+        if fname.endswith((".c", ".h")):
+            (tmp_path / fname).write_text(text)
+    for src in ("no_joints.c", "no_joints_integrators.c"):
+        for opt in ("-O0", "-O1", "-O2", "-O3", "-Os"):
+            res = subprocess.run([cc, *build.STRICT_FLAGS, opt, "-c", str(tmp_path / src), "-o", str(tmp_path / "x.o")],
+                                 capture_output=True, text=True)
+            assert res.returncode == 0 and res.stderr == "", (src, opt, res.stderr)

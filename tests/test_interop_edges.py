@@ -205,6 +205,13 @@ def test_biomod_malformed_input_is_named(text, expected):
     assert expected in str(err.value) and "bad.bioMod" in str(err.value)
 
 
+def test_biomod_second_com_or_mass_is_a_warning():
+    bm = bio.parse_biomod(TWO.replace("mass 1.5", "mass 1.5\n    com 0 0 -0.1\n    mass 2"), "w.bioMod")
+    a = bm.segments[1]
+    assert a.mass == 2.0 and np.allclose(a.com, [0.0, 0.01, -0.2])     # the last ones, as biorbd
+    assert sum("the last one is used" in w for w in bm.warnings) == 2
+
+
 def test_biomod_inertiamatrix_is_inertia(tmp_path):
     a = bio.parse_biomod(TWO, "a.bioMod").segments[1].inertia
     b = bio.parse_biomod(TWO.replace("inertia\n        0.02", "inertiamatrix\n        0.02"), "b.bioMod").segments[1]

@@ -130,6 +130,13 @@ def test_lock_errors():
         parse_lock_spec(model, "x", None)
     with pytest.raises(ModelError, match="is not a number"):
         parse_lock_spec(model, None, f"{model.coordinates[0]}=abc")
+    q = model.coordinates[0]
+    with pytest.raises(ModelError, match=f"joint '{q}' is given twice"):
+        parse_lock_spec(model, None, f"{q}=1,{q}=2")
+    with pytest.raises(ModelError, match=f"--keep {q}: joint '{q}' is given twice"):
+        parse_lock_spec(model, f"{q},{q}", None)
+    with pytest.raises(ModelError, match="must be finite and at most 1e\\+12"):
+        parse_lock_spec(model, None, f"{q}=1e300")
 
 
 def test_cli_lock(tmp_path, capsys):

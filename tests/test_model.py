@@ -591,7 +591,7 @@ def test_body_written_as_a_single_table(tmp_path):
 @pytest.mark.parametrize("joint,field,expect", [
     (5, None, "must be a table { name, type, axis }, got 5"),
     ({"name": "q1", "type": "hinge", "axis": "z"}, "type", 'must be one of revolute, prismatic, got "hinge"'),
-    ({"name": "q1", "axis": "z"}, "type", "must be one of revolute, prismatic"),
+    ({"name": "q1", "axis": "z"}, "type", "missing (one of revolute, prismatic)"),
     ({"name": "q1", "type": "revolute"}, "axis", "missing"),
     ({"name": "q1", "type": "revolute", "axis": "w"}, "axis", 'got "w"'),
     ({"name": "q1", "type": "revolute", "axis": 1}, "axis", "must be a list of 3 numbers, got 1"),

@@ -330,7 +330,7 @@ void two_link_ode(const double *restrict x, const double *restrict u, const doub
 void two_link_ode_rk4(const double *restrict x, const double *restrict u, const double *restrict p,
     double dt, double *restrict x_next)
 {
-    double M[16], Mn[16], limb[9 * NQ1];
+    double M[16], Mn[16], limb[9 * NQ1] = {0.0};
     const double *q = x + 18, *qd = x + 18 + NQ;
     int s, k;
     for (k = 0; k < 12; k++) {

@@ -305,6 +305,7 @@ def _segment(tk: _Tokens, name: str, line: int, in_matrix_default: bool) -> Segm
     seg = Segment(name, line)
     in_matrix = in_matrix_default
     rt_line = inertia_line = None
+    given: dict[str, int] = {}
     label = f"segment '{name}'"
     while True:
         tok, ln = tk.next(f"'endsegment' of {label}")
@@ -338,10 +339,16 @@ def _segment(tk: _Tokens, name: str, line: int, in_matrix_default: bool) -> Segm
             if len(set(seq)) != len(seq):
                 raise tk.error(sl, f"{label}: {key} {seq!r} names an axis twice")
             setattr(seg, key, seq)
-        elif key == "mass":
-            seg.mass = tk.number(f"{label}: mass")
-        elif key in ("com", "centerofmass"):
-            seg.com = np.array(tk.numbers(3, f"{label}: com"))
+        elif key in ("mass", "com", "centerofmass"):
+            what = "mass" if key == "mass" else "com"
+            if what in given:
+                tk.warnings.append(f"{tk.source}: line {ln}: {label}: a second {tok} (the first is on line"
+                                   f" {given[what]}): the last one is used, as biorbd does")
+            given[what] = ln
+            if what == "mass":
+                seg.mass = tk.number(f"{label}: mass")
+            else:
+                seg.com = np.array(tk.numbers(3, f"{label}: com"))
         elif key in ("inertia", "inertiamatrix", "inertia_xxyyzz") and inertia_line is not None:
             raise tk.error(ln, f"{label}: a second inertia ({tok}; the first is on line {inertia_line})")
         elif key in ("inertia", "inertiamatrix"):
