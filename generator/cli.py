@@ -32,6 +32,7 @@ def cmd_check(args) -> int:
     from . import reference
 
     model = load_model(args.model)
+    _warn_unused(model)
     res = reference.evaluate(model, reference.State.neutral(model))
     m, c1, I_G = A.inertia_from_pseudo(res.J_star)
     out = _console()
@@ -47,6 +48,13 @@ def cmd_check(args) -> int:
     for row in I_G:
         out.print("      [" + ", ".join(f"{x:11.6g}" for x in row) + "]")
     return 0
+
+
+def _warn_unused(model) -> None:
+    unused = model.unused_parameters()
+    if unused:
+        print(f"spacegen: warning: {model.source}: parameter(s) {', '.join(unused)} are not used by any"
+              " field (they are still inputs of the generated functions)", file=sys.stderr)
 
 
 def write_atomically(files: dict[str, str | bytes], outdir: Path) -> list[Path]:
@@ -89,6 +97,7 @@ def cmd_generate(args) -> int:
     from .pipeline import generate
 
     model = load_model(args.model)
+    _warn_unused(model)
     outdir = Path(args.output) if args.output else Path("generated") / model.name
     t0 = time.perf_counter()
     out = _console()

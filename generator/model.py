@@ -112,6 +112,16 @@ class Model:
     def default_parameters(self) -> np.ndarray:
         return np.array([v for _, v in self.parameters], dtype=float)
 
+    def unused_parameters(self) -> tuple[str, ...]:
+        """The parameters that no field of the model refers to (they change nothing)."""
+        used: set[str] = set()
+        fields = [self.gravity]
+        for b in self.bodies:
+            fields += [b.xyz, b.rpy, (b.mass,), b.com, b.inertia] + [j.axis for j in b.joints]
+        for f in fields:
+            used.update(v for v in f if isinstance(v, str))
+        return tuple(n for n in self.parameter_names if n not in used)
+
     def body_index(self, name: str) -> int:
         for i, b in enumerate(self.bodies):
             if b.name == name:

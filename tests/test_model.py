@@ -1207,3 +1207,15 @@ def test_body_name_reserved_by_the_header(tmp_path):
             'inertia = [1.0, 1.0, 1.0, 0.0, 0.0, 0.0]\n')
     with pytest.raises(ModelError, match="'Names' is reserved: the header defines <MODEL>_BODY_NAMES"):
         load_model_text(text, "n.toml")
+
+
+def test_unused_parameters_are_reported(tmp_path, capsys):
+    text = ('name = "ok"\n[parameters]\nk = 1.0\nm = 2.0\nax = 1.0\n[[body]]\nname = "trunk"\nmass = "m"\n'
+            'com = [0.0, 0.0, 0.0]\ninertia = [1.0, 1.0, 1.0, 0.0, 0.0, 0.0]\n'
+            '[[body]]\nname = "arm"\nparent = "trunk"\njoints = [{ name = "j", type = "revolute", axis = ["ax", 0.0, 1.0] }]\n'
+            'mass = 1.0\ncom = [0.0, 0.0, 0.0]\ninertia = [1.0, 1.0, 1.0, 0.0, 0.0, 0.0]\n')
+    assert load_model_text(text, "u.toml").unused_parameters() == ("k",)
+    path = tmp_path / "u.toml"
+    path.write_text(text)
+    assert main(["check", str(path)]) == 0
+    assert "parameter(s) k are not used by any field" in capsys.readouterr().err
