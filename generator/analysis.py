@@ -96,6 +96,17 @@ class Thresholds:
 # Input
 
 
+MAX_TIME = 1e9
+"""Largest sample time (s) accepted, about 30 years."""
+MIN_STEP = 1e-9
+"""Smallest sampling step (s) accepted."""
+MAX_POLYORDER = 10
+"""Largest Savitzky-Golay polynomial order accepted."""
+MAX_COORD = 1e6
+"""Largest position coordinate (m) of a pose or marker: beyond it, differences of
+positions lose all the digits the analysis needs."""
+
+
 def _check_time(table: Table, time_tol: float) -> tuple[np.ndarray, float]:
     src = table.source
     if "t" not in table.columns:
@@ -106,12 +117,17 @@ def _check_time(table: Table, time_tol: float) -> tuple[np.ndarray, float]:
     bad = np.flatnonzero(~np.isfinite(t))
     if bad.size:
         raise SpacegenError(f"{src}: {table.where(bad[0])}: time 't' is missing or not finite")
+    big = np.flatnonzero(np.abs(t) > MAX_TIME)
+    if big.size:
+        raise SpacegenError(f"{src}: {table.where(big[0])}: time {t[big[0]]:g} s is beyond +-{MAX_TIME:g} s")
     d = np.diff(t)
     if np.any(d <= 0):
         i = int(np.flatnonzero(d <= 0)[0]) + 1
         raise SpacegenError(f"{src}: {table.where(i)}: time does not increase "
                             f"({t[i - 1]:g} then {t[i]:g})")
     dt = float(np.median(d))
+    if dt < MIN_STEP:
+        raise SpacegenError(f"{src}: the sampling step {dt:g} s is below {MIN_STEP:g} s (check the time unit)")
     off = np.abs(d - dt) > time_tol * dt
     if np.any(off):
         i = int(np.flatnonzero(off)[0]) + 1
@@ -206,6 +222,10 @@ def poses_from_table(table: Table, time_tol: float = 0.01, rot_tol: float = 0.01
             if bad.size:
                 raise SpacegenError(f"{src}: {table.where(bad[0])}, column {body}_{e}: "
                                     "missing or not finite")
+            big = np.flatnonzero(np.abs(col) > MAX_COORD)
+            if big.size:
+                raise SpacegenError(f"{src}: {table.where(big[0])}, column {body}_{e}: {col[big[0]]:g} is"
+                                    f" beyond +-{MAX_COORD:g} (m)")
             M[:, int(e[1]), int(e[2])] = col
         M[:, 3, 3] = 1.0
         poses[body] = _check_rotations(M, body, table, rot_tol)
@@ -359,6 +379,11 @@ def markers_from_table(table: Table, reference: dict[str, dict[str, np.ndarray]]
         if len(markers) < 3:
             raise SpacegenError(f"{src}: body {body}: {len(markers)} markers, "
                                 "at least 3 non-collinear are needed")
+        with np.errstate(invalid="ignore"):
+            big = np.flatnonzero(np.any(np.abs(X) > MAX_COORD, axis=(1, 2)))
+        if big.size:
+            raise SpacegenError(f"{src}: {table.where(int(big[0]))}: body {body}: a marker coordinate is"
+                                f" beyond +-{MAX_COORD:g} (m)")
         if reference is None:
             full = np.flatnonzero(np.all(np.isfinite(X), axis=(1, 2)))
             if not full.size:
@@ -427,11 +452,16 @@ AUTO_WINDOW_S = 0.25
 
 def auto_window(dt: float, n: int, polyorder: int = 3, seconds: float = AUTO_WINDOW_S) -> int:
     """The odd Savitzky-Golay window nearest ``seconds`` for step dt (s), at
-    least ``polyorder + 2`` samples (odd) and at most n (odd)."""
+    least ``polyorder + 2`` samples (odd) and at most n (odd); a SpacegenError when
+    even that least window is longer than the n samples."""
     w = int(round(seconds / dt))
     low = polyorder + 2
-    w = max(w + (w % 2 == 0), low + (low % 2 == 0))
+    low += low % 2 == 0
+    w = max(w + (w % 2 == 0), low)
     if w > n:
+        if low > n:
+            raise SpacegenError(f"--window auto: {n} samples, fewer than the shortest window for"
+                                f" polynomial order {polyorder} ({low} samples)")
         w = n if n % 2 else n - 1
     return w
 
@@ -1023,8 +1053,9 @@ def analyze_file(path: str | Path, a: str, b: str, *, marker_ref: str | Path | N
     seq = load_poses(path, marker_ref, time_tol)
     for name in (a, b):
         seq.pose(name)
-    if a == b:
-        raise SpacegenError(f"{seq.source}: --pair needs two different bodies, got {a} twice")
+    if a == b or (a in WORLD and b in WORLD):
+        raise SpacegenError(f"{seq.source}: --pair needs two different bodies, got {a} and {b}"
+                            + (" (both the inertial frame)" if a != b else ""))
     if window == "auto":
         window = auto_window(seq.dt, len(seq.t), polyorder)
     motion = relative_motion(seq, a, b, window=window, polyorder=polyorder,
@@ -1233,8 +1264,23 @@ def main_analyze(argv: list[str] | None = None) -> int:
                 raise SpacegenError(f"--window must be >= 0, got {window}")
         else:
             window = "auto"
-        if args.origin is not None and not all(math.isfinite(x) for x in args.origin):
-            raise SpacegenError("--origin must be finite")
+        if args.origin is not None and not all(math.isfinite(x) and abs(x) <= MAX_COORD for x in args.origin):
+            raise SpacegenError(f"--origin must be finite and within +-{MAX_COORD:g} m")
+        if not 0 <= args.polyorder <= MAX_POLYORDER:
+            raise SpacegenError(f"--polyorder must be from 0 to {MAX_POLYORDER} (higher Savitzky-Golay"
+                                f" orders are ill-conditioned), got {args.polyorder}")
+        from .simulate import PLOT_FORMATS, check_output
+
+        outputs = {}
+        for opt, path, formats in (("--series", args.series, None), ("--plot", args.plot, PLOT_FORMATS)):
+            if path:
+                check_output(path, f"the {opt[2:]} ({opt})", formats)
+                key = Path(path).resolve()
+                if key == Path(args.poses).resolve():
+                    raise SpacegenError(f"{path}: {opt} would overwrite the input file")
+                if key in outputs:
+                    raise SpacegenError(f"{path}: {opt} and {outputs[key]} name the same file")
+                outputs[key] = opt
         if args.plane_normal is not None and not (
                 all(math.isfinite(x) for x in args.plane_normal) and any(args.plane_normal)):
             raise SpacegenError("--plane-normal must be a finite non-zero vector")
@@ -1245,7 +1291,12 @@ def main_analyze(argv: list[str] | None = None) -> int:
         if args.series:
             write_series_csv(args.series, an)
         if args.plot:
-            plot_analysis(an, args.plot)
+            try:
+                plot_analysis(an, args.plot)
+            except SpacegenError:
+                if args.series:
+                    Path(args.series).unlink(missing_ok=True)
+                raise
     except SpacegenError as err:
         print(f"spacegen analyze: error: {'; '.join(err.problems)}", file=sys.stderr)
         return 2

@@ -137,8 +137,12 @@ def cmd_simulate(args) -> int:
 
     model = load_model(args.model)
     S.check_output(args.out, "the trajectory (--out)")
+    if Path(args.out).resolve() == Path(args.motion).resolve():
+        raise SpacegenError(f"{args.out}: --out would overwrite the motion file")
     if args.plot:
         S.check_output(args.plot, "the plot (--plot)", S.PLOT_FORMATS)
+        if Path(args.plot).resolve() in (Path(args.out).resolve(), Path(args.motion).resolve()):
+            raise SpacegenError(f"{args.plot}: --plot names the same file as --out or --motion")
     M01 = S.parse_pose(args.pose)
     W01 = S.parse_twist(args.twist)
     motion = S.read_motion(args.motion, model, smooth=args.smooth)
@@ -197,7 +201,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Write a model file in which the given joints are held at fixed values:"
                                    " the bodies they moved become rigid parts of their parents, and the"
                                    " generated functions only carry the joints that move.")
-    k.add_argument("model", help=models)
+    k.add_argument("model", help="a model file, or a bundled model (" + ", ".join(BUNDLED_MODELS) + ")")
     k.add_argument("--lock", metavar="NAME[=VALUE],...",
                    help="joints to hold, at VALUE (rad or m; default 0)")
     k.add_argument("--keep", metavar="NAME,...", help="the joints that stay free; every other is held at 0"

@@ -314,12 +314,20 @@ def parse_pose(text: str | None) -> np.ndarray:
     return check_pose(M, "--pose")
 
 
+MAX_RATE = 1e4
+"""Largest take-off angular (rad/s) or linear (m/s) speed accepted."""
+MAX_POSITION = 1e6
+"""Largest take-off position coordinate (m) accepted."""
+
+
 def check_pose(M, what: str = "pose") -> np.ndarray:
     M = np.array(M, dtype=float).reshape(4, 4)
     if not np.isfinite(M).all():
         raise SpacegenError(f"{what}: the values must be finite")
     if np.abs(M[3] - [0, 0, 0, 1]).max() > 1e-9:
         raise SpacegenError(f"{what}: the bottom row must be 0 0 0 1, got {' '.join(f'{x:g}' for x in M[3])}")
+    if np.abs(M[:3, 3]).max() > MAX_POSITION:
+        raise SpacegenError(f"{what}: the position must be within +-{MAX_POSITION:g} m")
     R = M[:3, :3]
     err = np.abs(R.T @ R - np.eye(3)).max()
     if err > ROT_TOL or np.linalg.det(R) <= 0:
@@ -333,7 +341,12 @@ def check_pose(M, what: str = "pose") -> np.ndarray:
 
 def parse_twist(text: str | None) -> np.ndarray:
     """``--twist``: 6 comma-separated numbers (wx wy wz vx vy vz, trunk frame); zero when None."""
-    return np.zeros(6) if text is None else _numbers(text, 6, "--twist")
+    if text is None:
+        return np.zeros(6)
+    W = _numbers(text, 6, "--twist")
+    if np.max(np.abs(W)) > MAX_RATE:
+        raise SpacegenError(f"--twist: the values must be within +-{MAX_RATE:g} (rad/s, m/s)")
+    return W
 
 
 def _numbers(text: str, n: int, what: str) -> np.ndarray:

@@ -642,6 +642,12 @@ def _bad_inputs(tmp_path, pose_csv):
     put("empty.csv", [])
     (tmp_path / "bad.npz").write_bytes(b"not a zip")
     cases["bad.npz"] = tmp_path / "bad.npz"
+    rows = [r.split(",") for r in good[1:]]
+    put("tiny_dt.csv", good[:1] + [",".join([repr(k * 1e-300)] + r[1:]) for k, r in enumerate(rows)])
+    put("huge_t.csv", good[:1] + [",".join([repr(1e300 + k * 1e290)] + r[1:]) for k, r in enumerate(rows)])
+    big = [list(r) for r in rows]
+    big[3][4] = "1.7e308"           # femur_M03, a translation
+    put("huge_coord.csv", good[:1] + [",".join(r) for r in big])
     return cases
 
 
@@ -674,6 +680,31 @@ def test_cli_bad_inputs_exit_2_with_one_line(tmp_path, pose_csv, capsys):
     assert "not a number" in messages["not_number.csv"]
     assert "missing columns" in messages["missing_entry.csv"]
     assert "not an NPZ file" in messages["bad.npz"]
+    assert "below 1e-09 s" in messages["tiny_dt.csv"]
+    assert "beyond +-1e+09 s" in messages["huge_t.csv"]
+    assert "femur_M03: 1.7e+308 is beyond" in messages["huge_coord.csv"]
+
+
+def test_cli_bad_options_and_outputs(tmp_path, pose_csv, capsys):
+    base = [str(pose_csv), "--pair", "femur", "ulna"]
+    series = tmp_path / "s.csv"
+    cases = [
+        (base + ["--polyorder", "25"], "--polyorder must be from 0 to 10"),
+        ([str(pose_csv), "--pair", "world", "0"], "both the inertial frame"),
+        (base + ["--series", str(pose_csv)], "would overwrite the input file"),
+        (base + ["--series", str(tmp_path / "s.png"), "--plot", str(tmp_path / "s.png")], "name the same file"),
+        (base + ["--plot", str(tmp_path)], "is a folder"),
+        (base + ["--series", str(series), "--plot", str(tmp_path / "p.xyz")], "must end with one of .png"),
+        (base + ["--origin", "1e300", "0", "0"], "--origin must be finite and within"),
+    ]
+    few = tmp_path / "few.csv"
+    few.write_text("\n".join(pose_csv.read_text().splitlines()[:7]) + "\n")
+    cases.append(([str(few), "--pair", "femur", "ulna", "--polyorder", "6"], "--window auto: 6 samples"))
+    for argv, expect in cases:
+        assert main_analyze(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert expect in err and "Traceback" not in err, (argv, err)
+    assert not series.exists() and not (tmp_path / "p.xyz").exists()
 
 
 def test_cli_bad_option_values(pose_csv, capsys):

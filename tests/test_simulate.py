@@ -224,11 +224,18 @@ def test_argument_errors(tmp_path, capsys):
                                            "--out", out])
     assert "gymnast" in _err(capsys, ["simulate", "--motion", str(path), "--out", out])  # default model
     assert "use a larger --dt" in _err(capsys, base + ["--dt", "1e-10"])          # refused before allocating
-    assert "the simulation diverged" in _err(capsys, base + ["--twist=1e300,0,0,0,0,0"])
+    assert "the simulation diverged" in _err(capsys, base + ["--twist=1e4,1e4,1e4,0,0,0"])   # rk4 unstable
     assert "is a folder; give a file name for the plot" in _err(capsys, base + ["--plot", str(tmp_path)])
     assert "must end with one of .png" in _err(capsys, base + ["--plot", str(tmp_path / "p.xyz")])
     assert "is a folder; give a file name for the trajectory" in _err(
         capsys, ["simulate", "two_link", "--motion", str(path), "--out", str(tmp_path)])
+    assert "--twist: the values must be within" in _err(capsys, base + ["--twist=0,0,0,0,0,1e300"])
+    assert "--pose: the position must be within" in _err(
+        capsys, base + ["--pose=1,0,0,1e300,0,1,0,0,0,0,1,0,0,0,0,1"])
+    assert "--out would overwrite the motion file" in _err(
+        capsys, ["simulate", "two_link", "--motion", str(path), "--out", str(path)])
+    assert "--plot names the same file as --out" in _err(capsys, base + ["--plot", str(tmp_path / "o.png"),
+                                                                          "--out", str(tmp_path / "o.png")])
     assert not Path(out).exists() and not list(tmp_path.glob(".*"))
 
 
