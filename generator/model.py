@@ -302,10 +302,10 @@ def check_inertia(I: np.ndarray, tol: float = 1e-12) -> str | None:
     if not np.all(np.isfinite(I)):
         return "has non-finite entries"
     eig = np.linalg.eigvalsh(I)
-    scale = max(1.0, float(np.max(np.abs(eig))))
-    if eig[0] <= tol * scale:
+    scale = float(np.max(np.abs(eig)))
+    if not eig[0] > tol * scale:   # relative: a 1 g, 1 mm rod (1e-16 kg m^2) is a body too
         return (f"is not positive definite (eigenvalues {', '.join(f'{e:.6g}' for e in eig)}; the smallest"
-                f" must exceed {tol:g} x max(1, largest) kg m^2)")
+                f" must exceed {tol:g} times the largest)")
     a, b, c = eig
     if a + b < c * (1 - 1e-9):
         return (f"breaks the triangle inequality: principal moments {a:.6g} + {b:.6g} < {c:.6g}")
