@@ -38,7 +38,7 @@ __all__ = [
     "load_marker_reference", "fit_pose", "fit_marker_poses", "write_poses_csv",
     "project_rotation", "auto_window", "smooth_poses", "pose_derivatives", "velocity_acceleration",
     "relative_poses", "relative_motion", "isa", "isa_series", "used_samples", "fixed_axis_test",
-    "spherical_test", "acceleration_centre", "analyze_motion", "analyze_file",
+    "spherical_test", "acceleration_centre", "acceleration_centres", "analyze_motion", "analyze_file",
     "write_series_csv", "plot_analysis", "main_analyze",
 ]
 
@@ -555,7 +555,14 @@ def pose_derivatives(M: np.ndarray, dt: float, *, window: int = 0, polyorder: in
 
 
 def _inv_poses(M: np.ndarray) -> np.ndarray:
-    return np.stack([inv_pose(m) for m in M])
+    """(N, 4, 4) inverses of the poses M (N, 4, 4): ``[[R^T, -R^T p], [0, 1]]``."""
+    M = np.asarray(M, float)
+    out = np.zeros_like(M)
+    Rt = np.swapaxes(M[:, :3, :3], 1, 2)
+    out[:, :3, :3] = Rt
+    out[:, :3, 3] = -np.einsum("nij,nj->ni", Rt, M[:, :3, 3])
+    out[:, 3, 3] = 1.0
+    return out
 
 
 def velocity_acceleration(M: np.ndarray, dM: np.ndarray, ddM: np.ndarray):
@@ -703,14 +710,30 @@ class ISASeries:
 
 def isa_series(t: np.ndarray, W: np.ndarray, omega_min: float = Thresholds.omega_min,
                v_min: float = Thresholds.v_min) -> ISASeries:
-    """ISAs of W (N, 4, 4) at times t (N,)."""
-    items = [isa(w, omega_min, v_min) for w in W]
-    return ISASeries(
-        np.asarray(t, float), np.array([i.kind for i in items]),
-        np.array([i.direction for i in items]).reshape(-1, 3),
-        np.array([i.point for i in items]).reshape(-1, 3),
-        np.array([i.pitch for i in items]), np.array([i.angular_speed for i in items]),
-        np.array([i.speed for i in items]), np.array([i.L for i in items]).reshape(-1, 4, 4))
+    """ISAs of W (N, 4, 4) at times t (N,): :func:`isa` of every sample, computed on the
+    whole arrays at once."""
+    W = np.asarray(W, float).reshape(-1, 4, 4)
+    n = len(W)
+    finite = np.all(np.isfinite(W.reshape(n, 16)), axis=1)
+    Wf = np.where(finite[:, None, None], W, 0.0)
+    w = np.stack([Wf[:, 2, 1], Wf[:, 0, 2], Wf[:, 1, 0]], axis=1)
+    v = Wf[:, :3, 3]
+    wn, vn = np.linalg.norm(w, axis=1), np.linalg.norm(v, axis=1)
+    rot = finite & (wn >= omega_min) & (wn > 0)
+    tra = finite & ~rot & (vn >= v_min) & (vn > 0)
+    direction = np.full((n, 3), np.nan)
+    point = np.full((n, 3), np.nan)
+    pitch = np.full(n, np.nan)
+    L = np.full((n, 4, 4), np.nan)
+    U = w[rot] / wn[rot, None]
+    B = v[rot] / wn[rot, None]
+    direction[rot], point[rot], pitch[rot] = U, np.cross(U, B), np.sum(U * B, axis=1)
+    L[rot] = Wf[rot] / wn[rot, None, None]
+    direction[tra], pitch[tra] = v[tra] / vn[tra, None], math.inf
+    L[tra] = Wf[tra] / vn[tra, None, None]
+    kind = np.where(rot, "rotation", np.where(tra, "translation", "undefined"))
+    return ISASeries(np.asarray(t, float), kind, direction, point, pitch,
+                     np.where(finite, wn, np.nan), np.where(finite, vn, np.nan), L)
 
 
 # ---------------------------------------------------------------------------
@@ -962,6 +985,66 @@ def acceleration_centre(H: np.ndarray, cond_max: float = Thresholds.cond_max,
     return AccelerationCentre("none", None, None, cond)
 
 
+def acceleration_centres(H: np.ndarray, cond_max: float = Thresholds.cond_max,
+                         normal: Sequence[float] | None = None, line_rtol: float = 1e-3,
+                         floor: float = 0.0) -> list[AccelerationCentre]:
+    """:func:`acceleration_centre` of every H (N, 4, 4), the decompositions done on the whole
+    array at once (the same results, sample by sample)."""
+    H = np.asarray(H, float).reshape(-1, 4, 4)
+    n = len(H)
+    out: list[AccelerationCentre | None] = [None] * n
+    finite = np.all(np.isfinite(H.reshape(n, 16)), axis=1)
+    none = AccelerationCentre("none", None, None, math.nan)
+    for k in np.flatnonzero(~finite):
+        out[k] = none
+    idx = np.flatnonzero(finite)
+    G, a = H[idx, :3, :3], H[idx, :3, 3]
+    if normal is not None:
+        nv = np.asarray(normal, float)
+        nv = nv / np.linalg.norm(nv)
+        Q = np.linalg.svd(nv[None])[2][1:].T
+        G2 = np.einsum("ji,njk,kl->nil", Q, G, Q)
+        S2 = np.linalg.svd(G2, compute_uv=False)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cond2 = np.where(S2[:, 1] > 0, S2[:, 0] / S2[:, 1], math.inf)
+        ok = (S2[:, 0] > max(floor, 0.0)) & (cond2 <= cond_max)
+        P = np.zeros((len(idx), 3))
+        if ok.any():
+            rhs = np.einsum("ji,nj->ni", Q, a[ok])
+            P[ok] = -np.einsum("ij,nj->ni", Q, np.linalg.solve(G2[ok], rhs[..., None])[..., 0])
+        for j, k in enumerate(idx):
+            out[k] = (AccelerationCentre("line", P[j], nv, float(cond2[j])) if ok[j]
+                      else AccelerationCentre("none", None, None, float(cond2[j])))
+        return out
+    U, S, Vt = np.linalg.svd(G)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cond = np.where(S[:, 2] > 0, S[:, 0] / S[:, 2], math.inf)
+    tiny = np.maximum(1e-12 * np.maximum(1.0, np.abs(H[idx]).reshape(len(idx), 16).max(axis=1)), floor)
+    live = S[:, 0] > tiny
+    point = live & (cond <= cond_max)
+    P = np.zeros((len(idx), 3))
+    if point.any():
+        P[point] = -np.linalg.solve(G[point], a[point][..., None])[..., 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        maybe_line = live & ~point & (S[:, 1] > tiny) & (S[:, 0] / S[:, 1] <= cond_max)
+    X = np.zeros((len(idx), 3))
+    line = np.zeros(len(idx), bool)
+    if maybe_line.any():
+        m = maybe_line
+        c = np.einsum("nij,ni->nj", U[m][:, :, :2], a[m]) / S[m][:, :2]
+        X[m] = -np.einsum("nji,nj->ni", Vt[m][:, :2, :], c)
+        resid = np.abs(np.einsum("ni,ni->n", U[m][:, :, 2], a[m]))
+        line[m] = resid <= line_rtol * np.linalg.norm(a[m], axis=1) + tiny[m]
+    for j, k in enumerate(idx):
+        if point[j]:
+            out[k] = AccelerationCentre("point", P[j], None, float(cond[j]))
+        elif line[j]:
+            out[k] = AccelerationCentre("line", X[j], Vt[j, 2].copy(), float(cond[j]))
+        else:
+            out[k] = AccelerationCentre("none", None, None, float(cond[j]))
+    return out
+
+
 # ---------------------------------------------------------------------------
 # Whole analysis
 
@@ -1037,7 +1120,7 @@ def analyze_motion(motion: Motion, thresholds: Thresholds = Thresholds(),
                                                th.length_scale, th.omega_frac, motion.centred),
                     spherical_test(s, th.sphere_tol, th.min_spread, th.pitch_max, th.omega_frac,
                                    motion.centred),
-                    [acceleration_centre(h, th.cond_max, plane_normal, floor=floor) for h in motion.H],
+                    acceleration_centres(motion.H, th.cond_max, plane_normal, floor=floor),
                     th, source, dict(options or {}))
 
 
