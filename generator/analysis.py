@@ -897,7 +897,7 @@ def spherical_test(s: ISASeries, tol: float = Thresholds.sphere_tol,
     Pr = _projectors(U)
     A = np.einsum("n,nij->ij", w, Pr) / w.sum()
     c = np.einsum("n,nij,nj->i", w, Pr, P) / w.sum()
-    spread = float(np.linalg.eigvalsh(A)[0])
+    spread = max(float(np.linalg.eigvalsh(A)[0]), 0.0)   # A is PSD: a negative value is rounding
     rms_pitch = float(np.sqrt(np.sum(w * s.pitch[idx] ** 2) / w.sum()))
     if not (spread >= min_spread and spread > 0):
         return SphericalTest(None, math.nan, rms_pitch, spread, int(idx.size), tol, min_spread,

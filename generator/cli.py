@@ -161,8 +161,10 @@ def cmd_simulate(args) -> int:
     som, tilt, twist = np.degrees(S.trunk_angles(traj.M01)[-1])
     drift = S.momentum_drift(traj)[-1]
     duration = traj.t[-1] - traj.t[0]
-    out.print(f"simulated {model.name} with {traj.method}: {len(traj.t) - 1} steps of {traj.dt:g} s, "
+    nsteps = len(traj.t) - 1
+    out.print(f"simulated {model.name} with {traj.method}: {nsteps} step{'s' if nsteps != 1 else ''} of {traj.dt:g} s, "
               f"{duration:g} s of flight, in {elapsed:.2f} s")
+    som, tilt, twist = (round(float(x), 2) + 0.0 for x in (som, tilt, twist))   # no "-0.00"
     out.print(f"  final trunk angles (deg): somersault {som:.2f}, tilt {tilt:.2f}, twist {twist:.2f}")
     out.print(f"  angular momentum about the centre of mass: |h(0)| = {np.linalg.norm(traj.h[0]):.6g} kg m^2/s")
     out.print(f"  its relative drift at the end: {drift:.3g}")
