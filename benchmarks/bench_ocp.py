@@ -8,6 +8,10 @@
    as bioMod (``generator.interop.biomod.export_biomod``), one classical rk4 step of
    (q, qdot) per interval, state = (root q, arm q, root qdot, arm qdot).
 
+3. ours again, in biorbd's transcription: the NLP of 2. with biorbd's dynamics replaced by the
+   same map computed from our generated trunk_acc (:func:`our_root_dynamics`), so that only the
+   dynamics differ.
+
 Both have the same intervals, controls, objective (sum u^2 dt), bounds, IPOPT options
 (limited-memory Hessian, tol 1e-8) and initial guess (the example's guess, converted to
 biorbd's coordinates); the 27 fixed joints are constants folded out of both (SX).
@@ -221,21 +225,64 @@ def biorbd_fd_sx(path, expand=True):
     return fd, fd_sx, bm
 
 
+def our_root_dynamics(m):
+    """biorbd's ``ForwardDynamicsFreeFloatingBase`` (q, qdot, qddot_joints) -> root qddot (6),
+    root = (p, somersault, tilt, twist) with R = Ry Rx Rz, computed with our ``trunk_acc`` of the
+    generated module ``m`` (SX): the same map, so both libraries' dynamics can run in one
+    transcription.  w_b = E th', v_b = R^T p'; th'' = E^-1 (w_b' - (dE/dt) th'),
+    p'' = R (v_b' + w_b x v_b) (:func:`generator.interop.biomod.trunk_acc_from_root`)."""
+    ta = m.trunk_acc()
+    p_default = ca.DM.zeros(m.NP)
+
+    def rot(axis, a):
+        c, s_ = ca.cos(a), ca.sin(a)
+        if axis == "x":
+            return ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, c, -s_), ca.horzcat(0, s_, c))
+        if axis == "y":
+            return ca.vertcat(ca.horzcat(c, 0, s_), ca.horzcat(0, 1, 0), ca.horzcat(-s_, 0, c))
+        return ca.vertcat(ca.horzcat(c, -s_, 0), ca.horzcat(s_, c, 0), ca.horzcat(0, 0, 1))
+
+    def rate_matrix(th):
+        Rx, Rz = rot("x", th[1]), rot("z", th[2])
+        return ca.horzcat(Rz.T @ Rx.T @ ca.DM([0, 1, 0]), Rz.T @ ca.DM([1, 0, 0]), ca.DM([0, 0, 1]))
+
+    th_s, dth_s = ca.SX.sym("th", 3), ca.SX.sym("dth", 3)
+    Edot_dth = ca.Function("Edot_dth", [th_s, dth_s], [ca.jtimes(rate_matrix(th_s) @ dth_s, th_s, dth_s)])
+
+    def fd(q, qd, qddj):
+        p, th, dp, dth = q[:3], q[3:6], qd[:3], qd[3:6]
+        R = rot("y", th[0]) @ rot("x", th[1]) @ rot("z", th[2])
+        E = rate_matrix(th)
+        w = E @ dth
+        v = R.T @ dp
+        M01 = ca.vertcat(ca.reshape(ca.horzcat(R, p).T, 12, 1), ca.DM([0, 0, 0, 1]))
+        dW = ta(M01, ca.vertcat(w, v), q[6:], qd[6:], qddj, p_default)
+        ddth = ca.solve(E, dW[:3] - Edot_dth(th, dth))
+        ddp = R @ (dW[3:] + ca.cross(w, v))
+        return ca.vertcat(ddp, ddth)
+
+    return fd
+
+
 def solve_biorbd(ex, N, T, max_iter, max_cpu_time, coord_names, tmpdir, expand=True, model=None,
-                 map_options=None):
+                 map_options=None, dynamics=None):
     """The same problem on biorbd's dynamics of ``model`` exported as bioMod (default: the gymnast),
-    with the same interval-map options as :func:`solve_ours`."""
+    with the same interval-map options as :func:`solve_ours`.  ``dynamics``: another function
+    with the signature of biorbd's ForwardDynamicsFreeFloatingBase (:func:`our_root_dynamics`)
+    in the same transcription."""
     model = model or load_model("gymnast")
     path = Path(tmpdir) / f"{model.name}_yxz.bioMod"
     path.write_text(biomod_yxz(model))
     t0 = time.perf_counter()
-    fd_mx, fd_sx, bm = biorbd_fd_sx(path, expand)
+    fd_mx, fd_sx, bm = biorbd_fd_sx(path, expand and dynamics is None)
     nq = bm.nbQ()
     assert nq == 6 + len(coord_names)
     dof = [s.to_string() for s in bm.nameDof()]
     assert dof[3:6] == ["trunk_RotY", "trunk_RotX", "trunk_RotZ"], dof[:6]
     fd = fd_sx if fd_sx is not None else fd_mx
     sym = ca.SX if fd_sx is not None else ca.MX
+    if dynamics is not None:
+        fd, sym = dynamics, ca.SX
     dt = T / N
     idx = [coord_names.index(c) for c in ex.CONTROLLED]
     nc = len(idx)
@@ -298,7 +345,8 @@ def solve_biorbd(ex, N, T, max_iter, max_cpu_time, coord_names, tmpdir, expand=T
     opti.solver("ipopt", {"print_time": False}, ipopt_options(max_iter, max_cpu_time))
 
     res, value = solve(opti, {"build_s": build_s, "instructions": Fb.n_instructions(),
-                              "nvar": opti.nx, "ncon": opti.ng, "symbolic": "SX" if fd_sx is not None else "MX"})
+                              "nvar": opti.nx, "ncon": opti.ng,
+                              "symbolic": "SX" if fd_sx is not None or dynamics is not None else "MX"})
     Xs = np.asarray(value(X))
     R = np.stack([bio.euler_matrix("yxz", Xs[3:6, k]) for k in range(N + 1)])
     res["angles"] = np.degrees(ex.trunk_angles(R))
@@ -321,6 +369,48 @@ def one_step_check(ex, ours, theirs, T, N):
     Ro = xo[:12].reshape(3, 4)[:, :3]
     Rb = bio.euler_matrix("yxz", xb[3:6])
     return float(np.abs(Ro - Rb).max())
+
+
+def same_map_check(theirs, euler, seed=5, n=8) -> float:
+    """Largest relative difference of the two interval maps of biorbd's transcription (biorbd's
+    dynamics, ours) on seeded random states and controls: both integrate the same ODE."""
+    rng = np.random.default_rng(seed)
+    worst = 0.0
+    nx = theirs["Fb"].size1_in(0)
+    for _ in range(n):
+        x = rng.uniform(-1, 1, nx)
+        x[4] *= 0.5                      # tilt away from the yxz singularity
+        u = rng.uniform(-20, 20, theirs["Fb"].size1_in(1))
+        a = np.asarray(theirs["Fb"](x, u)).ravel()
+        b = np.asarray(euler["Fb"](x, u)).ravel()
+        worst = max(worst, float(np.abs(a - b).max() / np.abs(a).max()))
+    return worst
+
+
+def euler_section(euler, theirs, timing, check) -> str:
+    """Our trunk_acc inside biorbd's own transcription: only the dynamics differ."""
+    conv = "yes" if euler["success"] else f"**no** ({euler['status']})"
+    per = (f"{timing_words(timing)}: **{timing['ratio']:.2f}x**" if timing else
+           f"biorbd / ours: {(theirs['wall_s'] / theirs['iters']) / (euler['wall_s'] / euler['iters']):.2f}x")
+    return "\n".join([
+        "",
+        "### Only the dynamics differ: our trunk_acc in biorbd's transcription",
+        "",
+        "The same NLP as biorbd's row (Euler-angle root q = (p, somersault, tilt, twist), classical rk4 "
+        "of (q, qdot), 557 variables), with biorbd's `ForwardDynamicsFreeFloatingBase` replaced by the "
+        "same map computed from our generated `trunk_acc` (`our_root_dynamics`: w = E th', v = R^T p', "
+        f"then th'' and p'' from W01'). The two interval maps agree to {check:.1e} (relative, 8 seeded "
+        "states and controls).",
+        "",
+        "| dynamics | SX instructions of one interval | its Jacobian | IPOPT iterations | solve wall (s) | "
+        "converged | final somersault, tilt, twist (deg) |",
+        "|---|---|---|---|---|---|---|",
+        f"| ours (generated trunk_acc) | {euler['instructions']} | {jacobian_instructions(euler['Fb'])} | "
+        f"{euler['iters']} | {euler['wall_s']:.2f} | {conv} | {fmt_angles(euler['angles'][-1])} |",
+        "",
+        f"Per-iteration time in this transcription, {per}. The Euler-angle transcription itself does not "
+        "converge from the converted guess within the iteration limit, for either dynamics.",
+        ""])
 
 
 # ----------------------------------------------------------------------------- report
@@ -503,6 +593,15 @@ def main(argv=None) -> int:
             print(f"solving with biorbd_casadi, MX (max_cpu_time {args.mx_cpu_time} s) ...", flush=True)
             mx = solve_biorbd(ex, N, T, args.max_iter, args.mx_cpu_time, coord_names, tmp, expand=False)
             print(f"  {mx['status']}: {mx['iters']} iterations in {mx['wall_s']:.2f} s", flush=True)
+    print("our trunk_acc in biorbd's transcription ...", flush=True)
+    dyn = our_root_dynamics(m)
+    with tempfile.TemporaryDirectory() as tmp:
+        euler = solve_biorbd(ex, N, T, args.max_iter, args.max_cpu_time, coord_names, tmp, dynamics=dyn)
+    euler_check = same_map_check(theirs, euler)
+    if not euler_check < 1e-8:
+        raise SystemExit(f"our trunk_acc in biorbd's coordinates differs from biorbd's dynamics by {euler_check:.2g}")
+    print(f"  {euler['status']}: {euler['iters']} iterations in {euler['wall_s']:.2f} s; maps agree to"
+          f" {euler_check:.1e}", flush=True)
     print("the gymnast with every other joint locked (spacegen lock --keep "
           f"{','.join(ex.CONTROLLED)}), both libraries ...", flush=True)
     full = load_model("gymnast")
@@ -517,7 +616,7 @@ def main(argv=None) -> int:
                                 model=small)
     print(f"  biorbd: {theirs_l['status']}: {theirs_l['iters']} iterations in {theirs_l['wall_s']:.2f} s",
           flush=True)
-    timing = timing_l = timing_d = None
+    timing = timing_l = timing_d = timing_e = None
     if args.timing_rounds > 0:
         print(f"timing: {args.timing_rounds} rounds of solves stopped at {TIMING_ITERS[0]} and"
               f" {TIMING_ITERS[1]} iterations ...", flush=True)
@@ -531,12 +630,17 @@ def main(argv=None) -> int:
                 lambda k: solve_biorbd(ex, N, T, k, args.max_cpu_time, list(small.coordinates), tmp,
                                        model=small),
                 args.timing_rounds)
+            timing_e = time_iterations(
+                lambda k: solve_biorbd(ex, N, T, k, args.max_cpu_time, names, tmp, dynamics=dyn),
+                lambda k: solve_biorbd(ex, N, T, k, args.max_cpu_time, names, tmp),
+                args.timing_rounds)
             timing_d = time_iterations(
                 lambda k: solve_ours(ex, N, T, k, args.max_cpu_time, map_options={}),
                 lambda k: solve_biorbd(ex, N, T, k, args.max_cpu_time, names, tmp, map_options={}),
                 args.timing_rounds)
         print(f"  full model {timing['ratio']:.2f}x, locked model {timing_l['ratio']:.2f}x, "
-              f"casadi's default derivatives {timing_d['ratio']:.2f}x", flush=True)
+              f"casadi's default derivatives {timing_d['ratio']:.2f}x, biorbd's transcription"
+              f" {timing_e['ratio']:.2f}x", flush=True)
     check_rot = one_step_check(ex, ours, theirs, T, N)
     cpu, ncpu = machine()
     # our optimal controls and take-off rate, re-simulated with biorbd's map: is our optimum feasible there?
@@ -566,6 +670,7 @@ def main(argv=None) -> int:
     section += (f"\nOur optimal take-off rate and controls, re-simulated through biorbd's interval map: final "
                 f"somersault, tilt, twist {fmt_angles(resim)} deg (our optimum is feasible for biorbd's problem "
                 f"to the integrators' difference).\n")
+    section += euler_section(euler, theirs, timing_e, euler_check)
     section += locked_section(ours_l, theirs_l, small, timing_l)
     if mx:
         r = (mx["wall_s"] / max(mx["iters"], 1)) / (ours["wall_s"] / max(ours["iters"], 1))

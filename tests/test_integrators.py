@@ -364,3 +364,29 @@ def test_model_without_joints_compiles_cleanly(cc, tmp_path):
             res = subprocess.run([cc, *build.STRICT_FLAGS, opt, "-c", str(tmp_path / src), "-o", str(tmp_path / "x.o")],
                                  capture_output=True, text=True)
             assert res.returncode == 0 and res.stderr == "", (src, opt, res.stderr)
+
+
+def test_simulate_refuses_a_step_that_is_not_positive(lib, gen):
+    """The C simulate returns -1 (and the Python wrapper raises) for dt <= 0, NaN or inf."""
+    from generator.errors import SpacegenError
+
+    nq = gen.model.nq
+    limb = np.zeros((4, 3, 3, nq))
+    for dt in (0.0, -0.01, float("nan"), float("inf")):
+        with pytest.raises(SpacegenError, match="simulate failed \\(-1\\)"):
+            lib[1].simulate("rk4", np.eye(4), np.zeros(6), limb, dt)
+
+
+def test_headers_keep_a_users_restrict_macro_in_cpp(gen, tmp_path):
+    if not shutil.which("g++"):
+        pytest.skip("g++ is not installed")
+    name = gen.model.name
+    for fname, text in gen.files.items():
+        if fname.endswith(".h"):
+            (tmp_path / fname).write_text(text)
+    (tmp_path / "use.cpp").write_text(
+        f'#define restrict __restrict__\n#include "{name}_integrators.h"\n#include "{name}.h"\n'
+        "int f(double *restrict a) { return a != 0; }\nint main() { return 0; }\n")
+    res = subprocess.run(["g++", "-Wall", "-Wextra", "-Werror", "-pedantic", "-c", str(tmp_path / "use.cpp"),
+                          "-I", str(tmp_path), "-o", str(tmp_path / "use.o")], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr

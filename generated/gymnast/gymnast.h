@@ -11,8 +11,7 @@
  *   dW01[6]: its time derivative in the trunk frame (dwx dwy dwz ax ay az);
  *   q, qd, qdd: joint coordinates (rad or m), rates and accelerations,
  *            GYMNAST_NQ of each, in the order of GYMNAST_COORDINATE_NAMES;
- *   p: the parameters, GYMNAST_NP values in the order of GYMNAST_PARAMETER_NAMES
- *            (may be NULL when GYMNAST_NP is 0);
+ *   p: unused, since the model has no parameters (GYMNAST_NP is 0): pass NULL;
  *   momentum (h, p): angular momentum about the origin of frame 0, linear momentum, frame 0;
  *   J* (composite pseudo-inertia, trunk frame): [[int x x^T dm, m c], [m c^T, m]].
  * Outputs must not overlap inputs (restrict). No allocation, no global state.
@@ -21,7 +20,10 @@
 #define GYMNAST_H
 
 #ifdef __cplusplus
+#ifndef restrict
 #define restrict __restrict
+#define GYMNAST_OWN_RESTRICT
+#endif
 extern "C" {
 #endif
 
@@ -189,7 +191,10 @@ int gymnast_acc_centre(int a, int b, const double *restrict q, const double *res
 
 #ifdef __cplusplus
 }
+#ifdef GYMNAST_OWN_RESTRICT
 #undef restrict
+#undef GYMNAST_OWN_RESTRICT
+#endif
 #endif
 
 #endif /* GYMNAST_H */

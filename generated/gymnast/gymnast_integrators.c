@@ -5,6 +5,7 @@
  * See gymnast_integrators.h for the methods, the sample layout and the state.
  * 3x3 matrices are row-major double[9]; twists are (w, v) double[6].
  */
+#include <float.h>
 #include <math.h>
 #include <stddef.h>
 
@@ -385,7 +386,8 @@ int gymnast_simulate(int method, long nsteps, double dt, const double *limb, con
     double M[16], W[6], Mn[16], Wn[6];
     long n;
     int k;
-    if ((method != GYMNAST_METHOD_TAYLOR2 && method != GYMNAST_METHOD_RK4) || nsteps < 1) {
+    if ((method != GYMNAST_METHOD_TAYLOR2 && method != GYMNAST_METHOD_RK4) || nsteps < 1
+        || !(dt > 0.0) || dt > DBL_MAX) {
         return -1;
     }
     for (k = 0; k < 12; k++) {

@@ -38,7 +38,10 @@
 #include "gymnast.h"
 
 #ifdef __cplusplus
+#ifndef restrict
 #define restrict __restrict
+#define GYMNAST_INTEGRATORS_OWN_RESTRICT
+#endif
 extern "C" {
 #endif
 
@@ -90,14 +93,18 @@ void gymnast_ode_rk4(const double *restrict x, const double *restrict u, const d
  *            step and from the left at its end;
  *   M01[16], W01[6]: the initial state, overwritten with the final one;
  *   out[(nsteps + 1) GYMNAST_SIM_COLUMNS] (out): one row per time t0 + k dt, k = 0 .. nsteps.
- * Returns 0, or -1 (nothing done) for an unknown method or nsteps < 1.
+ * Returns 0, or -1 (nothing done) for an unknown method, nsteps < 1, or a dt that is not a
+ * positive finite number.  The inputs' finiteness is the caller's: NaN in, NaN out.
  */
 int gymnast_simulate(int method, long nsteps, double dt, const double *limb, const double *p,
     double *M01, double *W01, double *out);
 
 #ifdef __cplusplus
 }
+#ifdef GYMNAST_INTEGRATORS_OWN_RESTRICT
 #undef restrict
+#undef GYMNAST_INTEGRATORS_OWN_RESTRICT
+#endif
 #endif
 
 #endif /* GYMNAST_INTEGRATORS_H */

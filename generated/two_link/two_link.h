@@ -11,8 +11,7 @@
  *   dW01[6]: its time derivative in the trunk frame (dwx dwy dwz ax ay az);
  *   q, qd, qdd: joint coordinates (rad or m), rates and accelerations,
  *            TWO_LINK_NQ of each, in the order of TWO_LINK_COORDINATE_NAMES;
- *   p: the parameters, TWO_LINK_NP values in the order of TWO_LINK_PARAMETER_NAMES
- *            (may be NULL when TWO_LINK_NP is 0);
+ *   p: unused, since the model has no parameters (TWO_LINK_NP is 0): pass NULL;
  *   momentum (h, p): angular momentum about the origin of frame 0, linear momentum, frame 0;
  *   J* (composite pseudo-inertia, trunk frame): [[int x x^T dm, m c], [m c^T, m]].
  * Outputs must not overlap inputs (restrict). No allocation, no global state.
@@ -21,7 +20,10 @@
 #define TWO_LINK_H
 
 #ifdef __cplusplus
+#ifndef restrict
 #define restrict __restrict
+#define TWO_LINK_OWN_RESTRICT
+#endif
 extern "C" {
 #endif
 
@@ -149,7 +151,10 @@ int two_link_acc_centre(int a, int b, const double *restrict q, const double *re
 
 #ifdef __cplusplus
 }
+#ifdef TWO_LINK_OWN_RESTRICT
 #undef restrict
+#undef TWO_LINK_OWN_RESTRICT
+#endif
 #endif
 
 #endif /* TWO_LINK_H */

@@ -5,6 +5,7 @@
  * See two_link_integrators.h for the methods, the sample layout and the state.
  * 3x3 matrices are row-major double[9]; twists are (w, v) double[6].
  */
+#include <float.h>
 #include <math.h>
 #include <stddef.h>
 
@@ -385,7 +386,8 @@ int two_link_simulate(int method, long nsteps, double dt, const double *limb, co
     double M[16], W[6], Mn[16], Wn[6];
     long n;
     int k;
-    if ((method != TWO_LINK_METHOD_TAYLOR2 && method != TWO_LINK_METHOD_RK4) || nsteps < 1) {
+    if ((method != TWO_LINK_METHOD_TAYLOR2 && method != TWO_LINK_METHOD_RK4) || nsteps < 1
+        || !(dt > 0.0) || dt > DBL_MAX) {
         return -1;
     }
     for (k = 0; k < 12; k++) {
