@@ -27,7 +27,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .algebra import inv_pose, skew3, twist_vector, velocity_to_frame
+from .algebra import twist_vector, velocity_to_frame
 from .errors import SpacegenError
 from .tables import Table, blank_or_comment as _blank_or_comment, read_table
 
@@ -669,21 +669,11 @@ class ISA:
 
 def isa(W: np.ndarray, omega_min: float = Thresholds.omega_min,
         v_min: float = Thresholds.v_min) -> ISA:
-    """The ISA of a twist matrix W (4, 4) (rad/s, m/s); see :class:`ISA`."""
-    W = np.asarray(W, float)
-    nan3 = np.full(3, np.nan)
-    if not np.all(np.isfinite(W)):
-        return ISA("undefined", nan3, nan3, math.nan, math.nan, math.nan, np.full((4, 4), np.nan))
-    tw = twist_vector(W)
-    w, v = tw[:3], tw[3:]
-    wn, vn = float(np.linalg.norm(w)), float(np.linalg.norm(v))
-    if wn >= omega_min and wn > 0:
-        L = W / wn
-        U, B = w / wn, v / wn
-        return ISA("rotation", U, skew3(U) @ B, float(U @ B), wn, vn, L)
-    if vn >= v_min and vn > 0:
-        return ISA("translation", v / vn, nan3, math.inf, wn, vn, W / vn)
-    return ISA("undefined", nan3, nan3, math.nan, wn, vn, np.full((4, 4), np.nan))
+    """The ISA of a twist matrix W (4, 4) (rad/s, m/s); see :class:`ISA`.  One sample of
+    :func:`isa_series`."""
+    s = isa_series(np.zeros(1), np.asarray(W, float).reshape(1, 4, 4), omega_min, v_min)
+    return ISA(str(s.kind[0]), s.direction[0], s.point[0], float(s.pitch[0]), float(s.angular_speed[0]),
+               float(s.speed[0]), s.L[0])
 
 
 @dataclass(frozen=True)
@@ -710,8 +700,8 @@ class ISASeries:
 
 def isa_series(t: np.ndarray, W: np.ndarray, omega_min: float = Thresholds.omega_min,
                v_min: float = Thresholds.v_min) -> ISASeries:
-    """ISAs of W (N, 4, 4) at times t (N,): :func:`isa` of every sample, computed on the
-    whole arrays at once."""
+    """ISAs of W (N, 4, 4) at times t (N,), computed on the whole arrays at once; see
+    :class:`ISA` for each sample's fields."""
     W = np.asarray(W, float).reshape(-1, 4, 4)
     n = len(W)
     finite = np.all(np.isfinite(W.reshape(n, 16)), axis=1)
@@ -957,39 +947,16 @@ def acceleration_centre(H: np.ndarray, cond_max: float = Thresholds.cond_max,
     line_rtol: a singular 3D system is taken as consistent when its residual
     is at most this fraction of ``|a|``.
     floor: H entries at most this large are rounding (:func:`acceleration_floor`): no centre.
+    One sample of :func:`acceleration_centres`.
     """
-    H = np.asarray(H, float)
-    if not np.all(np.isfinite(H)):
-        return AccelerationCentre("none", None, None, math.nan)
-    G, a = H[:3, :3], H[:3, 3]
-    if normal is not None:
-        n = np.asarray(normal, float)
-        n = n / np.linalg.norm(n)
-        Q = np.linalg.svd(n[None])[2][1:].T
-        S2 = np.linalg.svd(Q.T @ G @ Q, compute_uv=False)
-        cond2 = float(S2[0] / S2[1]) if S2[1] > 0 else math.inf
-        if S2[0] > max(floor, 0.0) and cond2 <= cond_max:
-            return AccelerationCentre("line", -Q @ np.linalg.solve(Q.T @ G @ Q, Q.T @ a), n, cond2)
-        return AccelerationCentre("none", None, None, cond2)
-    U, S, Vt = np.linalg.svd(G)
-    cond = float(S[0] / S[2]) if S[2] > 0 else math.inf
-    tiny = max(1e-12 * max(1.0, float(np.abs(H).max())), floor)
-    if S[0] <= tiny:
-        return AccelerationCentre("none", None, None, cond)
-    if cond <= cond_max:
-        return AccelerationCentre("point", -np.linalg.solve(G, a), None, cond)
-    if S[1] > tiny and S[0] / S[1] <= cond_max:
-        x = -(Vt[:2].T @ ((U[:, :2].T @ a) / S[:2]))
-        if abs(float(U[:, 2] @ a)) <= line_rtol * float(np.linalg.norm(a)) + tiny:
-            return AccelerationCentre("line", x, Vt[2].copy(), cond)
-    return AccelerationCentre("none", None, None, cond)
+    return acceleration_centres(np.asarray(H, float).reshape(1, 4, 4), cond_max, normal, line_rtol, floor)[0]
 
 
 def acceleration_centres(H: np.ndarray, cond_max: float = Thresholds.cond_max,
                          normal: Sequence[float] | None = None, line_rtol: float = 1e-3,
                          floor: float = 0.0) -> list[AccelerationCentre]:
-    """:func:`acceleration_centre` of every H (N, 4, 4), the decompositions done on the whole
-    array at once (the same results, sample by sample)."""
+    """The acceleration centre (see :func:`acceleration_centre` for the arguments) of every
+    H (N, 4, 4), the decompositions done on the whole array at once."""
     H = np.asarray(H, float).reshape(-1, 4, 4)
     n = len(H)
     out: list[AccelerationCentre | None] = [None] * n

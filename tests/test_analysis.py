@@ -23,7 +23,6 @@ from generator.analysis import (
     auto_window, fit_marker_poses, fit_pose, isa, load_poses, main_analyze, pose_derivatives,
     relative_motion, velocity_acceleration, write_poses_csv,
 )
-from generator.algebra import skew3
 from generator.errors import SpacegenError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -723,50 +722,3 @@ def test_cli_subprocess_bad_file(tmp_path):
     assert proc.returncode == 2
     assert "nope.csv" in proc.stderr and "Traceback" not in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
-
-
-def test_batched_isa_and_acceleration_centres_equal_the_per_sample_ones():
-    """isa_series and acceleration_centres work on whole arrays; they must give what isa and
-    acceleration_centre give sample by sample, on every branch."""
-    from generator.analysis import acceleration_centres, isa_series
-
-    rng = np.random.default_rng(77)
-    n = 400
-    W = np.zeros((n, 4, 4))
-    H = np.zeros((n, 4, 4))
-    for k in range(n):
-        w, v = rng.normal(size=3) * rng.choice([0.0, 1e-4, 1.0, 30.0]), rng.normal(size=3) * rng.choice([0.0, 1e-3, 1.0])
-        W[k, :3, :3] = skew3(w)
-        W[k, :3, 3] = v
-        G = rng.normal(size=(3, 3))
-        rank = rng.choice([0, 1, 2, 3])
-        Ug, _, Vg = np.linalg.svd(G)
-        G = Ug @ np.diag(np.r_[rng.uniform(0.5, 2, rank), np.zeros(3 - rank)]) @ Vg
-        H[k, :3, :3] = G * rng.choice([1.0, 1e-13, 1e3])
-        a = rng.normal(size=3)
-        if rank == 2 and rng.random() < 0.5:
-            a = G @ rng.normal(size=3)          # consistent: a line of centres
-        H[k, :3, 3] = a
-    W[5, 0, 1] = np.nan
-    H[7, 2, 3] = np.inf
-    s = isa_series(np.arange(n) * 0.01, W, 0.1, 0.01)
-    for k in range(n):
-        one = isa(W[k], 0.1, 0.01)
-        assert s.kind[k] == one.kind
-        for got, want in ((s.direction[k], one.direction), (s.point[k], one.point), (s.pitch[k], one.pitch),
-                          (s.angular_speed[k], one.angular_speed), (s.speed[k], one.speed), (s.L[k], one.L)):
-            assert np.allclose(got, want, rtol=1e-13, atol=1e-15, equal_nan=True), k
-    for normal, floor in ((None, 0.0), (None, 1e-6), ((0.0, 0.3, 1.0), 0.0)):
-        batch = acceleration_centres(H, 100.0, normal, floor=floor)
-        for k in range(n):
-            one = acceleration_centre(H[k], 100.0, normal, floor=floor)
-            got = batch[k]
-            assert got.kind == one.kind, (k, normal)
-            # a singular G's smallest singular value is rounding: both conditions are then huge
-            c1, c2 = got.condition, one.condition
-            assert (math.isnan(c1) and math.isnan(c2)) or (c1 > 1e8 and c2 > 1e8) \
-                or math.isclose(c1, c2, rel_tol=1e-9), (k, c1, c2)
-            for x, y in ((got.point, one.point), (got.direction, one.direction)):
-                assert (x is None) == (y is None)
-                if x is not None:
-                    assert np.allclose(x, y, rtol=1e-10, atol=1e-12), (k, normal)
