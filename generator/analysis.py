@@ -1319,18 +1319,10 @@ def main_analyze(argv: list[str] | None = None) -> int:
         if not 0 <= args.polyorder <= MAX_POLYORDER:
             raise SpacegenError(f"--polyorder must be from 0 to {MAX_POLYORDER} (higher Savitzky-Golay"
                                 f" orders are ill-conditioned), got {args.polyorder}")
-        from .simulate import PLOT_FORMATS, check_output
+        from .simulate import PLOT_FORMATS, check_outputs
 
-        outputs = {}
-        for opt, path, formats in (("--series", args.series, None), ("--plot", args.plot, PLOT_FORMATS)):
-            if path:
-                check_output(path, f"the {opt[2:]} ({opt})", formats)
-                key = Path(path).resolve()
-                if key == Path(args.poses).resolve():
-                    raise SpacegenError(f"{path}: {opt} would overwrite the input file")
-                if key in outputs:
-                    raise SpacegenError(f"{path}: {opt} and {outputs[key]} name the same file")
-                outputs[key] = opt
+        check_outputs([("--series", args.series, "the series", None),
+                       ("--plot", args.plot, "the plot", PLOT_FORMATS)], [("POSES", args.poses)])
         if args.plane_normal is not None and not (
                 all(math.isfinite(x) for x in args.plane_normal) and any(args.plane_normal)):
             raise SpacegenError("--plane-normal must be a finite non-zero vector")

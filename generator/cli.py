@@ -136,13 +136,8 @@ def cmd_simulate(args) -> int:
     from . import simulate as S
 
     model = load_model(args.model)
-    S.check_output(args.out, "the trajectory (--out)")
-    if Path(args.out).resolve() == Path(args.motion).resolve():
-        raise SpacegenError(f"{args.out}: --out would overwrite the motion file")
-    if args.plot:
-        S.check_output(args.plot, "the plot (--plot)", S.PLOT_FORMATS)
-        if Path(args.plot).resolve() in (Path(args.out).resolve(), Path(args.motion).resolve()):
-            raise SpacegenError(f"{args.plot}: --plot names the same file as --out or --motion")
+    S.check_outputs([("--out", args.out, "the trajectory", None), ("--plot", args.plot, "the plot", S.PLOT_FORMATS)],
+                    [("--motion", args.motion)])
     M01 = S.parse_pose(args.pose)
     W01 = S.parse_twist(args.twist)
     motion = S.read_motion(args.motion, model, smooth=args.smooth)

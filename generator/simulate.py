@@ -423,6 +423,20 @@ def check_output(path: str | Path, what: str, formats: tuple[str, ...] | None = 
     return path
 
 
+def check_outputs(outputs, inputs) -> None:
+    """Every output ``(option, path or None, what, formats)`` passes :func:`check_output`,
+    names no input ``(option, path)`` and no other output; writes nothing."""
+    taken = {Path(path).resolve(): f"the input {opt}" for opt, path in inputs}
+    for opt, path, what, formats in outputs:
+        if not path:
+            continue
+        check_output(path, f"{what} ({opt})", formats)
+        key = Path(path).resolve()
+        if key in taken:
+            raise SpacegenError(f"{path}: {opt} names the same file as {taken[key]}")
+        taken[key] = f"the output {opt}"
+
+
 def write_csv(traj: Trajectory, path: str | Path) -> None:
     """The trajectory as CSV, one row per step, %.17g (see :data:`COLUMNS`)."""
     path = Path(path)

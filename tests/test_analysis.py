@@ -691,8 +691,8 @@ def test_cli_bad_options_and_outputs(tmp_path, pose_csv, capsys):
     cases = [
         (base + ["--polyorder", "25"], "--polyorder must be from 0 to 10"),
         ([str(pose_csv), "--pair", "world", "0"], "both the inertial frame"),
-        (base + ["--series", str(pose_csv)], "would overwrite the input file"),
-        (base + ["--series", str(tmp_path / "s.png"), "--plot", str(tmp_path / "s.png")], "name the same file"),
+        (base + ["--series", str(pose_csv)], "--series names the same file as the input POSES"),
+        (base + ["--series", str(tmp_path / "s.png"), "--plot", str(tmp_path / "s.png")], "--plot names the same file as the output --series"),
         (base + ["--plot", str(tmp_path)], "is a folder"),
         (base + ["--series", str(series), "--plot", str(tmp_path / "p.xyz")], "must end with one of .png"),
         (base + ["--origin", "1e300", "0", "0"], "--origin must be finite and within"),

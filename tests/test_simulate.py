@@ -232,9 +232,9 @@ def test_argument_errors(tmp_path, capsys):
     assert "--twist: the values must be within" in _err(capsys, base + ["--twist=0,0,0,0,0,1e300"])
     assert "--pose: the position must be within" in _err(
         capsys, base + ["--pose=1,0,0,1e300,0,1,0,0,0,0,1,0,0,0,0,1"])
-    assert "--out would overwrite the motion file" in _err(
+    assert "--out names the same file as the input --motion" in _err(
         capsys, ["simulate", "two_link", "--motion", str(path), "--out", str(path)])
-    assert "--plot names the same file as --out" in _err(capsys, base + ["--plot", str(tmp_path / "o.png"),
+    assert "--plot names the same file as the output --out" in _err(capsys, base + ["--plot", str(tmp_path / "o.png"),
                                                                           "--out", str(tmp_path / "o.png")])
     assert not Path(out).exists() and not list(tmp_path.glob(".*"))
 
