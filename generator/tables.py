@@ -83,22 +83,62 @@ def _read_csv(p: Path, src: str) -> Table:
         text = p.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as err:
         raise SpacegenError(f"{src}: cannot read ({err})") from None
-    header: list[str] | None = None
-    header_line = 0
-    rows: list[list[float]] = []
-    lines: list[int] = []
+    lines = text.splitlines()
+    header, header_line = None, 0
     try:
-        for lineno, fields in enumerate(csv.reader(text.splitlines()), start=1):
+        for lineno, fields in enumerate(csv.reader(lines), start=1):
+            if not blank_or_comment(fields):
+                header, header_line = _check_header(fields, src, lineno), lineno
+                break
+    except csv.Error as err:
+        raise SpacegenError(f"{src}: malformed CSV ({err})") from None
+    if header is None:
+        raise SpacegenError(f"{src}: empty file, expected a header row")
+    fast = _fast_rows(lines, header_line, len(header))
+    data, numbers = fast if fast is not None else _checked_rows(lines, header, header_line, src)
+    return Table({h: data[:, j] for j, h in enumerate(header)}, numbers, src, header_line)
+
+
+def _check_header(fields: list[str], src: str, lineno: int) -> list[str]:
+    header = [f.strip() for f in fields]
+    if any(not h for h in header):
+        raise SpacegenError(f"{src}: line {lineno}: empty column name in the header")
+    dup = sorted({h for h in header if header.count(h) > 1})
+    if dup:
+        raise SpacegenError(f"{src}: line {lineno}: duplicate columns {', '.join(dup)}")
+    return header
+
+
+def _fast_rows(lines: list[str], header_line: int, ncols: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """The rows after the header through numpy's C parser, or None when the plain
+    reader is needed (quotes, empty fields, anything numpy refuses): that reader
+    gives the same numbers where both succeed, and the messages that name the line."""
+    numbers = [n for n, line in enumerate(lines[header_line:], start=header_line + 1)
+               if (t := line.strip()) and t[0] != "#" and t.replace(",", "").strip()]
+    if not numbers:
+        return None
+    body = [lines[n - 1] for n in numbers]
+    if any('"' in line for line in body):
+        return None
+    try:
+        data = np.loadtxt(body, delimiter=",", comments=None, dtype=float, ndmin=2)
+    except ValueError:
+        return None
+    if data.shape != (len(body), ncols):
+        return None
+    return data, np.array(numbers)
+
+
+def _checked_rows(lines: list[str], header: list[str], header_line: int,
+                  src: str) -> tuple[np.ndarray, np.ndarray]:
+    """The rows after the header field by field; empty fields read as NaN, and
+    every other problem is an error that names the line and the column."""
+    rows: list[list[float]] = []
+    numbers: list[int] = []
+    try:
+        reader = csv.reader(lines[header_line:])
+        for lineno, fields in enumerate(reader, start=header_line + 1):
             if blank_or_comment(fields):
-                continue
-            if header is None:
-                header = [f.strip() for f in fields]
-                header_line = lineno
-                if any(not h for h in header):
-                    raise SpacegenError(f"{src}: line {lineno}: empty column name in the header")
-                dup = sorted({h for h in header if header.count(h) > 1})
-                if dup:
-                    raise SpacegenError(f"{src}: line {lineno}: duplicate columns {', '.join(dup)}")
                 continue
             if len(fields) != len(header):
                 raise SpacegenError(f"{src}: line {lineno}: {len(fields)} fields, "
@@ -115,10 +155,7 @@ def _read_csv(p: Path, src: str) -> Table:
                     raise SpacegenError(f"{src}: line {lineno}, column {name}: "
                                         f"not a number: {f!r}") from None
             rows.append(row)
-            lines.append(lineno)
+            numbers.append(lineno)
     except csv.Error as err:
         raise SpacegenError(f"{src}: malformed CSV ({err})") from None
-    if header is None:
-        raise SpacegenError(f"{src}: empty file, expected a header row")
-    data = np.array(rows, dtype=float).reshape(len(rows), len(header))
-    return Table({h: data[:, j] for j, h in enumerate(header)}, np.array(lines), src, header_line)
+    return np.array(rows, dtype=float).reshape(len(rows), len(header)), np.array(numbers)

@@ -1,0 +1,75 @@
+"""The CSV/NPZ column reader (generator/tables.py): numpy's parser for plain files,
+the field-by-field reader for the rest, the same numbers and line numbers from both."""
+
+import numpy as np
+import pytest
+
+from generator import tables
+from generator.errors import SpacegenError
+
+
+def write(path, text):
+    path.write_text(text)
+    return path
+
+
+def numbers(rng, n, k):
+    return rng.standard_normal((n, k)) * 10.0 ** rng.integers(-8, 8, (n, k))
+
+
+def test_plain_file_round_trips_exactly(tmp_path):
+    data = numbers(np.random.default_rng(7), 200, 4)
+    body = "\n".join(",".join(repr(float(x)) for x in row) for row in data)
+    t = tables.read_table(write(tmp_path / "a.csv", "t,x,y,z\n" + body + "\n"))
+    assert list(t.columns) == ["t", "x", "y", "z"]
+    assert np.array_equal(np.column_stack(list(t.columns.values())), data)
+    assert t.header_line == 1 and list(t.lines) == list(range(2, 202))
+
+
+@pytest.mark.parametrize("odd", ["quotes", "empty field", "underscore"])
+def test_both_readers_agree_with_comments_and_blank_lines(tmp_path, odd):
+    """Comments, blank and all-empty lines are skipped with their line numbers kept;
+    a quoted value, an empty field (NaN) or Python's `1_0` sends the file to the
+    field-by-field reader, which must give the same numbers."""
+    rows = ["1.5, 2", "# a comment", "", " , ,", "-3e2,\t4.25 ", "  # indented comment", "inf,-5"]
+    expected = [[1.5, 2.0], [-300.0, 4.25], [np.inf, -5.0]]
+    if odd == "quotes":
+        rows.append('"7","8"')
+        expected.append([7.0, 8.0])
+    elif odd == "empty field":
+        rows.append("7,")
+        expected.append([7.0, np.nan])
+    else:
+        rows.append("1_0,8")
+        expected.append([10.0, 8.0])
+    text = "# header follows\n\na,b\n" + "\n".join(rows) + "\n"
+    t = tables.read_table(write(tmp_path / "b.csv", text))
+    got = np.column_stack([t.columns["a"], t.columns["b"]])
+    np.testing.assert_array_equal(got, np.array(expected))
+    assert t.header_line == 3
+    assert list(t.lines) == [4, 8, 10, 11]
+    plain = tables.read_table(write(tmp_path / "c.csv", "\n".join(text.splitlines()[:-1]) + "\n"))
+    np.testing.assert_array_equal(np.column_stack([plain.columns["a"], plain.columns["b"]]),
+                                  np.array(expected[:-1]))
+    assert list(plain.lines) == [4, 8, 10]
+    assert tables._fast_rows(text.splitlines(), 3, 2) is None
+    assert tables._fast_rows(text.splitlines()[:-1], 3, 2) is not None
+
+
+@pytest.mark.parametrize("line, problem", [
+    ("1,2,3", "line 3: 3 fields, the header has 2"),
+    ("1", "line 3: 1 fields, the header has 2"),
+    ("1,x", "line 3, column b: not a number: 'x'"),
+    ("1,2 # note", "line 3, column b: not a number: '2 # note'"),
+    ("0x10,1", "line 3, column a: not a number: '0x10'"),
+])
+def test_bad_rows_are_named_by_line_and_column(tmp_path, line, problem):
+    path = write(tmp_path / "bad.csv", f"a,b\n1,2\n{line}\n4,5\n")
+    with pytest.raises(SpacegenError) as err:
+        tables.read_table(path)
+    assert str(err.value) == f"{path}: {problem}"
+
+
+def test_header_only_gives_empty_columns(tmp_path):
+    t = tables.read_table(write(tmp_path / "h.csv", "# only a header\na,b\n\n"))
+    assert t.columns["a"].shape == (0,) and t.columns["b"].shape == (0,)
