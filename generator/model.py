@@ -494,6 +494,10 @@ def model_from_dict(data: Any, source: str = "<memory>", sha256: str | None = No
             bodies.append(Body(bname, parent, xyz, rpy, tuple(joints), mass, com, inertia))
             parent_index.append(pidx)
 
+    if name is not None:
+        _macro_lengths(ck, name, [(f"parameter '{n}'", n) for n in params],
+                       [(label, n) for n, label in joint_names.items()],
+                       [(label, n) for n, label in body_folded.values()])
     if gravity is None or ck.problems:
         raise ModelError(ck.problems or [f"{source}: invalid model"])
     if sha256 is None:
@@ -504,6 +508,17 @@ def model_from_dict(data: Any, source: str = "<memory>", sha256: str | None = No
     if why:
         raise ModelError(f"{source}: model: {why}")
     return model
+
+
+def _macro_lengths(ck: "_Checker", name: str, params, joints, bodies) -> None:
+    """The header's index macros ``<MODEL>_P_<NAME>``, ``<MODEL>_Q_<NAME>`` and
+    ``<MODEL>_BODY_<NAME>`` must fit C99's 63 significant characters of a macro name."""
+    for infix, items in (("P", params), ("Q", joints), ("BODY", bodies)):
+        for label, n in items:
+            macro = f"{name.upper()}_{infix}_{n.upper()}"
+            if len(macro) > MAX_NAME:
+                ck.add(label, "name", f"'{n}' makes the header macro {macro} {len(macro)} characters long;"
+                       f" C99 keeps macro names distinct to {MAX_NAME} (shorten this name or the model name)")
 
 
 def _numeric_problem(model: Model) -> str | None:

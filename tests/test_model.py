@@ -438,8 +438,22 @@ def test_names_too_long(tmp_path, kind):
     limit = MAX_MODEL_NAME if kind == "model" else MAX_NAME   # the model name prefixes identifiers
     d, item, field = _with_name(kind, "a" * (limit + 1))
     assert_problem(problems(tmp_path, d), item, f"field '{field}'", f"longer than {limit}")
-    d, *_ = _with_name(kind, "a" * limit)
-    model_from_dict(d)  # the limit itself is fine
+    if kind == "model":
+        d, *_ = _with_name(kind, "a" * limit)
+        model_from_dict(d)  # the limit itself is fine
+
+
+@pytest.mark.parametrize("kind, infix", [("body", "BODY"), ("joint", "Q"), ("parameter", "P")])
+def test_header_macros_fit_c99(tmp_path, kind, infix):
+    """<MODEL>_<INFIX>_<NAME> must stay within C99's 63 significant characters."""
+    room = MAX_NAME - len(f"TWO_LINK_{infix}_")
+    d, *_ = _with_name(kind, "b" * room)
+    model_from_dict(d)
+    name = "b" * (room + 1)
+    d, item, field = _with_name(kind, name)
+    item = {"body": f"body #2 '{name}'", "joint": f"body #2 'link2', joint #1 '{name}'"}.get(kind, item)
+    assert_problem(problems(tmp_path, d), item, f"field '{field}'",
+                   f"header macro TWO_LINK_{infix}_{name.upper()} 64 characters long")
 
 
 @pytest.mark.parametrize("kind", ["model", "body", "joint"])
