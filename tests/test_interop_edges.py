@@ -261,3 +261,14 @@ def test_yeadon_empty_file_and_implausible_units(tmp_path):
     res = import_yeadon(mm)
     assert any("implausible for a person" in w for w in res.warnings)
     assert not any("implausible" in w for w in import_yeadon(YEADON_FILE).warnings)
+
+
+def test_biomod_unnamed_loopconstraint_is_listed_by_its_line():
+    loop = ("loopconstraint\n    predecessor base\n    successor a\n    RTpredecessor 0 0 0 xyz 0 0 0\n"
+            "    RTsuccessor 0 0 0 xyz 0 0 0\n    axis 1 0 0 0 0 0\n    stabilizationParameter 0.1\n"
+            "endloopconstraint\n")
+    bm = bio.parse_biomod(TWO + loop + "marker M\n    parent a\nendmarker\n", "loop.bioMod")
+    assert [s.name for s in bm.segments] == ["base", "a"]
+    line = TWO.count("\n") + 1
+    assert any(f"ignored 1 loopconstraint block(s) (line {line})" in w for w in bm.warnings)
+    assert any("ignored 1 marker block(s) (M)" in w for w in bm.warnings)

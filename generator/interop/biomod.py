@@ -64,6 +64,9 @@ SKIPPED_SEGMENT_WHAT = {
 
 # ----------------------------------------------------------------------------- parser
 
+UNNAMED_BLOCKS = frozenset({"loopconstraint"})
+"""Blocks that biorbd reads without a name: the skipped ones are listed by their line."""
+
 @dataclass
 class Segment:
     name: str
@@ -272,7 +275,10 @@ def parse_biomod(text: str, source: str = "<string>") -> BioMod:
             segments.append(_segment(tk, sname, line, in_matrix_default=version is not None and version < 3))
         else:
             # a block we do not read: skip to its end keyword, and say so
-            bname, _ = tk.next(f"the name of the {tok}") if tk.more() else ("", line)
+            if key in UNNAMED_BLOCKS:
+                bname = f"line {line}"
+            else:
+                bname, _ = tk.next(f"the name of the {tok}") if tk.more() else ("", line)
             end = "end" + key
             start = tk.pos
             while tk.more() and tk.items[tk.pos][0].lower() not in (end, "segment", key):
