@@ -29,6 +29,7 @@ import numpy as np
 
 from .algebra import twist_vector, velocity_to_frame
 from .errors import SpacegenError
+from .fileio import atomic_open
 from .tables import Table, blank_or_comment as _blank_or_comment, read_table
 
 __all__ = [
@@ -427,8 +428,8 @@ def write_poses_csv(path: str | Path, t: np.ndarray, poses: dict[str, np.ndarray
     names = ["t"] + [f"{b}_{e}" for b in poses for e in ENTRY_NAMES]
     cols = [t] + [np.asarray(M)[:, int(e[1]), int(e[2])]
                   for M in poses.values() for e in ENTRY_NAMES]
-    with open(path, "w", newline="") as f:
-        w = csv.writer(f)
+    with atomic_open(path, "the poses") as f:
+        w = csv.writer(f, lineterminator="\n")
         w.writerow(names)
         for row in np.stack(cols, axis=1):
             w.writerow([repr(float(x)) for x in row])
@@ -1159,19 +1160,16 @@ def write_series_csv(path: str | Path, an: Analysis) -> None:
     s = an.isa
     names = ["t", "isa", "omega", "speed", "ux", "uy", "uz", "px", "py", "pz", "pitch",
              "deviation", "acc", "acc_x", "acc_y", "acc_z", "acc_dx", "acc_dy", "acc_dz", "cond_G"]
-    try:
-        with open(path, "w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow(names)
-            for i, ac in enumerate(an.acceleration):
-                pt = ac.point if ac.point is not None else [math.nan] * 3
-                dr = ac.direction if ac.direction is not None else [math.nan] * 3
-                nums = [s.angular_speed[i], s.speed[i], *s.direction[i], *s.point[i], s.pitch[i],
-                        an.fixed_axis.deviation[i]]
-                w.writerow([repr(float(s.t[i])), s.kind[i], *(f"{x:.9g}" for x in nums), ac.kind,
-                            *(f"{x:.9g}" for x in [*pt, *dr, ac.condition])])
-    except OSError as err:
-        raise SpacegenError(f"{path}: cannot write ({err.strerror})") from None
+    with atomic_open(path, "the series") as f:
+        w = csv.writer(f, lineterminator="\n")
+        w.writerow(names)
+        for i, ac in enumerate(an.acceleration):
+            pt = ac.point if ac.point is not None else [math.nan] * 3
+            dr = ac.direction if ac.direction is not None else [math.nan] * 3
+            nums = [s.angular_speed[i], s.speed[i], *s.direction[i], *s.point[i], s.pitch[i],
+                    an.fixed_axis.deviation[i]]
+            w.writerow([repr(float(s.t[i])), s.kind[i], *(f"{x:.9g}" for x in nums), ac.kind,
+                        *(f"{x:.9g}" for x in [*pt, *dr, ac.condition])])
 
 
 def plot_analysis(an: Analysis, path: str | Path) -> None:

@@ -117,7 +117,7 @@ def cmd_generate(args) -> int:
 
 
 def cmd_lock(args) -> int:
-    from .interop.commands import write_text
+    from .fileio import write_text
     from .lock import lock_joints, parse_lock_spec
 
     model = load_model(args.model)

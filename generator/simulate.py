@@ -33,6 +33,7 @@ from . import __version__
 from .errors import SpacegenError
 from .integrators import DEFAULT_METHOD, METHODS, SIM_COLUMNS, CIntegrators, step_samples
 from .model import Model
+from .fileio import atomic_open
 from .tables import read_table
 
 MIN_ROWS = 6
@@ -440,19 +441,14 @@ def check_outputs(outputs, inputs) -> None:
 def write_csv(traj: Trajectory, path: str | Path) -> None:
     """The trajectory as CSV, one row per step, %.17g (see :data:`COLUMNS`)."""
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.partial")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        with open(tmp, "w", newline="", encoding="utf-8") as f:
-            f.write(",".join(COLUMNS) + "\n")
-            for row in traj.rows:
-                f.write(",".join("%.17g" % v for v in row) + "\n")
-        os.replace(tmp, path)
     except OSError as err:
         raise SpacegenError(f"{path}: cannot write ({err.strerror or err})") from None
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    with atomic_open(path, "the trajectory") as f:
+        f.write(",".join(COLUMNS) + "\n")
+        for row in traj.rows:
+            f.write(",".join("%.17g" % v for v in row) + "\n")
 
 
 # ---------------------------------------------------------------- angles and plot

@@ -11,12 +11,11 @@ exit status and raises :class:`~generator.errors.SpacegenError` for bad input.
 
 from __future__ import annotations
 
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 from ..errors import SpacegenError
+from ..fileio import write_text
 
 IMPORT_FORMATS = ("urdf", "biomod", "yeadon")
 EXPORT_FORMATS = ("urdf", "biomod")
@@ -98,29 +97,6 @@ def export_model(model, fmt: str, root_rotations: str | None = None) -> tuple[st
         from .biomod import export_biomod
         return export_biomod(model, root_rotations or "xyz")
     raise SpacegenError(f"unknown export format {fmt!r}")
-
-
-def write_text(path: Path, text: str) -> None:
-    """Write through a temporary file in the same folder, renamed into place."""
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise SpacegenError(f"{path}: the folder {folder} does not exist")
-    if path.is_dir():
-        raise SpacegenError(f"{path}: is a folder")
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=folder)
-    except OSError as e:
-        raise SpacegenError(f"{path}: cannot write in {folder}: {e.strerror}") from None
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except OSError as e:
-        raise SpacegenError(f"{path}: cannot write: {e.strerror}") from None
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 def _warn(lines) -> None:
