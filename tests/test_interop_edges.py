@@ -8,6 +8,7 @@ ModelError naming the file and the item.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,9 +25,11 @@ from generator.model import load_model, load_model_text
 
 from test_interop import YEADON_FILE, rel, states, write
 
+ROOT = Path(__file__).resolve().parents[1]
 
-def _pin_agrees(path, m):
-    pu = PinURDF(path, m)
+
+def _pin_agrees(path, m, rename=None):
+    pu = PinURDF(path, m, rename)
     for st in states(m, 7, n=6):
         assert rel(reference.evaluate(m, st).dW01, pu.trunk_acc(st)) < 1e-12
 
@@ -272,3 +275,65 @@ def test_biomod_unnamed_loopconstraint_is_listed_by_its_line():
     line = TWO.count("\n") + 1
     assert any(f"ignored 1 loopconstraint block(s) (line {line})" in w for w in bm.warnings)
     assert any("ignored 1 marker block(s) (M)" in w for w in bm.warnings)
+
+
+def test_urdf_export_renames_a_joint_called_root_joint(tmp_path):
+    """Pinocchio's free-flyer is called root_joint: a model joint of that name would
+    take its place and move the wrong body."""
+    from generator.interop.urdf import export_urdf
+
+    text = tmp_path / "m.toml"
+    src = (ROOT / "generator" / "models" / "two_link.toml").read_text().replace('name = "q1"', 'name = "root_joint"')
+    assert 'name = "root_joint"' in src
+    text.write_text(src)
+    m = load_model(str(text))
+    urdf, warnings = export_urdf(m)
+    assert any("joint 'root_joint' is written as 'root_joint_2'" in w and "m.toml" in w for w in warnings)
+    path = write(tmp_path, "m.urdf", urdf)
+    _pin_agrees(path, m, {"root_joint_2": "root_joint"})
+
+
+@pytest.mark.parametrize("folder", ["a--b", "line\nbreak", "end-"])
+def test_exported_comments_survive_odd_source_paths(tmp_path, folder):
+    """The model's path is quoted in the files' comments: no '--' in XML comments, no
+    line break in '//' or '#' comments, so each file reads back."""
+    from generator.interop.urdf import export_urdf
+    from generator.lock import lock_joints
+
+    d = tmp_path / folder
+    d.mkdir()
+    path = d / "m.toml"
+    path.write_text((ROOT / "generator" / "models" / "two_link.toml").read_text())
+    m = load_model(str(path))
+    urdf = write(tmp_path, "m.urdf", export_urdf(m)[0])
+    assert len(import_urdf(urdf).model.bodies) == len(m.bodies)
+    bmod = write(tmp_path, "m.bioMod", bio.export_biomod(m)[0])
+    assert len(bio.import_biomod(bmod).model.bodies) == len(m.bodies)
+    locked = lock_joints(m, {m.coordinates[-1]: 0.0})
+    again = load_model_text(locked.toml(), "locked.toml")
+    assert again.nq == m.nq - 1
+
+
+@pytest.mark.parametrize("given, expected", [
+    ("Subject 01 (left)", "Subject_01_left"), ("my-robot-", "my_robot"), ("r--2", "r_2"),
+    ("_r", "r"), ("2arm", "model_2arm"), ("for", "for_model"), ("-", "model")])
+def test_imported_model_names_become_valid_model_names(tmp_path, given, expected):
+    from generator.interop.names import model_identifier
+    from generator.interop.urdf import export_urdf
+    from generator.model import model_from_dict
+
+    assert model_identifier(given) == expected
+    base = load_model("two_link")
+    urdf = write(tmp_path, "r.urdf", export_urdf(base)[0].replace('<robot name="two_link"', f'<robot name="{given}"'))
+    res = import_urdf(urdf)
+    assert res.model.name == expected
+    model_from_dict(res.data)
+
+
+def test_an_imported_name_that_stays_invalid_suggests_name(tmp_path):
+    from generator.interop.urdf import export_urdf
+
+    urdf = write(tmp_path, "r.urdf", export_urdf(load_model("two_link"))[0]
+                 .replace('<robot name="two_link"', '<robot name="math"'))
+    with pytest.raises(ModelError, match="would hide the standard C header.*--name"):
+        import_urdf(urdf)

@@ -43,6 +43,7 @@ from .. import algebra as A
 from .. import chain
 from ..errors import ModelError, SpacegenError
 from ..model import DEFAULT_GRAVITY, Model
+from .names import comment_text
 from .tree import ImportResult, JointSpec, Node, build, fold_massless
 
 LETTERS = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
@@ -546,7 +547,7 @@ def export_biomod(model: Model, root_rotations: str = "xyz") -> tuple[str, list[
     value = model.resolver(None)
     warnings: list[str] = []
     out = ["version 4", "", f"// spacegen: model {model.name}",
-           f"// Exported by spacegen from model '{model.name}' ({model.source}).",
+           f"// Exported by spacegen from model '{model.name}' ({comment_text(model.source)}).",
            "// The first segment is the free-floating trunk: translations x, y, z of its origin in the",
            f"// inertial frame, then the rotations R = {R_doc}. The '// spacegen: joints' lines",
            "// name the joint coordinates for spacegen's importer (biorbd reads them as comments)."]
@@ -569,7 +570,7 @@ def export_biomod(model: Model, root_rotations: str = "xyz") -> tuple[str, list[
         seg_of[body.name] = body.name
         if body.name.lower() == "root":
             seg_of[body.name] = fresh(f"{body.name}_segment")
-            warnings.append(f"body '{body.name}' is written as segment '{seg_of[body.name]}': biorbd reads"
+            warnings.append(f"{model.source}: body '{body.name}' is written as segment '{seg_of[body.name]}': biorbd reads"
                             f" 'parent {body.name}' as the ground")
 
     def inertial(body) -> list[str]:

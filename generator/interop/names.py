@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+import unicodedata
 
 from ..model import C_KEYWORDS, MAX_NAME
 
@@ -25,6 +26,19 @@ def c_identifier(name: str, prefix: str) -> str:
         s = s + "_"
     return s
 
+
+
+def model_identifier(name: str) -> str:
+    """``name`` made into a valid model name: :func:`c_identifier`, then runs of '_'
+    made one and '_' stripped from both ends (a model name starts with a letter and
+    has no '__' and no trailing '_'); ``model_`` before anything else that leads, and
+    ``_model`` after a C keyword."""
+    s = re.sub("_+", "_", c_identifier(name, "model")).strip("_")
+    if not s or not s[0].isalpha():
+        s = f"model_{s}".rstrip("_")
+    if s in C_KEYWORDS:
+        s = f"{s}_model"
+    return s
 
 class NameTable:
     """Sanitises the names of one kind (bodies, or joints) and checks them.
@@ -67,3 +81,17 @@ class NameTable:
         more = f" and {len(self.renamed) - 8} more" if len(self.renamed) > 8 else ""
         return [f"{self.source}: {len(self.renamed)} {self.kind} name(s) changed into C identifiers:"
                 f" {shown}{more}"]
+
+
+def comment_text(text: str, xml: bool = False) -> str:
+    """``text`` (a file path, say) safe inside a one-line comment: control characters and
+    line separators escaped as Python writes them; for an XML comment, no ``--``."""
+    out = "".join(ch.encode("unicode_escape").decode("ascii")
+                  if unicodedata.category(ch) in ("Cc", "Zl", "Zp") else ch
+                  for ch in text)
+    if xml:
+        while "--" in out:
+            out = out.replace("--", "- -")
+        if out.endswith("-"):
+            out += " "
+    return out

@@ -20,7 +20,7 @@ import numpy as np
 from .. import algebra as A
 from ..errors import ModelError
 from ..model import DEFAULT_GRAVITY, Model, check_inertia, model_from_dict
-from .names import NameTable, c_identifier
+from .names import NameTable, comment_text, model_identifier
 
 ZERO_TRANSLATION = 1e-12
 """A placement whose translation is at most this (m) counts as a pure rotation."""
@@ -251,7 +251,7 @@ def build(nodes: list[Node], name: str, source: str, warnings: list[str], *,
           gravity=DEFAULT_GRAVITY, header: list[str] | None = None) -> ImportResult:
     """Sanitise names, check every body, and validate the model."""
     problems: list[str] = []
-    model_name = c_identifier(name, "model")
+    model_name = model_identifier(name)
     if model_name != name:
         warnings.append(f"{source}: model name '{name}' changed into the C identifier '{model_name}'")
     bodies_t = NameTable("body", "body", source)
@@ -293,7 +293,11 @@ def build(nodes: list[Node], name: str, source: str, warnings: list[str], *,
         raise ModelError(problems)
     warnings += bodies_t.warnings() + joints_t.warnings()
     data = {"name": model_name, "gravity": [float(g) for g in gravity], "body": bodies}
-    model = model_from_dict(data, source=source)
+    try:
+        model = model_from_dict(data, source=source)
+    except ModelError as err:
+        raise ModelError([line + " (choose another model name with --name)" if "model, field 'name'" in line
+                          else line for line in err.problems]) from None
     return ImportResult(data, model, warnings, header or [])
 
 
@@ -319,7 +323,7 @@ def _value(v) -> str:
 
 def dump_toml(data: dict, header: list[str] | None = None) -> str:
     """A model dictionary as model-file TOML text (floats round-trip exactly)."""
-    out = [f"# {line}".rstrip() for line in (header or [])]
+    out = [f"# {comment_text(line)}".rstrip() for line in (header or [])]
     if out:
         out.append("")
     for key in ("name", "gravity"):

@@ -27,6 +27,7 @@ import numpy as np
 from .. import chain
 from ..errors import ModelError
 from ..model import DEFAULT_GRAVITY, Model
+from .names import comment_text
 from .tree import ImportResult, JointSpec, Node, build, fold_massless
 
 MOVING = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}
@@ -336,11 +337,12 @@ def export_urdf(model: Model) -> tuple[str, list[str]]:
                         f" assume {list(DEFAULT_GRAVITY)})")
     robot = ET.Element("robot", {"name": model.name})
     robot.append(ET.Comment(
-        f" Exported by spacegen from model '{model.name}' ({model.source}). The first link is the"
+        f" Exported by spacegen from model '{model.name}' ({comment_text(model.source, xml=True)})."
+        " The first link is the"
         " free-floating trunk: load it with a free-flyer root joint."
         + (f" Parameters at their default values: {', '.join(f'{n} = {v!r}' for n, v in model.parameters)}."
            if model.parameters else "") + " "))
-    taken = {b.name for b in model.bodies} | {j.name for j in model.joints}
+    taken = {b.name for b in model.bodies} | {j.name for j in model.joints} | {PINOCCHIO_ROOT_JOINT}
 
     def fresh(base: str) -> str:
         name, k = base, 2
@@ -373,7 +375,12 @@ def export_urdf(model: Model) -> tuple[str, list[str]]:
                 links.append(ET.Element("link", {"name": child}))
             u = np.asarray(chain.joint_axis(joint, value), float)
             kind = "continuous" if joint.type == "revolute" else "prismatic"
-            joints.append(_joint(joint.name, kind, parent, child, xyz if k == 0 else (0, 0, 0),
+            jname = joint.name
+            if jname == PINOCCHIO_ROOT_JOINT:
+                jname = fresh(jname)
+                warnings.append(f"{model.source}: joint '{joint.name}' is written as '{jname}': Pinocchio"
+                                f" gives that name to the free-flyer it adds, and would attach {child} to it")
+            joints.append(_joint(jname, kind, parent, child, xyz if k == 0 else (0, 0, 0),
                                  rpy if k == 0 else (0, 0, 0), u))
             parent = child
         links.append(link)
@@ -382,6 +389,10 @@ def export_urdf(model: Model) -> tuple[str, list[str]]:
     ET.indent(robot, space="  ")
     text = '<?xml version="1.0"?>\n' + ET.tostring(robot, encoding="unicode") + "\n"
     return text, warnings
+
+
+PINOCCHIO_ROOT_JOINT = "root_joint"
+"""The name of the free-flyer joint that ``buildModelFromUrdf(path, JointModelFreeFlyer())`` adds."""
 
 
 def _joint(name, kind, parent, child, xyz, rpy, axis) -> ET.Element:
