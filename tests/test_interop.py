@@ -426,7 +426,6 @@ def test_biomod_numbers_variables_and_rt_forms():
     ("version 4\nsegment a\n mass 1\n", "the file ends where 'endsegment' of segment 'a' was expected"),
     ("version 4\nwhatever 3\n", "line 2: unknown keyword 'whatever'"),
     ("version 4\nsegment a\n rotations q\nendsegment\n", "quaternion rotations are not supported"),
-    ("version 4\nsegment a\n rotations xx\nendsegment\n", "names an axis twice"),
     ("version 4\nsegment a\n mass $m\nendsegment\n", "undefined variable $m"),
 ])
 def test_biomod_parse_errors_name_the_line(text, expected):

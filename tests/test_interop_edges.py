@@ -337,3 +337,19 @@ def test_an_imported_name_that_stays_invalid_suggests_name(tmp_path):
                  .replace('<robot name="two_link"', '<robot name="math"'))
     with pytest.raises(ModelError, match="would hide the standard C header.*--name"):
         import_urdf(urdf)
+
+
+def test_biomod_repeated_rotation_axis_as_biorbd(tmp_path):
+    path = write(tmp_path, "zxz.bioMod", TWO.replace("    rotations yx\n", "    rotations zxz\n"))
+    res = bio.import_biomod(path)
+    assert [j.name for j in res.model.joints] == ["a_RotZ", "a_RotX", "a_RotZ2"]
+    _biorbd_agrees(path, res.model)
+
+
+def test_biomod_root_rt_is_replaced_with_a_warning(tmp_path):
+    text = TWO.replace("segment base\n", "segment base\n    RT 0.1 0.2 0.3 xyz 0.4 0.5 0.6\n", 1)
+    res = bio.import_biomod(write(tmp_path, "rt.bioMod", text))
+    assert any("the root, has an RT" in w and "rt.bioMod" in w for w in res.warnings)
+    plain = bio.import_biomod(write(tmp_path, "plain.bioMod", TWO))
+    assert not any("has an RT" in w for w in plain.warnings)
+    assert res.model.bodies == plain.model.bodies

@@ -343,8 +343,6 @@ def _segment(tk: _Tokens, name: str, line: int, in_matrix_default: bool) -> Segm
             if not seq or any(c not in LETTERS for c in seq):
                 raise tk.error(sl, f"{label}: {key} must be letters among x, y, z (like xyz), got {seq!r}"
                                    + (" (quaternion rotations are not supported)" if seq == "q" else ""))
-            if len(set(seq)) != len(seq):
-                raise tk.error(sl, f"{label}: {key} {seq!r} names an axis twice")
             setattr(seg, key, seq)
         elif key in ("mass", "com", "centerofmass"):
             what = "mass" if key == "mass" else "com"
@@ -408,6 +406,12 @@ def import_biomod(path: str | Path, name: str | None = None, free_root: bool = F
     return model_from_biomod(bm, source, name or bm.name or path.stem, free_root=free_root)
 
 
+def _dof_names(segment: str, kind: str, axes: str) -> list[str]:
+    """``<segment>_RotX`` and so on; an axis named again gets its count (``_RotZ2``)."""
+    return [f"{segment}_{kind}{c.upper()}" + (str(axes[:k + 1].count(c)) if axes[:k].count(c) else "")
+            for k, c in enumerate(axes)]
+
+
 def model_from_biomod(bm: BioMod, source: str, name: str, free_root: bool = False) -> ImportResult:
     warnings = list(bm.warnings)
     problems: list[str] = []
@@ -457,6 +461,10 @@ def model_from_biomod(bm: BioMod, source: str, name: str, free_root: bool = Fals
     elif root.translations != "xyz" or root.rotations != "xyz":
         warnings.append(f"{source}: segment '{root.name}', the root, has translations {root.translations} and"
                         f" rotations {root.rotations}: spacegen's trunk pose replaces them")
+    if not np.allclose(root.rt, np.eye(4), rtol=0.0, atol=1e-15):
+        warnings.append(f"{source}: segment '{root.name}', the root, has an RT: spacegen's trunk pose M01"
+                        " replaces it (the trunk frame is the segment's own frame, while biorbd's root"
+                        " coordinates start from that RT)")
     order = [root] + [s for s in bm.segments if s is not root and s.name not in dropped]
     nodes = []
     for s in order:
@@ -466,8 +474,8 @@ def model_from_biomod(bm: BioMod, source: str, name: str, free_root: bool = Fals
             continue
         joints = []
         if s is not root:
-            names_ = s.joint_names or ([f"{s.name}_Trans{c.upper()}" for c in s.translations]
-                                       + [f"{s.name}_Rot{c.upper()}" for c in s.rotations])
+            names_ = s.joint_names or (_dof_names(s.name, "Trans", s.translations)
+                                       + _dof_names(s.name, "Rot", s.rotations))
             kinds = ["prismatic"] * len(s.translations) + ["revolute"] * len(s.rotations)
             joints = [JointSpec(n, k, np.array(LETTERS[c])) for n, k, c in
                       zip(names_, kinds, s.translations + s.rotations)]
