@@ -34,7 +34,7 @@ from . import algebra as A
 from . import chain
 from .errors import ModelError
 from .interop.tree import ImportResult, JointSpec, Node, build
-from .model import MAX_ABS, Model
+from .model import MAX_ABS, Model, check_model_name
 
 TOL = 1e-12
 
@@ -64,10 +64,12 @@ def lock_joints(model: Model, locked: Mapping[str, float], name: str | None = No
     problems = [f"{model.source}: no joint '{j}' to lock (the joints are {', '.join(model.coordinates)})"
                 for j in unknown]
     for j, v in locked.items():
-        if not np.isfinite(v):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not np.isfinite(v):
             problems.append(f"{model.source}: joint '{j}': the lock value must be a finite number, got {v!r}")
     if problems:
         raise ModelError(problems)
+    if name is not None:
+        check_model_name(name, "--name")
     warnings: list[str] = []
     if model.parameters:
         warnings.append(f"{model.source}: the parameters {', '.join(model.parameter_names)} are fixed at their"
@@ -105,10 +107,14 @@ def lock_joints(model: Model, locked: Mapping[str, float], name: str | None = No
                 c.placement = C @ c.placement
     if problems:
         raise ModelError(problems)
-    return build(nodes, name or model.name, model.source, warnings,
-                 gravity=[float(model.resolver(None)(g)) for g in model.gravity],
-                 header=[f"Model '{model.name}' ({model.source}) with joints locked (rad or m):",
-                         *_wrap([f"{j} = {float(v)!r}" for j, v in locked.items()])])
+    try:
+        return build(nodes, model.name if name is None else name, model.source, warnings,
+                     gravity=[float(model.resolver(None)(g)) for g in model.gravity],
+                     header=[f"Model '{model.name}' ({model.source}) with joints locked (rad or m):",
+                             *_wrap([f"{j} = {float(v)!r}" for j, v in locked.items()])])
+    except ModelError as err:
+        raise ModelError([f"{model.source}: the model with these joints locked is not valid: "
+                          + line.removeprefix(f"{model.source}: ") for line in err.problems]) from None
 
 
 def _wrap(items: list[str], width: int = 86) -> list[str]:

@@ -224,6 +224,18 @@ def _model_name(ck: "_Checker", name: str) -> str | None:
     return name
 
 
+def check_model_name(name: Any, source: str) -> str:
+    """``name`` if it is a valid model name (given by the user, ``--name``), else a
+    ModelError naming ``source`` and the rule it breaks."""
+    ck = _Checker(source)
+    v = ck.name("model", "name", name)
+    if v is not None:
+        _model_name(ck, v)
+    if ck.problems:
+        raise ModelError(ck.problems)
+    return name
+
+
 class _Checker:
     """Collects problems; each names the file, the item and the field."""
 

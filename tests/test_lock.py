@@ -1,6 +1,8 @@
 """Locked joints (generator.lock, spacegen lock): the locked model is the original body
 with those coordinates held, checked against the numeric reference of the original."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -137,6 +139,22 @@ def test_lock_errors():
         parse_lock_spec(model, f"{q},{q}", None)
     with pytest.raises(ModelError, match="must be finite and at most 1e\\+12"):
         parse_lock_spec(model, None, f"{q}=1e300")
+    with pytest.raises(ModelError, match="must be a finite number, got '0.3'"):
+        lock_joints(model, {q: "0.3"})
+    for bad in ("for", "", "a b", "m_"):
+        with pytest.raises(ModelError, match="^--name: model, field 'name'"):
+            lock_joints(model, {q: 0.3}, name=bad)
+
+
+def test_a_lock_that_makes_an_invalid_model_says_so():
+    """A prismatic joint held 1e12 m out puts a centre of mass beyond the model's bounds:
+    the error is about the locked model, not about the user's file."""
+    text = (Path(__file__).resolve().parents[1] / "generator" / "models" / "two_link.toml").read_text()
+    model = load_model_text(text.replace('type = "revolute", axis = "z"', 'type = "prismatic", axis = "x"'),
+                            "slide.toml")
+    with pytest.raises(ModelError) as err:
+        lock_joints(model, {"q1": 1e12})
+    assert str(err.value).startswith("slide.toml: the model with these joints locked is not valid: ")
 
 
 def test_cli_lock(tmp_path, capsys):

@@ -73,7 +73,11 @@ def _format(path: str, given: str | None, choices: tuple[str, ...], what: str) -
 
 def import_file(path: str, fmt: str, *, name=None, free_root=False, density_set="Dempster",
                 symmetric=True):
-    """The :class:`~generator.interop.tree.ImportResult` of one file."""
+    """The :class:`~generator.interop.tree.ImportResult` of one file; ``name``, when
+    given, must already be a valid model name (it is not changed into one)."""
+    if name is not None:
+        from ..model import check_model_name
+        check_model_name(name, "--name")
     if fmt == "urdf":
         from .urdf import import_urdf
         return import_urdf(path, name=name)
