@@ -123,7 +123,7 @@ def cmd_lock(args) -> int:
     model = load_model(args.model)
     locked = parse_lock_spec(model, args.keep, args.lock)
     res = lock_joints(model, locked, name=args.name)
-    write_text(Path(args.output), res.toml())
+    write_text(Path(args.output), res.toml(), inputs=[args.model])
     for line in res.warnings:
         print(f"spacegen: warning: {line}", file=sys.stderr)
     m = res.model
@@ -136,8 +136,11 @@ def cmd_simulate(args) -> int:
     from . import simulate as S
 
     model = load_model(args.model)
+    inputs = [("--motion", args.motion)]
+    if args.model and Path(args.model).is_file():
+        inputs.append(("MODEL", args.model))
     S.check_outputs([("--out", args.out, "the trajectory", None), ("--plot", args.plot, "the plot", S.PLOT_FORMATS)],
-                    [("--motion", args.motion)])
+                    inputs)
     M01 = S.parse_pose(args.pose)
     W01 = S.parse_twist(args.twist)
     motion = S.read_motion(args.motion, model, smooth=args.smooth)

@@ -14,18 +14,32 @@ import contextlib
 import os
 import secrets
 import stat
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import IO
 
 from .errors import SpacegenError
 
 
+def refuse_inputs(path: str | Path, inputs: Iterable[str | Path | None]) -> None:
+    """A SpacegenError when ``path`` is one of the existing files ``inputs`` (also through
+    a link): an output must never overwrite what the command reads."""
+    for inp in inputs:
+        if inp is None:
+            continue
+        with contextlib.suppress(OSError, ValueError):
+            if os.path.samefile(path, inp):
+                raise SpacegenError(f"{path}: is the input {inp}; write the output to another file")
+
+
 @contextlib.contextmanager
-def atomic_open(path: str | Path, what: str = "the output") -> Iterator[IO[str]]:
+def atomic_open(path: str | Path, what: str = "the output",
+                inputs: Iterable[str | Path | None] = ()) -> Iterator[IO[str]]:
     """A text handle (UTF-8, ``\\n`` line ends) whose content replaces ``path`` when the
-    block ends without an exception; OSErrors become a SpacegenError naming ``path``."""
+    block ends without an exception; OSErrors become a SpacegenError naming ``path``.
+    ``path`` may not be one of ``inputs`` (:func:`refuse_inputs`)."""
     path = Path(path)
+    refuse_inputs(path, inputs)
     try:
         st = os.stat(path)
     except FileNotFoundError:
@@ -63,7 +77,8 @@ def atomic_open(path: str | Path, what: str = "the output") -> Iterator[IO[str]]
             os.unlink(tmp)
 
 
-def write_text(path: str | Path, text: str, what: str = "the output") -> None:
+def write_text(path: str | Path, text: str, what: str = "the output",
+               inputs: Iterable[str | Path | None] = ()) -> None:
     """Write ``text`` to ``path`` as :func:`atomic_open` does."""
-    with atomic_open(path, what) as fh:
+    with atomic_open(path, what, inputs) as fh:
         fh.write(text)

@@ -396,6 +396,14 @@ def simulate(model: Model, motion: Motion, *, dt: float | None = None, method: s
         k = int(np.argmax(bad))
         raise SpacegenError(f"the simulation diverged: the state is not finite from step {k} (t = {t[k]:g} s)"
                             " on; check the take-off twist, the motion and --dt (nothing was written)")
+    R = out[:, :12].reshape(-1, 3, 4)[:, :, :3]
+    off = np.max(np.abs(np.einsum("nki,nkj->nij", R, R) - np.eye(3)), axis=(1, 2))
+    if np.max(off) > ROT_TOL:
+        k = int(np.argmax(off > ROT_TOL))
+        turn = float(np.linalg.norm(out[max(k - 1, 0), 12:15])) * dt
+        raise SpacegenError(f"{method}: the trunk pose is no longer a rotation from step {k} (t = {t[k]:g} s)"
+                            f" on (|R^T R - 1| = {off[k]:.2g}; the trunk turns {turn:.3g} rad per step):"
+                            " use a smaller --dt (nothing was written)")
     rows = np.column_stack([t, out])
     assert rows.shape[1] == 1 + SIM_COLUMNS
     return Trajectory(model, method, dt, rows)
@@ -429,8 +437,10 @@ def check_outputs(outputs, inputs) -> None:
     names no input ``(option, path)`` and no other output; writes nothing."""
     taken = {Path(path).resolve(): f"the input {opt}" for opt, path in inputs}
     for opt, path, what, formats in outputs:
-        if not path:
+        if path is None:
             continue
+        if not str(path).strip():
+            raise SpacegenError(f"{opt}: an empty file name")
         check_output(path, f"{what} ({opt})", formats)
         key = Path(path).resolve()
         if key in taken:

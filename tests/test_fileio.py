@@ -52,3 +52,26 @@ def test_bad_places_are_named(tmp_path):
         write_text(tmp_path, "x")
     with pytest.raises(SpacegenError, match="the folder .* does not exist"):
         write_text(tmp_path / "missing" / "x.txt", "x")
+
+
+def test_an_output_may_not_be_the_input(tmp_path, capsys):
+    from pathlib import Path
+
+    from generator.cli import main
+
+    model = tmp_path / "m.toml"
+    text = (Path(__file__).resolve().parents[1] / "generator" / "models" / "two_link.toml").read_text()
+    model.write_text(text)
+    link = tmp_path / "link.toml"
+    link.symlink_to(model)
+    for args in (["lock", str(model), "--lock", "q1=0.1", "-o", str(model)],
+                 ["export", str(model), "--format", "urdf", "-o", str(link)]):
+        assert main(args) == 2
+        err = capsys.readouterr().err
+        assert "is the input" in err and len(err.strip().splitlines()) == 1
+        assert model.read_text() == text
+    urdf = tmp_path / "m.urdf"
+    assert main(["export", str(model), "-o", str(urdf)]) == 0
+    before = urdf.read_text()
+    assert main(["import", str(urdf), "--format", "urdf", "-o", str(urdf)]) == 2
+    assert "is the input" in capsys.readouterr().err and urdf.read_text() == before

@@ -160,8 +160,9 @@ def _err(capsys, args):
     cap = capsys.readouterr()
     assert rc == 2, (rc, cap.out, cap.err)
     assert "Traceback" not in cap.err
-    assert cap.err.startswith("spacegen: error: ")
-    return cap.err
+    lines = [ln for ln in cap.err.splitlines() if not ln.startswith("spacegen: generating the C of")]
+    assert lines and all(ln.startswith("spacegen: error: ") for ln in lines), cap.err
+    return "\n".join(lines)
 
 
 @pytest.mark.parametrize("case, header, rows, expect", [
@@ -236,7 +237,33 @@ def test_argument_errors(tmp_path, capsys):
         capsys, ["simulate", "two_link", "--motion", str(path), "--out", str(path)])
     assert "--plot names the same file as the output --out" in _err(capsys, base + ["--plot", str(tmp_path / "o.png"),
                                                                           "--out", str(tmp_path / "o.png")])
+    assert "--out: an empty file name" in _err(capsys, ["simulate", "two_link", "--motion", str(path), "--out", ""])
+    assert "--plot: an empty file name" in _err(capsys, base + ["--plot", ""])
+    model = tmp_path / "model.toml"
+    model.write_text((Path(S.__file__).parent / "models" / "two_link.toml").read_text())
+    kept = model.read_text()
+    assert "--out names the same file as the input MODEL" in _err(
+        capsys, ["simulate", str(model), "--motion", str(path), "--out", str(model)])
+    assert model.read_text() == kept
     assert not Path(out).exists() and not list(tmp_path.glob(".*"))
+
+
+def test_taylor2_steps_too_long_for_a_rotation_are_refused(tmp_path, capsys):
+    """At 20 rad per step taylor2's polar factor no longer converges: the flight must
+    not be written with poses that are not rotations (rk4 keeps them at such steps)."""
+    t = np.linspace(0, 0.5, 11)
+    path = tmp_path / "m.csv"
+    write_motion(path, t, {"q1": 0 * t})
+    out = tmp_path / "o.csv"
+    args = ["simulate", "two_link", "--motion", str(path), "--out", str(out), "--twist", "0,0,400,0,0,0",
+            "--dt", "0.05"]
+    msg = _err(capsys, args + ["--method", "taylor2"])
+    assert "taylor2: the trunk pose is no longer a rotation from step 1" in msg and "20 rad per step" in msg
+    assert not out.exists()
+    assert main(args + ["--method", "rk4"]) == 0
+    rows = np.loadtxt(out, delimiter=",", skiprows=1)
+    R = rows[:, 1:13].reshape(-1, 3, 4)[:, :, :3]
+    assert np.max(np.abs(np.einsum("nki,nkj->nij", R, R) - np.eye(3))) < 1e-12
 
 
 def test_pose_option_is_the_initial_pose(tmp_path, capsys):

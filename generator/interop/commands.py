@@ -112,7 +112,7 @@ def cmd_import(args) -> int:
     fmt = _format(args.file, args.format, IMPORT_FORMATS, "input")
     res = import_file(args.file, fmt, name=args.name, free_root=args.free_root,
                       density_set=args.density_set, symmetric=not args.asymmetric)
-    write_text(Path(args.output), res.toml())
+    write_text(Path(args.output), res.toml(), inputs=[args.file])
     _warn(res.warnings)
     m = res.model
     print(f"imported {args.file} ({fmt}) as model '{m.name}': {len(m.bodies)} bodies, {m.nq} joint"
@@ -126,7 +126,7 @@ def cmd_export(args) -> int:
     fmt = _format(args.output, args.format, EXPORT_FORMATS, "output")
     model = load_model(args.model)
     text, warnings = export_model(model, fmt, args.root_rotations)
-    write_text(Path(args.output), text)
+    write_text(Path(args.output), text, inputs=[args.model])
     _warn(warnings)
     print(f"exported model '{model.name}' ({len(model.bodies)} bodies, {model.nq} joint coordinates)"
           f" as {fmt} -> {args.output}")
