@@ -24,7 +24,7 @@ EXIT_BAD_INPUT = 2
 
 def _console():
     from rich.console import Console
-    return Console(stderr=False, highlight=False)
+    return Console(stderr=False, highlight=False, soft_wrap=True)
 
 
 def cmd_check(args) -> int:
@@ -185,8 +185,17 @@ def cmd_analyze(argv: list[str]) -> int:
     return main_analyze(argv)
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with the project's error format: one ``spacegen: error:`` line (with the
+    command and a pointer to its help), exit status 2, instead of the usage block."""
+
+    def error(self, message: str):
+        self.exit(EXIT_BAD_INPUT, f"spacegen: error: {self.prog.removeprefix('spacegen').strip() or 'spacegen'}:"
+                  f" {message} (see {self.prog} -h)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="spacegen", description=__doc__.splitlines()[0])
+    ap = OneLineParser(prog="spacegen", description=__doc__.splitlines()[0])
     ap.add_argument("--version", action="version", version=f"spacegen {__version__}")
     sub = ap.add_subparsers(dest="command", required=True)
     models = f"a model file, or a bundled model ({', '.join(BUNDLED_MODELS)}); default {DEFAULT_MODEL}"
@@ -244,6 +253,10 @@ def main(argv: list[str] | None = None) -> int:
         for line in e.problems:
             print(f"spacegen: error: {line}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except BrokenPipeError:   # stdout closed early (spacegen ... | head): stop quietly
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 1   # as rich does for its own output
     except OSError as e:   # an output path that cannot be created or written
         where = e.filename if e.filename is not None else "output"
         print(f"spacegen: error: {where}: {e.strerror or e}", file=sys.stderr)

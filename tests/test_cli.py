@@ -67,3 +67,37 @@ def test_a_folder_in_the_way_leaves_every_file_untouched(tmp_path, capsys):
     assert "two_link_integrators.c: is a folder; nothing was written" in capsys.readouterr().err
     assert (out / "two_link.c").read_text() == "old\n"
     assert sorted(p.name for p in out.iterdir()) == ["two_link.c", "two_link_integrators.c"]
+
+
+@pytest.mark.parametrize("args, expected", [
+    (["frob"], "spacegen: error: spacegen: argument command: invalid choice: 'frob'"),
+    ([], "spacegen: error: spacegen: the following arguments are required: command"),
+    (["simulate", "two_link", "--motion", "m.csv", "--out", "o.csv", "--dt", "nan"],
+     "spacegen: error: simulate: argument --dt: 'nan' is not finite (see spacegen simulate -h)"),
+    (["simulate", "two_link", "--motion", "m.csv", "--out", "o.csv", "--method", "euler"],
+     "spacegen: error: simulate: argument --method: invalid choice: 'euler'"),
+    (["export", "two_link"], "spacegen: error: export: the following arguments are required: -o/--output"),
+])
+def test_argument_errors_are_one_line(capsys, args, expected):
+    with pytest.raises(SystemExit) as ex:
+        cli.main(args)
+    err = capsys.readouterr().err
+    assert ex.value.code == 2 and err.startswith(expected) and len(err.strip().splitlines()) == 1
+
+
+def test_piped_output_is_not_wrapped_and_a_closed_pipe_is_quiet(tmp_path):
+    import subprocess
+    import sys
+
+    long_name = tmp_path / ("x" * 90)
+    long_name.mkdir()
+    run = subprocess.run([sys.executable, "-m", "generator.cli", "generate", "two_link", "-o", str(long_name)],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    assert any(line.startswith("generated two_link in") and str(long_name) in line
+               for line in run.stdout.splitlines())
+    p = subprocess.Popen([sys.executable, "-m", "generator.cli", "check", "gymnast"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE)
+    p.stdout.close()
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=300) == 1 and "Traceback" not in err and err == ""
