@@ -353,3 +353,45 @@ def test_biomod_root_rt_is_replaced_with_a_warning(tmp_path):
     plain = bio.import_biomod(write(tmp_path, "plain.bioMod", TWO))
     assert not any("has an RT" in w for w in plain.warnings)
     assert res.model.bodies == plain.model.bodies
+
+
+def test_cli_import_export_option_misuse(tmp_path, capsys):
+    from generator.cli import main
+
+    def err(args):
+        assert main(args) == 2
+        e = capsys.readouterr().err
+        assert len(e.strip().splitlines()) == 1 and "Traceback" not in e
+        return e
+
+    urdf = tmp_path / "t.urdf"
+    assert main(["export", "two_link", "-o", str(urdf)]) == 0
+    capsys.readouterr()
+    out = str(tmp_path / "o.toml")
+    assert "--free-root applies to biomod files only, this is urdf" in err(["import", str(urdf), "--free-root", "-o", out])
+    assert "--density-set applies to yeadon" in err(["import", str(urdf), "--density-set", "Dempster", "-o", out])
+    assert "--asymmetric applies to yeadon" in err(["import", str(urdf), "--asymmetric", "-o", out])
+    (tmp_path / "d.urdf").mkdir()
+    assert "d.urdf: is a folder, not a urdf file" in err(["import", str(tmp_path / "d.urdf"), "-o", out])
+    assert "root rotation sequence ''" in err(["export", "two_link", "--root-rotations", "", "-o",
+                                               str(tmp_path / "r.bioMod")])
+
+
+def test_export_warns_about_parameters_and_reimport_keeps_quiet_about_its_own_limits(tmp_path, capsys):
+    from generator.cli import main
+
+    src = ROOT / "tests" / "data" / "param_axes.toml"
+    urdf = tmp_path / "p.urdf"
+    assert main(["export", str(src), "-o", str(urdf)]) == 0
+    assert "the parameters are written at their default values" in capsys.readouterr().err
+    slide = (ROOT / "generator" / "models" / "two_link.toml").read_text().replace(
+        'type = "revolute", axis = "z"', 'type = "prismatic", axis = "x"')
+    (tmp_path / "s.toml").write_text(slide)
+    assert main(["export", str(tmp_path / "s.toml"), "-o", str(tmp_path / "s.urdf")]) == 0
+    capsys.readouterr()
+    assert main(["import", str(tmp_path / "s.urdf"), "-o", str(tmp_path / "back.toml")]) == 0
+    assert "limits" not in capsys.readouterr().err
+    text = (tmp_path / "s.urdf").read_text().replace('lower="-1000000.0"', 'lower="-0.5"')
+    (tmp_path / "lim.urdf").write_text(text)
+    assert main(["import", str(tmp_path / "lim.urdf"), "-o", str(tmp_path / "lim.toml")]) == 0
+    assert "limits of 1 joint(s)" in capsys.readouterr().err

@@ -40,7 +40,7 @@ def register(subparsers) -> None:
     p.add_argument("--free-root", action="store_true",
                    help="bioMod: make the root segment free-floating even when it has fewer than six"
                         " degrees of freedom")
-    p.add_argument("--density-set", default="Dempster", choices=DENSITY_SETS,
+    p.add_argument("--density-set", default=None, choices=DENSITY_SETS,
                    help="yeadon: the segment densities (default Dempster)")
     p.add_argument("--asymmetric", action="store_true",
                    help="yeadon: keep the left and right limbs apart (yeadon averages them by default)")
@@ -78,6 +78,8 @@ def import_file(path: str, fmt: str, *, name=None, free_root=False, density_set=
     if name is not None:
         from ..model import check_model_name
         check_model_name(name, "--name")
+    if Path(path).is_dir():
+        raise SpacegenError(f"{path}: is a folder, not a {fmt} file")
     if fmt == "urdf":
         from .urdf import import_urdf
         return import_urdf(path, name=name)
@@ -96,11 +98,17 @@ def export_model(model, fmt: str, root_rotations: str | None = None) -> tuple[st
             raise SpacegenError("--root-rotations: a URDF has no root coordinates (its floating"
                                 " root is the free-flyer of the loader); it applies to bioMod only")
         from .urdf import export_urdf
-        return export_urdf(model)
-    if fmt == "biomod":
+        text, warnings = export_urdf(model)
+    elif fmt == "biomod":
         from .biomod import export_biomod
-        return export_biomod(model, root_rotations or "xyz")
-    raise SpacegenError(f"unknown export format {fmt!r}")
+        text, warnings = export_biomod(model, "xyz" if root_rotations is None else root_rotations)
+    else:
+        raise SpacegenError(f"unknown export format {fmt!r}")
+    if model.parameters:
+        shown = ", ".join(f"{n} = {v!r}" for n, v in model.parameters)
+        warnings = [f"{model.source}: the parameters are written at their default values ({shown}):"
+                    f" {fmt} has no parameters", *warnings]
+    return text, warnings
 
 
 def _warn(lines) -> None:
@@ -110,8 +118,13 @@ def _warn(lines) -> None:
 
 def cmd_import(args) -> int:
     fmt = _format(args.file, args.format, IMPORT_FORMATS, "input")
+    for option, given, applies in (("--free-root", args.free_root, "biomod"),
+                                   ("--density-set", args.density_set is not None, "yeadon"),
+                                   ("--asymmetric", args.asymmetric, "yeadon")):
+        if given and fmt != applies:
+            raise SpacegenError(f"{args.file}: {option} applies to {applies} files only, this is {fmt}")
     res = import_file(args.file, fmt, name=args.name, free_root=args.free_root,
-                      density_set=args.density_set, symmetric=not args.asymmetric)
+                      density_set=args.density_set or "Dempster", symmetric=not args.asymmetric)
     write_text(Path(args.output), res.toml(), inputs=[args.file])
     _warn(res.warnings)
     m = res.model

@@ -294,13 +294,22 @@ def _node(link, source: str) -> Node:
     return Node(link.name, None, np.eye(4), [], mass, com, I, label)
 
 
+def _our_limit(joint) -> bool:
+    """True for the wide limits that :func:`export_urdf` writes on a prismatic joint."""
+    lim = joint.limit
+    return joint.type == "prismatic" and all(
+        getattr(lim, k, None) is not None and abs(float(getattr(lim, k))) == PRISMATIC_LIMIT
+        for k in ("lower", "upper", "effort", "velocity")) and float(lim.lower) < 0 < float(lim.upper)
+
+
 def _ignored(path: Path, robot) -> list[str]:
     """One warning naming what the model does not keep."""
     source = str(path)
     parts = []
     for attr, what in (("limit", "limits"), ("dynamics", "damping/friction"),
                        ("safety_controller", "safety controllers"), ("calibration", "calibrations")):
-        n = sum(1 for j in robot.joints if getattr(j, attr, None) is not None)
+        n = sum(1 for j in robot.joints if getattr(j, attr, None) is not None
+                and not (attr == "limit" and _our_limit(j)))
         if n:
             parts.append(f"{what} of {n} joint(s)")
     nv = sum(1 for link in robot.links if link.visuals)
