@@ -390,3 +390,174 @@ def test_headers_keep_a_users_restrict_macro_in_cpp(gen, tmp_path):
     res = subprocess.run(["g++", "-Wall", "-Wextra", "-Werror", "-pedantic", "-c", str(tmp_path / "use.cpp"),
                           "-I", str(tmp_path), "-o", str(tmp_path / "use.o")], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
+
+
+NULL_LIMB_DRIVER = r"""
+#include <stdio.h>
+#include <string.h>
+#include "{name}_integrators.h"
+/* nq = 0 and np = 0: every integrator function with limb, u and p NULL (what the ctypes
+ * binding passes for empty arrays), then again with valid pointers; the results must match. */
+static void run(const double *limb, const double *u, double *res)
+{{
+    double M[16] = {{0.6, -0.8, 0, 0.1, 0.8, 0.6, 0, 0.2, 0, 0, 1, 0.3, 0, 0, 0, 1}};
+    double W[6] = {{0.3, 4.0, 0.7, 0.1, 0.2, 3.0}}, x[{P}_NX], out[(3 + 1) * {P}_SIM_COLUMNS];
+    int j, method;
+    {name}_taylor2_step(M, W, limb, NULL, 0.01, res, res + 16);
+    {name}_rk4_step(M, W, limb, NULL, 0.01, res + 22, res + 38);
+    for (j = 0; j < 12; j++) x[j] = M[j];
+    for (j = 0; j < 6; j++) x[12 + j] = W[j];
+    {name}_ode(x, u, NULL, res + 44);
+    {name}_ode_rk4(x, u, NULL, 0.01, res + 44 + {P}_NX);
+    for (method = 0; method < 2; method++) {{
+        double Ms[16], Ws[6];
+        memcpy(Ms, M, sizeof Ms);
+        memcpy(Ws, W, sizeof Ws);
+        if ({name}_simulate(method, 3, 0.01, limb, NULL, Ms, Ws, out) != 0) {{
+            res[0] = -1.0;
+            return;
+        }}
+        memcpy(res + 44 + 2 * {P}_NX + method * sizeof out / sizeof out[0], out, sizeof out);
+    }}
+}}
+#define NRES (44 + 2 * {P}_NX + 2 * 4 * {P}_SIM_COLUMNS)
+int main(void)
+{{
+    double a[NRES], b[NRES], dummy[1] = {{0.0}};
+    int k;
+    run(NULL, NULL, a);
+    run(dummy, dummy, b);
+    if (memcmp(a, b, sizeof a) != 0) return 5;
+    for (k = 0; k < 44; k++) printf("%.17g\n", a[k]);
+    return 0;
+}}
+"""
+
+NULL_PLUS_ZERO = r"""
+#include <stddef.h>
+#include <stdio.h>
+static const double *at(const double *l, size_t k) { return l + k; }
+int main(int argc, char **argv)
+{
+    const double *volatile z = NULL;
+    (void)argv;
+    printf("%d\n", at(z, (size_t)(argc - 1)) == NULL);
+    return 0;
+}
+"""
+
+
+@pytest.mark.parametrize("cc", ["gcc", "clang"])
+def test_model_without_joints_null_limb_is_clean_under_ubsan(cc, tmp_path):
+    """nq = 0: every integrator function called with limb (and u, p) NULL, as the ctypes binding
+    passes empty arrays, under -fsanitize=undefined -fno-sanitize-recover=all.  No pointer
+    arithmetic on NULL (clang reports even NULL + 0), the same results as with valid pointers,
+    and the steps equal the numpy ones."""
+    assert shutil.which(cc), f"{cc} is not installed"
+    san = ["-fsanitize=undefined", "-fno-sanitize-recover=all"]
+    env = dict(os.environ, UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1")
+    # the sanitizer runtime: skip only if the compiler cannot build and run with it at all
+    (tmp_path / "probe.c").write_text(NULL_PLUS_ZERO)
+    res = subprocess.run([cc, "-std=c99", "-O1", *san, str(tmp_path / "probe.c"), "-o", str(tmp_path / "probe")],
+                         capture_output=True, text=True)
+    if res.returncode != 0:
+        pytest.skip(f"{cc} cannot build with -fsanitize=undefined here: {res.stderr.strip()[:300]}")
+    probe = subprocess.run([str(tmp_path / "probe")], capture_output=True, text=True, env=env)
+    if cc == "clang":  # the check this test is about is live (gcc 12's UBSan does not do NULL + 0)
+        assert probe.returncode != 0 and "applying zero offset to null pointer" in probe.stderr, probe.stderr
+    g = generated(str(Path(__file__).parent / "data" / "no_joints.toml"))
+    model = g.model
+    assert model.nq == 0 and model.n_params == 0
+    name, P = model.name, model.name.upper()
+    for fname, text in g.files.items():
+        if fname.endswith((".c", ".h")):
+            (tmp_path / fname).write_text(text)
+    (tmp_path / "drv.c").write_text(NULL_LIMB_DRIVER.format(name=name, P=P))
+    M0 = np.array([[0.6, -0.8, 0, 0.1], [0.8, 0.6, 0, 0.2], [0, 0, 1, 0.3], [0, 0, 0, 1]])
+    W0 = np.array([0.3, 4.0, 0.7, 0.1, 0.2, 3.0])
+    acc = acc_of(model, None)
+    e = np.zeros(0)
+    Mt, Wt = I.taylor2_step_numpy(acc, M0, W0, (e, e, e), 0.01)
+    Mr, Wr = I.rk4_step_numpy(acc, M0, W0, [(e, e, e)] * 3, 0.01)
+    for opt in ("-O0", "-O2"):
+        exe = tmp_path / f"drv{opt}"
+        res = subprocess.run([cc, *build.STRICT_FLAGS, opt, "-g", *san, str(tmp_path / f"{name}.c"),
+                              str(tmp_path / f"{name}_integrators.c"), str(tmp_path / "drv.c"), "-o", str(exe), "-lm"],
+                             capture_output=True, text=True)
+        assert res.returncode == 0 and res.stderr == "", res.stderr
+        res = subprocess.run([str(exe)], capture_output=True, text=True, env=env)
+        assert "runtime error" not in res.stderr and res.returncode == 0, (opt, res.returncode, res.stderr)
+        v = np.array(res.stdout.split(), float)
+        assert v.size == 44
+        assert np.abs(v[:16] - Mt.ravel()).max() < 1e-12 and np.abs(v[16:22] - Wt).max() < 1e-12 * np.abs(Wt).max()
+        assert np.abs(v[22:38] - Mr.ravel()).max() < 1e-12 and np.abs(v[38:44] - Wr).max() < 1e-12 * np.abs(Wr).max()
+
+
+def test_taylor2_c_and_casadi_agree_at_one_radian_per_step(gen, lib, cas):
+    """At steps that turn the trunk by 1 rad (docs/simulate.md), the CasADi polar factor's 4
+    fixed Newton iterations have converged: C and CasADi taylor2 steps agree to rounding, and
+    both with the SVD's U V^T, at random tumbling states with the joints moving."""
+    model = gen.model
+    _, ci = lib
+    rng = np.random.default_rng(23)
+    dt = 0.01
+    for _ in range(8):
+        st = reference.random_state(model, rng, p_spread=0.2)
+        p = st.p if model.n_params else None
+        pa = st.p if model.n_params else np.zeros(0)
+        axis = rng.normal(size=3)
+        W = st.W01.copy()
+        W[:3] = axis / np.linalg.norm(axis) * 1.0 / dt  # |w| dt = 1 rad
+        limb = np.concatenate([st.q, st.qd, st.qdd])
+        Mc, Wc = ci.step("taylor2", st.M01, W, limb, dt, p)
+        Mk, Wk = cas["taylor2_step"](st.M01.ravel(), W, limb, pa, dt)
+        Mn, _ = I.taylor2_step_numpy(acc_of(model, st.p), st.M01, W, (st.q, st.qd, st.qdd), dt)
+        assert np.abs(np.array(Mk).ravel() - Mc.ravel()).max() < 1e-14
+        assert np.abs(np.array(Wk).ravel() - Wc).max() < 1e-14 * np.abs(Wc).max()
+        assert np.abs(Mc - Mn).max() < 1e-13 and np.abs(np.array(Mk).reshape(4, 4) - Mn).max() < 1e-13
+
+
+def _newton_polar_error(theta, iterations):
+    """Pure spin by theta rad about a unit axis (W' = 0): the rotation block of dm is
+    1 + theta K + theta^2 K^2 / 2, with singular values 1 and s = sqrt(1 + theta^4 / 4) (twice),
+    a scaled rotation by phi = atan2(theta, 1 - theta^2 / 2) across the axis.  Newton's
+    iteration maps each singular value to (s + 1/s)/2, so after n iterations the largest
+    entry of the error against U V^T is (s_n - 1) max(|cos phi|, |sin phi|)."""
+    s = np.sqrt(1 + theta ** 4 / 4)
+    for _ in range(iterations):
+        s = 0.5 * (s + 1 / s)
+    phi = np.arctan2(theta, 1 - theta * theta / 2)
+    return (s - 1) * max(abs(np.cos(phi)), abs(np.sin(phi)))
+
+
+def test_taylor2_polar_factor_error_at_large_steps():
+    """The sizes docs/simulate.md gives: two_link spun about its z axis (a principal axis, so
+    W' = 0) by theta rad per step.  CasADi (4 fixed iterations) is off the SVD by rounding at
+    1.2 rad, 1.5e-11 at 1.5, 3.7e-7 at 2, 1.3e-3 at 3, 0.38 at 6 and 1.1 at 8; the C (at most
+    8 iterations) is at rounding up to 5 rad, 8.5e-13 off at 6 and 2.2e-7 at 8.  Each is also
+    checked against the closed form of Newton's iteration on the singular values."""
+    gen = generated("two_link")
+    model = gen.model
+    _, ci = I.load(model, gen.files)
+    step = emit_casadi.load_module(gen.files["two_link_casadi.py"]).taylor2_step()
+    acc = acc_of(model, None)
+    dt = 0.01
+    L = np.zeros(3 * model.nq)
+    z = np.zeros(model.nq)
+    documented = {"casadi": {1.5: 1.5e-11, 2.0: 3.7e-7, 3.0: 1.3e-3, 6.0: 0.38, 8.0: 1.1},
+                  "c": {6.0: 8.5e-13, 8.0: 2.2e-7}}
+    for theta in (0.5, 1.0, 1.2, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0):
+        W = np.array([0.0, 0.0, theta / dt, 0.0, 0.0, 0.0])
+        assert np.abs(acc(np.eye(4), W, z, z, z)[:3]).max() < 1e-12 * (theta / dt) ** 2
+        Mn, _ = I.taylor2_step_numpy(acc, np.eye(4), W, (z, z, z), dt)
+        Mc, _ = ci.step("taylor2", np.eye(4), W, L, dt)
+        Mk = np.array(step(np.eye(4).ravel(), W, L, np.zeros(0), dt)[0]).reshape(4, 4)
+        for who, M, n in (("c", Mc, 8), ("casadi", Mk, 4)):
+            err = np.abs(M[:3, :3] - Mn[:3, :3]).max()
+            pred = _newton_polar_error(theta, n)
+            if pred < 1e-15:
+                assert err < 2e-15, (who, theta, err)
+            else:
+                assert abs(err - pred) < 0.01 * pred, (who, theta, err, pred)
+            if theta in documented[who]:
+                assert abs(err - documented[who][theta]) < 0.05 * documented[who][theta], (who, theta, err)

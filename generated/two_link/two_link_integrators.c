@@ -18,6 +18,14 @@
 #define POLAR_MAX_ITERATIONS 8
 #define POLAR_TOL 1e-15
 
+/* The k-th block of NQ values of the limb samples l: l + k NQ.  With NQ = 0 the samples are
+ * empty and l may be NULL, so no pointer arithmetic is done on it (even + 0 is undefined on
+ * NULL); the blocks are then never read. */
+static const double *sg_limb(const double *l, size_t k)
+{
+    return NQ > 0 ? l + k * (size_t)NQ : l;
+}
+
 static void sg_cross(const double *a, const double *b, double *c)
 {
     c[0] = a[1] * b[2] - a[2] * b[1];
@@ -171,7 +179,7 @@ void two_link_taylor2_step(const double *restrict M01, const double *restrict W0
     double R1[9], t1[3], w0n[3], v0n[3];
     const double hdt2 = 0.5 * dt * dt;
     int k;
-    two_link_trunk_acc(M01, W01, limb, limb + NQ, limb + 2 * NQ, p, a);
+    two_link_trunk_acc(M01, W01, limb, sg_limb(limb, 1), sg_limb(limb, 2), p, a);
     sg_split(M01, R, t);
     /* twist and its rate in frame 0: w0 = R w, v0 = R v + t x w0 (likewise for W') */
     sg_mulv(R, W01, w0);
@@ -241,7 +249,7 @@ static void sg_stage(const double *Rn, const double *tn, const double *theta, co
         t[k] += tn[k];
     }
     sg_join(R, t, M);
-    two_link_trunk_acc(M, Ws, l, l + NQ, l + 2 * NQ, p, A);
+    two_link_trunk_acc(M, Ws, l, sg_limb(l, 1), sg_limb(l, 2), p, A);
     sg_dexpinv(theta, Ws, K);
 }
 
@@ -251,10 +259,10 @@ void two_link_rk4_step(const double *restrict M01, const double *restrict W01,
 {
     double Rn[9], tn[3], A1[6], A2[6], A3[6], A4[6], K2[6], K3[6], K4[6];
     double theta[6], Ws[6], Re[9], te[3], R1[9], S[9], T[9], t1[3];
-    const double *l0 = limb, *l1 = limb + 3 * NQ, *l2 = limb + 6 * NQ;
+    const double *l0 = limb, *l1 = sg_limb(limb, 3), *l2 = sg_limb(limb, 6);
     int k;
     sg_split(M01, Rn, tn);
-    two_link_trunk_acc(M01, W01, l0, l0 + NQ, l0 + 2 * NQ, p, A1);
+    two_link_trunk_acc(M01, W01, l0, sg_limb(l0, 1), sg_limb(l0, 2), p, A1);
     for (k = 0; k < 6; k++) {
         theta[k] = 0.5 * dt * W01[k];
         Ws[k] = W01[k] + 0.5 * dt * A1[k];
@@ -365,8 +373,8 @@ static void sg_record(const double *M, const double *W, const double *l, const d
 {
     double c[3], vc[3], G[6], cxp[3];
     int k;
-    two_link_com(M, W, l, l + NQ, p, c, vc);
-    two_link_momentum(M, W, l, l + NQ, p, G);
+    two_link_com(M, W, l, sg_limb(l, 1), p, c, vc);
+    two_link_momentum(M, W, l, sg_limb(l, 1), p, G);
     sg_cross(c, G + 3, cxp);
     for (k = 0; k < 12; k++) {
         row[k] = M[k];
@@ -401,7 +409,7 @@ int two_link_simulate(int method, long nsteps, double dt, const double *limb, co
         W[k] = W01[k];
     }
     for (n = 0; n < nsteps; n++) {
-        const double *l = limb + (size_t)n * 9 * NQ;
+        const double *l = sg_limb(limb, (size_t)n * 9);
         sg_record(M, W, l, p, out + (size_t)n * TWO_LINK_SIM_COLUMNS);
         if (method == TWO_LINK_METHOD_RK4) {
             two_link_rk4_step(M, W, l, p, dt, Mn, Wn);
@@ -415,7 +423,7 @@ int two_link_simulate(int method, long nsteps, double dt, const double *limb, co
             W[k] = Wn[k];
         }
     }
-    sg_record(M, W, limb + (size_t)(nsteps - 1) * 9 * NQ + 6 * NQ, p,
+    sg_record(M, W, sg_limb(limb, (size_t)(nsteps - 1) * 9 + 6), p,
               out + (size_t)nsteps * TWO_LINK_SIM_COLUMNS);
     for (k = 0; k < 16; k++) {
         M01[k] = M[k];

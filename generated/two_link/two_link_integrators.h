@@ -22,6 +22,9 @@
  * the other (3 NQ values). A taylor2 step needs the sample at t; an rk4 step the
  * samples at t, t + dt/2 and t + dt (9 NQ values).
  *
+ * Empty arrays may be NULL: limb and u when NQ is 0, p when NP is 0.  The functions
+ * then neither read them nor do pointer arithmetic on them.
+ *
  * Optimal-control state x[TWO_LINK_NX] (NX = 18 + 2 NQ) and control u[TWO_LINK_NU]:
  *   x[0..11]   the top three rows of M01, row-major: R00 R01 R02 t0 R10 ... R22 t2;
  *   x[12..17]  W01 (wx wy wz vx vy vz), trunk frame;
@@ -56,7 +59,8 @@ extern "C" {
 /*
  * One taylor2 step.
  *   M01[16], W01[6]: trunk pose and twist at t;
- *   limb[3 NQ]: q, qd, qdd at t;  p[NP]: parameters (NULL when NP is 0);  dt: step, s;
+ *   limb[3 NQ]: q, qd, qdd at t (may be NULL when NQ is 0);
+ *   p[NP]: parameters (may be NULL when NP is 0);  dt: step, s;
  *   M01_next[16] (out), W01_next[6] (out): at t + dt.
  */
 void two_link_taylor2_step(const double *restrict M01, const double *restrict W01,
@@ -72,7 +76,8 @@ void two_link_rk4_step(const double *restrict M01, const double *restrict W01,
     double *restrict M01_next, double *restrict W01_next);
 
 /*
- * f(x, u, p) -> xdot[NX] (out): (top rows of M01 W01, W01', qd, u).
+ * f(x, u, p) -> xdot[NX] (out): (top rows of M01 W01, W01', qd, u).  u[NU] may be NULL
+ * when NQ is 0 (as for two_link_ode_rk4).
  */
 void two_link_ode(const double *restrict x, const double *restrict u, const double *restrict p,
     double *restrict xdot);
@@ -90,7 +95,7 @@ void two_link_ode_rk4(const double *restrict x, const double *restrict u, const 
  *            t0 + (k + 1) dt, as for two_link_rk4_step (taylor2 reads the first only).
  *            The first and last samples of a step are its own, so a joint acceleration
  *            that jumps at a step boundary is given from the right at the start of the
- *            step and from the left at its end;
+ *            step and from the left at its end.  May be NULL when NQ is 0;
  *   M01[16], W01[6]: the initial state, overwritten with the final one;
  *   out[(nsteps + 1) TWO_LINK_SIM_COLUMNS] (out): one row per time t0 + k dt, k = 0 .. nsteps.
  * Returns 0, or -1 (nothing done) for an unknown method, nsteps < 1, or a dt that is not a
