@@ -102,6 +102,11 @@ def test_compiles_cleanly(gen, cc, tmp_path):
         res = subprocess.run([cc, *build.STRICT_FLAGS, opt, "-c", str(src), "-o", str(tmp_path / "x.o")],
                              capture_output=True, text=True)
         assert res.returncode == 0 and res.stderr == "", res.stderr
+    # stricter still, for embedded users who build with these (float NAN/INFINITY would promote)
+    extra = ["-Wdouble-promotion", "-Wshadow", "-Wstrict-prototypes", "-Wmissing-prototypes"]
+    res = subprocess.run([cc, *build.STRICT_FLAGS, *extra, "-O2", "-c", str(src), "-o", str(tmp_path / "x.o")],
+                         capture_output=True, text=True)
+    assert res.returncode == 0 and res.stderr == "", res.stderr
     # the header is valid C++ too
     if shutil.which("g++") and cc == "gcc":
         (tmp_path / "use.cpp").write_text(f'#include "{gen.model.name}.h"\nint main() {{ return 0; }}\n')

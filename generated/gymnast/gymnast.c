@@ -5618,7 +5618,7 @@ int gymnast_isa(int a, int b, const double *restrict q, const double *restrict q
     wn = sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
     vn = sqrt(w[3] * w[3] + w[4] * w[4] + w[5] * w[5]);
     for (k = 0; k < 7; k++) {
-        out[k] = NAN;
+        out[k] = (double)NAN;
     }
     out[7] = wn;
     if (wn >= omega_min && wn > 0.0) {
@@ -5636,7 +5636,7 @@ int gymnast_isa(int a, int b, const double *restrict q, const double *restrict q
     }
     if (vn >= v_min && vn > 0.0) {
         out[0] = w[3] / vn; out[1] = w[4] / vn; out[2] = w[5] / vn;
-        out[6] = INFINITY;
+        out[6] = (double)INFINITY;
         return 2;
     }
     return 0;
@@ -5671,8 +5671,8 @@ int gymnast_acc_centre(int a, int b, const double *restrict q, const double *res
         nG += G[i] * G[i];
         nC += C[i] * C[i];
     }
-    cond = det != 0.0 ? sqrt(nG) * sqrt(nC) / fabs(det) : INFINITY;
-    out[0] = out[1] = out[2] = NAN;
+    cond = det != 0.0 ? sqrt(nG) * sqrt(nC) / fabs(det) : (double)INFINITY;
+    out[0] = out[1] = out[2] = (double)NAN;
     out[3] = cond;
     if (!(cond <= cond_max)) {
         return 0;
