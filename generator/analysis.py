@@ -16,12 +16,14 @@ body A expressed in frame k; ``M_AB = M_0A^-1 M_0B``.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
+import io
 import json
 import math
 import re
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Sequence
 
@@ -33,8 +35,9 @@ from .fileio import atomic_open
 from .tables import Table, blank_or_comment as _blank_or_comment, read_table
 
 __all__ = [
-    "WORLD", "MIN_SAMPLES", "ENTRY_NAMES", "Thresholds", "Table", "PoseSequence", "Motion",
-    "ISA", "ISASeries", "FixedAxisTest", "SphericalTest", "AccelerationCentre", "Analysis",
+    "WORLD", "MIN_SAMPLES", "MIN_SPREAD", "ENTRY_NAMES", "Thresholds", "Table", "PoseSequence",
+    "MarkerFit", "Motion", "ISA", "ISASeries", "FixedAxisTest", "SphericalTest",
+    "AccelerationCentre", "Analysis",
     "read_table", "load_poses", "poses_from_table", "markers_from_table",
     "load_marker_reference", "fit_pose", "fit_marker_poses", "write_poses_csv",
     "project_rotation", "auto_window", "smooth_poses", "pose_derivatives", "velocity_acceleration",
@@ -47,6 +50,9 @@ WORLD = ("world", "0")
 """Names that stand for the inertial frame 0 wherever a body name is expected."""
 
 MIN_SAMPLES = 5
+MIN_SPREAD = 1e-9
+"""Least spread of ISA directions that locates a spherical centre, whatever min_spread
+says: a fixed axis leaves a spread of about 1e-16 from rounding."""
 ENTRY_NAMES = tuple(f"M{r}{c}" for r in range(3) for c in range(4))
 _POSE_COL = re.compile(r"^(?P<body>.+)_M(?P<r>[0-2])(?P<c>[0-3])$")
 _MARKER_COL = re.compile(r"^(?P<stem>.+)_(?P<axis>[xyz])$")
@@ -68,7 +74,8 @@ class Thresholds:
     sphere_tol (m): spherical when the RMS distance of the ISAs from the fitted
         centre is at most this ...
     min_spread (-): ... and the ISA directions vary enough to fix a point: the
-        smallest eigenvalue of the weighted mean of ``1 - U U^T`` is at least this.
+        smallest eigenvalue of the weighted mean of ``1 - U U^T`` is at least this
+        (and at least :data:`MIN_SPREAD`).
     cond_max (-): the acceleration centre is a point when ``cond(G) <= cond_max``.
     """
 
@@ -89,6 +96,9 @@ class Thresholds:
                 raise SpacegenError(f"threshold {name} must be a finite number >= 0, got {value!r}")
         if self.length_scale <= 0:
             raise SpacegenError(f"length_scale must be > 0, got {self.length_scale!r}")
+        if self.min_spread < MIN_SPREAD:
+            raise SpacegenError(f"min_spread must be at least {MIN_SPREAD:g} (a fixed axis has a spread"
+                                f" of about 1e-16 from rounding alone), got {self.min_spread!r}")
         if self.omega_frac > 1:
             raise SpacegenError(f"omega_frac must be at most 1, got {self.omega_frac!r}")
 
@@ -108,6 +118,15 @@ MAX_COORD = 1e6
 positions lose all the digits the analysis needs."""
 
 
+def _distinct(a: float, b: float) -> tuple[str, str]:
+    """a and b with the fewest significant digits (at least 6, %g's default) that tell them apart."""
+    for digits in range(6, 18):
+        sa, sb = f"{a:.{digits}g}", f"{b:.{digits}g}"
+        if sa != sb:
+            return sa, sb
+    return sa, sb
+
+
 def _check_time(table: Table, time_tol: float) -> tuple[np.ndarray, float]:
     src = table.source
     if "t" not in table.columns:
@@ -124,18 +143,59 @@ def _check_time(table: Table, time_tol: float) -> tuple[np.ndarray, float]:
     d = np.diff(t)
     if np.any(d <= 0):
         i = int(np.flatnonzero(d <= 0)[0]) + 1
+        before, after = _distinct(t[i - 1], t[i])
         raise SpacegenError(f"{src}: {table.where(i)}: time does not increase "
-                            f"({t[i - 1]:g} then {t[i]:g})")
+                            f"({before} then {after})")
     dt = float(np.median(d))
     if dt < MIN_STEP:
         raise SpacegenError(f"{src}: the sampling step {dt:g} s is below {MIN_STEP:g} s (check the time unit)")
     off = np.abs(d - dt) > time_tol * dt
     if np.any(off):
         i = int(np.flatnonzero(off)[0]) + 1
-        raise SpacegenError(f"{src}: {table.where(i)}: non-uniform sampling, step {d[i - 1]:g} s "
-                            f"where the typical step is {dt:g} s "
+        step, typical = _distinct(d[i - 1], dt)
+        raise SpacegenError(f"{src}: {table.where(i)}: non-uniform sampling, step {step} s "
+                            f"where the typical step is {typical} s "
                             f"(tolerance {time_tol:g} of a step)")
     return t, dt
+
+
+FIT_WARN_M = 0.005
+"""A body's marker fit is large when its largest residual exceeds this (m) ..."""
+FIT_WARN_FRAC = 0.05
+"""... and this fraction of the marker set's radius (above 3 mm of marker noise would give)."""
+
+
+@dataclass(frozen=True)
+class MarkerFit:
+    """How well one body's markers fit a rigid body (:func:`fit_marker_poses`).
+
+    residual: (N,) m, the RMS distance of the measured markers from the fitted
+    ones at each sample.  radius: m, the RMS distance of the body-frame markers
+    from their centroid.  markers: their number.  The fit is ``large`` when the
+    largest residual exceeds ``limit = max(FIT_WARN_M, FIT_WARN_FRAC * radius)``.
+    """
+
+    residual: np.ndarray
+    radius: float
+    markers: int
+
+    @property
+    def rms(self) -> float:
+        """RMS residual (m) over all samples."""
+        return float(np.sqrt(np.mean(self.residual ** 2)))
+
+    @property
+    def worst(self) -> int:
+        """Index of the sample with the largest residual."""
+        return int(np.argmax(self.residual))
+
+    @property
+    def limit(self) -> float:
+        return max(FIT_WARN_M, FIT_WARN_FRAC * self.radius)
+
+    @property
+    def large(self) -> bool:
+        return bool(self.residual[self.worst] > self.limit)
 
 
 @dataclass(frozen=True)
@@ -144,11 +204,13 @@ class PoseSequence:
 
     t: (N,) s, increasing and uniform (the loaders check the uniformity).
     poses[name]: (N, 4, 4) ``M_0i``, rotations orthonormal, metres.
+    marker_fits[name]: the :class:`MarkerFit` of a body fitted to markers.
     """
 
     t: np.ndarray
     poses: dict[str, np.ndarray]
     source: str = "<memory>"
+    marker_fits: dict[str, MarkerFit] = field(default_factory=dict)
 
     def __post_init__(self):
         t = np.asarray(self.t, float)
@@ -172,8 +234,15 @@ class PoseSequence:
         return list(self.poses)
 
     def pose(self, name: str) -> np.ndarray:
-        """(N, 4, 4) ``M_0i`` of body ``name``; ``world``/``0`` give the identity."""
-        if name in WORLD and name not in self.poses:
+        """(N, 4, 4) ``M_0i`` of body ``name``; ``world``/``0`` give the identity, and are an
+        error when a body has that name."""
+        if name in WORLD:
+            if name in self.poses:
+                other = next(w for w in WORLD if w != name)
+                hint = ("rename the body" if other in self.poses
+                        else f"use {other!r} for the inertial frame or rename the body")
+                raise SpacegenError(f"{self.source}: body {name!r}: the name also stands for the "
+                                    f"inertial frame, so it is ambiguous; {hint}")
             return np.broadcast_to(np.eye(4), (len(self.t), 4, 4)).copy()
         if name not in self.poses:
             raise SpacegenError(f"{self.source}: no body {name!r} "
@@ -350,7 +419,7 @@ def markers_from_table(table: Table, reference: dict[str, dict[str, np.ndarray]]
     underscore, and each body frame is defined at the first sample where all its
     markers are present: origin at their centroid, axes parallel to frame 0.
     Missing (empty/NaN) marker values are allowed while 3 non-collinear markers
-    of the body remain.
+    of the body remain.  The fit residuals are in ``marker_fits``.
     """
     src = table.source
     t, _ = _check_time(table, time_tol)
@@ -369,7 +438,7 @@ def markers_from_table(table: Table, reference: dict[str, dict[str, np.ndarray]]
         layout = {b: ms for b, ms in found.items()}
     else:
         layout = {b: list(ms) for b, ms in reference.items()}
-    poses = {}
+    poses, fits = {}, {}
     for body, markers in layout.items():
         missing = [f"{body}_{m}_{a}" for m in markers for a in "xyz"
                    if f"{body}_{m}_{a}" not in cols]
@@ -397,7 +466,7 @@ def markers_from_table(table: Table, reference: dict[str, dict[str, np.ndarray]]
         if _collinear((ref - ref.mean(axis=0))[None], ones, collinear_tol)[0]:
             raise SpacegenError(f"{src}: body {body}: markers {', '.join(markers)} are collinear; "
                                 "at least 3 non-collinear markers are needed")
-        M, _ = fit_marker_poses(ref, X, collinear_tol)
+        M, rms = fit_marker_poses(ref, X, collinear_tol)
         bad = np.flatnonzero(~np.all(np.isfinite(M), axis=(1, 2)))
         if bad.size:
             i = int(bad[0])
@@ -405,7 +474,9 @@ def markers_from_table(table: Table, reference: dict[str, dict[str, np.ndarray]]
             raise SpacegenError(f"{src}: {table.where(i)}: body {body}: {present} markers present, "
                                 "not 3 non-collinear ones")
         poses[body] = M
-    return PoseSequence(t, poses, src)
+        radius = float(np.sqrt(np.mean(np.sum((ref - ref.mean(axis=0)) ** 2, axis=1))))
+        fits[body] = MarkerFit(rms, radius, len(markers))
+    return PoseSequence(t, poses, src, fits)
 
 
 def load_poses(path: str | Path, marker_ref: str | Path | None = None,
@@ -452,13 +523,14 @@ AUTO_WINDOW_S = 0.25
 
 
 def auto_window(dt: float, n: int, polyorder: int = 3, seconds: float = AUTO_WINDOW_S) -> int:
-    """The odd Savitzky-Golay window nearest ``seconds`` for step dt (s), at
-    least ``polyorder + 2`` samples (odd) and at most n (odd); a SpacegenError when
-    even that least window is longer than the n samples."""
-    w = int(round(seconds / dt))
+    """The odd number of samples nearest ``seconds / dt`` (a tie, ``seconds / dt`` even to
+    within 1e-6, goes to the longer window), at least ``polyorder + 2`` samples (odd) and
+    at most n (odd); a SpacegenError when even that least window is longer than the n samples."""
+    x = round(seconds / dt, 6)
+    w = 2 * math.floor(x / 2) + 1
     low = polyorder + 2
     low += low % 2 == 0
-    w = max(w + (w % 2 == 0), low)
+    w = max(w, low)
     if w > n:
         if low > n:
             raise SpacegenError(f"--window auto: {n} samples, fewer than the shortest window for"
@@ -857,7 +929,8 @@ class SphericalTest:
     weighted RMS of the ISA pitches.  spread: the smallest eigenvalue of the
     weighted mean of ``1 - U U^T`` (0 for a fixed direction, about
     ``beta^2/3`` for directions fanned over +-beta rad).  spherical:
-    ``spread >= min_spread``, ``rms_distance <= tol`` and ``rms_pitch <= pitch_max``.
+    ``spread >= max(min_spread, MIN_SPREAD)``, ``rms_distance <= tol`` and
+    ``rms_pitch <= pitch_max``.
     """
 
     centre: np.ndarray | None
@@ -890,10 +963,11 @@ def spherical_test(s: ISASeries, tol: float = Thresholds.sphere_tol,
     c = np.einsum("n,nij,nj->i", w, Pr, P) / w.sum()
     spread = max(float(np.linalg.eigvalsh(A)[0]), 0.0)   # A is PSD: a negative value is rounding
     rms_pitch = float(np.sqrt(np.sum(w * s.pitch[idx] ** 2) / w.sum()))
-    if not (spread >= min_spread and spread > 0):
+    need = max(min_spread, MIN_SPREAD)
+    if not spread >= need:
         return SphericalTest(None, math.nan, rms_pitch, spread, int(idx.size), tol, min_spread,
                              pitch_max, False, "the ISA directions vary too little to locate a "
-                             f"centre (spread {spread:.3g} < {min_spread:g})")
+                             f"centre (spread {spread:.3g} < {need:g})")
     centre = np.linalg.solve(A, c)
     rms = float(np.sqrt(np.sum(w * _line_distances(centre, U, P) ** 2) / w.sum()))
     fails = []
@@ -1019,7 +1093,8 @@ def acceleration_centres(H: np.ndarray, cond_max: float = Thresholds.cond_max,
 
 @dataclass(frozen=True)
 class Analysis:
-    """All results for one motion; every geometric quantity in ``motion.frame``."""
+    """All results for one motion; every geometric quantity in ``motion.frame``.
+    marker_fits: the :class:`MarkerFit` of the pair's bodies that were fitted to markers."""
 
     motion: Motion
     isa: ISASeries
@@ -1029,6 +1104,7 @@ class Analysis:
     thresholds: Thresholds
     source: str = "<memory>"
     options: dict = field(default_factory=dict)
+    marker_fits: dict[str, MarkerFit] = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         """A JSON-ready summary (NaN and inf become null)."""
@@ -1054,6 +1130,11 @@ class Analysis:
                           "rms_pitch": sp.rms_pitch, "spread": sp.spread,
                           "spherical": bool(sp.spherical), "reason": sp.reason},
             "acceleration_centre": {k: kinds.count(k) for k in ("point", "line", "none")},
+            "marker_fit": {b: {"markers": f.markers, "rms_residual": f.rms,
+                               "max_residual": float(f.residual[f.worst]),
+                               "max_residual_t": float(self.motion.t[f.worst]),
+                               "radius": f.radius, "limit": f.limit, "large": f.large}
+                           for b, f in self.marker_fits.items()} or None,
             "thresholds": {k: getattr(th, k) for k in th.__dataclass_fields__},
             "options": self.options,
         })
@@ -1115,7 +1196,9 @@ def analyze_file(path: str | Path, a: str, b: str, *, marker_ref: str | Path | N
         derivative = "savgol" if window else "central"
     options = {"window": window, "polyorder": polyorder, "derivative": derivative, "ends": ends,
                "plane_normal": None if plane_normal is None else list(plane_normal)}
-    return analyze_motion(motion, thresholds, origin, seq.source, options, plane_normal)
+    an = analyze_motion(motion, thresholds, origin, seq.source, options, plane_normal)
+    fits = {n: seq.marker_fits[n] for n in dict.fromkeys((a, b)) if n in seq.marker_fits}
+    return replace(an, marker_fits=fits)
 
 
 # ---------------------------------------------------------------------------
@@ -1152,29 +1235,64 @@ def _report(an: Analysis) -> str:
         f"  acceleration centre: point at {kinds.count('point')} samples, line at "
         f"{kinds.count('line')}, none at {kinds.count('none')} (cond_max {th.cond_max:g})",
     ]
+    for body, fit in an.marker_fits.items():
+        lines.append(f"  marker fit of {body}: {fit.markers} markers, RMS residual "
+                     f"{fit.rms * 1000:.3g} mm, largest {fit.residual[fit.worst] * 1000:.3g} mm "
+                     f"at t = {m.t[fit.worst]:g} s (limit {fit.limit * 1000:.3g} mm)")
     return "\n".join(lines)
 
 
-def write_series_csv(path: str | Path, an: Analysis) -> None:
-    """Per-sample ISA and acceleration-centre table (see docs/analysis.md)."""
+def _fit_warnings(an: Analysis) -> list[str]:
+    """One line per body of the pair whose markers do not fit a rigid body (:attr:`MarkerFit.large`)."""
+    out = []
+    for body, fit in an.marker_fits.items():
+        if fit.large:
+            out.append(f"{an.source}: body {body!r}: the markers do not move as one rigid body: "
+                       f"marker-fit RMS residual {fit.residual[fit.worst] * 1000:.3g} mm at "
+                       f"t = {an.motion.t[fit.worst]:g} s ({fit.rms * 1000:.3g} mm over all samples),"
+                       f" above {fit.limit * 1000:.3g} mm (markers of two bodies under one name, "
+                       "a swapped label, a wrong unit?)")
+    return out
+
+
+def _write_series(f, an: Analysis) -> None:
     s = an.isa
     names = ["t", "isa", "omega", "speed", "ux", "uy", "uz", "px", "py", "pz", "pitch",
              "deviation", "acc", "acc_x", "acc_y", "acc_z", "acc_dx", "acc_dy", "acc_dz", "cond_G"]
+    w = csv.writer(f, lineterminator="\n")
+    w.writerow(names)
+    for i, ac in enumerate(an.acceleration):
+        pt = ac.point if ac.point is not None else [math.nan] * 3
+        dr = ac.direction if ac.direction is not None else [math.nan] * 3
+        nums = [s.angular_speed[i], s.speed[i], *s.direction[i], *s.point[i], s.pitch[i],
+                an.fixed_axis.deviation[i]]
+        w.writerow([repr(float(s.t[i])), s.kind[i], *(f"{x:.9g}" for x in nums), ac.kind,
+                    *(f"{x:.9g}" for x in [*pt, *dr, ac.condition])])
+
+
+def write_series_csv(path: str | Path, an: Analysis) -> None:
+    """Per-sample ISA and acceleration-centre table (see docs/analysis.md), written
+    through a temporary file (:func:`generator.fileio.atomic_open`)."""
     with atomic_open(path, "the series") as f:
-        w = csv.writer(f, lineterminator="\n")
-        w.writerow(names)
-        for i, ac in enumerate(an.acceleration):
-            pt = ac.point if ac.point is not None else [math.nan] * 3
-            dr = ac.direction if ac.direction is not None else [math.nan] * 3
-            nums = [s.angular_speed[i], s.speed[i], *s.direction[i], *s.point[i], s.pitch[i],
-                    an.fixed_axis.deviation[i]]
-            w.writerow([repr(float(s.t[i])), s.kind[i], *(f"{x:.9g}" for x in nums), ac.kind,
-                        *(f"{x:.9g}" for x in [*pt, *dr, ac.condition])])
+        _write_series(f, an)
+
+
+def _write_bytes(path: str | Path, data: bytes, what: str) -> None:
+    """``data`` to ``path`` through :func:`generator.fileio.atomic_open` (its binary buffer)."""
+    with atomic_open(path, what) as fh:
+        fh.flush()
+        fh.buffer.write(data)
 
 
 def plot_analysis(an: Analysis, path: str | Path) -> None:
     """Save a figure: the ISA locus in 3D with the fitted axis, and ``|L - L*|``
-    and the pitch over time."""
+    and the pitch over time.  The format follows the suffix; the file is replaced
+    only once the figure is complete."""
+    _write_bytes(path, _render_plot(an, path), "the plot")
+
+
+def _render_plot(an: Analysis, path: str | Path) -> bytes:
+    """The figure of :func:`plot_analysis` in the format of ``path``'s suffix."""
     try:
         from matplotlib.figure import Figure
         import mpl_toolkits.mplot3d  # noqa: F401  (registers the 3d projection)
@@ -1219,10 +1337,12 @@ def plot_analysis(an: Analysis, path: str | Path) -> None:
     a2.set_ylabel("pitch (m/rad)")
     a2.set_xlabel("t (s)")
     a2.set_title(f"p* = {fa.mean_pitch:.4g} m/rad")
+    buf = io.BytesIO()
     try:
-        fig.savefig(path, dpi=110)
+        fig.savefig(buf, format=Path(path).suffix.lower().lstrip(".") or None, dpi=110)
     except (OSError, ValueError) as err:
         raise SpacegenError(f"{path}: cannot write the plot ({err})") from None
+    return buf.getvalue()
 
 
 # ---------------------------------------------------------------------------
@@ -1267,7 +1387,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="m; spherical when the RMS ISA distance <= this "
                         f"(default {d.sphere_tol:g})")
     t.add_argument("--min-spread", type=float, default=d.min_spread,
-                   help=f"spread of ISA directions a centre needs (default {d.min_spread:g})")
+                   help=f"spread of ISA directions a centre needs, at least {MIN_SPREAD:g} "
+                        f"(default {d.min_spread:g})")
     t.add_argument("--cond-max", type=float, default=d.cond_max,
                    help=f"acceleration centre when cond(G) <= this (default {d.cond_max:g})")
     t.add_argument("--omega-frac", type=float, default=d.omega_frac,
@@ -1319,8 +1440,16 @@ def main_analyze(argv: list[str] | None = None) -> int:
                                 f" orders are ill-conditioned), got {args.polyorder}")
         from .simulate import PLOT_FORMATS, check_outputs
 
+        inputs = [("POSES", args.poses)]
+        if args.markers_ref is not None:
+            inputs.append(("--markers-ref", args.markers_ref))
         check_outputs([("--series", args.series, "the series", None),
-                       ("--plot", args.plot, "the plot", PLOT_FORMATS)], [("POSES", args.poses)])
+                       ("--plot", args.plot, "the plot", PLOT_FORMATS)], inputs)
+        for opt, path in (("--series", args.series), ("--plot", args.plot)):
+            folder = Path(path).resolve().parent if path else None
+            if folder is not None and not folder.is_dir():
+                raise SpacegenError(f"{path}: {opt}: the folder {folder} does not exist "
+                                    "(spacegen analyze does not create folders)")
         if args.plane_normal is not None and not (
                 all(math.isfinite(x) for x in args.plane_normal) and any(args.plane_normal)):
             raise SpacegenError("--plane-normal must be a finite non-zero vector")
@@ -1328,18 +1457,19 @@ def main_analyze(argv: list[str] | None = None) -> int:
                           thresholds=th, window=window, polyorder=args.polyorder,
                           derivative=args.derivative, ends=args.ends, time_tol=args.time_tol,
                           origin=args.origin, plane_normal=args.plane_normal)
-        if args.series:
-            write_series_csv(args.series, an)
-        if args.plot:
-            try:
-                plot_analysis(an, args.plot)
-            except SpacegenError:
-                if args.series:
-                    Path(args.series).unlink(missing_ok=True)
-                raise
+        figure = _render_plot(an, args.plot) if args.plot else None
+        with contextlib.ExitStack() as stack:
+            if args.series:
+                series = stack.enter_context(atomic_open(args.series, "the series"))
+                _write_series(series, an)
+                series.flush()
+            if args.plot:
+                _write_bytes(args.plot, figure, "the plot")
     except SpacegenError as err:
         print(f"spacegen analyze: error: {'; '.join(err.problems)}", file=sys.stderr)
         return 2
+    for line in _fit_warnings(an):
+        print(f"spacegen analyze: warning: {line}", file=sys.stderr)
     if args.json:
         print(json.dumps(an.to_dict(), allow_nan=False))
     else:

@@ -59,9 +59,10 @@ def _read_npz(p: Path, src: str) -> Table:
         with data:
             for name in data.files:
                 a = data[name]
-                if a.ndim != 1 or not np.issubdtype(a.dtype, np.number):
-                    raise SpacegenError(f"{src}: array {name!r} must be a 1-D numeric array, "
-                                        f"has shape {a.shape} and dtype {a.dtype}")
+                if a.ndim != 1 or a.dtype.kind not in "iuf":
+                    raise SpacegenError(f"{src}: array {name!r} must be a 1-D array of real numbers "
+                                        f"(integer or float, not complex or boolean), has shape "
+                                        f"{a.shape} and dtype {a.dtype}")
                 columns[name] = a.astype(float)
     except SpacegenError:
         raise

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 import sys
 import warnings
@@ -19,9 +20,9 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from generator.analysis import (
-    ENTRY_NAMES, PoseSequence, Thresholds, acceleration_centre, analyze_file, analyze_motion,
-    auto_window, fit_marker_poses, fit_pose, isa, load_poses, main_analyze, pose_derivatives,
-    relative_motion, velocity_acceleration, write_poses_csv,
+    ENTRY_NAMES, MIN_SPREAD, PoseSequence, Thresholds, acceleration_centre, analyze_file,
+    analyze_motion, auto_window, fit_marker_poses, fit_pose, isa, load_poses, main_analyze,
+    pose_derivatives, relative_motion, spherical_test, velocity_acceleration, write_poses_csv,
 )
 from generator.errors import SpacegenError
 
@@ -722,3 +723,231 @@ def test_cli_subprocess_bad_file(tmp_path):
     assert proc.returncode == 2
     assert "nope.csv" in proc.stderr and "Traceback" not in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
+
+
+# --- outputs, names and thresholds ---------------------------------------------
+
+def test_cli_series_cannot_overwrite_the_marker_reference(tmp_path, capsys):
+    t, _, M = hinge(100.0, 1.0)
+    write_marker_csv(tmp_path / "m.csv", t, {"B": M}, MARKERS)
+    ref = tmp_path / "ref.csv"
+    write_reference(ref, ["B"], MARKERS)
+    before = ref.read_bytes()
+    rc = main_analyze([str(tmp_path / "m.csv"), "--markers-ref", str(ref), "--pair", "world", "B",
+                       "--series", str(ref)])
+    err = capsys.readouterr().err
+    assert rc == 2 and f"{ref}: --series names the same file as the input --markers-ref" in err
+    assert len(err.strip().splitlines()) == 1
+    assert ref.read_bytes() == before
+
+
+def test_cli_output_in_a_missing_folder_is_refused_before_the_analysis(tmp_path, pose_csv, capsys,
+                                                                      monkeypatch):
+    keep = tmp_path / "keep.csv"
+    keep.write_text("old\n")
+    base = [str(pose_csv), "--pair", "femur", "ulna"]
+    calls = []
+    monkeypatch.setattr("generator.analysis.relative_motion",
+                        lambda *a, **k: calls.append(1) or relative_motion(*a, **k))
+    for extra, name in ((["--series", str(keep), "--plot", str(tmp_path / "nodir" / "x.png")], "x.png"),
+                        (["--series", str(tmp_path / "nodir" / "s.csv")], "s.csv")):
+        assert main_analyze(base + extra) == 2
+        captured = capsys.readouterr()
+        err = captured.err.strip()
+        assert name in err and "does not exist" in err and len(err.splitlines()) == 1, err
+        assert captured.out == ""
+    assert not calls, "the analysis ran"
+    assert keep.read_text() == "old\n" and not (tmp_path / "nodir").exists()
+
+
+def test_cli_failed_plot_leaves_old_outputs_as_they_were(tmp_path, pose_csv, capsys, monkeypatch):
+    series, fig = tmp_path / "s.csv", tmp_path / "f.png"
+    series.write_text("old series\n")
+    fig.write_bytes(b"old figure")
+    from matplotlib.figure import Figure
+
+    def broken(self, *a, **k):
+        raise OSError("No space left on device")
+
+    monkeypatch.setattr(Figure, "savefig", broken)
+    rc = main_analyze([str(pose_csv), "--pair", "femur", "ulna", "--series", str(series),
+                       "--plot", str(fig)])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "f.png: cannot write the plot" in err and len(err.splitlines()) == 1
+    assert series.read_text() == "old series\n" and fig.read_bytes() == b"old figure"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f.png", "poses.csv", "s.csv"]
+
+
+def test_cli_plot_and_series_replace_old_files(tmp_path, pose_csv, capsys):
+    series, fig = tmp_path / "s.csv", tmp_path / "f.svg"
+    series.write_text("old series\n")
+    fig.write_text("old figure")
+    assert main_analyze([str(pose_csv), "--pair", "femur", "ulna", "--series", str(series),
+                         "--plot", str(fig)]) == 0
+    assert series.read_text().startswith("t,isa,omega") and "<svg" in fig.read_text()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f.svg", "poses.csv", "s.csv"]
+
+
+def test_body_named_world_is_ambiguous(tmp_path, capsys):
+    """With a body called 'world', 'world' is an error and '0' is the inertial frame."""
+    rng = np.random.default_rng(51)
+    t, _, M = hinge(100.0, 2.0)
+    path = write_csv(tmp_path / "w.csv", t, {"world": smooth_path(t, rng), "B": M})
+    for pair in (["world", "B"], ["B", "world"], ["world", "0"]):
+        assert main_analyze([str(path), "--pair", *pair]) == 2
+        err = capsys.readouterr().err.strip()
+        assert f"{path}: body 'world':" in err and "use '0' for the inertial frame" in err, err
+        assert len(err.splitlines()) == 1
+    assert main_analyze([str(path), "--pair", "0", "B", "--json", "--window", "0"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert same_line_direction(np.array(d["axis"]["direction"]), U_AXIS) < 1e-6
+    assert np.linalg.norm(np.array(d["axis"]["point"]) - perp(C_AXIS, U_AXIS)) < 1e-4
+    both = PoseSequence(t, {"world": M, "0": M})
+    with pytest.raises(SpacegenError, match="body '0': .*; rename the body$"):
+        both.pose("0")
+
+
+def _nearest_odd(fs, seconds=0.25):
+    """Brute force, in exact rationals: the odd n nearest seconds * fs, ties to the larger."""
+    from fractions import Fraction
+    x = Fraction(seconds) * fs
+    return min(range(1, 2 * int(x) + 3, 2), key=lambda n: (abs(n - x), -n))
+
+
+@pytest.mark.parametrize("fs", [30, 60, 100, 111, 120, 150, 200, 250, 333, 1000])
+def test_auto_window_is_the_nearest_odd_number_of_samples(fs):
+    t = np.arange(0.0, 4.0, 1.0 / fs)
+    dt = PoseSequence(t, {}).dt
+    assert auto_window(dt, len(t)) == _nearest_odd(fs)
+
+
+def test_auto_window_keeps_its_minimum_and_maximum():
+    assert auto_window(0.1, 100) == 5                 # 2.5 samples: 3 is nearest, 5 the least for order 3
+    assert auto_window(0.1, 100, polyorder=4) == 7
+    assert auto_window(0.001, 40) == 39               # 250 samples wanted, 40 there
+    with pytest.raises(SpacegenError, match="fewer than the shortest window"):
+        auto_window(0.01, 6, polyorder=5)
+
+
+def test_min_spread_has_a_floor_above_rounding(capsys):
+    t, _, M = hinge(100.0, 2.0, M0=random_pose(np.random.default_rng(1)))
+    an = analyse(t, M)
+    sp = spherical_test(an.isa, min_spread=1e-30, allowed=an.motion.centred)
+    assert 0 <= sp.spread < 1e-12
+    assert not sp.spherical and sp.centre is None and "vary too little" in sp.reason
+    for bad in (0.0, 1e-20):
+        with pytest.raises(SpacegenError, match="min_spread must be at least 1e-09"):
+            Thresholds(min_spread=bad)
+    assert Thresholds(min_spread=MIN_SPREAD).min_spread == MIN_SPREAD
+
+
+def test_cli_min_spread_zero_is_an_error(pose_csv, capsys):
+    assert main_analyze([str(pose_csv), "--pair", "femur", "ulna", "--min-spread", "0"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "min_spread must be at least 1e-09" in err and len(err.splitlines()) == 1
+
+
+def test_time_step_message_shows_the_difference(tmp_path, capsys):
+    """Times written as short decimals differ from a uniform grid by rounding: with
+    --time-tol 0 the message must show two different numbers, each nearer its own value."""
+    t, _, M = hinge(100.0, 1.0)
+    path = write_csv(tmp_path / "p.csv", np.round(t, 2), {"B": M})
+    times = np.array([float(r.split(",")[0]) for r in path.read_text().splitlines()[1:]])
+    d = np.diff(times)
+    typical = np.median(d)
+    i = int(np.flatnonzero(d != typical)[0])
+    assert main_analyze([str(path), "--pair", "world", "B", "--time-tol", "0"]) == 2
+    err = capsys.readouterr().err
+    m = re.search(rf"line {i + 3}: non-uniform sampling, step (\S+) s where the typical step is "
+                  r"(\S+) s \(tolerance 0 of a step\)", err)
+    assert m, err
+    shown_step, shown_typical = float(m[1]), float(m[2])
+    assert m[1] != m[2]
+    assert abs(shown_step - d[i]) < abs(shown_step - typical)
+    assert abs(shown_typical - typical) < abs(shown_typical - d[i])
+
+
+# --- marker-fit residuals ------------------------------------------------------------
+
+def kabsch_residuals(ref, X):
+    """Per-sample RMS residual of the best rigid fit, by scipy's align_vectors."""
+    rc = ref - ref.mean(axis=0)
+    out = []
+    for x in X:
+        xc = x - x.mean(axis=0)
+        R, _ = Rotation.align_vectors(xc, rc)
+        out.append(np.sqrt(np.mean(np.sum((xc - R.apply(rc)) ** 2, axis=1))))
+    return np.array(out)
+
+
+def test_non_rigid_marker_set_is_warned_about_and_reported(tmp_path, capsys):
+    """Markers of two bodies that move differently, merged into one body 'seg' by the
+    first-underscore rule, do not fit a rigid body; a rigid noisy body fits."""
+    rng = np.random.default_rng(61)
+    t, _, M = hinge(100.0, 2.0)
+    X_b = np.einsum("nij,kj->nki", M[:, :3, :3], MARKERS) + M[:, None, :3, 3]
+    X_a = np.broadcast_to(MARKERS[:3] + [0.3, 0.1, -0.2], X_b[:, :3].shape)
+    rig = add_noise(smooth_path(t, rng), rng, 0.0, 0.0)
+    X_r = np.einsum("nij,kj->nki", rig[:, :3, :3], MARKERS) + rig[:, None, :3, 3]
+    X_r = X_r + rng.normal(size=X_r.shape) * 0.5e-3
+    cols, names = [t], ["t"]
+    for prefix, X in (("seg_A", X_a), ("seg_B", X_b), ("rig", X_r)):
+        for k in range(X.shape[1]):
+            for a, axis in enumerate("xyz"):
+                names.append(f"{prefix}_m{k}_{axis}")
+                cols.append(X[:, k, a])
+    path = tmp_path / "mk.csv"
+    with open(path, "w") as f:
+        f.write(",".join(names) + "\n")
+        for row in np.stack(cols, axis=1):
+            f.write(",".join(repr(float(x)) for x in row) + "\n")
+
+    assert main_analyze([str(path), "--pair", "rig", "seg", "--json"]) == 0
+    captured = capsys.readouterr()
+    fits = json.loads(captured.out)["marker_fit"]
+    X_seg = np.concatenate([X_a, X_b], axis=1)
+    for body, X in (("seg", X_seg), ("rig", X_r)):
+        ref = X[0] - X[0].mean(axis=0)
+        expected = kabsch_residuals(ref, X)
+        radius = np.sqrt(np.mean(np.sum(ref ** 2, axis=1)))
+        f = fits[body]
+        assert f["markers"] == X.shape[1]
+        assert math.isclose(f["max_residual"], expected.max(), rel_tol=1e-6)
+        assert math.isclose(f["rms_residual"], np.sqrt(np.mean(expected ** 2)), rel_tol=1e-6)
+        assert f["max_residual_t"] == t[np.argmax(expected)]
+        assert math.isclose(f["radius"], radius, rel_tol=1e-12)
+        assert math.isclose(f["limit"], max(0.005, 0.05 * radius), rel_tol=1e-12)
+    assert fits["seg"]["large"] and fits["seg"]["max_residual"] > 0.05
+    assert not fits["rig"]["large"] and fits["rig"]["max_residual"] < 2e-3
+    warnings_ = captured.err.strip().splitlines()
+    assert len(warnings_) == 1
+    assert warnings_[0].startswith(f"spacegen analyze: warning: {path}: body 'seg': ")
+    assert f"{fits['seg']['max_residual'] * 1000:.3g} mm" in warnings_[0]
+
+    assert main_analyze([str(path), "--pair", "world", "rig"]) == 0
+    captured = capsys.readouterr()
+    assert captured.err == "" and "marker fit of rig: 4 markers" in captured.out
+    assert main_analyze([str(path), "--pair", "world", "seg"]) == 0
+    assert "marker fit of seg: 7 markers" in capsys.readouterr().out
+
+
+def test_pose_file_has_no_marker_fit(pose_csv, capsys):
+    assert main_analyze([str(pose_csv), "--pair", "femur", "ulna", "--json"]) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["marker_fit"] is None and captured.err == ""
+
+
+# --- fast motion and the default window (docs/analysis.md, "Smoothing") ------------
+
+def test_default_window_limits_fast_motion():
+    """A perfect hinge swinging +-0.8 rad: the 0.25 s window passes it at 1.5 Hz and fails
+    it at 3 Hz from the smoothing alone; a window of 0.3 of a period passes it again."""
+    fs = 100.0
+    t = np.arange(0.0, 4.0, 1 / fs)
+    u, c = np.array([2.0, -1.0, 2.0]) / 3, np.array([-0.1, 0.2, 0.05])
+    eps = {}
+    for f, window in ((1.5, auto_window(1 / fs, len(t))), (3.0, auto_window(1 / fs, len(t))),
+                      (3.0, 11)):
+        M = screw_motion(u, c, 0.8 * np.sin(2 * np.pi * f * t))
+        eps[f, window] = analyse(t, M, window=window).fixed_axis.epsilon
+    assert eps[1.5, 25] < 0.1 and eps[3.0, 25] > Thresholds().eps_max and eps[3.0, 11] < 0.05

@@ -1,6 +1,8 @@
 """The CSV/NPZ column reader (generator/tables.py): numpy's parser for plain files,
 the field-by-field reader for the rest, the same numbers and line numbers from both."""
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -73,3 +75,33 @@ def test_bad_rows_are_named_by_line_and_column(tmp_path, line, problem):
 def test_header_only_gives_empty_columns(tmp_path):
     t = tables.read_table(write(tmp_path / "h.csv", "# only a header\na,b\n\n"))
     assert t.columns["a"].shape == (0,) and t.columns["b"].shape == (0,)
+
+
+@pytest.mark.parametrize("values, dtype", [
+    (np.arange(6) * (1 + 0j), "complex128"),
+    (np.arange(6) + 0.5j, "complex128"),
+    (np.arange(6, dtype=np.complex64), "complex64"),
+    (np.arange(6) % 2 == 0, "bool"),
+])
+def test_npz_refuses_complex_and_boolean_arrays(tmp_path, values, dtype):
+    path = tmp_path / "c.npz"
+    np.savez(path, t=np.arange(6.0), x=values)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(SpacegenError) as err:
+            tables.read_table(path)
+    assert str(err.value) == (f"{path}: array 'x' must be a 1-D array of real numbers (integer or "
+                              f"float, not complex or boolean), has shape (6,) and dtype {dtype}")
+
+
+def test_npz_reads_integer_and_float_arrays_exactly(tmp_path):
+    path = tmp_path / "n.npz"
+    ints = np.array([-2**53, -1, 0, 7, 2**53], dtype=np.int64)
+    small = np.array([1, 2, 3, 4, 5], dtype=np.uint8)
+    halves = np.array([0.5, 1.5, -2.25, 1e4, 65504], dtype=np.float16)
+    np.savez(path, a=ints, b=small, c=halves)
+    t = tables.read_table(path)
+    assert [c.dtype for c in t.columns.values()] == [np.float64] * 3
+    assert t.columns["a"].tolist() == [float(x) for x in ints.tolist()]
+    assert t.columns["b"].tolist() == [1.0, 2.0, 3.0, 4.0, 5.0]
+    assert t.columns["c"].tolist() == [0.5, 1.5, -2.25, 1e4, 65504.0]
