@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import operator
 import os
+import re
 import shutil
 import subprocess
 import tempfile
@@ -85,9 +87,56 @@ def publish_folder(files: dict[str, str], folder: Path, finish=None) -> None:
 _DP = ctypes.POINTER(ctypes.c_double)
 
 
+def values(x, n: int, what: str) -> np.ndarray | None:
+    """``x`` as a contiguous float64 vector of exactly ``n`` real numbers, for a C pointer
+    argument; None (a NULL pointer) for ``n == 0`` when x is None or empty.  Anything
+    else (another length, complex, text, None where values are needed) is a SpacegenError
+    naming ``what``: the C reads exactly n values and cannot tell."""
+    if x is None:
+        if n == 0:
+            return None
+        raise SpacegenError(f"{what}: expected {n} values, got None")
+    try:
+        raw = np.asarray(x)
+    except (TypeError, ValueError) as err:
+        raise SpacegenError(f"{what}: expected {n} real numbers ({err})") from None
+    if raw.dtype.kind not in "iuf":
+        raise SpacegenError(f"{what}: expected {n} real numbers, got an array of {raw.dtype}")
+    a = np.ascontiguousarray(raw, dtype=np.float64).ravel()
+    if a.size != n:
+        raise SpacegenError(f"{what}: expected {n} values, got {a.size}")
+    return a if n else None
+
+
+def c_index(i, what: str) -> int:
+    """A body index for a C ``int`` argument (the C itself answers -1 for one out of range)."""
+    try:
+        k = operator.index(i)
+    except TypeError:
+        raise SpacegenError(f"{what}: a body index must be an integer, got {i!r}") from None
+    if not -2**31 <= k < 2**31:
+        raise SpacegenError(f"{what}: body index {k} is out of range")
+    return k
+
+
+def check_files_are_for(model: Model, files: dict) -> None:
+    """A SpacegenError unless ``files`` hold the C generated from ``model`` (name, number
+    of coordinates and the model hash in the file comment)."""
+    src = files.get(f"{model.name}.c")
+    if not isinstance(src, str):
+        raise SpacegenError(f"the files have no {model.name}.c: they were not generated for model '{model.name}'")
+    m = re.search(r"sha256 of the model file ([0-9a-f]{64})", src)
+    nq = re.search(rf"#define {model.name.upper()}_NQ (\d+)", files.get(f"{model.name}.h", ""))
+    if m is None or m.group(1) != model.sha256 or nq is None or int(nq.group(1)) != model.nq:
+        raise SpacegenError(f"the files of {model.name} were generated from another model than this"
+                            f" '{model.name}' ({model.nq} coordinates, sha256 {model.sha256[:12]}...):"
+                            " generate them again for it")
+
+
 @dataclass
 class CModel:
-    """The compiled functions of one model, called with numpy arrays."""
+    """The compiled functions of one model, called with numpy arrays.  Every array is
+    checked against the model's sizes before the C reads it."""
 
     model: Model
     lib: ctypes.CDLL
@@ -95,15 +144,10 @@ class CModel:
 
     def _call(self, fname: str, inputs: Sequence, out_sizes: Sequence[int]):
         f = getattr(self.lib, f"{self.model.name}_{fname}")
-        args = []
-        keep = []
-        for x in inputs:
-            if x is None:
-                args.append(None)
-                continue
-            a = np.ascontiguousarray(np.asarray(x, dtype=np.float64).ravel())
-            keep.append(a)
-            args.append(a.ctypes.data_as(_DP) if a.size else None)
+        sizes = {"M01": 16, "W01": 6, "q": self.model.nq, "qd": self.model.nq, "qdd": self.model.nq,
+                 "p": self.model.n_params}
+        keep = [values(x, sizes[name], name) for name, x in inputs]
+        args = [None if a is None else a.ctypes.data_as(_DP) for a in keep]
         outs = [np.zeros(n) for n in out_sizes]
         args += [o.ctypes.data_as(_DP) for o in outs]
         f.restype = None
@@ -111,51 +155,61 @@ class CModel:
         return outs
 
     def _p(self, p):
-        return None if self.model.n_params == 0 else (self.model.default_parameters() if p is None else p)
+        if self.model.n_params and p is None:
+            return self.model.default_parameters()
+        if not self.model.n_params and p is not None and np.size(p):
+            raise SpacegenError(f"p: model '{self.model.name}' has no parameters, got {np.size(p)} values")
+        return p
 
     def trunk_acc(self, M01, W01, q, qd, qdd, p=None) -> np.ndarray:
-        return self._call("trunk_acc", [M01, W01, q, qd, qdd, self._p(p)], [6])[0]
+        return self._call("trunk_acc", [("M01", M01), ("W01", W01), ("q", q), ("qd", qd), ("qdd", qdd),
+                                        ("p", self._p(p))], [6])[0]
 
     def trunk_system(self, M01, W01, q, qd, qdd, p=None):
-        return tuple(self._call("trunk_system", [M01, W01, q, qd, qdd, self._p(p)], [21, 6]))
+        return tuple(self._call("trunk_system", [("M01", M01), ("W01", W01), ("q", q), ("qd", qd),
+                                                 ("qdd", qdd), ("p", self._p(p))], [21, 6]))
 
     def composite(self, q, p=None) -> np.ndarray:
-        return self._call("composite", [q, self._p(p)], [10])[0]
+        return self._call("composite", [("q", q), ("p", self._p(p))], [10])[0]
 
     def momentum(self, M01, W01, q, qd, p=None) -> np.ndarray:
-        return self._call("momentum", [M01, W01, q, qd, self._p(p)], [6])[0]
+        return self._call("momentum", [("M01", M01), ("W01", W01), ("q", q), ("qd", qd),
+                                       ("p", self._p(p))], [6])[0]
 
     def com(self, M01, W01, q, qd, p=None):
-        return tuple(self._call("com", [M01, W01, q, qd, self._p(p)], [3, 3]))
+        return tuple(self._call("com", [("M01", M01), ("W01", W01), ("q", q), ("qd", qd),
+                                        ("p", self._p(p))], [3, 3]))
 
     def body_poses(self, M01, q, p=None) -> np.ndarray:
         n = len(self.model.bodies)
-        return self._call("body_poses", [M01, q, self._p(p)], [16 * n])[0].reshape(n, 4, 4)
-
+        return self._call("body_poses", [("M01", M01), ("q", q), ("p", self._p(p))], [16 * n])[0].reshape(n, 4, 4)
 
     def _pair(self, fname, a, b, arrays, extra, n_out):
         f = getattr(self.lib, f"{self.model.name}_{fname}")
         f.restype = ctypes.c_int
-        keep = [np.ascontiguousarray(np.asarray(x, dtype=np.float64).ravel()) if x is not None else None
-                for x in arrays]
+        sizes = {"q": self.model.nq, "qd": self.model.nq, "qdd": self.model.nq, "p": self.model.n_params}
+        keep = [values(x, sizes[name], name) for name, x in arrays]
         out = np.zeros(n_out)
-        args = [ctypes.c_int(a), ctypes.c_int(b)]
-        args += [k.ctypes.data_as(_DP) if k is not None and k.size else None for k in keep]
+        args = [ctypes.c_int(c_index(a, "a")), ctypes.c_int(c_index(b, "b"))]
+        args += [None if k is None else k.ctypes.data_as(_DP) for k in keep]
         args += [ctypes.c_double(x) for x in extra] + [out.ctypes.data_as(_DP)]
         return int(f(*args)), out
 
     def isa(self, a: int, b: int, q, qd, p=None, omega_min=0.1, v_min=0.01):
         """(kind, out[8]): kind 1 rotation, 2 translation, 0 undefined, -1 bad index;
         out = U (3), P (3), pitch, |w|, in a's frame."""
-        return self._pair("isa", a, b, [q, qd, self._p(p)], [omega_min, v_min], 8)
+        return self._pair("isa", a, b, [("q", q), ("qd", qd), ("p", self._p(p))], [omega_min, v_min], 8)
 
     def acc_centre(self, a: int, b: int, q, qd, qdd, p=None, cond_max=100.0):
         """(found, out[4]): P* (3) in a's frame and cond_F(G)."""
-        return self._pair("acc_centre", a, b, [q, qd, qdd, self._p(p)], [cond_max], 4)
+        return self._pair("acc_centre", a, b, [("q", q), ("qd", qd), ("qdd", qdd), ("p", self._p(p))],
+                          [cond_max], 4)
 
 
 def load(model: Model, files: dict[str, str], **kw) -> CModel:
-    """Compile (or reuse from the cache) and load the generated C of ``model``."""
+    """Compile (or reuse from the cache) and load the generated C of ``model``; the files
+    must have been generated from ``model`` (:func:`check_files_are_for`)."""
+    check_files_are_for(model, files)
     path = compile_shared({k: v for k, v in files.items() if k.endswith((".c", ".h"))}, **kw)
     return CModel(model, ctypes.CDLL(str(path)), path)
 

@@ -75,11 +75,20 @@ def _ptr(a: np.ndarray | None):
     return None if a is None or a.size == 0 else a.ctypes.data_as(_DP)
 
 
-def _arr(x, n: int | None = None, what: str = "array") -> np.ndarray:
-    a = np.ascontiguousarray(np.asarray(x, dtype=np.float64).ravel())
-    if n is not None and a.size != n:
-        raise SpacegenError(f"{what}: expected {n} values, got {a.size}")
-    return a
+def _pose(M01) -> np.ndarray:
+    """M01 as 16 row-major values (a copy), checked to be a rigid pose as
+    :func:`generator.simulate.check_pose` checks it (the values are passed unchanged)."""
+    from .simulate import check_pose
+    M = _arr(M01, 16, "M01").copy()
+    check_pose(M, "M01")
+    return M
+
+
+def _arr(x, n: int, what: str) -> np.ndarray:
+    """:func:`generator.build.values`, with an empty array (not None) for n = 0."""
+    from .build import values
+    a = values(x, n, what)
+    return np.zeros(0) if a is None else a
 
 
 @dataclass
@@ -110,14 +119,18 @@ class CIntegrators:
 
     def _p(self, p):
         if self.model.n_params == 0:
+            if p is not None and np.size(p):
+                raise SpacegenError(f"p: model '{self.model.name}' has no parameters, got {np.size(p)} values")
             return None
         return _arr(self.model.default_parameters() if p is None else p, self.model.n_params, "p")
 
     def step(self, method: str, M01, W01, limb, dt: float, p=None):
         """One step; ``limb``: (q, qd, qdd) at t (taylor2) or at t, t + dt/2, t + dt (rk4)."""
+        if method not in METHOD_CODE:
+            raise SpacegenError(f"unknown method {method!r} (expected {' or '.join(METHODS)})")
         nq = self.model.nq
         nlimb = {"taylor2": 3, "rk4": 9}[method] * nq
-        M, W, L = _arr(M01, 16, "M01"), _arr(W01, 6, "W01"), _arr(limb, nlimb, "limb")
+        M, W, L = _pose(M01), _arr(W01, 6, "W01"), _arr(limb, nlimb, "limb")
         pp = self._p(p)
         Mn, Wn = np.zeros(16), np.zeros(6)
         getattr(self.lib, f"{self.model.name}_{method}_step")(_ptr(M), _ptr(W), _ptr(L), _ptr(pp), float(dt),
@@ -151,7 +164,7 @@ class CIntegrators:
         if L.ndim != 4 or L.shape[1:] != (3, 3, nq) or L.shape[0] < 1:
             raise SpacegenError(f"limb samples: expected shape (n >= 1, 3, 3, {nq}), got {L.shape}")
         n = L.shape[0]
-        M = _arr(M01, 16, "M01").copy()
+        M = _pose(M01)
         W = _arr(W01, 6, "W01").copy()
         pp = self._p(p)
         out = np.zeros((n + 1, SIM_COLUMNS))
@@ -159,7 +172,8 @@ class CIntegrators:
         rc = getattr(self.lib, f"{self.model.name}_simulate")(METHOD_CODE[method], n, float(dt), Lp, _ptr(pp),
                                                               _ptr(M), _ptr(W), _ptr(out))
         if rc != 0:
-            raise SpacegenError(f"{self.model.name}_simulate failed ({rc})")
+            raise SpacegenError(f"{self.model.name}_simulate refused the call ({rc}): dt must be positive"
+                                f" and finite, got {dt!r}")
         return out, M.reshape(4, 4), W
 
 

@@ -134,21 +134,45 @@ def motion_from_arrays(model: Model, t, q, qd=None, qdd=None, *, source: str = "
                        smooth: float = 0.0) -> Motion:
     """A :class:`Motion` from arrays: t (n,), q (n, nq), optional qd and qdd (n, nq)
     (NaN columns in qd or qdd count as not given)."""
-    t = np.asarray(t, dtype=float)
-    q = np.asarray(q, dtype=float).reshape(len(t), model.nq)
+    t = _real(t, "t", source)
+    if t.ndim != 1 or len(t) < MIN_ROWS:
+        raise SpacegenError(f"{source}: t must be one column of at least {MIN_ROWS} samples, got shape {t.shape}")
+    if not np.isfinite(t).all() or (np.diff(t) <= 0).any():
+        raise SpacegenError(f"{source}: t must be finite and increasing")
+    shape = (len(t), model.nq)
+    q = _real(q, "q", source, shape)
+    if not np.isfinite(q).all():
+        raise SpacegenError(f"{source}: q must be finite")
+    qd = None if qd is None else _real(qd, "qd", source, shape)
+    qdd = None if qdd is None else _real(qdd, "qdd", source, shape)
     if not (math.isfinite(smooth) and smooth >= 0):
         raise SpacegenError(f"--smooth must be a finite number >= 0, got {smooth!r}")
     splines, given = [], {}
     for j, name in enumerate(model.coordinates):
-        dj = None if qd is None else np.asarray(qd, float).reshape(len(t), model.nq)[:, j]
-        ddj = None if qdd is None else np.asarray(qdd, float).reshape(len(t), model.nq)[:, j]
-        dj = None if dj is None or np.isnan(dj).all() else dj
-        ddj = None if ddj is None or np.isnan(ddj).all() else ddj
+        dj = None if qd is None or np.isnan(qd[:, j]).all() else qd[:, j]
+        ddj = None if qdd is None or np.isnan(qdd[:, j]).all() else qdd[:, j]
+        for what, col in (("qd", dj), ("qdd", ddj)):
+            if col is not None and not np.isfinite(col).all():
+                raise SpacegenError(f"{source}: {what} of {name} must be finite (or all NaN: not given)")
         if ddj is not None and dj is None:
             raise SpacegenError(f"{source}: column {name}_dd needs {name}_d as well")
         splines.append(_splines_for(t, q[:, j], dj, ddj, smooth))
         given[name] = "q,qd,qdd" if ddj is not None else "q,qd" if dj is not None else "q"
     return Motion(source, t, tuple(model.coordinates), q, given, splines)
+
+
+def _real(x, what: str, source: str, shape: tuple | None = None) -> np.ndarray:
+    """``x`` as a float array (of ``shape``); a SpacegenError for complex, text or another shape."""
+    a = np.asarray(x)
+    if a.dtype.kind not in "iuf":
+        raise SpacegenError(f"{source}: {what} must be real numbers, got an array of {a.dtype}")
+    a = a.astype(float)
+    if shape is not None:
+        if a.shape != shape and not (a.ndim == 1 and shape[1] == 1 and a.shape == shape[:1]):
+            raise SpacegenError(f"{source}: {what} must have shape {shape} (samples, joint coordinates),"
+                                f" got {a.shape}")
+        a = a.reshape(shape)
+    return a
 
 
 def read_motion(path: str | Path, model: Model, *, smooth: float = 0.0) -> Motion:
@@ -388,6 +412,9 @@ def simulate(model: Model, motion: Motion, *, dt: float | None = None, method: s
     W01 = np.zeros(6) if W01 is None else np.asarray(W01, dtype=float).reshape(6)
     if integrators is None:
         _, integrators = compiled(model, files, progress)
+    elif integrators.model.sha256 != model.sha256 or integrators.model.name != model.name:
+        raise SpacegenError(f"the integrators given are those of model '{integrators.model.name}'"
+                            f" ({integrators.model.source}), not of '{model.name}' ({model.source})")
     limb = step_samples(motion, nsteps, dt, motion.t[0])
     out, _, _ = integrators.simulate(method, M01, W01, limb, dt, p)
     t = motion.t[0] + dt * np.arange(nsteps + 1)

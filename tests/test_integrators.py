@@ -373,7 +373,7 @@ def test_simulate_refuses_a_step_that_is_not_positive(lib, gen):
     nq = gen.model.nq
     limb = np.zeros((4, 3, 3, nq))
     for dt in (0.0, -0.01, float("nan"), float("inf")):
-        with pytest.raises(SpacegenError, match="simulate failed \\(-1\\)"):
+        with pytest.raises(SpacegenError, match="simulate refused the call \\(-1\\): dt must be positive"):
             lib[1].simulate("rk4", np.eye(4), np.zeros(6), limb, dt)
 
 

@@ -1,0 +1,100 @@
+"""The ctypes bindings of the generated C (generator/build.py, generator/integrators.py):
+every array is checked against the model before the C reads it, and files or
+integrators of another model are refused."""
+
+import numpy as np
+import pytest
+
+from conftest import generated
+from generator import integrators as I
+from generator import reference
+from generator import simulate as S
+from generator.errors import SpacegenError
+from generator.lock import lock_joints
+from generator.model import bundled_model_path, load_model_text
+
+
+@pytest.fixture(scope="module")
+def two_link():
+    gen = generated("two_link")
+    return gen, I.load(gen.model, gen.files)
+
+
+@pytest.fixture(scope="module")
+def param():
+    gen = generated("random:3:8:pg")
+    return gen, I.load(gen.model, gen.files)
+
+
+def test_right_sizes_give_the_reference(param):
+    gen, (cm, _) = param
+    st = reference.random_state(gen.model, np.random.default_rng(5))
+    ref = reference.evaluate(gen.model, st)
+    got = cm.trunk_acc(st.M01, st.W01, st.q, st.qd, st.qdd, st.p)
+    assert np.max(np.abs(got - ref.dW01)) <= 1e-12 * np.max(np.abs(ref.dW01))
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda cm, nq: cm.trunk_acc(np.eye(4), np.zeros(6), [], np.zeros(nq), np.zeros(nq)), "q: expected"),
+    (lambda cm, nq: cm.trunk_acc(np.eye(4), np.zeros(5), np.zeros(nq), np.zeros(nq), np.zeros(nq)),
+     "W01: expected 6 values, got 5"),
+    (lambda cm, nq: cm.body_poses(np.eye(3), np.zeros(nq)), "M01: expected 16 values, got 9"),
+    (lambda cm, nq: cm.composite(None), "q: expected"),
+    (lambda cm, nq: cm.composite(np.zeros(nq + 1)), "q: expected"),
+    (lambda cm, nq: cm.composite(np.zeros(nq), p=[]), "p: expected"),
+    (lambda cm, nq: cm.composite(np.zeros(nq, complex)), "real numbers"),
+    (lambda cm, nq: cm.composite(["a"] * nq), "real numbers"),
+    (lambda cm, nq: cm.isa(0, 1, [], np.zeros(nq)), "q: expected"),
+    (lambda cm, nq: cm.isa(2**32, 1, np.zeros(nq), np.zeros(nq)), "out of range"),
+    (lambda cm, nq: cm.isa(0.5, 1, np.zeros(nq), np.zeros(nq)), "must be an integer"),
+])
+def test_wrong_arrays_are_refused_before_the_c_reads_them(param, call, message):
+    gen, (cm, _) = param
+    with pytest.raises(SpacegenError, match=message):
+        call(cm, gen.model.nq)
+
+
+def test_parameters_for_a_model_without_them_are_refused(two_link):
+    gen, (cm, ci) = two_link
+    with pytest.raises(SpacegenError, match="has no parameters"):
+        cm.composite([0.0], p=[1.0])
+    with pytest.raises(SpacegenError, match="has no parameters"):
+        ci.ode(np.zeros(I.nx(gen.model)), [0.0], p=[1.0])
+
+
+def test_integrator_arguments_are_checked(two_link):
+    gen, (_, ci) = two_link
+    with pytest.raises(SpacegenError, match="unknown method 'euler'"):
+        ci.step("euler", np.eye(4), np.zeros(6), np.zeros(3), 0.01)
+    with pytest.raises(SpacegenError, match="M01: the rotation block is not a rotation"):
+        ci.simulate("rk4", np.diag([2.0, 1.0, 1.0, 1.0]), np.zeros(6), np.zeros((2, 3, 3, 1)), 0.01)
+
+
+def test_files_of_another_model_are_refused(two_link):
+    gen, _ = two_link
+    locked = lock_joints(gen.model, {"q1": 0.0}).model     # same name, no joints
+    with pytest.raises(SpacegenError, match="generated from another model"):
+        I.load(locked, gen.files)
+
+
+def test_simulate_refuses_integrators_of_another_model(two_link):
+    gen, (_, ci) = two_link
+    text = bundled_model_path("two_link").read_text()
+    heavy = load_model_text(text.replace("mass = 10.0", "mass = 50.0", 1), "heavy.toml")
+    t = np.linspace(0.0, 0.5, 11)
+    motion = S.motion_from_arrays(heavy, t, np.zeros((len(t), 1)))
+    with pytest.raises(SpacegenError, match="the integrators given are those of model 'two_link'"):
+        S.simulate(heavy, motion, dt=0.05, integrators=ci)
+
+
+@pytest.mark.parametrize("t, q, message", [
+    (np.linspace(0, 1, 5), np.zeros((5, 1)), "at least 6 samples"),
+    (np.linspace(1, 0, 11), np.zeros((11, 1)), "finite and increasing"),
+    (np.linspace(0, 1, 11), np.full((11, 1), np.inf), "q must be finite"),
+    (np.linspace(0, 1, 11), np.zeros((11, 1), complex), "q must be real numbers"),
+    (np.linspace(0, 1, 11), np.zeros((11, 2)), "q must have shape \\(11, 1\\)"),
+])
+def test_motion_from_arrays_checks_what_read_motion_checks(two_link, t, q, message):
+    gen, _ = two_link
+    with pytest.raises(SpacegenError, match=message):
+        S.motion_from_arrays(gen.model, t, q)
