@@ -33,6 +33,8 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -52,6 +54,8 @@ TAKEOFF_VZ = 4.9  # m/s, trunk-frame vertical velocity of the trunk origin (irre
 # Same derivatives; on this problem each IPOPT iteration takes about half the time
 # (benchmarks/bench_ocp.py times both settings).  {} restores casadi's default.
 MAP_OPTIONS = {"jac_penalty": 0}
+MIN_INTERVALS = 3
+"""With fewer shooting intervals the NLP has fewer free variables than constraints."""
 
 
 def trunk_angles(R: np.ndarray) -> np.ndarray:
@@ -87,12 +91,31 @@ def main(argv=None) -> int:
                          "full Jacobian (MAP_OPTIONS)")
     ap.add_argument("--quiet", action="store_true", help="no IPOPT iteration log")
     args = ap.parse_args(argv)
+    if args.intervals < MIN_INTERVALS:
+        return fail(f"--intervals {args.intervals}: at least {MIN_INTERVALS} are needed (fewer leave IPOPT"
+                    " fewer free variables than constraints)")
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        return fail(f"--duration {args.duration!r}: the flight time must be a positive number of seconds")
+    if args.max_iter < 1:
+        return fail(f"--max-iter {args.max_iter}: at least 1")
 
     sys.path.insert(0, args.module_dir)
-    m = importlib.import_module(args.module)
+    try:
+        m = importlib.import_module(args.module)
+    except ImportError as err:
+        return fail(f"--module {args.module}: cannot import it from {args.module_dir} ({err}); make it with"
+                    " spacegen generate")
+    names = list(getattr(m, "COORDINATE_NAMES", ()))
+    missing = [c for c in CONTROLLED if c not in names]
+    if missing:
+        return fail(f"--module {args.module}: model '{getattr(m, 'NAME', '?')}' has no joint"
+                    f" {', '.join(missing)}; this example controls {', '.join(CONTROLLED)}")
+    if args.motion:
+        why = motion_path_problem(Path(args.motion), [Path(m.__file__), Path(__file__)])
+        if why:
+            return fail(f"--motion {args.motion}: {why}")
     N, T = args.intervals, args.duration
     dt = T / N
-    names = list(m.COORDINATE_NAMES)
     idx = [names.index(c) for c in CONTROLLED]
     nc = len(idx)
     nx = 18 + 2 * nc
@@ -150,7 +173,7 @@ def main(argv=None) -> int:
              "hessian_approximation": "exact" if args.exact_hessian else "limited-memory"}
     opti.solver("ipopt", {"print_time": False}, ipopt)
 
-    print(f"gymnast: {N} intervals of {dt:.4g} s, controls {', '.join(CONTROLLED)}; "
+    print(f"{m.NAME}: {N} intervals of {dt:.4g} s, controls {', '.join(CONTROLLED)}; "
           f"{opti.nx} variables, {opti.ng} constraints; F built in {build_s:.2f} s "
           f"({Fr.n_instructions()} SX instructions)")
     t0 = time.perf_counter()
@@ -161,7 +184,9 @@ def main(argv=None) -> int:
         value = opti.debug.value
     solve_s = time.perf_counter() - t0
     stats = opti.stats()
-    print(f"IPOPT: {stats['return_status']} after {stats['iter_count']} iterations in {solve_s:.1f} s")
+    iters = stats.get("iter_count", -1)
+    done = f"after {iters} iterations" if 0 <= iters <= args.max_iter else "before any iteration"
+    print(f"IPOPT: {stats['return_status']} {done} in {solve_s:.1f} s")
 
     Xs, Us, w0 = np.asarray(value(X)), np.asarray(value(U)).reshape(nc, N), float(value(w_som))
     R = np.stack([Xs[:12, k].reshape(3, 4)[:, :3] for k in range(N + 1)])
@@ -188,10 +213,32 @@ def main(argv=None) -> int:
 
     if args.motion:
         write_motion(args.motion, names, idx, up, Us, dt, sub)
-        print(f"wrote {args.motion}; run it through the generated C with\n"
-              f"  spacegen simulate gymnast --motion {args.motion} --twist 0,{w0!r},0,0,0,{TAKEOFF_VZ} "
+        model = "gymnast" if m.NAME == "gymnast" else f"<the model file of {m.NAME}>"
+        unsolved = "" if stats["success"] else " (IPOPT's last iterate: the problem is not solved)"
+        print(f"wrote {args.motion}{unsolved}; run it through the generated C with\n"
+              f"  spacegen simulate {model} --motion {args.motion} --twist 0,{w0!r},0,0,0,{TAKEOFF_VZ} "
               f"--out flight.csv --plot flight.png")
     return 0 if stats["success"] else 1
+
+
+def fail(message: str) -> int:
+    print(f"{Path(__file__).name}: error: {message}", file=sys.stderr)
+    return 2
+
+
+def motion_path_problem(path: Path, inputs: list[Path]) -> str | None:
+    """Why the motion file cannot be written at ``path`` (checked before the solve), or None."""
+    if path.is_dir():
+        return "is a folder"
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        return f"the folder {folder} does not exist"
+    if not os.access(folder, os.W_OK):
+        return f"cannot write in {folder}"
+    for inp in inputs:
+        if path.exists() and inp.exists() and os.path.samefile(path, inp):
+            return f"is {inp}, an input of this example"
+    return None
 
 
 def write_motion(path, names, idx, q0, Us, dt, sub):
@@ -212,10 +259,15 @@ def write_motion(path, names, idx, q0, Us, dt, sub):
             rows.append([k * dt + tau, *q, *qd])
         qk, qdk = qk + dt * qdk + 0.5 * dt * dt * Us[:, k], qdk + dt * Us[:, k]
     header = ["t", *names, *[f"{c}_d" for c in names]]
-    with open(path, "w") as f:
-        f.write(",".join(header) + "\n")
-        for r in rows:
-            f.write(",".join(repr(float(v)) for v in r) + "\n")
+    tmp = Path(path).with_name(f".{Path(path).name}.partial")
+    try:
+        with open(tmp, "w") as f:
+            f.write(",".join(header) + "\n")
+            for r in rows:
+                f.write(",".join(repr(float(v)) for v in r) + "\n")
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 if __name__ == "__main__":

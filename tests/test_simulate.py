@@ -336,3 +336,19 @@ def test_example_round_trip(tmp_path):
     assert len(traj.t) == 61
     final = np.degrees(S.trunk_angles(traj.M01)[-1])
     assert np.abs(final - check).max() < 0.011, (final, check)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--intervals", "2"], "--intervals 2: at least 3 are needed"),
+    (["--duration", "-1"], "--duration -1.0: the flight time must be a positive number"),
+    (["--duration", "inf"], "--duration inf"),
+    (["--module", "nosuch"], "--module nosuch: cannot import it"),
+    (["--motion", "nodir/m.csv"], "the folder nodir does not exist"),
+    (["--motion", str(ROOT / "generated" / "gymnast" / "gymnast_casadi.py")], "an input of this example"),
+])
+def test_example_refuses_bad_options_before_solving(tmp_path, args, message):
+    res = subprocess.run([sys.executable, "-B", str(ROOT / "examples" / "twisting_somersault.py"), "--quiet",
+                          *args], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert res.stderr.startswith("twisting_somersault.py: error: ") and message in res.stderr, res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1 and res.stdout == ""
