@@ -57,16 +57,20 @@ def _warn_unused(model) -> None:
               " field (they are still inputs of the generated functions)", file=sys.stderr)
 
 
-def write_atomically(files: dict[str, str | bytes], outdir: Path) -> list[Path]:
+def write_atomically(files: dict[str, str | bytes], outdir: Path, inputs=()) -> list[Path]:
     """Write every file to a temporary name first, then rename them into place.
 
-    Nothing in ``outdir`` changes unless all files were written.
+    Nothing in ``outdir`` changes unless all files were written; no file may be one of
+    ``inputs`` (the model file).
     """
+    from .fileio import refuse_inputs
+
     if outdir.exists() and not outdir.is_dir():
         raise SpacegenError(f"{outdir}: exists and is not a folder")
     for name in files:
         if (outdir / name).is_dir():
             raise SpacegenError(f"{outdir / name}: is a folder; nothing was written")
+        refuse_inputs(outdir / name, inputs)
     outdir.mkdir(parents=True, exist_ok=True)
     tmpdir = Path(tempfile.mkdtemp(prefix=".spacegen-", dir=outdir))
     written = []
@@ -105,7 +109,7 @@ def cmd_generate(args) -> int:
                   console=out, transient=True, disable=not sys.stdout.isatty()) as prog:
         task = prog.add_task(f"{model.name}: starting", total=None)
         gen = generate(model, progress=lambda msg: prog.update(task, description=f"{model.name}: {msg}"))
-    written = write_atomically(gen.files, outdir)
+    written = write_atomically(gen.files, outdir, inputs=[args.model])
     elapsed = time.perf_counter() - t0
     out.print(f"generated {model.name} in {elapsed:.1f} s into {outdir}/")
     for p in written:

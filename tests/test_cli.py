@@ -101,3 +101,13 @@ def test_piped_output_is_not_wrapped_and_a_closed_pipe_is_quiet(tmp_path):
     p.stdout.close()
     err = p.stderr.read().decode()
     assert p.wait(timeout=300) == 1 and "Traceback" not in err and err == ""
+
+
+def test_generate_never_overwrites_its_model_file(tmp_path, capsys):
+    text = (Path(__file__).resolve().parents[1] / "generator" / "models" / "two_link.toml").read_text()
+    model = tmp_path / "two_link.h"        # a model file named like the header it would generate
+    model.write_text(text)
+    assert cli.main(["generate", str(model), "-o", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "is the input" in err and model.read_text() == text
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["two_link.h"]
