@@ -92,7 +92,8 @@ class Thresholds:
     def __post_init__(self):
         for name in self.__dataclass_fields__:
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+            if isinstance(value, bool) or not (isinstance(value, (int, float, np.integer, np.floating))
+                                               and math.isfinite(value) and value >= 0):
                 raise SpacegenError(f"threshold {name} must be a finite number >= 0, got {value!r}")
         if self.length_scale <= 0:
             raise SpacegenError(f"length_scale must be > 0, got {self.length_scale!r}")
@@ -129,6 +130,9 @@ def _distinct(a: float, b: float) -> tuple[str, str]:
 
 def _check_time(table: Table, time_tol: float) -> tuple[np.ndarray, float]:
     src = table.source
+    if isinstance(time_tol, bool) or not (isinstance(time_tol, (int, float, np.integer, np.floating))
+                                          and math.isfinite(time_tol) and time_tol >= 0):
+        raise SpacegenError(f"time_tol: a finite number >= 0, got {time_tol!r}")
     if "t" not in table.columns:
         raise SpacegenError(f"{src}: no time column 't'")
     t = table.columns["t"]
@@ -744,7 +748,7 @@ def isa(W: np.ndarray, omega_min: float = Thresholds.omega_min,
         v_min: float = Thresholds.v_min) -> ISA:
     """The ISA of a twist matrix W (4, 4) (rad/s, m/s); see :class:`ISA`.  One sample of
     :func:`isa_series`."""
-    s = isa_series(np.zeros(1), np.asarray(W, float).reshape(1, 4, 4), omega_min, v_min)
+    s = isa_series(np.zeros(1), _one_4x4(W, "W"), omega_min, v_min)
     return ISA(str(s.kind[0]), s.direction[0], s.point[0], float(s.pitch[0]), float(s.angular_speed[0]),
                float(s.speed[0]), s.L[0])
 
@@ -771,12 +775,39 @@ class ISASeries:
         return {k: int(np.sum(self.kind == k)) for k in ("rotation", "translation", "undefined")}
 
 
+def _one_4x4(X, what: str) -> np.ndarray:
+    a = np.asarray(X, float)
+    if a.shape != (4, 4):
+        raise SpacegenError(f"{what}: expected a 4x4 matrix, got shape {a.shape}")
+    return a[None]
+
+
+def _stack_4x4(X, what: str) -> np.ndarray:
+    """X as an (N, 4, 4) float array: (N, 4, 4) as given, or one (4, 4) matrix as N = 1."""
+    a = np.asarray(X, float)
+    if a.shape == (4, 4):
+        a = a[None]
+    if a.ndim != 3 or a.shape[1:] != (4, 4):
+        raise SpacegenError(f"{what}: expected (N, 4, 4) matrices, got shape {a.shape}")
+    return a
+
+
+def plane_normal_vector(normal) -> np.ndarray:
+    """``normal`` as a unit 3-vector; a SpacegenError unless it is 3 finite numbers, not all 0."""
+    nv = np.asarray(normal, float)
+    if nv.shape != (3,) or not np.isfinite(nv).all() or not np.any(nv):
+        raise SpacegenError(f"plane normal: expected a finite non-zero 3-vector, got {normal!r}")
+    return nv / np.linalg.norm(nv)
+
+
 def isa_series(t: np.ndarray, W: np.ndarray, omega_min: float = Thresholds.omega_min,
                v_min: float = Thresholds.v_min) -> ISASeries:
     """ISAs of W (N, 4, 4) at times t (N,), computed on the whole arrays at once; see
     :class:`ISA` for each sample's fields."""
-    W = np.asarray(W, float).reshape(-1, 4, 4)
+    W = _stack_4x4(W, "W")
     n = len(W)
+    if np.shape(t) != (n,):
+        raise SpacegenError(f"t: expected shape ({n},), one time per W, got {np.shape(t)}")
     finite = np.all(np.isfinite(W.reshape(n, 16)), axis=1)
     Wf = np.where(finite[:, None, None], W, 0.0)
     w = np.stack([Wf[:, 2, 1], Wf[:, 0, 2], Wf[:, 1, 0]], axis=1)
@@ -1024,7 +1055,7 @@ def acceleration_centre(H: np.ndarray, cond_max: float = Thresholds.cond_max,
     floor: H entries at most this large are rounding (:func:`acceleration_floor`): no centre.
     One sample of :func:`acceleration_centres`.
     """
-    return acceleration_centres(np.asarray(H, float).reshape(1, 4, 4), cond_max, normal, line_rtol, floor)[0]
+    return acceleration_centres(_one_4x4(H, "H"), cond_max, normal, line_rtol, floor)[0]
 
 
 def acceleration_centres(H: np.ndarray, cond_max: float = Thresholds.cond_max,
@@ -1032,8 +1063,10 @@ def acceleration_centres(H: np.ndarray, cond_max: float = Thresholds.cond_max,
                          floor: float = 0.0) -> list[AccelerationCentre]:
     """The acceleration centre (see :func:`acceleration_centre` for the arguments) of every
     H (N, 4, 4), the decompositions done on the whole array at once."""
-    H = np.asarray(H, float).reshape(-1, 4, 4)
+    H = _stack_4x4(H, "H")
     n = len(H)
+    if normal is not None:
+        normal = plane_normal_vector(normal)
     out: list[AccelerationCentre | None] = [None] * n
     finite = np.all(np.isfinite(H.reshape(n, 16)), axis=1)
     none = AccelerationCentre("none", None, None, math.nan)
@@ -1042,9 +1075,7 @@ def acceleration_centres(H: np.ndarray, cond_max: float = Thresholds.cond_max,
     idx = np.flatnonzero(finite)
     G, a = H[idx, :3, :3], H[idx, :3, 3]
     if normal is not None:
-        nv = np.asarray(normal, float)
-        nv = nv / np.linalg.norm(nv)
-        Q = np.linalg.svd(nv[None])[2][1:].T
+        Q = np.linalg.svd(normal[None])[2][1:].T
         G2 = np.einsum("ji,njk,kl->nil", Q, G, Q)
         S2 = np.linalg.svd(G2, compute_uv=False)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -1055,7 +1086,7 @@ def acceleration_centres(H: np.ndarray, cond_max: float = Thresholds.cond_max,
             rhs = np.einsum("ji,nj->ni", Q, a[ok])
             P[ok] = -np.einsum("ij,nj->ni", Q, np.linalg.solve(G2[ok], rhs[..., None])[..., 0])
         for j, k in enumerate(idx):
-            out[k] = (AccelerationCentre("line", P[j], nv, float(cond2[j])) if ok[j]
+            out[k] = (AccelerationCentre("line", P[j], normal, float(cond2[j])) if ok[j]
                       else AccelerationCentre("none", None, None, float(cond2[j])))
         return out
     U, S, Vt = np.linalg.svd(G)
@@ -1182,6 +1213,15 @@ def analyze_file(path: str | Path, a: str, b: str, *, marker_ref: str | Path | N
 
     window: samples, 0 for none, or ``"auto"`` (:func:`auto_window`).
     """
+    if not (window == "auto" or (isinstance(window, (int, np.integer)) and not isinstance(window, bool)
+                                 and window >= 0)):
+        raise SpacegenError(f"window: a number of samples >= 0 or 'auto', got {window!r}")
+    if origin is not None:
+        o = np.asarray(origin, float)
+        if o.shape != (3,) or not np.isfinite(o).all():
+            raise SpacegenError(f"origin: expected 3 finite numbers (m, in A's frame), got {origin!r}")
+    if plane_normal is not None:
+        plane_normal_vector(plane_normal)
     seq = load_poses(path, marker_ref, time_tol)
     for name in (a, b):
         seq.pose(name)

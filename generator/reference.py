@@ -15,6 +15,7 @@ import numpy as np
 
 from . import algebra as A
 from . import chain
+from .errors import SpacegenError
 from .model import Model
 
 
@@ -119,12 +120,23 @@ def trunk_system_matrix(J_star: np.ndarray) -> np.ndarray:
     return np.block([[I_O, S], [-S, m * np.eye(3)]])
 
 
+def _checked(x, shape: tuple, what: str) -> np.ndarray:
+    a = np.asarray(x)
+    if a.dtype.kind not in "iuf" or a.shape != shape:
+        raise SpacegenError(f"State.{what}: expected real numbers of shape {shape}, got"
+                            f" {a.dtype} of shape {a.shape}")
+    return a.astype(float)
+
+
 def evaluate(model: Model, state: State) -> Result:
-    """All reference quantities at one state (see :class:`Result`)."""
-    p = model.default_parameters() if state.p is None else np.asarray(state.p, float)
+    """All reference quantities at one state (see :class:`Result`); the state's arrays must
+    have the model's sizes (a SpacegenError otherwise)."""
+    nq = (model.nq,)
+    p = model.default_parameters() if state.p is None else _checked(state.p, (model.n_params,), "p")
     value = model.resolver(p)
-    q, qd, qdd = (np.asarray(x, float) for x in (state.q, state.qd, state.qdd))
-    M01 = np.asarray(state.M01, float)
+    q, qd, qdd = (_checked(x, nq, n) for x, n in ((state.q, "q"), (state.qd, "qd"), (state.qdd, "qdd")))
+    M01 = _checked(state.M01, (4, 4), "M01")
+    _checked(state.W01, (6,), "W01")
     M1, W1, H1, J1 = kinematics(model, q, qd, qdd, p)
 
     W01 = A.twist_matrix(np.asarray(state.W01, float))

@@ -20,7 +20,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from generator.analysis import (
-    ENTRY_NAMES, MIN_SPREAD, PoseSequence, Thresholds, acceleration_centre, analyze_file,
+    ENTRY_NAMES, MIN_SPREAD, PoseSequence, Thresholds, acceleration_centre, analyze_file, isa_series,
     analyze_motion, auto_window, fit_marker_poses, fit_pose, isa, load_poses, main_analyze,
     pose_derivatives, relative_motion, spherical_test, velocity_acceleration, write_poses_csv,
 )
@@ -951,3 +951,28 @@ def test_default_window_limits_fast_motion():
         M = screw_motion(u, c, 0.8 * np.sin(2 * np.pi * f * t))
         eps[f, window] = analyse(t, M, window=window).fixed_axis.epsilon
     assert eps[1.5, 25] < 0.1 and eps[3.0, 25] > Thresholds().eps_max and eps[3.0, 11] < 0.05
+
+
+def test_library_arguments_are_checked(tmp_path):
+    """The library refuses what the command line refuses, with a SpacegenError naming it."""
+    t = np.linspace(0, 1, 51)
+    W = np.zeros((51, 4, 4))
+    with pytest.raises(SpacegenError, match="W: expected \\(N, 4, 4\\)"):
+        isa_series(t[:3], np.zeros((16, 3, 3)))
+    with pytest.raises(SpacegenError, match="t: expected shape \\(51,\\)"):
+        isa_series(t[:3], W)
+    H = np.zeros((4, 4))
+    for bad in ([0, 0, 0], [np.nan, 0, 1], [0, 1]):
+        with pytest.raises(SpacegenError, match="plane normal"):
+            acceleration_centre(H, normal=bad)
+    with pytest.raises(SpacegenError, match="H: expected a 4x4"):
+        acceleration_centre(np.zeros((3, 3)))
+    M = np.array([T(Rotation.from_rotvec([0, 0, 0.5 * np.sin(2 * x)]).as_matrix(), [0, 0, 0]) for x in t])
+    path = tmp_path / "p.csv"
+    write_csv(path, t, {"B": M})
+    for kw, msg in [({"origin": [0.5, 0.2]}, "origin: expected 3"), ({"window": 5.0}, "window: a number"),
+                    ({"window": "big"}, "window: a number"), ({"time_tol": float("nan")}, "time_tol"),
+                    ({"plane_normal": [0, 0, 0]}, "plane normal")]:
+        with pytest.raises(SpacegenError, match=msg):
+            analyze_file(path, "world", "B", **kw)
+    assert Thresholds(eps_max=np.float32(0.2)).eps_max == np.float32(0.2)

@@ -105,3 +105,15 @@ def test_centre_of_mass_velocity_matches_its_derivative():
         return reference.evaluate(model, s).com
 
     assert np.allclose((com_at(h) - com_at(-h)) / (2 * h), res.com_vel, atol=1e-6)
+
+
+def test_state_arrays_must_have_the_model_sizes():
+    from generator.errors import SpacegenError
+
+    m = load_model("two_link")
+    good = reference.State.neutral(m)
+    for field, bad in [("W01", np.zeros(7)), ("q", np.zeros(3)), ("qd", np.zeros(2)), ("M01", np.eye(3)),
+                       ("qdd", np.zeros(1, complex))]:
+        st = reference.State(**{**good.__dict__, field: bad})
+        with pytest.raises(SpacegenError, match=f"State.{field}: expected real numbers of shape"):
+            reference.evaluate(m, st)

@@ -715,8 +715,12 @@ def root_state(M01, W01, seq: str = "xyz") -> tuple[np.ndarray, np.ndarray]:
     (:func:`euler_matrix`); qdot = (p', a', b', c') with p' = R01 v_b and
     (a', b', c') = E^-1 w_b.
     """
-    M01 = np.asarray(M01, float)
+    from ..simulate import check_pose
+
+    M01 = check_pose(M01, "M01")
     W01 = np.asarray(W01, float)
+    if W01.shape != (6,):
+        raise SpacegenError(f"W01: expected 6 values, got shape {W01.shape}")
     R = M01[:3, :3]
     th = euler_angles(R, seq)
     q = np.concatenate([M01[:3, 3], th])
@@ -731,6 +735,9 @@ def trunk_acc_from_root(q, qd, qdd, seq: str = "xyz") -> np.ndarray:
     v_b' = R^T p'' - w_b x v_b.
     """
     q, qd, qdd = (np.asarray(x, float) for x in (q, qd, qdd))
+    for what, x in (("q", q), ("qdot", qd), ("qddot", qdd)):
+        if x.shape != (6,):
+            raise SpacegenError(f"root {what}: expected the 6 root values, got shape {x.shape}")
     th, dth, ddth = q[3:], qd[3:], qdd[3:]
     R = euler_matrix(seq, th)
     E = euler_rate_matrix(th, seq)
