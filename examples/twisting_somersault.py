@@ -230,7 +230,9 @@ def motion_path_problem(path: Path, inputs: list[Path]) -> str | None:
     """Why the motion file cannot be written at ``path`` (checked before the solve), or None."""
     if path.is_dir():
         return "is a folder"
-    folder = path.parent if str(path.parent) else Path(".")
+    if path.exists() and not path.is_file():      # /dev/stdout, a named pipe
+        return None
+    folder = Path(os.path.realpath(path)).parent
     if not folder.is_dir():
         return f"the folder {folder} does not exist"
     if not os.access(folder, os.W_OK):
@@ -259,13 +261,17 @@ def write_motion(path, names, idx, q0, Us, dt, sub):
             rows.append([k * dt + tau, *q, *qd])
         qk, qdk = qk + dt * qdk + 0.5 * dt * dt * Us[:, k], qdk + dt * Us[:, k]
     header = ["t", *names, *[f"{c}_d" for c in names]]
-    tmp = Path(path).with_name(f".{Path(path).name}.partial")
+    text = ",".join(header) + "\n" + "".join(",".join(repr(float(v)) for v in r) + "\n" for r in rows)
+    path = Path(path)
+    if path.exists() and not path.is_file():      # a device or a pipe: written to, not replaced
+        with open(path, "w") as f:
+            f.write(text)
+        return
+    target = Path(os.path.realpath(path))         # through a symbolic link
+    tmp = target.with_name(f".{target.name}.partial")
     try:
-        with open(tmp, "w") as f:
-            f.write(",".join(header) + "\n")
-            for r in rows:
-                f.write(",".join(repr(float(v)) for v in r) + "\n")
-        os.replace(tmp, path)
+        tmp.write_text(text)
+        os.replace(tmp, target)
     finally:
         tmp.unlink(missing_ok=True)
 

@@ -776,19 +776,22 @@ class ISASeries:
 
 
 def _one_4x4(X, what: str) -> np.ndarray:
+    """X, a 4x4 matrix (or its 16 row-major values), as (1, 4, 4)."""
     a = np.asarray(X, float)
-    if a.shape != (4, 4):
+    if a.size != 16 or a.shape not in ((4, 4), (16,), (1, 4, 4), (1, 16)):
         raise SpacegenError(f"{what}: expected a 4x4 matrix, got shape {a.shape}")
-    return a[None]
+    return a.reshape(1, 4, 4)
 
 
 def _stack_4x4(X, what: str) -> np.ndarray:
     """X as an (N, 4, 4) float array: (N, 4, 4) as given, or one (4, 4) matrix as N = 1."""
     a = np.asarray(X, float)
-    if a.shape == (4, 4):
-        a = a[None]
+    if a.shape in ((4, 4), (16,)):
+        a = a.reshape(1, 4, 4)
+    elif a.ndim == 2 and a.shape[1] == 16:
+        a = a.reshape(-1, 4, 4)
     if a.ndim != 3 or a.shape[1:] != (4, 4):
-        raise SpacegenError(f"{what}: expected (N, 4, 4) matrices, got shape {a.shape}")
+        raise SpacegenError(f"{what}: expected (N, 4, 4) matrices (or N rows of 16), got shape {a.shape}")
     return a
 
 
@@ -806,8 +809,9 @@ def isa_series(t: np.ndarray, W: np.ndarray, omega_min: float = Thresholds.omega
     :class:`ISA` for each sample's fields."""
     W = _stack_4x4(W, "W")
     n = len(W)
-    if np.shape(t) != (n,):
-        raise SpacegenError(f"t: expected shape ({n},), one time per W, got {np.shape(t)}")
+    if np.size(t) != n:
+        raise SpacegenError(f"t: expected {n} times, one per W, got shape {np.shape(t)}")
+    t = np.asarray(t, float).reshape(n)
     finite = np.all(np.isfinite(W.reshape(n, 16)), axis=1)
     Wf = np.where(finite[:, None, None], W, 0.0)
     w = np.stack([Wf[:, 2, 1], Wf[:, 0, 2], Wf[:, 1, 0]], axis=1)
@@ -1213,6 +1217,8 @@ def analyze_file(path: str | Path, a: str, b: str, *, marker_ref: str | Path | N
 
     window: samples, 0 for none, or ``"auto"`` (:func:`auto_window`).
     """
+    if isinstance(window, (float, np.floating)) and float(window).is_integer():
+        window = int(window)
     if not (window == "auto" or (isinstance(window, (int, np.integer)) and not isinstance(window, bool)
                                  and window >= 0)):
         raise SpacegenError(f"window: a number of samples >= 0 or 'auto', got {window!r}")
@@ -1390,8 +1396,10 @@ def _render_plot(an: Analysis, path: str | Path) -> bytes:
 
 
 def _parser() -> argparse.ArgumentParser:
+    from .cli import OneLineParser
+
     d = Thresholds()
-    p = argparse.ArgumentParser(
+    p = OneLineParser(
         prog="spacegen analyze",
         description="Kinematic analysis of measured motion (4x4 matrix method): ISA of the "
                     "motion of B relative to A in A's frame, revolute and spherical joint "

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import numbers
 import operator
 import os
 import re
@@ -100,6 +101,9 @@ def values(x, n: int, what: str) -> np.ndarray | None:
         raw = np.asarray(x)
     except (TypeError, ValueError) as err:
         raise SpacegenError(f"{what}: expected {n} real numbers ({err})") from None
+    if raw.dtype.kind == "O" and all(isinstance(e, numbers.Real) and not isinstance(e, bool)
+                                     for e in raw.ravel()):
+        raw = raw.astype(np.float64)            # Fraction, Decimal...
     if raw.dtype.kind not in "iuf":
         raise SpacegenError(f"{what}: expected {n} real numbers, got an array of {raw.dtype}")
     a = np.ascontiguousarray(raw, dtype=np.float64).ravel()
@@ -120,17 +124,28 @@ def c_index(i, what: str) -> int:
 
 
 def check_files_are_for(model: Model, files: dict) -> None:
-    """A SpacegenError unless ``files`` hold the C generated from ``model`` (name, number
-    of coordinates and the model hash in the file comment)."""
-    src = files.get(f"{model.name}.c")
-    if not isinstance(src, str):
-        raise SpacegenError(f"the files have no {model.name}.c: they were not generated for model '{model.name}'")
-    m = re.search(r"sha256 of the model file ([0-9a-f]{64})", src)
-    nq = re.search(rf"#define {model.name.upper()}_NQ (\d+)", files.get(f"{model.name}.h", ""))
-    if m is None or m.group(1) != model.sha256 or nq is None or int(nq.group(1)) != model.nq:
-        raise SpacegenError(f"the files of {model.name} were generated from another model than this"
-                            f" '{model.name}' ({model.nq} coordinates, sha256 {model.sha256[:12]}...):"
-                            " generate them again for it")
+    """A SpacegenError unless ``files`` hold the C generated for a model of ``model``'s
+    layout: its name, and the header's coordinates, parameters and bodies.  (The model hash
+    in the file comment depends on how the model was read, text or memory, so it is not
+    compared; a model with another layout would make the C read or write out of bounds.)"""
+    up = model.name.upper()
+    header = files.get(f"{model.name}.h")
+    if not isinstance(files.get(f"{model.name}.c"), str) or not isinstance(header, str):
+        raise SpacegenError(f"the files have no {model.name}.c and {model.name}.h: they were not generated"
+                            f" for model '{model.name}'")
+
+    def names(what: str):
+        m = re.search(rf"#define {up}_{what}_NAMES \{{([^}}]*)\}}", header)
+        return () if m is None else tuple(re.findall(r'"([^"]*)"', m.group(1)))   # no macro: none
+
+    expected = {"COORDINATE": model.coordinates, "PARAMETER": model.parameter_names,
+                "BODY": tuple(b.name for b in model.bodies)}
+    for what, want in expected.items():
+        got = names(what)
+        if got != tuple(want):
+            raise SpacegenError(f"the files of {model.name} were generated for another layout of the model:"
+                                f" {what.lower()} names {list(got)}, the model"
+                                f" has {list(want)}; generate them again for it")
 
 
 @dataclass

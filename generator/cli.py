@@ -109,7 +109,7 @@ def cmd_generate(args) -> int:
                   console=out, transient=True, disable=not sys.stdout.isatty()) as prog:
         task = prog.add_task(f"{model.name}: starting", total=None)
         gen = generate(model, progress=lambda msg: prog.update(task, description=f"{model.name}: {msg}"))
-    written = write_atomically(gen.files, outdir, inputs=[args.model])
+    written = write_atomically(gen.files, outdir, inputs=[args.model or DEFAULT_MODEL])
     elapsed = time.perf_counter() - t0
     out.print(f"generated {model.name} in {elapsed:.1f} s into {outdir}/")
     for p in written:
@@ -127,7 +127,7 @@ def cmd_lock(args) -> int:
     model = load_model(args.model)
     locked = parse_lock_spec(model, args.keep, args.lock)
     res = lock_joints(model, locked, name=args.name)
-    write_text(Path(args.output), res.toml(), inputs=[args.model])
+    write_text(Path(args.output), res.toml(), inputs=[args.model or DEFAULT_MODEL])
     for line in res.warnings:
         print(f"spacegen: warning: {line}", file=sys.stderr)
     m = res.model
@@ -141,8 +141,8 @@ def cmd_simulate(args) -> int:
 
     model = load_model(args.model)
     inputs = [("--motion", args.motion)]
-    if args.model and Path(args.model).is_file():
-        inputs.append(("MODEL", args.model))
+    if Path(args.model or DEFAULT_MODEL).is_file():
+        inputs.append(("MODEL", args.model or DEFAULT_MODEL))
     S.check_outputs([("--out", args.out, "the trajectory", None), ("--plot", args.plot, "the plot", S.PLOT_FORMATS)],
                     inputs)
     M01 = S.parse_pose(args.pose)

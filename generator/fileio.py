@@ -52,6 +52,8 @@ def atomic_open(path: str | Path, what: str = "the output",
         try:
             with open(path, "w", encoding="utf-8", newline="\n") as fh:
                 yield fh
+        except BrokenPipeError:
+            raise                  # a pipe closed by its reader: the command line stops quietly
         except OSError as err:
             raise SpacegenError(f"{path}: cannot write {what}: {err.strerror}") from None
         return

@@ -63,6 +63,8 @@ def lock_joints(model: Model, locked: Mapping[str, float], name: str | None = No
     unknown = [j for j in locked if j not in known]
     problems = [f"{model.source}: no joint '{j}' to lock (the joints are {', '.join(model.coordinates)})"
                 for j in unknown]
+    locked = {j: v.item() if isinstance(v, np.ndarray) and v.ndim == 0 and v.dtype.kind in "iuf" else v
+              for j, v in locked.items()}
     for j, v in locked.items():
         if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not np.isfinite(v):
             problems.append(f"{model.source}: joint '{j}': the lock value must be a finite number, got {v!r}")

@@ -121,11 +121,14 @@ def trunk_system_matrix(J_star: np.ndarray) -> np.ndarray:
 
 
 def _checked(x, shape: tuple, what: str) -> np.ndarray:
-    a = np.asarray(x)
-    if a.dtype.kind not in "iuf" or a.shape != shape:
+    """x as floats of ``shape``: as given, or any layout of that many values (a column
+    vector, 16 row-major values for a 4x4); None for no values."""
+    a = np.zeros(shape) if x is None and 0 in shape else np.asarray(x)
+    if a.dtype.kind not in "iuf" or a.size != int(np.prod(shape)) or (a.ndim > 1 and a.shape != shape
+                                                                     and sorted(a.shape)[:-1] != [1] * (a.ndim - 1)):
         raise SpacegenError(f"State.{what}: expected real numbers of shape {shape}, got"
                             f" {a.dtype} of shape {a.shape}")
-    return a.astype(float)
+    return a.astype(float).reshape(shape)
 
 
 def evaluate(model: Model, state: State) -> Result:
@@ -136,10 +139,10 @@ def evaluate(model: Model, state: State) -> Result:
     value = model.resolver(p)
     q, qd, qdd = (_checked(x, nq, n) for x, n in ((state.q, "q"), (state.qd, "qd"), (state.qdd, "qdd")))
     M01 = _checked(state.M01, (4, 4), "M01")
-    _checked(state.W01, (6,), "W01")
+    W01v = _checked(state.W01, (6,), "W01")
     M1, W1, H1, J1 = kinematics(model, q, qd, qdd, p)
 
-    W01 = A.twist_matrix(np.asarray(state.W01, float))
+    W01 = A.twist_matrix(W01v)
     J_star = sum(J1)
     g1 = gravity_in_trunk(M01, chain.gravity(model, value))
     Hg = A.gravity_matrix(g1)

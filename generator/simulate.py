@@ -135,12 +135,14 @@ def motion_from_arrays(model: Model, t, q, qd=None, qdd=None, *, source: str = "
     """A :class:`Motion` from arrays: t (n,), q (n, nq), optional qd and qdd (n, nq)
     (NaN columns in qd or qdd count as not given)."""
     t = _real(t, "t", source)
+    if t.ndim == 2 and 1 in t.shape:
+        t = t.ravel()
     if t.ndim != 1 or len(t) < MIN_ROWS:
         raise SpacegenError(f"{source}: t must be one column of at least {MIN_ROWS} samples, got shape {t.shape}")
     if not np.isfinite(t).all() or (np.diff(t) <= 0).any():
         raise SpacegenError(f"{source}: t must be finite and increasing")
     shape = (len(t), model.nq)
-    q = _real(q, "q", source, shape)
+    q = _real(np.zeros(shape) if model.nq == 0 and np.size(q) == 0 else q, "q", source, shape)
     if not np.isfinite(q).all():
         raise SpacegenError(f"{source}: q must be finite")
     qd = None if qd is None else _real(qd, "qd", source, shape)
@@ -345,6 +347,12 @@ MAX_POSITION = 1e6
 """Largest take-off position coordinate (m) accepted."""
 
 
+def same_model(a: Model, b: Model) -> bool:
+    """True when a and b describe the same bodies, joints, parameters and gravity (wherever
+    each was read from)."""
+    return (a.name, a.gravity, a.parameters, a.bodies) == (b.name, b.gravity, b.parameters, b.bodies)
+
+
 def check_pose(M, what: str = "pose") -> np.ndarray:
     M = np.array(M, dtype=float).reshape(4, 4)
     if not np.isfinite(M).all():
@@ -412,7 +420,7 @@ def simulate(model: Model, motion: Motion, *, dt: float | None = None, method: s
     W01 = np.zeros(6) if W01 is None else np.asarray(W01, dtype=float).reshape(6)
     if integrators is None:
         _, integrators = compiled(model, files, progress)
-    elif integrators.model.sha256 != model.sha256 or integrators.model.name != model.name:
+    elif not same_model(integrators.model, model):
         raise SpacegenError(f"the integrators given are those of model '{integrators.model.name}'"
                             f" ({integrators.model.source}), not of '{model.name}' ({model.source})")
     limb = step_samples(motion, nsteps, dt, motion.t[0])

@@ -959,18 +959,22 @@ def test_library_arguments_are_checked(tmp_path):
     W = np.zeros((51, 4, 4))
     with pytest.raises(SpacegenError, match="W: expected \\(N, 4, 4\\)"):
         isa_series(t[:3], np.zeros((16, 3, 3)))
-    with pytest.raises(SpacegenError, match="t: expected shape \\(51,\\)"):
+    with pytest.raises(SpacegenError, match="t: expected 51 times, one per W"):
         isa_series(t[:3], W)
+    flat = isa_series(t[:, None], W.reshape(51, 16))       # other layouts of the same values
+    assert np.array_equal(flat.kind, isa_series(t, W).kind)
     H = np.zeros((4, 4))
     for bad in ([0, 0, 0], [np.nan, 0, 1], [0, 1]):
         with pytest.raises(SpacegenError, match="plane normal"):
             acceleration_centre(H, normal=bad)
     with pytest.raises(SpacegenError, match="H: expected a 4x4"):
         acceleration_centre(np.zeros((3, 3)))
+    assert acceleration_centre(np.eye(4).ravel()).kind == acceleration_centre(np.eye(4)).kind
     M = np.array([T(Rotation.from_rotvec([0, 0, 0.5 * np.sin(2 * x)]).as_matrix(), [0, 0, 0]) for x in t])
     path = tmp_path / "p.csv"
     write_csv(path, t, {"B": M})
-    for kw, msg in [({"origin": [0.5, 0.2]}, "origin: expected 3"), ({"window": 5.0}, "window: a number"),
+    assert analyze_file(path, "world", "B", window=11.0).options["window"] == 11
+    for kw, msg in [({"origin": [0.5, 0.2]}, "origin: expected 3"), ({"window": 5.5}, "window: a number"),
                     ({"window": "big"}, "window: a number"), ({"time_tol": float("nan")}, "time_tol"),
                     ({"plane_normal": [0, 0, 0]}, "plane normal")]:
         with pytest.raises(SpacegenError, match=msg):

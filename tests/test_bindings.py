@@ -14,6 +14,11 @@ from generator.lock import lock_joints
 from generator.model import bundled_model_path, load_model_text
 
 
+def generated_files(model):
+    from generator.pipeline import generate
+    return generate(model, casadi=False).files
+
+
 @pytest.fixture(scope="module")
 def two_link():
     gen = generated("two_link")
@@ -73,8 +78,25 @@ def test_integrator_arguments_are_checked(two_link):
 def test_files_of_another_model_are_refused(two_link):
     gen, _ = two_link
     locked = lock_joints(gen.model, {"q1": 0.0}).model     # same name, no joints
-    with pytest.raises(SpacegenError, match="generated from another model"):
+    with pytest.raises(SpacegenError, match="generated for another layout of the model: coordinate names"):
         I.load(locked, gen.files)
+
+
+def test_the_same_model_read_another_way_is_accepted(two_link):
+    """A model in memory and the same model read back from its TOML have different hashes
+    (text or memory) but the same layout and content: both fit the same files."""
+    gen, _ = two_link
+    locked = lock_joints(gen.model, {"q1": 0.3}, name="rigid")
+    again = load_model_text(locked.toml(), "rigid.toml")
+    assert again.sha256 != locked.model.sha256
+    files = generated_files(again)
+    cm, ci = I.load(locked.model, files)
+    st = reference.State.neutral(locked.model)
+    assert np.allclose(cm.trunk_acc(st.M01, st.W01, [], [], []), reference.evaluate(locked.model, st).dW01,
+                       rtol=1e-12, atol=1e-12)
+    t = np.linspace(0.0, 0.5, 11)
+    motion = S.motion_from_arrays(again, t, np.zeros((len(t), 0)))
+    S.simulate(again, motion, dt=0.05, integrators=ci)
 
 
 def test_simulate_refuses_integrators_of_another_model(two_link):

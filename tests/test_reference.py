@@ -117,3 +117,11 @@ def test_state_arrays_must_have_the_model_sizes():
         st = reference.State(**{**good.__dict__, field: bad})
         with pytest.raises(SpacegenError, match=f"State.{field}: expected real numbers of shape"):
             reference.evaluate(m, st)
+
+
+def test_state_arrays_may_come_in_any_layout_of_the_right_size():
+    m = load_model("two_link")
+    st = reference.random_state(m, np.random.default_rng(3))
+    ref = reference.evaluate(m, st).dW01
+    other = reference.State(st.M01.ravel(), st.W01[:, None], st.q[:, None], list(st.qd), tuple(st.qdd))
+    assert np.array_equal(reference.evaluate(m, other).dW01, ref)

@@ -343,7 +343,7 @@ def test_example_round_trip(tmp_path):
     (["--duration", "-1"], "--duration -1.0: the flight time must be a positive number"),
     (["--duration", "inf"], "--duration inf"),
     (["--module", "nosuch"], "--module nosuch: cannot import it"),
-    (["--motion", "nodir/m.csv"], "the folder nodir does not exist"),
+    (["--motion", "nodir/m.csv"], "nodir does not exist"),
     (["--motion", str(ROOT / "generated" / "gymnast" / "gymnast_casadi.py")], "an input of this example"),
 ])
 def test_example_refuses_bad_options_before_solving(tmp_path, args, message):
@@ -352,3 +352,16 @@ def test_example_refuses_bad_options_before_solving(tmp_path, args, message):
     assert res.returncode == 2 and "Traceback" not in res.stderr
     assert res.stderr.startswith("twisting_somersault.py: error: ") and message in res.stderr, res.stderr
     assert len(res.stderr.strip().splitlines()) == 1 and res.stdout == ""
+
+
+def test_the_default_model_file_is_an_input_too(tmp_path, capsys, monkeypatch):
+    """With MODEL left out, a file called gymnast in the current folder is the model: --out
+    may not overwrite it."""
+    monkeypatch.chdir(tmp_path)
+    text = (ROOT / "generator" / "models" / "two_link.toml").read_text()
+    (tmp_path / "gymnast").write_text(text)
+    t = np.linspace(0, 0.1, 11)
+    write_motion(tmp_path / "m.csv", t, {"q1": t})
+    assert "--out names the same file as the input MODEL" in _err(
+        capsys, ["simulate", "--motion", "m.csv", "--out", "gymnast"])
+    assert (tmp_path / "gymnast").read_text() == text

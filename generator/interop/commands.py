@@ -134,12 +134,12 @@ def cmd_import(args) -> int:
 
 
 def cmd_export(args) -> int:
-    from ..model import load_model
+    from ..model import DEFAULT_MODEL, load_model
 
     fmt = _format(args.output, args.format, EXPORT_FORMATS, "output")
     model = load_model(args.model)
     text, warnings = export_model(model, fmt, args.root_rotations)
-    write_text(Path(args.output), text, inputs=[args.model])
+    write_text(Path(args.output), text, inputs=[args.model or DEFAULT_MODEL])
     _warn(warnings)
     print(f"exported model '{model.name}' ({len(model.bodies)} bodies, {model.nq} joint coordinates)"
           f" as {fmt} -> {args.output}")
