@@ -1492,15 +1492,9 @@ def main_analyze(argv: list[str] | None = None) -> int:
         if args.markers_ref is not None:
             inputs.append(("--markers-ref", args.markers_ref))
         check_outputs([("--series", args.series, "the series", None),
-                       ("--plot", args.plot, "the plot", PLOT_FORMATS)], inputs)
-        for opt, path in (("--series", args.series), ("--plot", args.plot)):
-            folder = Path(path).resolve().parent if path else None
-            if folder is not None and not folder.is_dir():
-                raise SpacegenError(f"{path}: {opt}: the folder {folder} does not exist "
-                                    "(spacegen analyze does not create folders)")
-        if args.plane_normal is not None and not (
-                all(math.isfinite(x) for x in args.plane_normal) and any(args.plane_normal)):
-            raise SpacegenError("--plane-normal must be a finite non-zero vector")
+                       ("--plot", args.plot, "the plot", PLOT_FORMATS)], inputs, make_folders=False)
+        if args.plane_normal is not None:
+            plane_normal_vector(args.plane_normal)
         an = analyze_file(args.poses, args.pair[0], args.pair[1], marker_ref=args.markers_ref,
                           thresholds=th, window=window, polyorder=args.polyorder,
                           derivative=args.derivative, ends=args.ends, time_tol=args.time_tol,
