@@ -168,7 +168,7 @@ class CIntegrators:
         W = _arr(W01, 6, "W01").copy()
         pp = self._p(p)
         out = np.zeros((n + 1, SIM_COLUMNS))
-        Lp = L.ctypes.data_as(_DP) if L.size else ctypes.cast(out.ctypes.data, _DP)
+        Lp = _ptr(L)   # NULL when NQ = 0: the C does no arithmetic on it then
         rc = getattr(self.lib, f"{self.model.name}_simulate")(METHOD_CODE[method], n, float(dt), Lp, _ptr(pp),
                                                               _ptr(M), _ptr(W), _ptr(out))
         if rc != 0:
