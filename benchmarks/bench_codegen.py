@@ -26,7 +26,7 @@ sys.path.insert(0, str(ROOT))
 from benchfile import write_section  # noqa: E402
 from generator.model import load_model  # noqa: E402
 from generator.pipeline import generate  # noqa: E402
-from generator.random_model import random_model  # noqa: E402
+from generator.model.random_tree import random_model  # noqa: E402
 
 BEGIN, END = "<!-- codegen:begin -->", "<!-- codegen:end -->"
 
@@ -101,8 +101,8 @@ def main() -> int:
     lines.append("")
     lines.append("| stage | flops | add | mul | div | sqrt | sin/cos |")
     lines.append("|---|---|---|---|---|---|---|")
-    from generator.expand import expand
-    from generator.simplify import simplify
+    from generator.symbolic.expand import expand
+    from generator.symbolic.simplify import simplify
     unfolded = simplify(expand(gym, fold_constants=False).functions["trunk_acc"]).stages
     for label, ops in unfolded:
         lines.append(f"| numbers kept as symbols: {label} | {ops.flops} | {ops.add} | {ops.mul} | {ops.div} | "

@@ -54,7 +54,7 @@ sys.path.insert(0, str(ROOT))
 from generator.interop import biomod as bio  # noqa: E402
 from benchfile import write_section  # noqa: E402
 from generator.emit import casadi as emit_casadi  # noqa: E402
-from generator.lock import lock_joints  # noqa: E402
+from generator.model.lock import lock_joints  # noqa: E402
 from generator.model import load_model  # noqa: E402
 from generator.pipeline import generate  # noqa: E402
 

@@ -37,7 +37,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from bench_codegen import machine  # noqa: E402
 from benchfile import write_section  # noqa: E402
-from generator import integrators  # noqa: E402
+from generator.simulate import integrators  # noqa: E402
 from generator.emit import c as emit_c  # noqa: E402
 from generator.model import load_model  # noqa: E402
 from generator.pipeline import generate  # noqa: E402

@@ -314,3 +314,13 @@ def power(W: np.ndarray, Phi: np.ndarray) -> Any:
     w, v = twist_vector(W)[:3], W[:3, 3]
     t, f = action_vector(Phi)[:3], Phi[:3, 3]
     return w @ t + v @ f
+
+
+def trunk_system_matrix(J_star: np.ndarray) -> np.ndarray:
+    """The (6, 6) matrix A with ``action_vector(skew(W' J*)) = A (w', a)``."""
+    m = J_star[3, 3]
+    mc = J_star[:3, 3]
+    E = J_star[:3, :3]
+    I_O = np.trace(E) * np.eye(3) - E
+    S = skew3(mc)
+    return np.block([[I_O, S], [-S, m * np.eye(3)]])

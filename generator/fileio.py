@@ -14,11 +14,12 @@ import contextlib
 import os
 import secrets
 import stat
+import tempfile
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import IO
 
-from .errors import SpacegenError
+from generator.errors import SpacegenError
 
 
 def refuse_inputs(path: str | Path, inputs: Iterable[str | Path | None]) -> None:
@@ -84,3 +85,80 @@ def write_text(path: str | Path, text: str, what: str = "the output",
     """Write ``text`` to ``path`` as :func:`atomic_open` does."""
     with atomic_open(path, what, inputs) as fh:
         fh.write(text)
+
+
+PLOT_FORMATS = ("png", "pdf", "svg", "svgz", "eps", "ps", "jpg", "jpeg", "tif", "tiff", "webp")
+"""File types that --plot writes (matplotlib's, chosen by the suffix)."""
+
+
+def check_output(path: str | Path, what: str, formats: tuple[str, ...] | None = None,
+                 make_folders: bool = True) -> Path:
+    """``path`` if a file can be written there (its folder exists, or can be made when
+    ``make_folders``; it is not a folder; its suffix is one of ``formats``), else a
+    SpacegenError; writes nothing."""
+    path = Path(path)
+    if path.is_dir():
+        raise SpacegenError(f"{path}: is a folder; give a file name for {what}")
+    if formats is not None and path.suffix.lower().lstrip(".") not in formats:
+        raise SpacegenError(f"{path}: {what} must end with one of .{', .'.join(formats)}")
+    if not make_folders and not path.resolve().parent.is_dir():
+        raise SpacegenError(f"{path}: {what}: the folder {path.resolve().parent} does not exist"
+                            " (this command does not create folders)")
+    folder = path.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not folder.is_dir() or not os.access(folder, os.W_OK):
+        raise SpacegenError(f"{path}: cannot write {what} in {folder}")
+    return path
+
+
+def check_outputs(outputs, inputs, make_folders: bool = True) -> None:
+    """Every output ``(option, path or None, what, formats)`` passes :func:`check_output`,
+    names no input ``(option, path)`` and no other output; writes nothing."""
+    taken = {Path(path).resolve(): f"the input {opt}" for opt, path in inputs}
+    for opt, path, what, formats in outputs:
+        if path is None:
+            continue
+        if not str(path).strip():
+            raise SpacegenError(f"{opt}: an empty file name")
+        check_output(path, f"{what} ({opt})", formats, make_folders)
+        key = Path(path).resolve()
+        if key in taken:
+            raise SpacegenError(f"{path}: {opt} names the same file as {taken[key]}")
+        taken[key] = f"the output {opt}"
+
+
+def write_files(files: dict[str, str | bytes], outdir: Path, inputs=()) -> list[Path]:
+    """Write every file to a temporary name first, then rename them into place.
+
+    Nothing in ``outdir`` changes unless all files were written; no file may be one of
+    ``inputs`` (the model file).
+    """
+    if outdir.exists() and not outdir.is_dir():
+        raise SpacegenError(f"{outdir}: exists and is not a folder")
+    for name in files:
+        if (outdir / name).is_dir():
+            raise SpacegenError(f"{outdir / name}: is a folder; nothing was written")
+        refuse_inputs(outdir / name, inputs)
+    outdir.mkdir(parents=True, exist_ok=True)
+    tmpdir = Path(tempfile.mkdtemp(prefix=".spacegen-", dir=outdir))
+    written = []
+    try:
+        staged = []
+        for name, data in files.items():
+            tmp = tmpdir / name
+            if isinstance(data, bytes):
+                tmp.write_bytes(data)
+            else:
+                with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
+                    fh.write(data)
+            staged.append((tmp, outdir / name))
+        for tmp, final in staged:
+            os.replace(tmp, final)
+            written.append(final)
+    finally:
+        for leftover in tmpdir.iterdir() if tmpdir.exists() else ():
+            leftover.unlink()
+        if tmpdir.exists():
+            tmpdir.rmdir()
+    return written

@@ -6,15 +6,14 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable
 
-from . import integrators
-from .emit import casadi as emit_casadi
-from .emit import c as emit_c
-from .expand import Expansion, expand
-from .model import Model
-from .program import Function
-from .simplify import OpCount, simplify_all
-
-FUNCTIONS = ("trunk_acc", "trunk_system", "composite", "momentum", "com", "body_poses", "body_kinematics")
+from generator import registry
+from generator.emit import c as emit_c
+from generator.emit import casadi as emit_casadi
+from generator.emit import integrators as emit_integrators
+from generator.model import Model
+from generator.symbolic.expand import Expansion, expand
+from generator.symbolic.program import Function
+from generator.symbolic.simplify import OpCount, simplify_all
 
 
 @dataclass
@@ -51,14 +50,17 @@ def generate(model: Model, progress: Callable[[str], None] | None = None, *,
     functions, stages = {}, {}
     t1 = time.perf_counter()
     say("simplifying (identities, common subexpressions)")
-    for name, s in simplify_all({n: exp.functions[n] for n in FUNCTIONS}).items():
+    for entry in registry.entries("expression"):
+        fn = exp.functions[entry.name]
+        registry.check_function(entry, fn.inputs, fn.outputs, model)
+    for name, s in simplify_all({n: exp.functions[n] for n in registry.expression_names()}).items():
         functions[name] = s.function
         stages[name] = s.stages
     timings["simplify"] = time.perf_counter() - t1
     t2 = time.perf_counter()
     say("emitting C")
     files: dict[str, str | bytes] = dict(emit_c.render(model, functions))
-    files.update(integrators.render_c(model))
+    files.update(emit_integrators.render_c(model))
     timings["emit"] = time.perf_counter() - t2
     if casadi:
         t3 = time.perf_counter()

@@ -9,14 +9,12 @@ It is deliberately plain: it is what the generated code is checked against.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 
-from . import algebra as A
-from . import chain
-from .errors import SpacegenError
-from .model import Model
+from generator import algebra as A
+from generator.errors import SpacegenError
+from generator.model import Model, chain
 
 
 @dataclass
@@ -110,16 +108,6 @@ def kinematics(model: Model, q, qd, qdd, p=None):
     return M1, W1, H1, J1
 
 
-def trunk_system_matrix(J_star: np.ndarray) -> np.ndarray:
-    """The (6, 6) matrix A with ``action_vector(skew(W' J*)) = A (w', a)``."""
-    m = J_star[3, 3]
-    mc = J_star[:3, 3]
-    E = J_star[:3, :3]
-    I_O = np.trace(E) * np.eye(3) - E
-    S = A.skew3(mc)
-    return np.block([[I_O, S], [-S, m * np.eye(3)]])
-
-
 def _checked(x, shape: tuple, what: str) -> np.ndarray:
     """x as floats of ``shape``: as given, or any layout of that many values (a column
     vector, 16 row-major values for a 4x4); None for no values."""
@@ -151,7 +139,7 @@ def evaluate(model: Model, state: State) -> Result:
         H_tilde = W01 @ W01 + Hi + 2.0 * W01 @ Wi
         bias += A.skew(H_tilde @ Ji)
     Phi_star = A.skew(Hg @ J_star) - bias
-    system = trunk_system_matrix(J_star)
+    system = A.trunk_system_matrix(J_star)
     rhs = A.action_vector(Phi_star)
     dW01 = np.linalg.solve(system, rhs)
 

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import SpacegenError
+from generator.errors import SpacegenError
 
 
 @dataclass(frozen=True)

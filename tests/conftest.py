@@ -17,8 +17,8 @@ def update_golden(request):
 def generated(name: str):
     """The pipeline's output for a bundled or test model, computed once per session."""
     from generator.model import load_model
+    from generator.model.random_tree import random_model
     from generator.pipeline import generate
-    from generator.random_model import random_model
 
     if name.startswith("random:"):
         _, seed, n, flags = name.split(":")

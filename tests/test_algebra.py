@@ -1,15 +1,14 @@
 """The identities of MATH.md, checked numerically, and the algebra run on sympy."""
 
 import numpy as np
-import pytest
 import sympy as sp
 from scipy.linalg import expm
 from scipy.spatial.transform import Rotation
 
 from generator import algebra as A
-from generator import chain, reference
-from generator.model import load_model
-from generator.random_model import random_model
+from generator import reference
+from generator.model import chain, load_model
+from generator.model.random_tree import random_model
 
 
 def rand_pose(rng):

@@ -20,10 +20,26 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from generator.analysis import (
-    ENTRY_NAMES, MIN_SPREAD, PoseSequence, Thresholds, acceleration_centre, analyze_file, isa_series,
-    analyze_motion, auto_window, fit_marker_poses, fit_pose, isa, load_poses, main_analyze,
-    pose_derivatives, relative_motion, spherical_test, velocity_acceleration, write_poses_csv,
+    ENTRY_NAMES,
+    MIN_SPREAD,
+    PoseSequence,
+    Thresholds,
+    acceleration_centre,
+    analyze_file,
+    analyze_motion,
+    auto_window,
+    fit_marker_poses,
+    fit_pose,
+    isa,
+    isa_series,
+    load_poses,
+    pose_derivatives,
+    relative_motion,
+    spherical_test,
+    velocity_acceleration,
+    write_poses_csv,
 )
+from generator.cli.analyze import main_analyze
 from generator.errors import SpacegenError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -716,7 +732,7 @@ def test_cli_bad_option_values(pose_csv, capsys):
 
 
 def test_cli_subprocess_bad_file(tmp_path):
-    code = ("from generator.analysis import main_analyze; "
+    code = ("from generator.cli.analyze import main_analyze; "
             f"raise SystemExit(main_analyze([{str(tmp_path / 'nope.csv')!r}, '--pair', 'a', 'b']))")
     proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
                           timeout=60)
@@ -747,7 +763,7 @@ def test_cli_output_in_a_missing_folder_is_refused_before_the_analysis(tmp_path,
     keep.write_text("old\n")
     base = [str(pose_csv), "--pair", "femur", "ulna"]
     calls = []
-    monkeypatch.setattr("generator.analysis.relative_motion",
+    monkeypatch.setattr("generator.analysis.core.relative_motion",
                         lambda *a, **k: calls.append(1) or relative_motion(*a, **k))
     for extra, name in ((["--series", str(keep), "--plot", str(tmp_path / "nodir" / "x.png")], "x.png"),
                         (["--series", str(tmp_path / "nodir" / "s.csv")], "s.csv")):

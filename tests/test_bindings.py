@@ -4,14 +4,13 @@ integrators of another model are refused."""
 
 import numpy as np
 import pytest
-
 from conftest import generated
-from generator import integrators as I
-from generator import reference
+
+from generator import build, reference, registry
 from generator import simulate as S
 from generator.errors import SpacegenError
-from generator.lock import lock_joints
 from generator.model import bundled_model_path, load_model_text
+from generator.model.lock import lock_joints
 
 
 def generated_files(model):
@@ -22,13 +21,13 @@ def generated_files(model):
 @pytest.fixture(scope="module")
 def two_link():
     gen = generated("two_link")
-    return gen, I.load(gen.model, gen.files)
+    return gen, build.load_with_integrators(gen.model, gen.files)
 
 
 @pytest.fixture(scope="module")
 def param():
     gen = generated("random:3:8:pg")
-    return gen, I.load(gen.model, gen.files)
+    return gen, build.load_with_integrators(gen.model, gen.files)
 
 
 def test_right_sizes_give_the_reference(param):
@@ -64,7 +63,7 @@ def test_parameters_for_a_model_without_them_are_refused(two_link):
     with pytest.raises(SpacegenError, match="has no parameters"):
         cm.composite([0.0], p=[1.0])
     with pytest.raises(SpacegenError, match="has no parameters"):
-        ci.ode(np.zeros(I.nx(gen.model)), [0.0], p=[1.0])
+        ci.ode(np.zeros(registry.nx(gen.model)), [0.0], p=[1.0])
 
 
 def test_integrator_arguments_are_checked(two_link):
@@ -79,7 +78,7 @@ def test_files_of_another_model_are_refused(two_link):
     gen, _ = two_link
     locked = lock_joints(gen.model, {"q1": 0.0}).model     # same name, no joints
     with pytest.raises(SpacegenError, match="generated for another layout of the model: coordinate names"):
-        I.load(locked, gen.files)
+        build.load_with_integrators(locked, gen.files)
 
 
 def test_the_same_model_read_another_way_is_accepted(two_link):
@@ -90,7 +89,7 @@ def test_the_same_model_read_another_way_is_accepted(two_link):
     again = load_model_text(locked.toml(), "rigid.toml")
     assert again.sha256 != locked.model.sha256
     files = generated_files(again)
-    cm, ci = I.load(locked.model, files)
+    cm, ci = build.load_with_integrators(locked.model, files)
     st = reference.State.neutral(locked.model)
     assert np.allclose(cm.trunk_acc(st.M01, st.W01, [], [], []), reference.evaluate(locked.model, st).dW01,
                        rtol=1e-12, atol=1e-12)

@@ -9,28 +9,22 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import generated
-from generator import build, reference
+
+from generator import build, reference, registry
 from generator.emit import casadi as emit_casadi
-from generator.expand import SYM_MASK
+from generator.symbolic.expand import SYM_MASK
 
 ca = pytest.importorskip("casadi")
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ["two_link", "gymnast", "random:3:8:pg", str(Path(__file__).parent / "data" / "param_axes.toml")]
 N_STATES = 25
-NAMES = ["trunk_acc", "trunk_system", "composite", "momentum", "com", "body_poses"]
-INPUTS = {
-    "trunk_acc": ["M01", "W01", "q", "qd", "qdd", "p"],
-    "trunk_system": ["M01", "W01", "q", "qd", "qdd", "p"],
-    "composite": ["q", "p"],
-    "momentum": ["M01", "W01", "q", "qd", "p"],
-    "com": ["M01", "W01", "q", "qd", "p"],
-    "body_poses": ["M01", "q", "p"],
-}
-OUTPUTS = {"trunk_acc": ["dW01"], "trunk_system": ["A", "b"], "composite": ["Jstar"],
-           "momentum": ["Gamma"], "com": ["com", "vcom"], "body_poses": ["M0i"]}
+# the registry's CasADi functions; the reference values below are written out per function,
+# so a registry entry without a check here fails test_casadi_matches_c_and_reference
+CASADI = registry.entries(casadi=True)
+NAMES = [e.name for e in registry.entries("expression", casadi=True) if e.name != "body_kinematics"]
+INTEGRATORS = [e.name for e in registry.entries("integrator", casadi=True)]
 
 
 def rel(a, b):
@@ -59,13 +53,14 @@ def loaded(gen, tmp_path_factory):
 def test_files_and_names(gen, loaded):
     name = gen.model.name
     assert f"{name}_casadi.py" in gen.files
-    for fn in NAMES + ["taylor2_step", "rk4_step", "ode", "ode_rk4"]:
+    for entry in CASADI:
+        fn = entry.name
         assert f"{name}_{fn}.casadi" in gen.files
-        assert loaded[fn].name() == f"{name}_{fn}"
-    for fn in NAMES:
         f = loaded[fn]
-        assert f.name_in() == INPUTS[fn]
-        assert f.name_out() == OUTPUTS[fn]
+        assert f.name() == f"{name}_{fn}"
+        assert f.name_in() == [a.name for a in entry.inputs]
+        assert f.name_out() == [a.name for a in entry.outputs]
+        assert [f.numel_out(k) for k in range(f.n_out())] == [a.length(gen.model) for a in entry.outputs]
         assert f.is_a("SXFunction")
     assert loaded["trunk_acc"].name_in() == ["M01", "W01", "q", "qd", "qdd", "p"]
     assert loaded["trunk_acc"].name_out() == ["dW01"]
@@ -173,9 +168,7 @@ def test_module_needs_only_casadi(tmp_path):
     res = _isolated_python(code, tmp_path)
     assert res.returncode == 0, res.stderr
     names, dims = res.stdout.strip().splitlines()
-    assert eval(names) == sorted(["trunk_acc", "trunk_system", "composite", "momentum", "com", "body_poses",
-                                  "taylor2_step", "rk4_step", "ode", "ode_rk4"]
-                                 + [k for k in gen.functions if k not in NAMES])
+    assert eval(names) == sorted(e.name for e in CASADI)
     assert dims == "20 1 ('q1',)"
 
 

@@ -10,14 +10,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 import sympy as sp
-
 from conftest import generated
-from generator import build, pin_bridge, reference
+
+from generator import build, reference
 from generator.emit import c as emit_c
+from generator.emit.numpy import lambdify_function
 from generator.errors import SpacegenError
-from generator.expand import SYM_MASK
-from generator.lambdify import lambdify_function
-from generator.program import Array, Function, input_array
+from generator.interop import pinocchio as pin_bridge
+from generator.symbolic.expand import SYM_MASK
+from generator.symbolic.program import Array, Function, input_array
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ["two_link", "gymnast", "random:3:8:pg", "random:21:12:g", str(ROOT / "tests" / "data" / "same_axis.toml"),
@@ -173,7 +174,7 @@ def test_checked_in_files_are_up_to_date(name, update_golden):
     gen = generated(name)
     golden = ROOT / "generated" / name
     if update_golden:
-        from generator.cli import write_atomically
+        from generator.fileio import write_files as write_atomically
         write_atomically(gen.files, golden)
     problems = []
     for fname, text in gen.files.items():
@@ -192,7 +193,7 @@ def test_checked_in_files_are_up_to_date(name, update_golden):
 def test_depth_first_order_is_a_valid_schedule():
     """Every needed assignment exactly once, after all that it reads; unneeded ones dropped;
     each placed after the previous output's values (the point of the order)."""
-    from generator.program import depth_first
+    from generator.symbolic.program import depth_first
 
     x = sp.symbols("x0:4")
     a = sp.symbols("a0:7")

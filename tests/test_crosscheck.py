@@ -16,8 +16,8 @@ import math
 
 import numpy as np
 import pytest
-
 from conftest import generated
+
 from generator import build, reference
 from generator.interop import biomod as bio
 from generator.interop.pin_urdf import PinURDF, example_robot

@@ -8,10 +8,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import generated
-from generator import build, integrators as I, reference
+
+from generator import algebra as A
+from generator import build, reference, registry
 from generator.emit import casadi as emit_casadi
+from generator.simulate import integrators as I
 
 MODELS = ["two_link", "gymnast", "random:3:8:pg"]
 
@@ -23,7 +25,7 @@ def gen(request):
 
 @pytest.fixture(scope="module")
 def lib(gen):
-    return I.load(gen.model, gen.files)
+    return build.load_with_integrators(gen.model, gen.files)
 
 
 @pytest.fixture(scope="module")
@@ -78,7 +80,7 @@ def test_steps_agree_with_numpy(gen, lib):
         assert np.allclose(xn[18:], np.concatenate(ls[2][:2]), rtol=0, atol=1e-14)
         # f: xdot = (M W, W', qd, u)
         xd = ci.ode(x, st.qdd, p)
-        Md = st.M01 @ I._hat(st.W01)
+        Md = st.M01 @ A.twist_matrix(st.W01)
         assert np.abs(xd[:12] - Md[:3].ravel()).max() < 1e-12
         assert np.abs(xd[12:18] - acc(st.M01, st.W01, st.q, st.qd, st.qdd)).max() < 1e-10 * max(1, np.abs(xd[12:18]).max())
         assert np.array_equal(xd[18:], np.concatenate([st.qd, st.qdd]))
@@ -107,14 +109,14 @@ def test_casadi_integrators_agree_with_c(gen, lib, cas):
         assert np.abs(np.array(cas["ode_rk4"](x, st.qdd, pa, dt)).ravel() - xn).max() < 1e-12 * max(1, np.abs(xn).max())
     assert cas["ode"].name_in() == ["x", "u", "p"] and cas["ode"].name_out() == ["xdot"]
     assert cas["ode_rk4"].name_in() == ["x", "u", "p", "dt"] and cas["ode_rk4"].name_out() == ["x_next"]
-    assert cas["ode_rk4"].size1_in(0) == 18 + 2 * model.nq == I.nx(model)
+    assert cas["ode_rk4"].size1_in(0) == 18 + 2 * model.nq == registry.nx(model)
 
 
 def test_taylor2_c_and_casadi_same_trajectory():
     """The same limb motion, taylor2 through C (the loop in C) and through CasADi step by step."""
     gen = generated("gymnast")
     model = gen.model
-    _, ci = I.load(model, gen.files)
+    _, ci = build.load_with_integrators(model, gen.files)
     step = emit_casadi.load_module(gen.files["gymnast_casadi.py"]).taylor2_step()
     n, dt = 200, 1e-3
     L = samples(sinusoids(model, 7), n, dt)
@@ -134,7 +136,7 @@ def test_taylor2_c_and_casadi_same_trajectory():
 def free_flight(model, method, T, dt, seed=1):
     gen = generated(model) if isinstance(model, str) else model
     m = gen.model
-    _, ci = I.load(m, gen.files)
+    _, ci = build.load_with_integrators(m, gen.files)
     n = int(round(T / dt))
     L = samples(sinusoids(m, seed), n, dt)
     W0 = np.array([0.5, 6.0, 1.0, 0.3, 0.2, 4.0])
@@ -187,7 +189,7 @@ def test_convergence_orders(name):
     """Slope of log error against log dt, against a fine rk4 reference: rk4 four; taylor2 one
     (its W <- W + W' dt is an Euler step, so the scheme is first order globally)."""
     gen = generated(name)
-    _, ci = I.load(gen.model, gen.files)
+    _, ci = build.load_with_integrators(gen.model, gen.files)
     T = 0.5
     ns = np.array([25, 50, 100, 200])
     e = _errors(ci, gen.model, "rk4", T, ns, 6400)
@@ -204,7 +206,7 @@ def test_taylor2_local_orders():
     error dt^3), the twist update first order (local error dt^2); rk4's local error is dt^5."""
     gen = generated("gymnast")
     model = gen.model
-    _, ci = I.load(model, gen.files)
+    _, ci = build.load_with_integrators(model, gen.files)
     limb = sinusoids(model, 4)
     M0, W0 = np.eye(4), np.array([0.4, 4.0, 1.5, 0.3, 0.2, 3.0])
     hs = np.array([0.04, 0.02, 0.01, 0.005])
@@ -225,7 +227,7 @@ def test_taylor2_local_orders():
 def test_rk4_keeps_rotation_orthonormal():
     """200 000 rk4 steps of a fast-spinning, tumbling two_link: R^T R = 1 within 1e-12."""
     gen = generated("two_link")
-    _, ci = I.load(gen.model, gen.files)
+    _, ci = build.load_with_integrators(gen.model, gen.files)
     n, dt = 200_000, 1e-3
     L = samples(sinusoids(gen.model, 9, amp=(1.0, 1.5), freq=(5, 6)), n, dt)
     rows, M, _ = ci.simulate("rk4", np.eye(4), np.array([3.0, -7.0, 11.0, 0.5, 0.1, 2.0]), L, dt)
@@ -336,7 +338,7 @@ def test_casadi_F_is_differentiable_at_rest():
     ca = pytest.importorskip("casadi")
     gen = generated("two_link")
     F = emit_casadi.load_module(gen.files["two_link_casadi.py"]).functions()["ode_rk4"]
-    nx = I.nx(gen.model)
+    nx = registry.nx(gen.model)
     x, u = ca.SX.sym("x", nx), ca.SX.sym("u", 1)
     y = F(x, u, ca.DM.zeros(0), 0.01)
     J = ca.Function("J", [x, u], [ca.jacobian(y, x), ca.hessian(ca.sumsqr(y), x)[0]])
@@ -538,7 +540,7 @@ def test_taylor2_polar_factor_error_at_large_steps():
     checked against the closed form of Newton's iteration on the singular values."""
     gen = generated("two_link")
     model = gen.model
-    _, ci = I.load(model, gen.files)
+    _, ci = build.load_with_integrators(model, gen.files)
     step = emit_casadi.load_module(gen.files["two_link_casadi.py"]).taylor2_step()
     acc = acc_of(model, None)
     dt = 0.01

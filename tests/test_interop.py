@@ -14,16 +14,16 @@ import numpy as np
 import pytest
 
 from generator import algebra as A
-from generator import chain, reference
+from generator import reference
+from generator.cli.interop import register
 from generator.errors import ModelError, SpacegenError
 from generator.interop import biomod as bio
-from generator.interop.commands import register
 from generator.interop.pin_urdf import PinURDF
-from generator.interop.tree import dump_toml
 from generator.interop.urdf import export_urdf, import_urdf
 from generator.interop.yeadon_import import R_OURS_YEADON, import_yeadon
-from generator.model import load_model, load_model_text
-from generator.random_model import random_model
+from generator.model import chain, load_model, load_model_text
+from generator.model.random_tree import random_model
+from generator.model.tree import dump_toml
 
 DATA = Path(__file__).parent / "data"
 YEADON_FILE = DATA / "yeadon_measurements.txt"
@@ -256,7 +256,7 @@ def test_urdf_round_trip_keeps_every_quantity(tmp_path, spec):
 @pytest.mark.parametrize("spec", ["gymnast", "random:21:12"])
 def test_exported_urdf_loads_in_pinocchio_with_the_same_dynamics(tmp_path, spec):
     from generator.model import model_from_dict
-    from generator.random_model import random_model_dict
+    from generator.model.random_tree import random_model_dict
 
     if spec.startswith("random"):
         text, warnings = export_urdf(model_of(spec))

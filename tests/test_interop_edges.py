@@ -12,18 +12,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_interop import YEADON_FILE, rel, states, write
 
 from generator import algebra as A
 from generator import reference
 from generator.errors import ModelError
 from generator.interop import biomod as bio
 from generator.interop.pin_urdf import PinURDF
-from generator.interop.tree import rpy_from_matrix
 from generator.interop.urdf import import_urdf
 from generator.interop.yeadon_import import import_yeadon
 from generator.model import load_model, load_model_text
-
-from test_interop import YEADON_FILE, rel, states, write
+from generator.model.tree import rpy_from_matrix
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -298,7 +297,7 @@ def test_exported_comments_survive_odd_source_paths(tmp_path, folder):
     """The model's path is quoted in the files' comments: no '--' in XML comments, no
     line break in '//' or '#' comments, so each file reads back."""
     from generator.interop.urdf import export_urdf
-    from generator.lock import lock_joints
+    from generator.model.lock import lock_joints
 
     d = tmp_path / folder
     d.mkdir()
@@ -318,9 +317,9 @@ def test_exported_comments_survive_odd_source_paths(tmp_path, folder):
     ("Subject 01 (left)", "Subject_01_left"), ("my-robot-", "my_robot"), ("r--2", "r_2"),
     ("_r", "r"), ("2arm", "model_2arm"), ("for", "for_model"), ("-", "model")])
 def test_imported_model_names_become_valid_model_names(tmp_path, given, expected):
-    from generator.interop.names import model_identifier
     from generator.interop.urdf import export_urdf
     from generator.model import model_from_dict
+    from generator.model.names import model_identifier
 
     assert model_identifier(given) == expected
     base = load_model("two_link")

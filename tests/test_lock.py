@@ -9,9 +9,9 @@ import pytest
 from generator import reference
 from generator.cli import main as cli
 from generator.errors import ModelError
-from generator.lock import lock_joints, parse_lock_spec
 from generator.model import load_model, load_model_text
-from generator.random_model import random_model
+from generator.model.lock import lock_joints, parse_lock_spec
+from generator.model.random_tree import random_model
 
 TOL = 1e-10
 

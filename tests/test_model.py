@@ -28,8 +28,16 @@ from generator import reference
 from generator.cli import main
 from generator.errors import ModelError, SpacegenError
 from generator.model import (
-    BUNDLED_MODELS, C_KEYWORDS, MAX_NAME, Body, Joint, Model, bundled_model_path, load_model,
-    load_model_text, model_from_dict,
+    BUNDLED_MODELS,
+    C_KEYWORDS,
+    MAX_NAME,
+    Body,
+    Joint,
+    Model,
+    bundled_model_path,
+    load_model,
+    load_model_text,
+    model_from_dict,
 )
 
 SPACEGEN = Path(sys.executable).with_name("spacegen")

@@ -3,8 +3,8 @@ of the model's motion (poses differentiated numerically, generator.analysis)."""
 
 import numpy as np
 import pytest
-
 from conftest import generated
+
 from generator import algebra as A
 from generator import analysis, build, reference
 

@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 
 from generator import algebra as A
-from generator import pin_bridge, reference
+from generator import reference
+from generator.interop import pinocchio as pin_bridge
 from generator.model import load_model, model_from_dict
-from generator.random_model import random_model
+from generator.model.random_tree import random_model
 
 pin = pytest.importorskip("pinocchio")
 

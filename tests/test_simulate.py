@@ -8,12 +8,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import generated
-from generator import integrators as I
+
+from generator import build
 from generator import simulate as S
 from generator.cli import main
-from generator.model import load_model
+from generator.model import bundled_model_path, load_model
+from generator.rotations import trunk_angles
+from generator.simulate import integrators as I
 
 ROOT = Path(__file__).resolve().parents[1]
 EXPECTED_COLUMNS = (["t", "M00", "M01", "M02", "M03", "M10", "M11", "M12", "M13", "M20", "M21", "M22", "M23",
@@ -69,7 +71,7 @@ def test_cli_end_to_end(tmp_path, cache):
 
     # against an independent path: exact analytic limb samples straight into the C loop
     gen = generated("two_link")
-    _, ci = I.load(gen.model, gen.files)
+    _, ci = build.load_with_integrators(gen.model, gen.files)
 
     def exact(ts, side):
         return np.stack([q_of_t(ts), 3.2 * np.cos(4 * ts) + 0.3, -12.8 * np.sin(4 * ts)], axis=1)[:, :, None]
@@ -78,10 +80,10 @@ def test_cli_end_to_end(tmp_path, cache):
 
     # a second run reuses the cached C (no generation message), unless someone edited the
     # generator in between (the cache key hashes its sources)
-    key = S._generator_digest()
+    key = build.generator_digest()
     res2 = run_cli(["simulate", "two_link", "--motion", "m.csv", "--method", "taylor2", "--out", "t2.csv"], tmp_path)
     assert res2.returncode == 0, res2.stderr
-    if key == S._generator_digest():
+    if key == build.generator_digest():
         assert "generating" not in res2.stderr
     d2 = np.loadtxt(tmp_path / "t2.csv", delimiter=",", skiprows=1)
     assert d2.shape == (101, 25)
@@ -130,7 +132,7 @@ def test_simulate_api_matches_the_c_loop():
     M0[:3, 3] = [1, 2, 3]
     traj = S.simulate(model, m, dt=0.004, method="rk4", M01=M0, W01=[0.1, 0.2, 0.3, 0, 0, 1], files=gen.files)
     assert traj.rows.shape == (101, 25)
-    _, ci = I.load(model, gen.files)
+    _, ci = build.load_with_integrators(model, gen.files)
     rows, _, _ = ci.simulate("rk4", M0, [0.1, 0.2, 0.3, 0, 0, 1], I.step_samples(m, 100, 0.004), 0.004)
     assert np.array_equal(traj.rows[:, 1:], rows)
     assert np.allclose(traj.M01[0], M0)
@@ -144,12 +146,12 @@ def test_trunk_angles():
         R = Rotation.from_euler("YXZ", [som, tilt, twist]).as_matrix()  # intrinsic y, x', z''
         M = np.eye(4)
         M[:3, :3] = R
-        assert np.allclose(S.trunk_angles(M[None])[0], [som, tilt, twist])
+        assert np.allclose(trunk_angles(M[None])[0], [som, tilt, twist])
     # unwrapped: a steady twist of three turns
     a = np.linspace(0, 6 * np.pi, 200)
     Ms = np.zeros((200, 4, 4))
     Ms[:, :3, :3] = Rotation.from_euler("z", a[:, None]).as_matrix()
-    assert np.allclose(S.trunk_angles(Ms)[:, 2], a)
+    assert np.allclose(trunk_angles(Ms)[:, 2], a)
 
 
 GOOD = {"t": np.linspace(0, 0.1, 11), "q1": np.linspace(0, 0.2, 11)}
@@ -240,7 +242,7 @@ def test_argument_errors(tmp_path, capsys):
     assert "--out: an empty file name" in _err(capsys, ["simulate", "two_link", "--motion", str(path), "--out", ""])
     assert "--plot: an empty file name" in _err(capsys, base + ["--plot", ""])
     model = tmp_path / "model.toml"
-    model.write_text((Path(S.__file__).parent / "models" / "two_link.toml").read_text())
+    model.write_text(Path(str(bundled_model_path("two_link"))).read_text())
     kept = model.read_text()
     assert "--out names the same file as the input MODEL" in _err(
         capsys, ["simulate", str(model), "--motion", str(path), "--out", str(model)])
@@ -291,7 +293,7 @@ def test_jumping_qdd_matches_F(tmp_path):
     from the left at its end, so the simulation equals stepping F = ode_rk4."""
     gen = generated("two_link")
     model = gen.model
-    _, ci = I.load(model, gen.files)
+    _, ci = build.load_with_integrators(model, gen.files)
     rng = np.random.default_rng(8)
     u = rng.uniform(-40, 40, 6)
     h, sub = 0.01, 5
@@ -334,7 +336,7 @@ def test_example_round_trip(tmp_path):
     motion = S.read_motion(tmp_path / "m.csv", gen.model)
     traj = S.simulate(gen.model, motion, W01=S.parse_twist(twist), files=gen.files)
     assert len(traj.t) == 61
-    final = np.degrees(S.trunk_angles(traj.M01)[-1])
+    final = np.degrees(trunk_angles(traj.M01)[-1])
     assert np.abs(final - check).max() < 0.011, (final, check)
 
 

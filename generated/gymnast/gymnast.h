@@ -82,6 +82,27 @@ extern "C" {
 #define GYMNAST_BODY_FOOT_R 13
 #define GYMNAST_BODY_NAMES { "trunk", "head", "upper_arm_l", "forearm_l", "hand_l", "upper_arm_r", "forearm_r", "hand_r", "thigh_l", "shank_l", "foot_l", "thigh_r", "shank_r", "foot_r" }
 
+/* Output sizes of the generated functions (values), <MODEL>_<FUNCTION>_<OUTPUT>_SIZE. */
+#define GYMNAST_TRUNK_ACC_DW01_SIZE 6
+#define GYMNAST_TRUNK_SYSTEM_A_SIZE 21
+#define GYMNAST_TRUNK_SYSTEM_B_SIZE 6
+#define GYMNAST_COMPOSITE_JSTAR_SIZE 10
+#define GYMNAST_MOMENTUM_GAMMA_SIZE 6
+#define GYMNAST_COM_COM_SIZE 3
+#define GYMNAST_COM_VCOM_SIZE 3
+#define GYMNAST_BODY_POSES_M0I_SIZE 224
+#define GYMNAST_BODY_KINEMATICS_M1I_SIZE 168
+#define GYMNAST_BODY_KINEMATICS_W1I_SIZE 84
+#define GYMNAST_BODY_KINEMATICS_H1I_SIZE 168
+#define GYMNAST_ISA_OUT_SIZE 8
+#define GYMNAST_ACC_CENTRE_OUT_SIZE 4
+#define GYMNAST_TAYLOR2_STEP_M01_NEXT_SIZE 16
+#define GYMNAST_TAYLOR2_STEP_W01_NEXT_SIZE 6
+#define GYMNAST_RK4_STEP_M01_NEXT_SIZE 16
+#define GYMNAST_RK4_STEP_W01_NEXT_SIZE 6
+#define GYMNAST_ODE_XDOT_SIZE 76
+#define GYMNAST_ODE_RK4_X_NEXT_SIZE 76
+
 /*
  * The trunk acceleration W01' from prescribed joint motion, free flight.
  *   M01[16]: trunk pose in the inertial frame, row-major 4x4

@@ -42,6 +42,27 @@ extern "C" {
 #define TWO_LINK_BODY_LINK2 1
 #define TWO_LINK_BODY_NAMES { "link1", "link2" }
 
+/* Output sizes of the generated functions (values), <MODEL>_<FUNCTION>_<OUTPUT>_SIZE. */
+#define TWO_LINK_TRUNK_ACC_DW01_SIZE 6
+#define TWO_LINK_TRUNK_SYSTEM_A_SIZE 21
+#define TWO_LINK_TRUNK_SYSTEM_B_SIZE 6
+#define TWO_LINK_COMPOSITE_JSTAR_SIZE 10
+#define TWO_LINK_MOMENTUM_GAMMA_SIZE 6
+#define TWO_LINK_COM_COM_SIZE 3
+#define TWO_LINK_COM_VCOM_SIZE 3
+#define TWO_LINK_BODY_POSES_M0I_SIZE 32
+#define TWO_LINK_BODY_KINEMATICS_M1I_SIZE 24
+#define TWO_LINK_BODY_KINEMATICS_W1I_SIZE 12
+#define TWO_LINK_BODY_KINEMATICS_H1I_SIZE 24
+#define TWO_LINK_ISA_OUT_SIZE 8
+#define TWO_LINK_ACC_CENTRE_OUT_SIZE 4
+#define TWO_LINK_TAYLOR2_STEP_M01_NEXT_SIZE 16
+#define TWO_LINK_TAYLOR2_STEP_W01_NEXT_SIZE 6
+#define TWO_LINK_RK4_STEP_M01_NEXT_SIZE 16
+#define TWO_LINK_RK4_STEP_W01_NEXT_SIZE 6
+#define TWO_LINK_ODE_XDOT_SIZE 20
+#define TWO_LINK_ODE_RK4_X_NEXT_SIZE 20
+
 /*
  * The trunk acceleration W01' from prescribed joint motion, free flight.
  *   M01[16]: trunk pose in the inertial frame, row-major 4x4

@@ -1,89 +1,27 @@
-"""Compile generated C and load it with ctypes, cached by the hash of the sources.
+"""One ctypes binding for every generated function, derived from :mod:`generator.registry`.
 
-The cache lives in ``$SPACEGEN_CACHE`` or ``~/.cache/spacegen``; each build is
-written to a temporary folder and renamed into place, so a failed or
-concurrent build never leaves a half-written library.
+:class:`CModel` has one method per ``expression`` and ``pair`` entry, :class:`CIntegrators`
+one per ``integrator`` entry.  A method takes the entry's inputs in C order, except that
+optional arguments (``p``, scalars with defaults) come last as keywords; it checks every
+array against the model's sizes before the C reads it, and returns the outputs (one array,
+or a tuple; an ``int`` status first where the C returns one).
 """
 
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import numbers
 import operator
-import os
 import re
-import shutil
-import subprocess
-import tempfile
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
-from .errors import SpacegenError
-from .model import Model
-
-STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic")
-
-
-def cache_dir() -> Path:
-    return Path(os.environ.get("SPACEGEN_CACHE", Path.home() / ".cache" / "spacegen"))
-
-
-def find_compiler(preferred: str | None = None) -> str:
-    for cc in ([preferred] if preferred else []) + [os.environ.get("CC", ""), "cc", "gcc", "clang"]:
-        if cc and shutil.which(cc):
-            return cc
-    raise SpacegenError("no C compiler found (install gcc or clang, or set CC)")
-
-
-def compile_shared(files: dict[str, str], *, cc: str | None = None, opt: str = "-O2",
-                   extra: Sequence[str] = ()) -> Path:
-    """Build ``files`` ({name: text}) into a shared library and return its path."""
-    cc = find_compiler(cc)
-    flags = [*STRICT_FLAGS, opt, "-fPIC", "-shared", *extra]
-    key = hashlib.sha256()
-    for name in sorted(files):
-        key.update(name.encode() + b"\0" + files[name].encode() + b"\0")
-    key.update(" ".join([cc, *flags]).encode())
-    digest = key.hexdigest()[:24]
-    target_dir = cache_dir() / digest
-    lib = target_dir / "lib.so"
-    if lib.exists():
-        return lib
-    def build(tmp: Path) -> None:
-        sources = [str(tmp / n) for n in sorted(files) if n.endswith(".c")]
-        res = subprocess.run([cc, *flags, *sources, "-o", str(tmp / "lib.so"), "-lm"],
-                             capture_output=True, text=True)
-        if res.returncode != 0:
-            raise SpacegenError(f"C compilation failed ({cc}):\n{res.stderr.strip()}")
-
-    publish_folder(files, target_dir, build)
-    return lib
-
-
-def publish_folder(files: dict[str, str], folder: Path, finish=None) -> None:
-    """Write ``files`` into a temporary sibling of ``folder``, run ``finish(tmp)`` on it,
-    then rename it to ``folder``: readers see all of it or nothing.  A concurrent
-    writer that got there first wins; its folder is kept."""
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=".stage-", dir=folder.parent))
-    try:
-        for name, text in files.items():
-            (tmp / name).write_text(text)
-        if finish is not None:
-            finish(tmp)
-        try:
-            tmp.rename(folder)
-        except OSError:
-            if not folder.is_dir():
-                raise
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
-
+from generator import registry
+from generator.build.compile import compile_shared
+from generator.errors import SpacegenError
+from generator.model import Model
+from generator.rotations import check_pose
 
 _DP = ctypes.POINTER(ctypes.c_double)
 
@@ -148,103 +86,146 @@ def check_files_are_for(model: Model, files: dict) -> None:
                                 f" has {list(want)}; generate them again for it")
 
 
-@dataclass
-class CModel:
-    """The compiled functions of one model, called with numpy arrays.  Every array is
-    checked against the model's sizes before the C reads it."""
+_CTYPES = {"real": ctypes.c_double, "int": ctypes.c_int, "long": ctypes.c_long}
+_RESTYPES = {"void": None, "int": ctypes.c_int}
 
-    model: Model
-    lib: ctypes.CDLL
-    path: Path
 
-    def _call(self, fname: str, inputs: Sequence, out_sizes: Sequence[int]):
-        f = getattr(self.lib, f"{self.model.name}_{fname}")
-        sizes = {"M01": 16, "W01": 6, "q": self.model.nq, "qd": self.model.nq, "qdd": self.model.nq,
-                 "p": self.model.n_params}
-        keep = [values(x, sizes[name], name) for name, x in inputs]
-        args = [None if a is None else a.ctypes.data_as(_DP) for a in keep]
-        outs = [np.zeros(n) for n in out_sizes]
-        args += [o.ctypes.data_as(_DP) for o in outs]
-        f.restype = None
-        f(*args)
-        return outs
+def _signature(entry: registry.Entry) -> list[registry.Arg]:
+    """The Python order of the entry's inputs: required first (C order), then the optional ones."""
+    ins = entry.inputs
+    required = [a for a in ins if not (a.optional or a.default is not None)]
+    return required + [a for a in ins if a.optional or a.default is not None]
+
+
+class _Library:
+    """The functions of one registry family in a loaded library."""
+
+    family: tuple[str, ...] = ()
+
+    def __init__(self, model: Model, lib: ctypes.CDLL, path: Path | None = None):
+        self.model, self.lib, self.path = model, lib, path
+        self._fns = {}
+        for entry in registry.ENTRIES:
+            if entry.family not in self.family:
+                continue
+            cname = f"{model.name}_{entry.name}"
+            if not hasattr(lib, cname):
+                raise SpacegenError(f"the library of {model.name} has no {cname} (generated without it?)")
+            f = getattr(lib, cname)
+            f.restype = _RESTYPES[entry.returns]
+            f.argtypes = [_DP if a.is_array else _CTYPES[a.kind] for a in entry.args]
+            self._fns[entry.name] = f
 
     def _p(self, p):
-        if self.model.n_params and p is None:
-            return self.model.default_parameters()
-        if not self.model.n_params and p is not None and np.size(p):
-            raise SpacegenError(f"p: model '{self.model.name}' has no parameters, got {np.size(p)} values")
-        return p
+        if self.model.n_params == 0:
+            if p is not None and np.size(p):
+                raise SpacegenError(f"p: model '{self.model.name}' has no parameters, got {np.size(p)} values")
+            return None
+        return self.model.default_parameters() if p is None else p
 
-    def trunk_acc(self, M01, W01, q, qd, qdd, p=None) -> np.ndarray:
-        return self._call("trunk_acc", [("M01", M01), ("W01", W01), ("q", q), ("qd", qd), ("qdd", qdd),
-                                        ("p", self._p(p))], [6])[0]
+    def call(self, name: str, *args, **kwargs):
+        """Call the entry ``name`` with its inputs (see the module doc) and return its outputs."""
+        entry = registry.get(name)
+        order = _signature(entry)
+        if len(args) > len(order):
+            raise TypeError(f"{name}() takes {len(order)} arguments, got {len(args)}")
+        given = dict(zip((a.name for a in order), args))
+        for k, v in kwargs.items():
+            if k in given or k not in {a.name for a in order}:
+                raise TypeError(f"{name}() got an unexpected or repeated argument {k!r}")
+            given[k] = v
+        scalars = {}
+        for a in entry.args:
+            if a.kind in ("int", "long"):
+                if a.name not in given:
+                    raise TypeError(f"{name}() needs {a.name}")
+                scalars[a.name] = c_index(given[a.name], a.name)
+        c_args, keep, outs = [], [], []
+        for a in entry.args:
+            if a.kind in ("int", "long"):
+                c_args.append(scalars[a.name])
+            elif a.kind == "real":
+                v = given.get(a.name, a.default)
+                if v is None:
+                    raise TypeError(f"{name}() needs {a.name}")
+                c_args.append(float(v))
+            elif a.kind == "out":
+                o = np.zeros(a.length(self.model, **scalars))
+                outs.append((a, o))
+                c_args.append(o.ctypes.data_as(_DP))
+            else:
+                if a.name not in given and not a.optional:
+                    raise TypeError(f"{name}() needs {a.name}")
+                x = self._p(given.get("p")) if a.name == "p" else given[a.name]
+                v = values(x, a.length(self.model, **scalars), a.name)
+                if v is not None and a.name == "M01" and entry.family == "integrator":
+                    check_pose(v, "M01")
+                if v is not None and a.kind == "inout":
+                    v = v.copy()
+                    outs.append((a, v))
+                keep.append(v)
+                c_args.append(None if v is None or v.size == 0 else v.ctypes.data_as(_DP))
+        rc = self._fns[name](*c_args)
+        res = [o.reshape(a.dims_of(self.model, **scalars)) for a, o in outs]
+        if entry.returns != "void":
+            res.insert(0, int(rc))
+        return res[0] if len(res) == 1 else tuple(res)
 
-    def trunk_system(self, M01, W01, q, qd, qdd, p=None):
-        return tuple(self._call("trunk_system", [("M01", M01), ("W01", W01), ("q", q), ("qd", qd),
-                                                 ("qdd", qdd), ("p", self._p(p))], [21, 6]))
-
-    def composite(self, q, p=None) -> np.ndarray:
-        return self._call("composite", [("q", q), ("p", self._p(p))], [10])[0]
-
-    def momentum(self, M01, W01, q, qd, p=None) -> np.ndarray:
-        return self._call("momentum", [("M01", M01), ("W01", W01), ("q", q), ("qd", qd),
-                                       ("p", self._p(p))], [6])[0]
-
-    def com(self, M01, W01, q, qd, p=None):
-        return tuple(self._call("com", [("M01", M01), ("W01", W01), ("q", q), ("qd", qd),
-                                        ("p", self._p(p))], [3, 3]))
-
-    def body_poses(self, M01, q, p=None) -> np.ndarray:
-        n = len(self.model.bodies)
-        return self._call("body_poses", [("M01", M01), ("q", q), ("p", self._p(p))], [16 * n])[0].reshape(n, 4, 4)
-
-    def _pair(self, fname, a, b, arrays, extra, n_out):
-        f = getattr(self.lib, f"{self.model.name}_{fname}")
-        f.restype = ctypes.c_int
-        sizes = {"q": self.model.nq, "qd": self.model.nq, "qdd": self.model.nq, "p": self.model.n_params}
-        keep = [values(x, sizes[name], name) for name, x in arrays]
-        out = np.zeros(n_out)
-        args = [ctypes.c_int(c_index(a, "a")), ctypes.c_int(c_index(b, "b"))]
-        args += [None if k is None else k.ctypes.data_as(_DP) for k in keep]
-        args += [ctypes.c_double(x) for x in extra] + [out.ctypes.data_as(_DP)]
-        return int(f(*args)), out
-
-    def isa(self, a: int, b: int, q, qd, p=None, omega_min=0.1, v_min=0.01):
-        """(kind, out[8]): kind 1 rotation, 2 translation, 0 undefined, -1 bad index;
-        out = U (3), P (3), pitch, |w|, in a's frame."""
-        return self._pair("isa", a, b, [("q", q), ("qd", qd), ("p", self._p(p))], [omega_min, v_min], 8)
-
-    def acc_centre(self, a: int, b: int, q, qd, qdd, p=None, cond_max=100.0):
-        """(found, out[4]): P* (3) in a's frame and cond_F(G)."""
-        return self._pair("acc_centre", a, b, [("q", q), ("qd", qd), ("qdd", qdd), ("p", self._p(p))],
-                          [cond_max], 4)
+    def __getattr__(self, name: str):
+        entry = registry.BY_NAME.get(name)
+        if entry is None or entry.family not in self.family or name.startswith("_"):
+            raise AttributeError(name)
+        return lambda *args, **kwargs: self.call(name, *args, **kwargs)
 
 
-def load(model: Model, files: dict[str, str], **kw) -> CModel:
+class CModel(_Library):
+    """The compiled expression and body-pair functions of one model, called with numpy arrays."""
+
+    family = ("expression", "pair")
+
+
+class CIntegrators(_Library):
+    """The integrator functions of a loaded library (see :func:`load`)."""
+
+    family = ("integrator",)
+
+    def step(self, method: str, M01, W01, limb, dt: float, p=None):
+        """One step; ``limb``: (q, qd, qdd) at t (taylor2) or at t, t + dt/2, t + dt (rk4)."""
+        if method not in registry.METHODS:
+            raise SpacegenError(f"unknown method {method!r} (expected {' or '.join(registry.METHODS)})")
+        return self.call(f"{method}_step", M01, W01, limb, dt, p=p)
+
+    def simulate(self, method: str, M01, W01, limb, dt: float, p=None):
+        """Integrate over ``limb``, shape (n, 3, 3, nq): for step k, (q, qd, qdd) at
+        t0 + k dt, t0 + (k + 1/2) dt and t0 + (k + 1) dt (see
+        :func:`generator.simulate.integrators.step_samples`).
+
+        Returns (rows, M01, W01): rows (n + 1, 24) as :data:`registry.SIM_COLUMNS`, the final pose and twist.
+        """
+        if method not in registry.METHOD_CODE:
+            raise SpacegenError(f"unknown method {method!r} (expected {' or '.join(registry.METHODS)})")
+        nq = self.model.nq
+        L = np.ascontiguousarray(np.asarray(limb, dtype=np.float64))
+        if L.ndim != 4 or L.shape[1:] != (3, 3, nq) or L.shape[0] < 1:
+            raise SpacegenError(f"limb samples: expected shape (n >= 1, 3, 3, {nq}), got {L.shape}")
+        n = L.shape[0]
+        rc, M, W, out = self.call("simulate", registry.METHOD_CODE[method], n, dt, L if nq else None,
+                                  M01, W01, p=p)
+        if rc != 0:
+            raise SpacegenError(f"{self.model.name}_simulate refused the call ({rc}): dt must be positive"
+                                f" and finite, got {dt!r}")
+        return out.reshape(n + 1, registry.SIM_COLUMNS), M.reshape(4, 4), W
+
+
+def load(model: Model, files: dict, **kw) -> CModel:
     """Compile (or reuse from the cache) and load the generated C of ``model``; the files
     must have been generated from ``model`` (:func:`check_files_are_for`)."""
     check_files_are_for(model, files)
-    path = compile_shared({k: v for k, v in files.items() if k.endswith((".c", ".h"))}, **kw)
+    path = compile_shared({k: v for k, v in files.items() if isinstance(v, str) and k.endswith((".c", ".h"))}, **kw)
     return CModel(model, ctypes.CDLL(str(path)), path)
 
 
-def compile_driver(model: Model, files: dict[str, str], outdir: Path, *, cc: str | None = None,
-                   extra: Sequence[str] = ()) -> Path:
-    """Build the stdin/stdout test driver of the generated C (for sanitizer runs)."""
-    from . import __version__
-    from .emit import environment
-
-    cc = find_compiler(cc)
-    outdir.mkdir(parents=True, exist_ok=True)
-    for name, text in files.items():
-        (outdir / name).write_text(text)
-    driver = environment().get_template("c/driver.c.jinja").render(
-        prefix=model.name, PREFIX=model.name.upper(), version=__version__)
-    (outdir / "driver.c").write_text(driver)
-    exe = outdir / "driver"
-    res = subprocess.run([cc, *STRICT_FLAGS, "-O1", "-g", *extra, str(outdir / f"{model.name}.c"),
-                          str(outdir / "driver.c"), "-o", str(exe), "-lm"], capture_output=True, text=True)
-    if res.returncode != 0:
-        raise SpacegenError(f"driver compilation failed ({cc}):\n{res.stderr.strip()}")
-    return exe
+def load_with_integrators(model: Model, files: dict, **kw) -> tuple[CModel, CIntegrators]:
+    """Compile (cached) the C of ``model`` with its integrators; (CModel, CIntegrators)."""
+    cm = load(model, files, **kw)
+    return cm, CIntegrators(model, cm.lib, cm.path)

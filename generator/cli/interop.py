@@ -14,8 +14,12 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..errors import SpacegenError
-from ..fileio import write_text
+from generator.errors import SpacegenError
+from generator.fileio import write_text
+from generator.interop.biomod import export_biomod, import_biomod
+from generator.interop.urdf import export_urdf, import_urdf
+from generator.interop.yeadon_import import DENSITY_SETS, import_yeadon
+from generator.model import DEFAULT_MODEL, check_model_name, load_model
 
 IMPORT_FORMATS = ("urdf", "biomod", "yeadon")
 EXPORT_FORMATS = ("urdf", "biomod")
@@ -25,8 +29,6 @@ SUFFIXES = {".urdf": "urdf", ".xml": "urdf", ".biomod": "biomod", ".txt": "yeado
 
 def register(subparsers) -> None:
     """Add the ``import`` and ``export`` subcommands to an argparse subparsers object."""
-    from .yeadon_import import DENSITY_SETS
-
     p = subparsers.add_parser(
         "import", help="make a model file from a URDF, a bioMod or a yeadon measurement file",
         description="Read a URDF (robotics), a bioMod (biorbd/bioptim) or a yeadon measurement file"
@@ -76,18 +78,14 @@ def import_file(path: str, fmt: str, *, name=None, free_root=False, density_set=
     """The :class:`~generator.interop.tree.ImportResult` of one file; ``name``, when
     given, must already be a valid model name (it is not changed into one)."""
     if name is not None:
-        from ..model import check_model_name
         check_model_name(name, "--name")
     if Path(path).is_dir():
         raise SpacegenError(f"{path}: is a folder, not a {fmt} file")
     if fmt == "urdf":
-        from .urdf import import_urdf
         return import_urdf(path, name=name)
     if fmt == "biomod":
-        from .biomod import import_biomod
         return import_biomod(path, name=name, free_root=free_root)
     if fmt == "yeadon":
-        from .yeadon_import import import_yeadon
         return import_yeadon(path, name=name, symmetric=symmetric, density_set=density_set)
     raise SpacegenError(f"unknown import format {fmt!r}")
 
@@ -97,10 +95,8 @@ def export_model(model, fmt: str, root_rotations: str | None = None) -> tuple[st
         if root_rotations is not None:
             raise SpacegenError("--root-rotations: a URDF has no root coordinates (its floating"
                                 " root is the free-flyer of the loader); it applies to bioMod only")
-        from .urdf import export_urdf
         text, warnings = export_urdf(model)
     elif fmt == "biomod":
-        from .biomod import export_biomod
         text, warnings = export_biomod(model, "xyz" if root_rotations is None else root_rotations)
     else:
         raise SpacegenError(f"unknown export format {fmt!r}")
@@ -134,8 +130,6 @@ def cmd_import(args) -> int:
 
 
 def cmd_export(args) -> int:
-    from ..model import DEFAULT_MODEL, load_model
-
     fmt = _format(args.output, args.format, EXPORT_FORMATS, "output")
     model = load_model(args.model)
     text, warnings = export_model(model, fmt, args.root_rotations)

@@ -1,23 +1,8 @@
-"""Emission: printers produce the math text, jinja2 templates lay out the files."""
+"""Emission: printers produce the math text, jinja2 templates lay out the files.
 
-from __future__ import annotations
-
-from pathlib import Path
-
-import jinja2
-
-TEMPLATE_DIR = Path(__file__).resolve().parents[2] / "templates"
-
-
-def environment() -> jinja2.Environment:
-    """The jinja environment of every target: StrictUndefined, no autoescape."""
-    if not TEMPLATE_DIR.is_dir():
-        raise RuntimeError(f"templates not found at {TEMPLATE_DIR}; install spacegen with 'pip install -e .'")
-    return jinja2.Environment(
-        loader=jinja2.FileSystemLoader(str(TEMPLATE_DIR)),
-        undefined=jinja2.StrictUndefined,
-        keep_trailing_newline=True,
-        trim_blocks=True,
-        lstrip_blocks=True,
-        autoescape=False,
-    )
+- :mod:`~generator.emit.base`: the template environment;
+- :mod:`~generator.emit.c`: ``<name>.h`` and ``<name>.c``;
+- :mod:`~generator.emit.integrators`: ``<name>_integrators.h`` and ``.c``;
+- :mod:`~generator.emit.casadi`: ``<name>_casadi.py`` and the ``.casadi`` files;
+- :mod:`~generator.emit.numpy`: numpy callables of the program form, for tests.
+"""

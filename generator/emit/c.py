@@ -2,18 +2,18 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import sympy as sp
 from sympy.printing.c import C99CodePrinter
 from sympy.printing.precedence import PRECEDENCE
 
-from .. import __version__
-from ..errors import SpacegenError
-from ..model import Model
-from ..program import Function, depth_first
-from ..simplify import OpCount, count_ops
-from . import environment
+from generator import __version__, registry
+from generator.emit.base import environment
+from generator.errors import SpacegenError
+from generator.model import Model
+from generator.symbolic.program import Function, depth_first
+from generator.symbolic.simplify import OpCount, count_ops
 
 
 class PowerDenominators:
@@ -140,6 +140,13 @@ def _c_function(model: Model, fn: Function, printer: SpacegenCPrinter,
     return CFunction(fn.name, fn.doc, params, body, unused, count_ops(fn), outputs)
 
 
+def array_sizes(model: Model) -> list[dict]:
+    """``{macro, value}`` of every output of every registry entry whose size the model
+    fixes (the flight loop's depends on its step count)."""
+    return [{"macro": f"{e.name}_{a.name}".upper(), "value": a.length(model)}
+            for e in registry.ENTRIES for a in e.outputs if "nsteps" not in a.size]
+
+
 def render(model: Model, functions: dict[str, Function], config: CConfig = CConfig(),
            extra_docs: dict | None = None) -> dict[str, str]:
     """``{filename: text}`` for the header and the source of ``model``."""
@@ -158,6 +165,7 @@ def render(model: Model, functions: dict[str, Function], config: CConfig = CConf
         "bodies": [b.name for b in model.bodies],
         "restrict": "restrict " if config.restrict else "",
         "docs": extra_docs or {},
+        "sizes": array_sizes(model),
     }
     return {
         f"{model.name}.h": env.get_template("c/header.h.jinja").render(ctx),

@@ -24,18 +24,18 @@ from pathlib import Path
 import sympy as sp
 from sympy.printing.pycode import PythonCodePrinter
 
-from .. import __version__
-from ..errors import SpacegenError
-from ..model import Model
-from ..program import Function
-from ..simplify import count_ops
-from . import environment
-from .c import PowerDenominators, float_literal
+from generator import __version__, registry
+from generator.emit.base import environment
+from generator.emit.c import PowerDenominators, float_literal
+from generator.errors import SpacegenError
+from generator.model import Model
+from generator.symbolic.program import Function
+from generator.symbolic.simplify import count_ops
 
-#: The expression functions every model gets (any others the pipeline makes follow them).
-EXPRESSION_FUNCTIONS = ("trunk_acc", "trunk_system", "composite", "momentum", "com", "body_poses")
+#: The expression functions of the module, in registry order.
+EXPRESSION_FUNCTIONS = tuple(e.name for e in registry.entries("expression", casadi=True))
 #: The integrator functions built in the module from ``trunk_acc``.
-INTEGRATOR_FUNCTIONS = ("taylor2_step", "rk4_step", "ode", "ode_rk4")
+INTEGRATOR_FUNCTIONS = tuple(e.name for e in registry.entries("integrator", casadi=True))
 
 
 class CasadiPrinter(PowerDenominators, PythonCodePrinter):

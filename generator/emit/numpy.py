@@ -10,7 +10,7 @@ import numpy as np
 import sympy as sp
 from sympy.printing.pycode import PythonCodePrinter
 
-from .program import Function
+from generator.symbolic.program import Function
 
 
 class _Printer(PythonCodePrinter):

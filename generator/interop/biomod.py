@@ -39,12 +39,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import algebra as A
-from .. import chain
-from ..errors import ModelError, SpacegenError
-from ..model import DEFAULT_GRAVITY, Model
-from .names import comment_text
-from .tree import ImportResult, JointSpec, Node, build, fold_massless
+from generator import algebra as A
+from generator.errors import ModelError, SpacegenError
+from generator.model import DEFAULT_GRAVITY, Model, chain
+from generator.model.names import comment_text
+from generator.model.tree import ImportResult, JointSpec, Node, build, fold_massless
 
 LETTERS = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 
@@ -715,7 +714,7 @@ def root_state(M01, W01, seq: str = "xyz") -> tuple[np.ndarray, np.ndarray]:
     (:func:`euler_matrix`); qdot = (p', a', b', c') with p' = R01 v_b and
     (a', b', c') = E^-1 w_b.
     """
-    from ..simulate import check_pose
+    from generator.rotations import check_pose
 
     M01 = check_pose(M01, "M01")
     W01 = np.asarray(W01, float)

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import SpacegenError
-from ..model import Model
-from ..reference import State
+from generator.errors import SpacegenError
+from generator.model import Model
+from generator.reference import State
 
 
 class PinURDF:

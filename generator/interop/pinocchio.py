@@ -11,9 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import chain
-from .model import Model
-from .reference import State
+from generator.model import Model, chain
+from generator.reference import State
 
 
 def build(model: Model, p=None):

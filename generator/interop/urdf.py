@@ -24,11 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import chain
-from ..errors import ModelError
-from ..model import DEFAULT_GRAVITY, Model
-from .names import comment_text
-from .tree import ImportResult, JointSpec, Node, build, fold_massless
+from generator.errors import ModelError
+from generator.model import DEFAULT_GRAVITY, Model, chain
+from generator.model.names import comment_text
+from generator.model.tree import ImportResult, JointSpec, Node, build, fold_massless
 
 MOVING = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}
 PRISMATIC_LIMIT = 1e6

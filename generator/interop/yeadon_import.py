@@ -36,9 +36,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ModelError
-from ..model import load_model
-from .tree import ImportResult, JointSpec, Node, build
+from generator.errors import ModelError
+from generator.model import load_model
+from generator.model.tree import ImportResult, JointSpec, Node, build
 
 #: (body, parent, yeadon solids, where the joint is: a yeadon segment name or "top:<solid>")
 SEGMENTS = (

@@ -13,8 +13,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-from . import algebra as A
-from .model import Body, Joint, Model
+from generator import algebra as A
+from generator.model.format import Body, Joint, Model
 
 Resolve = Callable[[Any], Any]
 
@@ -54,3 +54,23 @@ def body_inertia(body: Body, value: Resolve) -> np.ndarray:
 def gravity(model: Model, value: Resolve) -> np.ndarray:
     """g_0: gravity in the inertial frame (m/s^2)."""
     return A.array([value(v) for v in model.gravity])
+
+
+def body_poses(model: Model, value: Resolve, q) -> list[np.ndarray]:
+    """M_1i of every body at coordinates ``q``, in the trunk frame 1."""
+    M1: list[np.ndarray] = []
+    for i, body in enumerate(model.bodies):
+        if i == 0:
+            M1.append(A.eye(4))
+            continue
+        M = M1[model.parent_index[i]] @ placement(body, value)
+        for joint in body.joints:
+            M = M @ joint_pose(joint, value, q[joint.index])
+        M1.append(M)
+    return M1
+
+
+def composite_inertia(model: Model, value: Resolve, q) -> np.ndarray:
+    """J*: the whole body's pseudo-inertia at ``q``, in the trunk frame."""
+    M1 = body_poses(model, value, q)
+    return sum(A.tensor_to_frame(M, body_inertia(b, value)) for M, b in zip(M1, model.bodies))

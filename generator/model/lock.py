@@ -30,11 +30,11 @@ from typing import Mapping
 
 import numpy as np
 
-from . import algebra as A
-from . import chain
-from .errors import ModelError
-from .interop.tree import ImportResult, JointSpec, Node, build
-from .model import MAX_ABS, Model, check_model_name
+from generator import algebra as A
+from generator.errors import ModelError
+from generator.model import chain
+from generator.model.format import MAX_ABS, Model, check_model_name
+from generator.model.tree import ImportResult, JointSpec, Node, build
 
 TOL = 1e-12
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 import unicodedata
 
-from ..model import C_KEYWORDS, MAX_NAME
+from generator.model.format import C_KEYWORDS, MAX_NAME
 
 _BAD = re.compile(r"[^A-Za-z0-9_]")
 

@@ -10,7 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from .model import Model, model_from_dict
+from generator.model.format import Model
+from generator.model.load import model_from_dict
 
 
 def _inertia(rng: np.random.Generator) -> list[float]:

@@ -17,10 +17,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import algebra as A
-from ..errors import ModelError
-from ..model import DEFAULT_GRAVITY, Model, check_inertia, model_from_dict
-from .names import NameTable, comment_text, model_identifier
+from generator import algebra as A
+from generator.errors import ModelError
+from generator.model.format import DEFAULT_GRAVITY, Model, check_inertia
+from generator.model.load import model_from_dict
+from generator.model.names import NameTable, comment_text, model_identifier
 
 ZERO_TRANSLATION = 1e-12
 """A placement whose translation is at most this (m) counts as a pure rotation."""

@@ -28,10 +28,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import sympy as sp
 
-from . import algebra as A
-from . import chain
-from .model import Body, Model
-from .program import Array, Function, Program, input_array
+from generator import algebra as A
+from generator.model import Model, chain
+from generator.symbolic.program import Array, Function, Program, input_array
 
 TWIST_MASK = [(2, 1), (0, 2), (1, 0), (0, 3), (1, 3), (2, 3)]
 SYM_MASK = [(0, 0), (0, 1), (0, 2), (0, 3), (1, 1), (1, 2), (1, 3), (2, 2), (2, 3), (3, 3)]

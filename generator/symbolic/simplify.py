@@ -22,7 +22,7 @@ from dataclasses import dataclass, field, replace
 
 import sympy as sp
 
-from .program import Array, Function
+from generator.symbolic.program import Function
 
 
 @dataclass(frozen=True)
@@ -337,7 +337,7 @@ def simplify_all(functions: dict[str, Function], *, trig: bool = True, do_cse: b
     subexpressions are found once; each function then keeps only the
     assignments its outputs need, and its counts are taken on that slice.
     """
-    from .program import needed_assignments, union
+    from generator.symbolic.program import needed_assignments, union
 
     names = list(functions)
     u = union([functions[n] for n in names])

@@ -1,0 +1,63 @@
+"""The generation cache: a model's generated C, made on first use and kept by hash.
+
+The key is the model's content and a digest of the whole installed generator (every
+module of the package and every template), so any change to the generator that can
+change the output gives a new key.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+from importlib import resources
+from typing import Callable
+
+from generator import __version__
+from generator.build.binding import CIntegrators, CModel, load_with_integrators
+from generator.build.compile import cache_dir, publish_folder
+from generator.emit.base import template_root
+from generator.model import Model
+from generator.pipeline import generate
+
+
+@functools.lru_cache(maxsize=1)
+def generator_digest() -> str:
+    """A hash of every file of the installed ``generator`` package and of its templates."""
+    h = hashlib.sha256(__version__.encode())
+    for root in (resources.files("generator"), template_root()):
+        for path in sorted(_files(root), key=lambda p: p[0]):
+            h.update(path[0].encode() + b"\0" + path[1].read_bytes() + b"\0")
+    return h.hexdigest()[:16]
+
+
+def _files(root, prefix: str = ""):
+    for item in root.iterdir():
+        name = f"{prefix}{item.name}"
+        if item.is_dir():
+            if item.name != "__pycache__":
+                yield from _files(item, name + "/")
+        elif item.name.endswith((".py", ".jinja", ".toml")):
+            yield name, item
+
+
+def c_sources(model: Model, progress: Callable[[str], None] | None = None) -> dict[str, str]:
+    """The generated C of ``model`` with its integrators, cached by the model's content
+    and :func:`generator_digest`: generated on first use only."""
+    key = hashlib.sha256(f"{model.name}\0{model.sha256}\0{generator_digest()}".encode()).hexdigest()[:24]
+    folder = cache_dir() / "sources" / f"{model.name}-{key}"
+    names = [f"{model.name}.h", f"{model.name}.c", f"{model.name}_integrators.h", f"{model.name}_integrators.c"]
+    if all((folder / n).is_file() for n in names):
+        return {n: (folder / n).read_text() for n in names}
+    if progress:
+        progress(f"generating the C of {model.name} (first use; cached in {folder.parent})")
+    gen = generate(model, casadi=False)
+    files = {n: gen.files[n] for n in names}
+    publish_folder(files, folder)
+    return files
+
+
+def compiled(model: Model, files: dict | None = None, progress=None) -> tuple[CModel, CIntegrators]:
+    """(CModel, CIntegrators) of ``model``: from ``files`` when given (as
+    ``pipeline.generate`` returns them), else from :func:`c_sources`."""
+    files = c_sources(model, progress) if files is None else files
+    return load_with_integrators(model, files)

@@ -1,0 +1,57 @@
+"""The ``spacegen`` command line: check, generate, lock, simulate, analyze, import, export.
+
+One module per subcommand, each with ``register(subparsers)`` and ``run(args)``;
+:mod:`~generator.cli.parser` holds what they share.  Bad input is reported as
+``spacegen: error: ...`` lines on stderr with exit status 2; no Python traceback
+reaches the user for it.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+from generator import __version__
+from generator.cli import analyze, check, generate, interop, lock, simulate
+from generator.cli.parser import EXIT_BAD_INPUT, OneLineParser
+from generator.errors import SpacegenError
+
+SUBCOMMANDS = (check, generate, lock, simulate, interop)
+
+
+def build_parser() -> OneLineParser:
+    ap = OneLineParser(prog="spacegen", description=__doc__.splitlines()[0])
+    ap.add_argument("--version", action="version", version=f"spacegen {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True)
+    for module in SUBCOMMANDS[:4]:
+        module.register(sub)
+    sub.add_parser("analyze", help="kinematic analysis of measured poses (see 'spacegen analyze -h')",
+                   add_help=False)
+    interop.register(sub)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] == "analyze":
+        run = lambda: analyze.main_analyze(argv[1:])  # noqa: E731
+    else:
+        args = build_parser().parse_args(argv)
+        run = lambda: args.func(args)  # noqa: E731
+    try:
+        return run()
+    except SpacegenError as e:
+        for line in e.problems:
+            print(f"spacegen: error: {line}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except BrokenPipeError:   # stdout closed early (spacegen ... | head): stop quietly
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 1   # as rich does for its own output
+    except OSError as e:   # an output path that cannot be created or written
+        where = e.filename if e.filename is not None else "output"
+        print(f"spacegen: error: {where}: {e.strerror or e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("spacegen: interrupted", file=sys.stderr)
+        return 130

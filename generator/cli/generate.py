@@ -1,0 +1,42 @@
+"""``spacegen generate``: expand, simplify and emit the C and CasADi of a model."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+from generator.cli.parser import MODEL_HELP, console, warn_unused
+from generator.fileio import write_files
+from generator.model import DEFAULT_MODEL, load_model
+from generator.pipeline import generate
+
+
+def register(sub) -> None:
+    g = sub.add_parser("generate", help="generate C and CasADi for a model")
+    g.add_argument("model", nargs="?", default=None, help=MODEL_HELP)
+    g.add_argument("-o", "--output", help="output folder (default generated/<name>/)")
+    g.set_defaults(func=run)
+
+
+def run(args) -> int:
+    model = load_model(args.model)
+    warn_unused(model)
+    outdir = Path(args.output) if args.output else Path("generated") / model.name
+    t0 = time.perf_counter()
+    out = console()
+    with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
+                  console=out, transient=True, disable=not sys.stdout.isatty()) as prog:
+        task = prog.add_task(f"{model.name}: starting", total=None)
+        gen = generate(model, progress=lambda msg: prog.update(task, description=f"{model.name}: {msg}"))
+    written = write_files(gen.files, outdir, inputs=[args.model or DEFAULT_MODEL])
+    elapsed = time.perf_counter() - t0
+    out.print(f"generated {model.name} in {elapsed:.1f} s into {outdir}/")
+    for p in written:
+        out.print(f"  {p.name} ({p.stat().st_size} bytes)")
+    out.print("operation counts:")
+    for name, ops in gen.ops.items():
+        out.print(f"  {model.name}_{name}: {ops}")
+    return 0

@@ -1,0 +1,51 @@
+"""What every subcommand shares: the one-line argument errors, number arguments, the
+console, and the model argument."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from generator.model import BUNDLED_MODELS, DEFAULT_MODEL
+
+EXIT_BAD_INPUT = 2
+MODEL_HELP = f"a model file, or a bundled model ({', '.join(BUNDLED_MODELS)}); default {DEFAULT_MODEL}"
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with the project's error format: one ``spacegen: error:`` line (with the
+    command and a pointer to its help), exit status 2, instead of the usage block."""
+
+    def error(self, message: str):
+        message = message.removeprefix("spacegen: ")
+        self.exit(EXIT_BAD_INPUT, f"spacegen: error: {self.prog.removeprefix('spacegen').strip() or 'spacegen'}:"
+                  f" {message} (see {self.prog} -h)\n")
+
+
+def float_arg(text: str) -> float:
+    """A finite number, for argparse's ``type=``."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not np.isfinite(v):
+        raise argparse.ArgumentTypeError(f"{text!r} is not finite")
+    return v
+
+
+def console():
+    from rich.console import Console
+    return Console(stderr=False, highlight=False, soft_wrap=True)
+
+
+def warn(line: str) -> None:
+    print(f"spacegen: warning: {line}", file=sys.stderr)
+
+
+def warn_unused(model) -> None:
+    unused = model.unused_parameters()
+    if unused:
+        warn(f"{model.source}: parameter(s) {', '.join(unused)} are not used by any"
+             " field (they are still inputs of the generated functions)")

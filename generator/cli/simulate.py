@@ -1,0 +1,74 @@
+"""``spacegen simulate``: a flight from prescribed limb motion (docs/simulate.md)."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from generator import registry
+from generator.cli.parser import MODEL_HELP, console, float_arg
+from generator.errors import SpacegenError
+from generator.fileio import PLOT_FORMATS, check_outputs
+from generator.model import DEFAULT_MODEL, load_model
+from generator.rotations import trunk_angles
+from generator.simulate.flight import momentum_drift, parse_pose, parse_twist, simulate
+from generator.simulate.motion import read_motion
+from generator.simulate.output import plot, write_csv
+
+
+def register(sub) -> None:
+    s = sub.add_parser("simulate", help="simulate a flight from prescribed limb motion (docs/simulate.md)")
+    s.add_argument("model", nargs="?", default=None, help=MODEL_HELP)
+    s.add_argument("--motion", required=True, metavar="FILE",
+                   help="CSV: t, one column per joint coordinate, optionally <name>_d and <name>_dd")
+    s.add_argument("--dt", type=float_arg, default=None, metavar="S",
+                   help="step in s (default: the motion file's median sample step)")
+    s.add_argument("--method", choices=registry.METHODS, default=registry.DEFAULT_METHOD,
+                   help=f"integrator (default {registry.DEFAULT_METHOD})")
+    s.add_argument("--pose", metavar="P", help="initial M01: 16 comma-separated numbers, row-major (default identity)")
+    s.add_argument("--twist", metavar="T",
+                   help="initial W01: wx,wy,wz,vx,vy,vz in the trunk frame, rad/s and m/s (default zero)")
+    s.add_argument("--smooth", type=float_arg, default=0.0, metavar="SIGMA",
+                   help="noise standard deviation of q for the smoothing spline (default 0: interpolate)")
+    s.add_argument("--out", required=True, metavar="CSV", help="output trajectory, one row per step")
+    s.add_argument("--plot", metavar="PNG", help="also plot somersault, tilt, twist and the momentum drift")
+    s.set_defaults(func=run)
+
+
+def run(args) -> int:
+    model = load_model(args.model)
+    inputs = [("--motion", args.motion)]
+    if Path(args.model or DEFAULT_MODEL).is_file():
+        inputs.append(("MODEL", args.model or DEFAULT_MODEL))
+    check_outputs([("--out", args.out, "the trajectory", None), ("--plot", args.plot, "the plot", PLOT_FORMATS)],
+                  inputs)
+    M01 = parse_pose(args.pose)
+    W01 = parse_twist(args.twist)
+    motion = read_motion(args.motion, model, smooth=args.smooth)
+    out = console()
+    err = lambda msg: print(f"spacegen: {msg}", file=sys.stderr)  # noqa: E731
+    t0 = time.perf_counter()
+    traj = simulate(model, motion, dt=args.dt, method=args.method, M01=M01, W01=W01, progress=err)
+    elapsed = time.perf_counter() - t0
+    write_csv(traj, args.out)
+    if args.plot:
+        try:
+            plot(traj, args.plot)
+        except SpacegenError:
+            Path(args.out).unlink(missing_ok=True)
+            raise
+    som, tilt, twist = np.degrees(trunk_angles(traj.M01)[-1])
+    drift = momentum_drift(traj)[-1]
+    duration = traj.t[-1] - traj.t[0]
+    nsteps = len(traj.t) - 1
+    out.print(f"simulated {model.name} with {traj.method}: {nsteps} step{'s' if nsteps != 1 else ''} of {traj.dt:g} s, "
+              f"{duration:g} s of flight, in {elapsed:.2f} s")
+    som, tilt, twist = (round(float(x), 2) + 0.0 for x in (som, tilt, twist))   # no "-0.00"
+    out.print(f"  final trunk angles (deg): somersault {som:.2f}, tilt {tilt:.2f}, twist {twist:.2f}")
+    out.print(f"  angular momentum about the centre of mass: |h(0)| = {np.linalg.norm(traj.h[0]):.6g} kg m^2/s")
+    out.print(f"  its relative drift at the end: {drift:.3g}")
+    out.print(f"  wrote {args.out} ({len(traj.t)} rows)" + (f" and {args.plot}" if args.plot else ""))
+    return 0

@@ -1,0 +1,386 @@
+"""Reading model files: TOML text or a dict to a validated :class:`~generator.model.format.Model`.
+
+:func:`load_model` returns a Model or raises :class:`~generator.errors.ModelError`
+whose lines each name the file, the item and the field.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from generator import algebra as A
+from generator.errors import ModelError
+from generator.model import chain
+from generator.model.format import (
+    AXES,
+    BODY_KEYS,
+    BUNDLED_MODELS,
+    DEFAULT_GRAVITY,
+    DEFAULT_MODEL,
+    JOINT_KEYS,
+    JOINT_TYPES,
+    MAX_NAME,
+    RESERVED_BODY_NAMES,
+    TOP_KEYS,
+    Body,
+    Joint,
+    Model,
+    _Checker,
+    _close,
+    _fmt,
+    _model_name,
+    _num,
+    _number,
+    check_inertia,
+)
+
+
+def model_from_dict(data: Any, source: str = "<memory>", sha256: str | None = None) -> Model:
+    """Validate a parsed model file and build the :class:`Model`.
+
+    Raises ModelError listing every problem found.
+    """
+    ck = _Checker(source)
+    if not isinstance(data, dict):
+        raise ModelError(f"{source}: the model must be a TOML table")
+    ck.keys("model", data, TOP_KEYS)
+
+    name = None
+    if "name" not in data:
+        ck.add("model", "name", "missing")
+    else:
+        name = ck.name("model", "name", data["name"])
+        if name is not None:
+            name = _model_name(ck, name)
+
+    params: dict[str, float] = {}
+    param_folded: dict[str, str] = {}
+    raw_params = data.get("parameters", {})
+    if not isinstance(raw_params, dict):
+        ck.add("model", "parameters", "must be a table of name = number")
+        raw_params = {}
+    for pname, pval in raw_params.items():
+        item = f"parameter '{pname}'"
+        if ck.name(item, "name", pname) is None:
+            continue
+        if isinstance(pval, bool) or not isinstance(pval, (int, float)):
+            ck.add(item, "value", f"must be a number, got {_fmt(pval)}")
+            continue
+        x, why = _number(pval)
+        if why:
+            ck.add(item, "value", why)
+            continue
+        folded = pname.upper()
+        if folded in param_folded:
+            ck.add(item, "name", f"'{pname}' differs from parameter '{param_folded[folded]}' only in case"
+                   " (the generated C macros are upper case)")
+            continue
+        param_folded[folded] = pname
+        params[pname] = x
+
+    gravity = ck.vector("model", "gravity", data.get("gravity", list(DEFAULT_GRAVITY)), 3, params)
+
+    raw_bodies = data.get("body")
+    if raw_bodies is None:
+        ck.add("model", "body", "no [[body]] entries: a model needs at least the trunk")
+        raw_bodies = []
+    elif not isinstance(raw_bodies, list) or not all(isinstance(b, dict) for b in raw_bodies):
+        ck.add("model", "body", "must be an array of tables ([[body]])")
+        raw_bodies = []
+    elif not raw_bodies:
+        ck.add("model", "body", "is empty: a model needs at least the trunk [[body]]")
+
+    names_seen: dict[str, str] = {}
+    joint_names: dict[str, str] = {}
+    body_folded: dict[str, tuple[str, str]] = {}
+    joint_folded: dict[str, tuple[str, str]] = {}
+    body_names = [b.get("name") if isinstance(b.get("name"), str) else None for b in raw_bodies]
+    bodies: list[Body] = []
+    parent_index: list[int] = []
+    coord = 0
+    for k, b in enumerate(raw_bodies):
+        label = f"body #{k + 1}" + (f" '{body_names[k]}'" if body_names[k] else "")
+        ck.keys(label, b, BODY_KEYS)
+        bname = ck.name(label, "name", b["name"]) if "name" in b else None
+        if "name" not in b:
+            ck.add(label, "name", "missing")
+        if bname is not None and bname.upper() in RESERVED_BODY_NAMES:
+            ck.add(label, "name", f"'{bname}' is reserved: the header defines <MODEL>_BODY_{bname.upper()}"
+                   " for the list of body names")
+            bname = None
+        if bname is not None:
+            if bname in names_seen:
+                ck.add(label, "name", f"duplicate body name '{bname}' (also {names_seen[bname]})")
+            elif bname.upper() in body_folded:
+                other, where = body_folded[bname.upper()]
+                ck.add(label, "name", f"body name '{bname}' differs from '{other}' ({where}) only in"
+                       " case (the generated C macros are upper case)")
+            else:
+                names_seen[bname] = label
+                body_folded[bname.upper()] = (bname, label)
+
+        parent = None
+        pidx = -1
+        if k == 0:
+            for f in ("parent", "joints", "xyz", "rpy"):
+                if f in b:
+                    ck.add(label, f, "the first body is the free-floating trunk: it has no parent,"
+                           " no joint frame and no joints")
+        else:
+            if "parent" not in b:
+                ck.add(label, "parent", "missing (only the first body, the trunk, has no parent)")
+            else:
+                parent = b["parent"]
+                if not isinstance(parent, str):
+                    ck.add(label, "parent", f"must be a body name, got {_fmt(parent)}")
+                    parent = None
+                elif parent == bname:
+                    ck.add(label, "parent", f"cycle: body '{bname}' is its own parent")
+                elif parent in body_names[:k]:
+                    pidx = body_names.index(parent)
+                elif parent in body_names[k + 1:]:
+                    chain = _cycle(body_names, raw_bodies, k)
+                    if chain:
+                        ck.add(label, "parent", "cycle: " + " -> ".join(chain))
+                    else:
+                        ck.add(label, "parent", f"parent '{parent}' is defined after its child;"
+                               " define every body after its parent")
+                else:
+                    hint = _close(parent, [n for n in body_names if n])
+                    ck.add(label, "parent", f"unknown parent '{parent}'"
+                           + (f" (did you mean '{hint}'?)" if hint else ""))
+
+        xyz = ck.vector(label, "xyz", b.get("xyz", [0.0, 0.0, 0.0]), 3, params)
+        rpy = ck.vector(label, "rpy", b.get("rpy", [0.0, 0.0, 0.0]), 3, params)
+
+        joints: list[Joint] = []
+        raw_joints = b.get("joints", []) if k > 0 else []
+        if not isinstance(raw_joints, list):
+            ck.add(label, "joints", "must be an array of tables {name, type, axis}")
+            raw_joints = []
+        for jk, j in enumerate(raw_joints):
+            jl = f"{label}, joint #{jk + 1}"
+            if not isinstance(j, dict):
+                ck.add(jl, None, f"must be a table {{ name, type, axis }}, got {_fmt(j)}")
+                continue
+            if isinstance(j.get("name"), str):
+                jl += f" '{j['name']}'"
+            ck.keys(jl, j, JOINT_KEYS)
+            jname = ck.name(jl, "name", j["name"]) if "name" in j else None
+            if "name" not in j:
+                ck.add(jl, "name", "missing")
+            if jname is not None:
+                if jname in joint_names:
+                    ck.add(jl, "name", f"duplicate joint name '{jname}' (also {joint_names[jname]})")
+                elif jname.upper() in joint_folded:
+                    other, where = joint_folded[jname.upper()]
+                    ck.add(jl, "name", f"joint name '{jname}' differs from '{other}' ({where}) only in"
+                           " case (the generated C macros are upper case)")
+                elif jname in params:
+                    ck.add(jl, "name", f"joint name '{jname}' is also a parameter name")
+                else:
+                    joint_names[jname] = jl
+                    joint_folded[jname.upper()] = (jname, jl)
+            jtype = j.get("type")
+            if "type" not in j:
+                ck.add(jl, "type", f"missing (one of {', '.join(JOINT_TYPES)})")
+            elif jtype not in JOINT_TYPES:
+                ck.add(jl, "type", f"must be one of {', '.join(JOINT_TYPES)}, got {_fmt(jtype)}")
+            axis = _axis(ck, jl, j.get("axis"), params)
+            if jname is not None and jtype in JOINT_TYPES and axis is not None:
+                joints.append(Joint(jname, jtype, axis, coord))
+            coord += 1
+
+        mass = None
+        if "mass" not in b:
+            ck.add(label, "mass", "missing")
+        else:
+            mass = ck.value(label, "mass", b["mass"], params)
+            if mass is not None and not _num(mass, params) > 0.0:
+                ck.add(label, "mass", f"must be positive, got {_fmt(_num(mass, params))}"
+                       + (f" (parameter '{mass}')" if isinstance(mass, str) else ""))
+                mass = None
+        com = ck.vector(label, "com", b["com"], 3, params) if "com" in b else None
+        if "com" not in b:
+            ck.add(label, "com", "missing")
+        inertia = ck.vector(label, "inertia", b["inertia"], 6, params) if "inertia" in b else None
+        if "inertia" not in b:
+            ck.add(label, "inertia", "missing (Ixx Iyy Izz Ixy Iyz Ixz about the centre of mass)")
+        if inertia is not None:
+            ixx, iyy, izz, ixy, iyz, ixz = (_num(v, params) for v in inertia)
+            why = check_inertia(np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]))
+            if why:
+                ck.add(label, "inertia", why)
+                inertia = None
+
+        if None not in (bname, xyz, rpy, mass, com, inertia):
+            bodies.append(Body(bname, parent, xyz, rpy, tuple(joints), mass, com, inertia))
+            parent_index.append(pidx)
+
+    if name is not None:
+        _macro_lengths(ck, name, [(f"parameter '{n}'", n) for n in params],
+                       [(label, n) for n, label in joint_names.items()],
+                       [(label, n) for n, label in body_folded.values()])
+    if gravity is None or ck.problems:
+        raise ModelError(ck.problems or [f"{source}: invalid model"])
+    if sha256 is None:
+        sha256 = hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()
+    model = Model(name, gravity, tuple(params.items()), tuple(bodies), source, sha256,
+                  tuple(parent_index))
+    why = _numeric_problem(model)
+    if why:
+        raise ModelError(f"{source}: model: {why}")
+    return model
+
+
+def _macro_lengths(ck: "_Checker", name: str, params, joints, bodies) -> None:
+    """The header's index macros ``<MODEL>_P_<NAME>``, ``<MODEL>_Q_<NAME>`` and
+    ``<MODEL>_BODY_<NAME>`` must fit C99's 63 significant characters of a macro name."""
+    for infix, items in (("P", params), ("Q", joints), ("BODY", bodies)):
+        for label, n in items:
+            macro = f"{name.upper()}_{infix}_{n.upper()}"
+            if len(macro) > MAX_NAME:
+                ck.add(label, "name", f"'{n}' makes the header macro {macro} {len(macro)} characters long;"
+                       f" C99 keeps macro names distinct to {MAX_NAME} (shorten this name or the model name)")
+
+
+def _numeric_problem(model: Model) -> str | None:
+    """None when the whole-body inertia at the neutral pose (what ``spacegen check``
+    prints) is finite and its 6x6 trunk system numerically positive definite, else the reason.
+
+    Every field is valid by then; this catches numbers of wildly different
+    scales (a centre of mass 1e9 m from the frame of a body of inertia 1, say),
+    whose whole-body inertia is positive definite in exact arithmetic only.
+    """
+    with np.errstate(all="ignore"):
+        try:
+            J_star = chain.composite_inertia(model, model.resolver(None), np.zeros(model.nq))
+            system = A.trunk_system_matrix(J_star)
+            ok = bool(np.all(np.isfinite(J_star)) and np.all(np.isfinite(system)))
+            if ok:
+                np.linalg.cholesky(system)
+        except (np.linalg.LinAlgError, ArithmeticError, ValueError):
+            ok = False
+    if ok:
+        return None
+    return ("cannot be evaluated at the neutral pose: its whole-body inertia is not"
+            " numerically positive definite (numbers of very different scales? all numbers"
+            " are SI: m, kg, kg m^2, rad, m/s^2)")
+
+
+def _cycle(names: list, raw: list, k: int) -> list[str] | None:
+    """The parent chain from body k when it loops back to itself, else None."""
+    chain = [names[k]]
+    seen = {k}
+    cur = k
+    while True:
+        parent = raw[cur].get("parent")
+        if not isinstance(parent, str) or parent not in names:
+            return None
+        cur = names.index(parent)
+        chain.append(parent)
+        if cur == k:
+            return chain
+        if cur in seen:
+            return None
+        seen.add(cur)
+
+
+def _axis(ck: _Checker, item: str, v: Any, params) -> tuple | None:
+    if v is None:
+        ck.add(item, "axis", "missing: \"x\", \"y\", \"z\" or a vector [ux, uy, uz]")
+        return None
+    if isinstance(v, str):
+        if v not in AXES:
+            ck.add(item, "axis", f"must be \"x\", \"y\", \"z\" (optionally with '-') or a vector, got {_fmt(v)}")
+            return None
+        return AXES[v]
+    vec = ck.vector(item, "axis", v, 3, params)
+    if vec is None:
+        return None
+    num = np.array([_num(x, params) for x in vec], dtype=float)
+    n = float(np.linalg.norm(num))
+    if not n > 1e-9:
+        shown = "[" + ", ".join(_fmt(float(x)) for x in num) + "]"
+        via = " (with the parameters' default values)" if any(isinstance(x, str) for x in vec) else ""
+        ck.add(item, "axis", f"is zero{via}: {shown}; a joint axis needs a direction")
+        return None
+    if any(isinstance(x, str) for x in vec):
+        return vec
+    u = tuple(float(x) for x in num / n)
+    for key, ax in AXES.items():
+        if np.allclose(u, ax, atol=1e-15):
+            return ax
+    return u
+
+
+def load_model_text(text: str, source: str = "<string>") -> Model:
+    """Parse and validate model TOML text."""
+    try:
+        data = tomllib.loads(text)
+    except ValueError as e:  # TOMLDecodeError, or an integer literal of over 4300 digits
+        raise ModelError(f"{source}: not valid TOML: {e}{_toml_hint(text, str(e))}") from None
+    except RecursionError:
+        raise ModelError(f"{source}: not readable as TOML: arrays or tables are nested too deeply") from None
+    if not data:
+        raise ModelError(f"{source}: the file is empty (or only comments): a model needs a name"
+                         " and at least the trunk [[body]]")
+    return model_from_dict(data, source, hashlib.sha256(text.encode("utf-8", "surrogatepass")).hexdigest())
+
+
+def _toml_hint(text: str, msg: str) -> str:
+    """The offending line, and what a duplicate key most likely is."""
+    m = re.search(r"at line (\d+)", msg)
+    if not m:
+        return ""
+    lines = text.splitlines()
+    n = int(m.group(1))
+    if not 1 <= n <= len(lines):
+        return ""
+    line = lines[n - 1].strip()
+    hint = f"; line {n}: {line if len(line) <= 80 else line[:77] + '...'}"
+    if "overwrite" in msg or "twice" in msg:
+        k = re.match(r"""^\[*\s*("[^"]*"|'[^']*'|[A-Za-z0-9_.-]+)""", line)
+        key = k.group(1).strip("\"'") if k else ""
+        hint += (f" (key '{key}' is given twice" if key else " (a key is given twice") + \
+            ": names of parameters and fields must be unique)"
+    return hint
+
+
+def bundled_model_path(name: str):
+    return resources.files("generator").joinpath("models", f"{name}.toml")
+
+
+def load_model(spec: str | Path | None = None) -> Model:
+    """Load a model from a file path, or a bundled model by name (default: gymnast)."""
+    if spec is None:
+        spec = DEFAULT_MODEL
+    path = Path(spec)
+    try:
+        exists = path.exists()
+    except (OSError, ValueError):
+        exists = False
+    if not exists and str(spec) in BUNDLED_MODELS:
+        res = bundled_model_path(str(spec))
+        return load_model_text(res.read_text(encoding="utf-8"), f"{spec} (bundled)")
+    if not exists:
+        raise ModelError(f"{spec}: no such file (bundled models: {', '.join(BUNDLED_MODELS)})")
+    if path.is_dir():
+        raise ModelError(f"{spec}: is a folder, not a model file")
+    try:
+        raw = path.read_bytes()
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        raise ModelError(f"{spec}: not a UTF-8 text file (byte {raw[e.start]:#04x} at offset"
+                         f" {e.start} is not UTF-8)") from None
+    except OSError as e:
+        raise ModelError(f"{spec}: cannot read: {e.strerror}") from None
+    return load_model_text(text, str(spec))

@@ -1,0 +1,100 @@
+"""The package's shape: its layers (import-linter's contracts in pyproject.toml), no import
+cycle among its modules (imports inside functions included), and a wheel that works
+without the source tree."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import sysconfig
+from pathlib import Path
+
+import grimp
+import pytest
+from importlinter import cli as importlinter_cli
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_import_linter_contracts_are_kept(monkeypatch):
+    monkeypatch.chdir(ROOT)
+    assert importlinter_cli.lint_imports(no_cache=True, no_logo=True) == 0
+
+
+def _cycle(graph) -> list[str] | None:
+    """One import cycle among the modules of ``graph`` (every import, also inside functions)."""
+    state: dict[str, int] = {}
+    for start in sorted(graph.modules):
+        if start in state:
+            continue
+        stack = [(start, iter(sorted(graph.find_modules_directly_imported_by(start))))]
+        path = [start]
+        state[start] = 1
+        while stack:
+            node, it = stack[-1]
+            nxt = next(it, None)
+            if nxt is None:
+                state[node] = 2
+                stack.pop()
+                path.pop()
+            elif state.get(nxt) == 1:
+                return path[path.index(nxt):] + [nxt]
+            elif nxt not in state:
+                state[nxt] = 1
+                path.append(nxt)
+                stack.append((nxt, iter(sorted(graph.find_modules_directly_imported_by(nxt)))))
+    return None
+
+
+def test_no_import_cycles():
+    graph = grimp.build_graph("generator", include_external_packages=False, exclude_type_checking_imports=True)
+    cycle = _cycle(graph)
+    assert cycle is None, " -> ".join(cycle)
+
+
+def test_cycle_finder_finds_a_cycle():
+    class Graph:
+        modules = {"a", "b", "c"}
+
+        def find_modules_directly_imported_by(self, m):
+            return {"a": {"b"}, "b": {"c"}, "c": {"a"}}[m]
+
+    assert _cycle(Graph()) == ["a", "b", "c", "a"]
+
+
+@pytest.mark.slow
+def test_wheel_installs_and_generates_without_the_source_tree(tmp_path):
+    """Build the wheel, install it (no deps) into a fresh venv that borrows this one's
+    dependencies, then generate two_link in another folder and compile the C."""
+    wheels = tmp_path / "wheels"
+    res = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
+                          "-w", str(wheels), str(ROOT)], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    (wheel,) = wheels.glob("spacegen-*.whl")
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
+    py = venv / "bin" / "python"
+    site = subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                          capture_output=True, text=True, check=True).stdout.strip()
+    # this venv's packages, appended after the fresh venv's own (a plain path: its .pth files are not run,
+    # so the editable install of the checkout is not seen)
+    Path(site, "borrowed.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    res = subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "--no-deps", "-q",
+                          str(wheel)], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    work = tmp_path / "elsewhere"
+    work.mkdir()
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
+    env["SPACEGEN_CACHE"] = str(tmp_path / "cache")
+    where = subprocess.run([str(py), "-c", "import generator; print(generator.__file__)"], cwd=work, env=env,
+                           capture_output=True, text=True)
+    assert where.returncode == 0, where.stderr
+    assert Path(where.stdout.strip()).is_relative_to(venv), where.stdout
+    res = subprocess.run([str(venv / "bin" / "spacegen"), "generate", "two_link", "-o", "out"], cwd=work,
+                         env=env, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    cc = "gcc"
+    res = subprocess.run([cc, "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-c", "out/two_link.c",
+                          "out/two_link_integrators.c"], cwd=work, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
