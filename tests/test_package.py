@@ -98,3 +98,25 @@ def test_wheel_installs_and_generates_without_the_source_tree(tmp_path):
     res = subprocess.run([cc, "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-c", "out/two_link.c",
                           "out/two_link_integrators.c"], cwd=work, capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
+
+
+def test_generation_cache_key_covers_every_module_and_template(tmp_path):
+    import shutil
+
+    from generator.build.cache import generator_digest, tree_digest
+    from generator.emit.base import template_root
+
+    pkg, tpl = tmp_path / "generator", tmp_path / "templates"
+    shutil.copytree(ROOT / "generator", pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(template_root(), tpl)
+    base = tree_digest([pkg, tpl])
+    assert base == generator_digest()      # the installed package is this checkout
+    (pkg / "emit" / "new_stage.py").write_text("X = 1\n")
+    added = tree_digest([pkg, tpl])
+    assert added != base
+    (pkg / "emit" / "new_stage.py").write_text("X = 2\n")
+    assert tree_digest([pkg, tpl]) not in (base, added)
+    (pkg / "emit" / "new_stage.py").unlink()
+    assert tree_digest([pkg, tpl]) == base
+    (tpl / "c" / "source.c.jinja").write_text((tpl / "c" / "source.c.jinja").read_text() + "\n")
+    assert tree_digest([pkg, tpl]) != base

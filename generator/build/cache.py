@@ -23,10 +23,16 @@ from generator.pipeline import generate
 @functools.lru_cache(maxsize=1)
 def generator_digest() -> str:
     """A hash of every file of the installed ``generator`` package and of its templates."""
+    return tree_digest([resources.files("generator"), template_root()])
+
+
+def tree_digest(roots) -> str:
+    """A hash of the version and of every module, template and model file under ``roots``
+    (names and contents)."""
     h = hashlib.sha256(__version__.encode())
-    for root in (resources.files("generator"), template_root()):
-        for path in sorted(_files(root), key=lambda p: p[0]):
-            h.update(path[0].encode() + b"\0" + path[1].read_bytes() + b"\0")
+    for k, root in enumerate(roots):
+        for name, path in sorted(_files(root), key=lambda p: p[0]):
+            h.update(f"{k}:{name}".encode() + b"\0" + path.read_bytes() + b"\0")
     return h.hexdigest()[:16]
 
 
