@@ -34,11 +34,13 @@ def refuse_inputs(path: str | Path, inputs: Iterable[str | Path | None]) -> None
 
 @contextlib.contextmanager
 def atomic_open(path: str | Path, what: str = "the output",
-                inputs: Iterable[str | Path | None] = ()) -> Iterator[IO[str]]:
-    """A text handle (UTF-8, ``\\n`` line ends) whose content replaces ``path`` when the
-    block ends without an exception; OSErrors become a SpacegenError naming ``path``.
-    ``path`` may not be one of ``inputs`` (:func:`refuse_inputs`)."""
+                inputs: Iterable[str | Path | None] = (), binary: bool = False) -> Iterator[IO]:
+    """A text handle (UTF-8, ``\\n`` line ends), or a binary one when ``binary``, whose
+    content replaces ``path`` when the block ends without an exception; OSErrors become a
+    SpacegenError naming ``path``.  ``path`` may not be one of ``inputs`` (:func:`refuse_inputs`)."""
     path = Path(path)
+    kw = {} if binary else {"encoding": "utf-8", "newline": "\n"}
+    mode = "wb" if binary else "w"
     refuse_inputs(path, inputs)
     try:
         st = os.stat(path)
@@ -50,7 +52,7 @@ def atomic_open(path: str | Path, what: str = "the output",
         raise SpacegenError(f"{path}: is a folder; give a file name for {what}")
     if st is not None and not stat.S_ISREG(st.st_mode):
         try:
-            with open(path, "w", encoding="utf-8", newline="\n") as fh:
+            with open(path, mode, **kw) as fh:
                 yield fh
         except BrokenPipeError:
             raise                  # a pipe closed by its reader: the command line stops quietly
@@ -67,7 +69,7 @@ def atomic_open(path: str | Path, what: str = "the output",
     except OSError as err:
         raise SpacegenError(f"{path}: cannot write {what} in {folder}: {err.strerror}") from None
     try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
+        with os.fdopen(fd, mode, **kw) as fh:
             yield fh
         if st is not None:
             os.chmod(tmp, stat.S_IMODE(st.st_mode))
