@@ -1,4 +1,4 @@
-"""The ``spacegen`` command line: check, generate, lock, analyze, simulate, import, export.
+"""The ``spacegen`` command line: check, generate, lock, analyze, simulate, import, export, sweep, animate.
 
 Bad input is reported as ``spacegen: error: ...`` lines on stderr with exit
 status 2; no Python traceback reaches the user for it.
@@ -241,6 +241,8 @@ def build_parser() -> argparse.ArgumentParser:
                    add_help=False)
     from .interop.commands import register
     register(sub)
+    from . import cli_studies
+    cli_studies.register(sub)
     return ap
 
 

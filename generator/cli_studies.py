@@ -1,0 +1,218 @@
+"""The ``spacegen sweep`` and ``spacegen animate`` subcommands (docs/studies.md).
+
+``register(subparsers)`` adds both to the argparse subparsers of the command line; each
+sets ``func`` to a function of the parsed arguments that returns the exit status and
+raises :class:`~generator.errors.SpacegenError` for bad input.
+
+    spacegen sweep MODEL --motion FILE --vary NAME=LO:HI:N [--vary ...] [--sample N --seed S]
+                   [--dt S] [--method taylor2|rk4] [--pose P] [--twist T] [--smooth SIGMA]
+                   --out results.csv|results.parquet [--workers N | --scheduler ADDRESS] [--chunk K]
+                   [--plot FILE --plot-value NAME]
+    spacegen animate TRAJECTORY.csv --model MODEL [--motion FILE] -o flight.gif|flight.mp4
+                   [--fps 30] [--style lines|ellipsoids]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+from .errors import SpacegenError
+
+
+def _number(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"{text!r} is not finite")
+    return v
+
+
+def _count(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+
+
+def register(subparsers) -> None:
+    """Add ``sweep`` and ``animate`` to an argparse subparsers object."""
+    from .model import BUNDLED_MODELS, DEFAULT_MODEL
+
+    models = f"a model file, or a bundled model ({', '.join(BUNDLED_MODELS)}); default {DEFAULT_MODEL}"
+    s = subparsers.add_parser(
+        "sweep", help="many flights on Dask: a grid or a sample of take-offs, parameters, motion changes",
+        description="Fly every point of a grid (or a random sample) of take-off twists, model parameters"
+                    " and motion transforms, on a Dask cluster, and write one row per flight. Finished"
+                    " chunks are kept: the same command run again after an interruption computes only"
+                    " the missing ones (docs/studies.md).")
+    s.add_argument("model", nargs="?", default=None, help=models)
+    s.add_argument("--motion", required=True, metavar="FILE", help="the prescribed motion, as for simulate")
+    s.add_argument("--vary", action="append", metavar="NAME=LO:HI:N",
+                   help="a varied name and its range: wx wy wz vx vy vz (take-off twist, trunk frame),"
+                        " a model parameter, motion_scale, motion_delay (s) or motion_speed; repeatable")
+    s.add_argument("--sample", type=_count, metavar="N",
+                   help="N random points within the ranges instead of the grid (NAME=LO:HI)")
+    s.add_argument("--seed", type=_count, metavar="S", help="the seed of --sample (default 0)")
+    s.add_argument("--dt", type=_number, default=None, metavar="S",
+                   help="step in s (default: the motion file's median sample step)")
+    s.add_argument("--method", choices=("taylor2", "rk4"), default="rk4", help="integrator (default rk4)")
+    s.add_argument("--pose", metavar="P", help="initial M01: 16 comma-separated numbers (default identity)")
+    s.add_argument("--twist", metavar="T", help="take-off W01 wx,wy,wz,vx,vy,vz; --vary replaces components")
+    s.add_argument("--smooth", type=_number, default=0.0, metavar="SIGMA",
+                   help="noise standard deviation of q for the smoothing spline (default 0)")
+    s.add_argument("--out", required=True, metavar="FILE", help="the results: .csv or .parquet")
+    s.add_argument("--workers", type=_count, metavar="N",
+                   help="processes of a local Dask cluster (default: the number of cores)")
+    s.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, tcp://HOST:PORT")
+    s.add_argument("--chunk", type=_count, metavar="K",
+                   help="flights per task (default: about 100 tasks, at most 1000 flights each)")
+    s.add_argument("--plot", metavar="FILE", help="also plot --plot-value against the varied names")
+    s.add_argument("--plot-value", metavar="NAME", help="the result column to plot (final_twist, ...)")
+    s.set_defaults(func=cmd_sweep)
+
+    a = subparsers.add_parser(
+        "animate", help="a 3D animation of a flight (the CSV of simulate --out) as GIF or MP4",
+        description="Draw a flight written by 'spacegen simulate --out': the segments (lines, or the"
+                    " ellipsoids of their inertia), the trunk frame and the angular momentum, as a GIF"
+                    " (Pillow) or an MP4 (ffmpeg). Needs matplotlib (pip install 'spacegen[plot]').")
+    a.add_argument("trajectory", help="the trajectory CSV written by spacegen simulate --out")
+    a.add_argument("--model", required=True, help="the model of the flight: " + models.split(";")[0])
+    a.add_argument("--motion", metavar="FILE",
+                   help="the motion file of the flight, for the limbs (without it they are drawn at q = 0)")
+    a.add_argument("--smooth", type=_number, default=0.0, metavar="SIGMA", help="as for simulate")
+    a.add_argument("-o", "--output", required=True, help="the animation: .gif or .mp4")
+    a.add_argument("--fps", type=_number, default=30.0, help="frames per second of flight time (default 30)")
+    a.add_argument("--style", choices=("lines", "ellipsoids"), default="lines",
+                   help="segments as lines (default) or as the ellipsoids of their inertia")
+    a.set_defaults(func=cmd_animate)
+
+
+def _inputs(args) -> list[tuple[str, str]]:
+    from .model import DEFAULT_MODEL
+
+    inputs = [("--motion", args.motion)] if args.motion else []
+    model = getattr(args, "model", None) or DEFAULT_MODEL
+    if Path(model).is_file():
+        inputs.append(("MODEL" if args.command == "sweep" else "--model", model))
+    return inputs
+
+
+def cmd_sweep(args) -> int:
+    from rich.console import Console
+
+    from . import simulate as S
+    from .model import load_model
+    from .studies import flights as F
+    from .studies import grid as G
+    from .studies import plot as P
+    from .studies import runner as R
+
+    model = load_model(args.model)
+    inputs = _inputs(args)
+    S.check_outputs([("--out", args.out, "the results", R.OUTPUT_FORMATS),
+                     ("--plot", args.plot, "the plot", S.PLOT_FORMATS)], inputs)
+    sampled = args.sample is not None
+    if args.seed is not None and not sampled:
+        raise SpacegenError("--seed: applies to --sample only (a grid has no randomness)")
+    varies = tuple(G.parse_vary(text, sampled) for text in args.vary or ())
+    for v in varies:
+        if sampled and v.given.count(":") == 2:
+            print(f"spacegen: warning: --vary {v.given}: N is not used with --sample", file=sys.stderr)
+    design = G.Design(varies, sample=args.sample, seed=(args.seed if args.seed is not None else 0)
+                      if sampled else None)
+    F.check_varies(model, varies)
+    if args.chunk is not None and args.chunk < 1:
+        raise SpacegenError(f"--chunk {args.chunk}: at least 1 flight per chunk")
+    if args.workers is not None and args.scheduler is not None:
+        raise SpacegenError("--workers and --scheduler: give one (the workers of a scheduler are started with it)")
+    if args.workers is not None and args.workers < 1:
+        raise SpacegenError(f"--workers {args.workers}: at least 1")
+    columns = ("flight", *design.names, *F.RESULT_COLUMNS, "error")
+    if args.plot or args.plot_value:
+        if not args.plot:
+            raise SpacegenError("--plot-value: give the plot's file with --plot")
+        P.check_plot(design, args.plot_value, columns)
+    M01 = S.parse_pose(args.pose)
+    W01 = S.parse_twist(args.twist)
+    motion = S.read_motion(args.motion, model, smooth=args.smooth)
+    err = lambda msg: print(f"spacegen: {msg}", file=sys.stderr)   # noqa: E731
+    study = F.FlightStudy(model, motion, S.c_sources(model, err), design.names, M01, W01, args.dt, args.method)
+    study.base_flight()     # the options as simulate checks them, and the library built once here
+
+    console = Console(stderr=True, highlight=False, soft_wrap=True)
+    state = {"chunks": 0, "parts": None}
+    t0 = time.perf_counter()
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("flights"),
+                  TextColumn("{task.fields[rate]}"), TimeRemainingColumn(), console=console,
+                  disable=not console.is_terminal) as prog:
+        bar = prog.add_task("sweep", total=design.size, rate="")
+
+        def on_start(nchunks, saved, saved_rows, parts):
+            state.update(chunks=nchunks, parts=parts)
+            prog.update(bar, completed=saved_rows)
+
+        def on_client(client):
+            link = R.dashboard(client)
+            if link:
+                prog.console.print(f"spacegen: Dask dashboard at {link}")
+
+        def on_chunk(i, rows):
+            prog.advance(bar, rows)
+            speed = prog.tasks[0].speed
+            prog.update(bar, rate=f"{speed:.3g}/s" if speed else "")
+
+        try:
+            outcome = R.run(F.run_flights, study, design, definition=study.definition(), out=args.out,
+                            chunk=args.chunk, workers=args.workers, scheduler=args.scheduler, on_start=on_start,
+                            on_client=on_client, on_chunk=on_chunk, inputs=[p for _, p in inputs])
+        except KeyboardInterrupt:
+            prog.stop()
+            saved = R.saved_chunks(state["parts"]) if state["parts"] else 0
+            print(f"spacegen: interrupted: {saved} of {state['chunks']} chunks are saved in"
+                  f" {state['parts']}; run the same command again to compute the others", file=sys.stderr)
+            return 130
+    elapsed = time.perf_counter() - t0
+    failed = sum(1 for e in outcome.table.column("error").to_pylist() if e)
+    what = (" x ".join(str(n) for n in design.shape) + " grid" if design.is_grid
+            else f"random sample, seed {design.seed},")
+    computed = sum(min(outcome.chunk, design.size - i * outcome.chunk) for i in outcome.computed)
+    print(f"swept {design.size} flight{'s' if design.size != 1 else ''} of {model.name} ({what} of"
+          f" {', '.join(design.names)}) with {args.method} in {elapsed:.1f} s: {len(outcome.computed)} of"
+          f" {outcome.chunks} chunks computed ({computed} flights), {outcome.reused} reused")
+    if failed:
+        print(f"  {failed} flight{'s' if failed != 1 else ''} failed: NaN results, the reason in the error column")
+    if args.plot:
+        P.plot_study(outcome.table, design, args.plot_value, args.plot,
+                     title=f"{model.name}: {args.plot_value}")
+    print(f"  wrote {args.out} ({outcome.table.num_rows} rows)" + (f" and {args.plot}" if args.plot else ""))
+    return 0
+
+
+def cmd_animate(args) -> int:
+    from . import animate as A
+    from . import simulate as S
+    from .model import load_model
+
+    A.check_output(args.output)
+    S.check_outputs([("-o", args.output, "the animation", A.FORMATS)],
+                    [("TRAJECTORY", args.trajectory), *_inputs(args)])
+    if not 0 < args.fps <= A.MAX_FPS:
+        raise SpacegenError(f"--fps {args.fps:g}: must be above 0 and at most {A.MAX_FPS:g}")
+    model = load_model(args.model)
+    traj = A.read_trajectory(args.trajectory, model)
+    motion = S.read_motion(args.motion, model, smooth=args.smooth) if args.motion else None
+    for line in A.check_match(traj, model, motion):
+        print(f"spacegen: warning: {line}", file=sys.stderr)
+    t0 = time.perf_counter()
+    frames = A.animate(traj, model, args.output, motion=motion, fps=args.fps, style=args.style)
+    print(f"animated {traj.t[-1] - traj.t[0]:g} s of {model.name}'s flight: {frames} frames at {args.fps:g} fps"
+          f" ({args.style}) in {time.perf_counter() - t0:.1f} s -> {args.output}")
+    return 0

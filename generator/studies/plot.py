@@ -1,0 +1,84 @@
+"""One result column of a study against its varied values: a line (one varied name) or a
+heatmap (two, on a grid; a scatter coloured by the value for a random sample).  Needs
+matplotlib (``pip install 'spacegen[plot]'``)."""
+
+from __future__ import annotations
+
+import os
+import secrets
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+
+from ..errors import SpacegenError
+from .grid import Design
+
+UNITS = {"final_somersault": "deg", "final_tilt": "deg", "final_twist": "deg", "final_t": "s"}
+
+
+def label(column: str) -> str:
+    """A column name with its unit, where the flight results have one."""
+    return f"{column} ({UNITS[column]})" if column in UNITS else column
+
+
+def require_matplotlib(option: str = "--plot") -> None:
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        raise SpacegenError(f"{option} needs matplotlib (pip install 'spacegen[plot]')") from None
+
+
+def check_plot(design: Design, value: str | None, columns, option: str = "--plot") -> None:
+    """A SpacegenError, before the study runs, for a plot that cannot be drawn."""
+    if value is None:
+        raise SpacegenError(f"{option}: name the result column to draw with --plot-value")
+    numeric = [c for c in columns if c not in ("error", "flight", "point") and c not in design.names]
+    if value not in numeric:
+        raise SpacegenError(f"--plot-value {value}: not a result column; expected one of {', '.join(numeric)}")
+    if len(design.names) not in (1, 2):
+        raise SpacegenError(f"{option}: a plot shows one or two varied names, this study varies"
+                            f" {len(design.names)} ({', '.join(design.names)})")
+    require_matplotlib(option)
+
+
+def plot_study(table: pa.Table, design: Design, value: str, path: str | Path, title: str | None = None) -> None:
+    """Draw ``value`` against the varied values of ``design`` into ``path`` (the suffix
+    picks the format); the file is replaced in one rename."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    z = np.asarray(table.column(value).to_numpy(zero_copy_only=False), dtype=float)
+    x = np.asarray(table.column(design.names[0]).to_numpy(), dtype=float)
+    fig, ax = plt.subplots(figsize=(7, 5), constrained_layout=True)
+    try:
+        if len(design.names) == 1:
+            order = np.argsort(x, kind="stable")
+            ax.plot(x[order], z[order], "o-" if design.size <= 50 else "-", ms=4)
+            ax.set_xlabel(design.names[0])
+            ax.set_ylabel(label(value))
+            ax.grid(True, alpha=0.3)
+        else:
+            y = np.asarray(table.column(design.names[1]).to_numpy(), dtype=float)
+            if design.is_grid:
+                shape = design.shape
+                art = ax.pcolormesh(x.reshape(shape), y.reshape(shape), z.reshape(shape),
+                                    shading="nearest" if min(shape) > 1 else "auto")
+            else:
+                art = ax.scatter(x, y, c=z, s=12)
+            fig.colorbar(art, ax=ax, label=label(value))
+            ax.set_xlabel(design.names[0])
+            ax.set_ylabel(design.names[1])
+        ax.set_title(title or value)
+        path = Path(path)
+        tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.partial{path.suffix}")
+        try:
+            fig.savefig(tmp, dpi=120)
+            os.replace(tmp, path)
+        except (OSError, ValueError) as err:
+            raise SpacegenError(f"{path}: cannot write the plot ({err})") from None
+        finally:
+            tmp.unlink(missing_ok=True)
+    finally:
+        plt.close(fig)
