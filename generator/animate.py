@@ -1,0 +1,241 @@
+"""``spacegen animate``: a 3D animation of a flight written by ``spacegen simulate --out``.
+
+Each frame draws, at the flight time ``t0 + k / fps`` (the trajectory row nearest to it):
+every segment, as lines (its origin to its centre of mass and to its children's origins)
+or as the ellipsoid of its inertia (the uniform solid ellipsoid with the segment's mass,
+centre of mass and inertia tensor); the trunk frame (x red, y green, z blue); and the
+angular momentum about the centre of mass, drawn from the centre of mass.  The view
+follows the centre of mass.  The trajectory holds the trunk's pose only: the limbs come
+from the flight's motion file (``--motion``), and are drawn at q = 0 without it.  The
+poses of the segments come from the numpy reference (:mod:`generator.reference`).
+
+matplotlib's writers make the file: Pillow for GIF, ffmpeg (when on the PATH) for MP4.
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+from pathlib import Path
+
+import numpy as np
+
+from . import reference
+from . import simulate as S
+from .errors import SpacegenError
+from .model import Model
+from .tables import read_table
+
+FORMATS = ("gif", "mp4")
+MAX_FPS = 240.0
+MAX_FRAMES = 20_000
+MATCH_TOL = 1e-6
+"""How far (m, or relative for the momentum) the trajectory's first centre of mass and
+angular momentum may be from the model's before a warning says they do not match."""
+
+
+def check_output(path: str | Path) -> None:
+    """A SpacegenError, before anything is drawn, when ``path`` cannot be written by the
+    writers at hand (matplotlib missing; MP4 without ffmpeg; another suffix)."""
+    suffix = Path(path).suffix.lower().lstrip(".")
+    if suffix not in FORMATS:
+        raise SpacegenError(f"{path}: the animation must end with .gif or .mp4")
+    try:
+        from matplotlib import animation
+    except ImportError:
+        raise SpacegenError("spacegen animate needs matplotlib (pip install 'spacegen[plot]')") from None
+    if suffix == "mp4" and not animation.writers.is_available("ffmpeg"):
+        raise SpacegenError(f"{path}: writing MP4 needs ffmpeg on the PATH (not found); install it, or"
+                            " write a .gif")
+
+
+def read_trajectory(path: str | Path, model: Model) -> S.Trajectory:
+    """The trajectory CSV of ``spacegen simulate --out`` (its columns :data:`simulate.COLUMNS`)."""
+    src = str(path)
+    table = read_table(path, "trajectory file")
+    header = list(table.columns)
+    missing = [c for c in S.COLUMNS if c not in header]
+    if missing:
+        raise SpacegenError(f"{src}: line {table.header_line}: missing columns {', '.join(missing)}"
+                            " (expected the output of spacegen simulate --out)")
+    extra = [c for c in header if c not in S.COLUMNS]
+    if extra:
+        raise SpacegenError(f"{src}: line {table.header_line}: unknown column {extra[0]!r}"
+                            " (expected the output of spacegen simulate --out)")
+    rows = np.column_stack([table.columns[c] for c in S.COLUMNS])
+    if len(rows) < 2:
+        raise SpacegenError(f"{src}: {len(rows)} row{'s' if len(rows) != 1 else ''}; a flight needs at least 2")
+    bad = np.flatnonzero(~np.isfinite(rows).all(axis=1))
+    if bad.size:
+        raise SpacegenError(f"{src}: {table.where(int(bad[0]))}: not a finite number")
+    d = np.diff(rows[:, 0])
+    if (d <= 0).any():
+        i = int(np.argmax(d <= 0)) + 1
+        raise SpacegenError(f"{src}: {table.where(i)}, column t: time does not increase")
+    traj = S.Trajectory(model, "?", float(np.median(d)), rows)
+    R = traj.M01[:, :3, :3]
+    off = np.abs(np.einsum("nki,nkj->nij", R, R) - np.eye(3)).max(axis=(1, 2))
+    if (off > S.ROT_TOL).any() or (np.linalg.det(R) <= 0).any():
+        i = int(np.argmax((off > S.ROT_TOL) | (np.linalg.det(R) <= 0)))
+        raise SpacegenError(f"{src}: {table.where(i)}: M00..M22 is not a rotation")
+    return traj
+
+
+def joint_samples(traj: S.Trajectory, model: Model, motion: S.Motion | None, times) -> np.ndarray:
+    """(len(times), nq) q of the limbs at ``times`` (within the motion's span), zero without a motion."""
+    times = np.asarray(times, dtype=float)
+    if motion is None:
+        return np.zeros((len(times), model.nq))
+    return motion(np.clip(times, motion.t[0], motion.t[-1]))[:, 0, :]
+
+
+def check_match(traj: S.Trajectory, model: Model, motion: S.Motion | None) -> list[str]:
+    """Warnings when the trajectory's first centre of mass or angular momentum is not the
+    one ``model`` has there (another model or another motion), or outlasts the motion."""
+    out = []
+    t0 = traj.t[0]
+    q = joint_samples(traj, model, motion, [t0])[0]
+    qd = np.zeros(model.nq) if motion is None else motion([t0])[0, 1]
+    res = reference.evaluate(model, reference.State(traj.M01[0], traj.W01[0], q, qd, np.zeros(model.nq)))
+    src = "with the limbs at q = 0" if motion is None else f"with {motion.source}"
+    if np.abs(res.com - traj.com[0]).max() > MATCH_TOL:
+        out.append(f"the trajectory's centre of mass at t = {t0:g} s is {np.linalg.norm(res.com - traj.com[0]):.3g} m"
+                   f" from the one of model '{model.name}' {src}: another model or motion?")
+    scale = max(np.linalg.norm(traj.h[0]), 1.0)
+    if np.abs(res.h_com - traj.h[0]).max() > MATCH_TOL * scale:
+        out.append(f"the trajectory's angular momentum at t = {t0:g} s is not the one of model '{model.name}'"
+                   f" {src}: another model or motion?")
+    if motion is not None and (traj.t[0] < motion.t[0] - 1e-9 or traj.t[-1] > motion.t[-1] + 1e-9):
+        out.append(f"the trajectory ({traj.t[0]:g} to {traj.t[-1]:g} s) outlasts {motion.source}"
+                   f" ({motion.t[0]:g} to {motion.t[-1]:g} s): the limbs are held at its ends")
+    return out
+
+
+def inertia_matrix(inertia) -> np.ndarray:
+    """The 3x3 tensor of ``(Ixx, Iyy, Izz, Ixy, Iyz, Ixz)`` (model order, tensor entries)."""
+    Ixx, Iyy, Izz, Ixy, Iyz, Ixz = (float(x) for x in inertia)
+    return np.array([[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], [Ixz, Iyz, Izz]])
+
+
+def ellipsoid(mass: float, I: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(semi-axes (3,), axes R (3, 3), columns): the uniform solid ellipsoid of ``mass``
+    whose inertia about its centre is ``I``.  Along its principal axes a solid ellipsoid
+    has I_x = m (b^2 + c^2) / 5, so a^2 = 5 (I_y + I_z - I_x) / (2 m)."""
+    moments, R = np.linalg.eigh(np.asarray(I, dtype=float))
+    sq = 5.0 * (moments.sum() - 2.0 * moments) / (2.0 * mass)
+    return np.sqrt(np.maximum(sq, 0.0)), R
+
+
+def _segments(model: Model, p=None):
+    """Per body: its centre of mass, its children, and its ellipsoid (body frame)."""
+    value = model.resolver(p)
+    out = []
+    for i, b in enumerate(model.bodies):
+        com = np.array([float(value(x)) for x in b.com])
+        axes, R = ellipsoid(float(value(b.mass)), inertia_matrix([value(x) for x in b.inertia]))
+        children = [j for j in range(1, len(model.bodies)) if model.parent_index[j] == i]
+        out.append((com, children, axes, R))
+    return out
+
+
+def body_poses(model: Model, M01: np.ndarray, q: np.ndarray, p=None) -> list[np.ndarray]:
+    """M0i of every body (inertial frame) at trunk pose M01 and joint coordinates q."""
+    z = np.zeros(model.nq)
+    M1, _, _, _ = reference.kinematics(model, q, z, z, p)
+    return [M01 @ M for M in M1]
+
+
+def frame_rows(traj: S.Trajectory, fps: float) -> tuple[np.ndarray, np.ndarray]:
+    """(times, row indices) of the frames: t0 + k / fps up to the last row, each drawn
+    from the nearest row."""
+    t = traj.t
+    n = int(np.floor((t[-1] - t[0]) * fps + 1e-9)) + 1
+    if n > MAX_FRAMES:
+        raise SpacegenError(f"--fps {fps:g}: {n} frames for {t[-1] - t[0]:g} s of flight; the limit is"
+                            f" {MAX_FRAMES} (use a lower --fps)")
+    times = t[0] + np.arange(n) / fps
+    idx = np.clip(np.searchsorted(t, times), 1, len(t) - 1)
+    idx = np.where(np.abs(t[idx - 1] - times) <= np.abs(t[idx] - times), idx - 1, idx)
+    return times, idx
+
+
+def animate(traj: S.Trajectory, model: Model, path: str | Path, *, motion: S.Motion | None = None,
+            fps: float = 30.0, style: str = "lines", p=None) -> int:
+    """Write the animation of ``traj`` to ``path`` (.gif or .mp4; replaced in one rename);
+    returns the number of frames."""
+    check_output(path)
+    if style not in ("lines", "ellipsoids"):
+        raise SpacegenError(f"--style {style!r}: expected lines or ellipsoids")
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib import animation
+
+    times, idx = frame_rows(traj, fps)
+    q = joint_samples(traj, model, motion, times)
+    segs = _segments(model, p)
+    poses = [body_poses(model, traj.M01[k], q[f], p) for f, k in enumerate(idx)]
+    com = traj.com[idx]
+    reach = max(np.linalg.norm(M[:3, 3] - c) + np.linalg.norm(s[0]) + (s[2].max() if style == "ellipsoids" else 0)
+                for Ms, c in zip(poses, com) for M, s in zip(Ms, segs))
+    half = 1.2 * max(reach, 0.1)
+    h = traj.h[idx]
+    hmax = np.linalg.norm(h, axis=1).max()
+    angles = np.degrees(S.trunk_angles(traj.M01)[idx])
+    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 16), np.linspace(0, np.pi, 9))
+    sphere = np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)], axis=-1)
+
+    fig = plt.figure(figsize=(6, 6))
+    ax = fig.add_subplot(projection="3d")
+
+    def draw(f: int):
+        ax.cla()
+        c = com[f]
+        ax.set_xlim(c[0] - half, c[0] + half)
+        ax.set_ylim(c[1] - half, c[1] + half)
+        ax.set_zlim(c[2] - half, c[2] + half)
+        ax.set_box_aspect((1, 1, 1))
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.set_zlabel("z (m)")
+        Ms = poses[f]
+        for M, (bcom, children, axes, R) in zip(Ms, segs):
+            o = M[:3, 3]
+            g = M[:3, :3] @ bcom + o
+            if style == "lines":
+                pts = [(o, g)] + [(o, Ms[j][:3, 3]) for j in children]
+                for a, b in pts:
+                    ax.plot(*np.column_stack([a, b]), color="0.2", lw=2)
+                ax.scatter(*g, color="0.2", s=8)
+            else:
+                surf = (sphere * axes) @ R.T @ M[:3, :3].T + g
+                ax.plot_surface(surf[..., 0], surf[..., 1], surf[..., 2], color="tab:orange", alpha=0.5,
+                                linewidth=0, shade=True)
+        trunk = Ms[0]
+        size = 0.4 * half
+        for k, colour in enumerate(("tab:red", "tab:green", "tab:blue")):
+            ax.plot(*np.column_stack([trunk[:3, 3], trunk[:3, 3] + size * trunk[:3, k]]), color=colour, lw=2)
+        if hmax > 0:
+            tip = c + 0.8 * half * h[f] / hmax
+            ax.plot(*np.column_stack([c, tip]), color="tab:purple", lw=3, label="angular momentum")
+            ax.scatter(*tip, color="tab:purple", s=20, marker="^")
+            ax.legend(loc="upper right", fontsize=8)
+        som, tilt, twist = angles[f]
+        ax.set_title(f"{model.name}  t = {times[f]:.3f} s\nsomersault {som:.0f}, tilt {tilt:.0f},"
+                     f" twist {twist:.0f} deg", fontsize=10)
+        return []
+
+    path = Path(path)
+    suffix = path.suffix.lower()
+    tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.partial{suffix}")
+    writer = animation.PillowWriter(fps=fps) if suffix == ".gif" else animation.FFMpegWriter(fps=fps)
+    try:
+        anim = animation.FuncAnimation(fig, draw, frames=len(times), blit=False)
+        anim.save(str(tmp), writer=writer, dpi=80)
+        os.replace(tmp, path)
+    except (OSError, RuntimeError, ValueError) as err:
+        raise SpacegenError(f"{path}: cannot write the animation ({err})") from None
+    finally:
+        tmp.unlink(missing_ok=True)
+        plt.close(fig)
+    return len(times)
