@@ -37,6 +37,7 @@ import math
 import os
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import casadi as ca
@@ -73,54 +74,15 @@ def increment(a, b, i, j):
     return ca.atan2(b[i] * a[j] - b[j] * a[i], b[j] * a[j] + b[i] * a[i])
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--intervals", type=int, default=30, help="shooting intervals (default 30)")
-    ap.add_argument("--duration", type=float, default=1.0, help="flight time, s (default 1.0)")
-    ap.add_argument("--max-iter", type=int, default=1000, help="IPOPT iteration limit")
-    ap.add_argument("--module-dir", default=str(ROOT / "generated" / "gymnast"),
-                    help="folder of the generated CasADi module (default generated/gymnast)")
-    ap.add_argument("--module", default="gymnast_casadi",
-                    help="its name (default gymnast_casadi); e.g. gymnast_arms_casadi for the model of"
-                         " 'spacegen lock gymnast --keep shoulder_l_abd,shoulder_r_abd --name gymnast_arms'")
-    ap.add_argument("--motion", help="write the optimal joint motion here (CSV for spacegen simulate)")
-    ap.add_argument("--exact-hessian", action="store_true",
-                    help="IPOPT with casadi's exact Hessian (default: limited-memory BFGS, faster here)")
-    ap.add_argument("--directional-ad", action="store_true",
-                    help="casadi's default derivatives of F (forward sweeps per direction) instead of its "
-                         "full Jacobian (MAP_OPTIONS)")
-    ap.add_argument("--quiet", action="store_true", help="no IPOPT iteration log")
-    args = ap.parse_args(argv)
-    if args.intervals < MIN_INTERVALS:
-        return fail(f"--intervals {args.intervals}: at least {MIN_INTERVALS} are needed (fewer leave IPOPT"
-                    " fewer free variables than constraints)")
-    if not (math.isfinite(args.duration) and args.duration > 0):
-        return fail(f"--duration {args.duration!r}: the flight time must be a positive number of seconds")
-    if args.max_iter < 1:
-        return fail(f"--max-iter {args.max_iter}: at least 1")
-
-    sys.path.insert(0, args.module_dir)
-    try:
-        m = importlib.import_module(args.module)
-    except ImportError as err:
-        return fail(f"--module {args.module}: cannot import it from {args.module_dir} ({err}); make it with"
-                    " spacegen generate")
-    names = list(getattr(m, "COORDINATE_NAMES", ()))
-    missing = [c for c in CONTROLLED if c not in names]
-    if missing:
-        return fail(f"--module {args.module}: model '{getattr(m, 'NAME', '?')}' has no joint"
-                    f" {', '.join(missing)}; this example controls {', '.join(CONTROLLED)}")
-    if args.motion:
-        why = motion_path_problem(Path(args.motion), [Path(m.__file__), Path(__file__)])
-        if why:
-            return fail(f"--motion {args.motion}: {why}")
-    N, T = args.intervals, args.duration
-    dt = T / N
+def interval_map(m, N: int, T: float, directional_ad: bool = False):
+    """(F_arms, idx, build_s): F with trunk_acc inlined on the controlled joints only, the
+    fixed joints substituted by 0 (casadi folds them away); idx are the controlled joints'
+    indices in the module's coordinates."""
+    names = list(m.COORDINATE_NAMES)
     idx = [names.index(c) for c in CONTROLLED]
     nc = len(idx)
     nx = 18 + 2 * nc
-
-    # F with trunk_acc inlined, the fixed joints substituted by 0: casadi folds them away
+    dt = T / N
     t0 = time.perf_counter()
     F = m.ode_rk4(m.trunk_acc())
     xr, ur = ca.SX.sym("x", nx), ca.SX.sym("u", nc)
@@ -130,9 +92,64 @@ def main(argv=None) -> int:
     x_next = F(ca.vertcat(xr[:18], q, qd), qdd, ca.DM.zeros(m.NP), dt)
     keep = list(range(18)) + [18 + j for j in idx] + [18 + m.NQ + j for j in idx]
     Fr = ca.Function("F_arms", [xr, ur], [x_next[keep]], ["x", "u"], ["x_next"],
-                     {} if args.directional_ad else dict(MAP_OPTIONS))
-    build_s = time.perf_counter() - t0
+                     {} if directional_ad else dict(MAP_OPTIONS))
+    return Fr, idx, time.perf_counter() - t0
 
+
+def initial_guess(N: int, T: float, rate: float = 1.0, twist: float = 1.0, dip_l: float = 1.0,
+                  dip_r: float = 0.0):
+    """(somersault rate, X) of the initial guess: somersault and twist at constant rates (the
+    factors ``rate`` and ``twist`` of one turn each over T), the left arm dipping by
+    ``dip_l`` rad and the right by ``dip_r`` rad at mid-flight.  The defaults are the guess
+    the single solve uses; examples/ocp_multistart.py perturbs them."""
+    nc = len(CONTROLLED)
+    up = np.array([OVERHEAD[c] for c in CONTROLLED])
+    guess = np.zeros((18 + 2 * nc, N + 1))
+    for k in range(N + 1):
+        a = 2 * np.pi * k / N
+        Ry = np.array([[np.cos(rate * a), 0, np.sin(rate * a)], [0, 1, 0], [-np.sin(rate * a), 0, np.cos(rate * a)]])
+        Rz = np.array([[np.cos(twist * a), -np.sin(twist * a), 0], [np.sin(twist * a), np.cos(twist * a), 0],
+                       [0, 0, 1]])
+        M = np.eye(4)
+        M[:3, :3] = Ry @ Rz
+        guess[:12, k] = M[:3].ravel()
+        guess[13, k] = rate * 2 * np.pi / T
+        guess[14, k] = twist * 2 * np.pi / T
+        guess[18:18 + nc, k] = up
+        guess[18, k] -= dip_l * np.sin(np.pi * k / N)
+        guess[19, k] += dip_r * np.sin(np.pi * k / N)
+    return rate * 2 * np.pi / T, guess
+
+
+@dataclass
+class Solution:
+    status: str
+    success: bool
+    iterations: int
+    solve_s: float
+    objective: float
+    w0: float
+    """The take-off somersault rate, rad/s."""
+    X: np.ndarray
+    U: np.ndarray
+    n_variables: int
+    n_constraints: int
+
+    @property
+    def angles(self) -> np.ndarray:
+        """(N + 1, 3) somersault, tilt and twist (deg) at the nodes."""
+        R = np.stack([self.X[:12, k].reshape(3, 4)[:, :3] for k in range(self.X.shape[1])])
+        return np.degrees(trunk_angles(R))
+
+
+def solve(Fr, N: int, T: float, *, guess=None, max_iter: int = 1000, exact_hessian: bool = False,
+          quiet: bool = True, before_solve=None) -> Solution:
+    """Direct multiple shooting on the interval map ``Fr`` (:func:`interval_map`) from the
+    initial guess ``(somersault rate, X)`` (default :func:`initial_guess`); IPOPT's last
+    iterate when it does not converge.  ``before_solve(opti)`` is called once the NLP is set."""
+    nc = len(CONTROLLED)
+    nx = 18 + 2 * nc
+    dt = T / N
     opti = ca.Opti()
     X = opti.variable(nx, N + 1)
     U = opti.variable(nc, N)
@@ -153,29 +170,17 @@ def main(argv=None) -> int:
     for k, c in enumerate(CONTROLLED):
         opti.subject_to(opti.bounded(BOUNDS[c][0], X[18 + k, :], BOUNDS[c][1]))
     opti.subject_to(opti.bounded(-500, ca.vec(U), 500))
-    opti.minimize(ca.sumsqr(U) * dt)
+    cost = ca.sumsqr(U) * dt
+    opti.minimize(cost)
 
-    # initial guess: somersault and twist at constant rates, the left arm dipping
-    opti.set_initial(w_som, 2 * np.pi / T)
-    guess = np.zeros((nx, N + 1))
-    for k in range(N + 1):
-        a = 2 * np.pi * k / N
-        Ry = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
-        Rz = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
-        M = np.eye(4)
-        M[:3, :3] = Ry @ Rz
-        guess[:12, k] = M[:3].ravel()
-        guess[13, k] = guess[14, k] = 2 * np.pi / T
-        guess[18:18 + nc, k] = up
-        guess[18, k] -= np.sin(np.pi * k / N)
-    opti.set_initial(X, guess)
-    ipopt = {"max_iter": args.max_iter, "tol": 1e-8, "print_level": 0 if args.quiet else 5,
-             "hessian_approximation": "exact" if args.exact_hessian else "limited-memory"}
+    w_guess, X_guess = initial_guess(N, T) if guess is None else guess
+    opti.set_initial(w_som, w_guess)
+    opti.set_initial(X, X_guess)
+    ipopt = {"max_iter": max_iter, "tol": 1e-8, "print_level": 0 if quiet else 5,
+             "hessian_approximation": "exact" if exact_hessian else "limited-memory"}
     opti.solver("ipopt", {"print_time": False}, ipopt)
-
-    print(f"{m.NAME}: {N} intervals of {dt:.4g} s, controls {', '.join(CONTROLLED)}; "
-          f"{opti.nx} variables, {opti.ng} constraints; F built in {build_s:.2f} s "
-          f"({Fr.n_instructions()} SX instructions)")
+    if before_solve is not None:
+        before_solve(opti)
     t0 = time.perf_counter()
     try:
         sol = opti.solve()
@@ -184,18 +189,66 @@ def main(argv=None) -> int:
         value = opti.debug.value
     solve_s = time.perf_counter() - t0
     stats = opti.stats()
-    iters = stats.get("iter_count", -1)
-    done = f"after {iters} iterations" if 0 <= iters <= args.max_iter else "before any iteration"
-    print(f"IPOPT: {stats['return_status']} {done} in {solve_s:.1f} s")
+    return Solution(stats["return_status"], bool(stats["success"]), int(stats.get("iter_count", -1)), solve_s,
+                    float(value(cost)), float(value(w_som)), np.asarray(value(X)),
+                    np.asarray(value(U)).reshape(nc, N), opti.nx, opti.ng)
 
-    Xs, Us, w0 = np.asarray(value(X)), np.asarray(value(U)).reshape(nc, N), float(value(w_som))
-    R = np.stack([Xs[:12, k].reshape(3, 4)[:, :3] for k in range(N + 1)])
-    ang = np.degrees(trunk_angles(R))
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--intervals", type=int, default=30, help="shooting intervals (default 30)")
+    ap.add_argument("--duration", type=float, default=1.0, help="flight time, s (default 1.0)")
+    ap.add_argument("--max-iter", type=int, default=1000, help="IPOPT iteration limit")
+    ap.add_argument("--module-dir", default=str(ROOT / "generated" / "gymnast"),
+                    help="folder of the generated CasADi module (default generated/gymnast)")
+    ap.add_argument("--module", default="gymnast_casadi",
+                    help="its name (default gymnast_casadi); e.g. gymnast_arms_casadi for the model of"
+                         " 'spacegen lock gymnast --keep shoulder_l_abd,shoulder_r_abd --name gymnast_arms'")
+    ap.add_argument("--motion", help="write the optimal joint motion here (CSV for spacegen simulate)")
+    ap.add_argument("--exact-hessian", action="store_true",
+                    help="IPOPT with casadi's exact Hessian (default: limited-memory BFGS, faster here)")
+    ap.add_argument("--directional-ad", action="store_true",
+                    help="casadi's default derivatives of F (forward sweeps per direction) instead of its "
+                         "full Jacobian (MAP_OPTIONS)")
+    ap.add_argument("--quiet", action="store_true", help="no IPOPT iteration log")
+    args = ap.parse_args(argv)
+    why = option_problem(args.intervals, args.duration, args.max_iter)
+    if why:
+        return fail(why)
+    try:
+        m = load_module(args.module_dir, args.module)
+    except ValueError as err:
+        return fail(str(err))
+    names = list(m.COORDINATE_NAMES)
+    if args.motion:
+        why = motion_path_problem(Path(args.motion), [Path(m.__file__), Path(__file__)])
+        if why:
+            return fail(f"--motion {args.motion}: {why}")
+    N, T = args.intervals, args.duration
+    dt = T / N
+    Fr, idx, build_s = interval_map(m, N, T, args.directional_ad)
+    nc = len(idx)
+
+    def announce(opti):
+        print(f"{m.NAME}: {N} intervals of {dt:.4g} s, controls {', '.join(CONTROLLED)}; "
+              f"{opti.nx} variables, {opti.ng} constraints; F built in {build_s:.2f} s "
+              f"({Fr.n_instructions()} SX instructions)")
+
+    sol = solve(Fr, N, T, max_iter=args.max_iter, exact_hessian=args.exact_hessian, quiet=args.quiet,
+                before_solve=announce)
+    iters = sol.iterations
+    done = f"after {iters} iterations" if 0 <= iters <= args.max_iter else "before any iteration"
+    print(f"IPOPT: {sol.status} {done} in {sol.solve_s:.1f} s")
+
+    Us, w0 = sol.U, sol.w0
+    up = np.array([OVERHEAD[c] for c in CONTROLLED])
+    ang = sol.angles
     print(f"take-off: somersault rate {w0:.4f} rad/s")
     print(f"final: somersault {ang[-1, 0]:.2f} deg, tilt {ang[-1, 1]:.2f} deg, twist {ang[-1, 2]:.2f} deg "
           f"(largest tilt {np.abs(ang[:, 1]).max():.1f} deg)")
 
     # the same controls re-integrated with the full F (all 29 joints), 10 rk4 steps per interval
+    F = m.ode_rk4(m.trunk_acc())
     sub = 10
     x = np.concatenate([np.eye(4)[:3].ravel(), [0, w0, 0, 0, 0, TAKEOFF_VZ], np.zeros(2 * m.NQ)])
     for k, j in enumerate(idx):
@@ -214,11 +267,41 @@ def main(argv=None) -> int:
     if args.motion:
         write_motion(args.motion, names, idx, up, Us, dt, sub)
         model = "gymnast" if m.NAME == "gymnast" else f"<the model file of {m.NAME}>"
-        unsolved = "" if stats["success"] else " (IPOPT's last iterate: the problem is not solved)"
+        unsolved = "" if sol.success else " (IPOPT's last iterate: the problem is not solved)"
         print(f"wrote {args.motion}{unsolved}; run it through the generated C with\n"
               f"  spacegen simulate {model} --motion {args.motion} --twist 0,{w0!r},0,0,0,{TAKEOFF_VZ} "
               f"--out flight.csv --plot flight.png")
-    return 0 if stats["success"] else 1
+    return 0 if sol.success else 1
+
+
+def option_problem(intervals: int, duration: float, max_iter: int) -> str | None:
+    """Why the grid or the iteration limit cannot be used (checked before anything is built), or None."""
+    if intervals < MIN_INTERVALS:
+        return (f"--intervals {intervals}: at least {MIN_INTERVALS} are needed (fewer leave IPOPT"
+                " fewer free variables than constraints)")
+    if not (math.isfinite(duration) and duration > 0):
+        return f"--duration {duration!r}: the flight time must be a positive number of seconds"
+    if max_iter < 1:
+        return f"--max-iter {max_iter}: at least 1"
+    return None
+
+
+def load_module(module_dir: str, module: str):
+    """The generated CasADi module, checked to have the controlled joints; a ValueError
+    with the reason otherwise."""
+    if module_dir not in sys.path:
+        sys.path.insert(0, module_dir)
+    try:
+        m = importlib.import_module(module)
+    except ImportError as err:
+        raise ValueError(f"--module {module}: cannot import it from {module_dir} ({err}); make it with"
+                         " spacegen generate") from None
+    names = list(getattr(m, "COORDINATE_NAMES", ()))
+    missing = [c for c in CONTROLLED if c not in names]
+    if missing:
+        raise ValueError(f"--module {module}: model '{getattr(m, 'NAME', '?')}' has no joint"
+                         f" {', '.join(missing)}; this example controls {', '.join(CONTROLLED)}")
+    return m
 
 
 def fail(message: str) -> int:
