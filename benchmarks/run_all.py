@@ -1,13 +1,14 @@
 """Every benchmark, one after the other, each writing its section of BENCHMARKS.md.
 
 Run: .venv/bin/python benchmarks/run_all.py [--quick]
-(about 20 minutes on 2 cores; --quick: a shorter smoke run that prints only)
+(about 23 minutes on 2 cores; --quick: a shorter smoke run that prints only)
 
 1. bench_codegen.py: generation time, op counts per stage, ns per call, scaling;
 2. bench_vs_libraries.py: against Pinocchio C++ and biorbd's CasADi C (baseline x86-64);
 3. bench_vs_libraries.py --native: the same, every code with -march=native;
 4. bench_ocp.py: the twisting-somersault optimal control, our F against biorbd_casadi;
-5. diagnose_trunk_acc.py: where the generated C's time goes.
+5. diagnose_trunk_acc.py: where the generated C's time goes;
+6. bench_studies.py: flights/s of spacegen sweep in one process and on a LocalCluster of 2.
 
 A benchmark that fails does not stop the others; the exit status is 1 if any failed.
 """
@@ -33,6 +34,7 @@ def steps(quick: bool) -> list[tuple[str, list[str]]]:
         ("against the libraries, -march=native", ["bench_vs_libraries.py", "--native", *q]),
         ("optimal control", ["bench_ocp.py", *nw] + (["--max-cpu-time", "40", "--mx-cpu-time", "0", "--timing-rounds", "2"] if quick else [])),
         ("diagnosis of trunk_acc", ["diagnose_trunk_acc.py", *nw] + (["--rounds", "5"] if quick else [])),
+        ("studies on Dask", ["bench_studies.py", *nw] + (["--repeats", "1"] if quick else [])),
     ]
 
 

@@ -14,15 +14,7 @@ from generator.model import load_model
 
 
 @pytest.fixture(scope="module")
-def cache(tmp_path_factory):
-    path = tmp_path_factory.mktemp("cache")
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("SPACEGEN_CACHE", str(path))
-        yield path
-
-
-@pytest.fixture(scope="module")
-def flight(tmp_path_factory, cache):
+def flight(tmp_path_factory):
     """A 0.3 s flight of two_link written by 'spacegen simulate --out', with its motion file."""
     d = tmp_path_factory.mktemp("flight")
     t = np.linspace(0.0, 0.3, 31)
@@ -51,7 +43,7 @@ def test_inertia_matrix_follows_the_model_order():
     assert np.array_equal(A.inertia_matrix([1, 2, 3, 4, 5, 6]), [[1, 4, 6], [4, 2, 5], [6, 5, 3]])
 
 
-def test_body_poses_equal_the_generated_c(cache):
+def test_body_poses_equal_the_generated_c():
     model = load_model("two_link")
     cm, _ = S.compiled(model)
     M01 = np.eye(4)

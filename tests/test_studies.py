@@ -34,12 +34,11 @@ TWIST = "0,0,2,0.1,0,1"
 
 
 @pytest.fixture(scope="module")
-def cache(tmp_path_factory):
-    """One build cache for the module, the client's and the local workers' (they inherit it)."""
-    path = tmp_path_factory.mktemp("cache")
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("SPACEGEN_CACHE", str(path))
-        yield path
+def cache():
+    """The build cache of the client and of the local workers (they share the user's); the
+    dask workers of :func:`scheduler` have one of their own."""
+    from generator.build import cache_dir
+    return cache_dir()
 
 
 @pytest.fixture(scope="module")
@@ -396,7 +395,7 @@ def test_ctrl_c_on_the_command_then_the_same_command_finishes(tmp_path, motion_f
     deadline = time.monotonic() + 120
     while not list(tmp_path.glob("r.csv.parts-*/chunk-*.parquet")) and time.monotonic() < deadline:
         assert proc.poll() is None, proc.communicate()
-        time.sleep(0.05)
+        time.sleep(0.01)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
