@@ -496,3 +496,30 @@ def test_a_worker_killed_mid_sweep_still_gives_every_flight(tmp_path, client, mo
     for r in rows[::3]:
         traj = S.simulate(model, motion, dt=2e-5, W01=[0, 0, r["wz"], 0.1, 0, 1])
         assert [r["final_" + c] for c in S.COLUMNS] == traj.rows[-1].tolist()
+
+
+@pytest.mark.slow
+def test_the_ocp_multistart_example_equals_serial_solves(tmp_path):
+    """examples/ocp_multistart.py (2 starts of a coarse grid, 3 IPOPT iterations): each row is
+    the solve of its initial guess run here alone."""
+    res = subprocess.run([sys.executable, str(ROOT / "examples" / "ocp_multistart.py"), "--starts", "2",
+                          "--intervals", "6", "--max-iter", "3", "--workers", "1", "--out", "starts.csv"],
+                         cwd=tmp_path, capture_output=True, text=True, timeout=600,
+                         env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert res.returncode in (0, 1) and "Traceback" not in res.stderr, res.stderr
+    assert "2 starts (seed 1)" in res.stdout and "wrote starts.csv" in res.stdout
+    rows = read_csv(tmp_path / "starts.csv")
+    assert [r["point"] for r in rows] == ["0", "1"]
+    sys.path.insert(0, str(ROOT / "examples"))
+    try:
+        import twisting_somersault as ts
+    finally:
+        sys.path.remove(str(ROOT / "examples"))
+    m = ts.load_module(str(ROOT / "generated" / "gymnast"), "gymnast_casadi")
+    Fr, _, _ = ts.interval_map(m, 6, 1.0)
+    for r in rows:
+        point = {k: float(r[k]) for k in ("rate", "twist", "dip_l", "dip_r")}
+        sol = ts.solve(Fr, 6, 1.0, guess=ts.initial_guess(6, 1.0, **point), max_iter=3)
+        assert int(r["iterations"]) == sol.iterations and r["status"] == sol.status
+        assert float(r["objective"]) == pytest.approx(sol.objective, rel=1e-9)
+        assert float(r["final_twist"]) == pytest.approx(sol.angles[-1, 2], rel=1e-9, abs=1e-9)
