@@ -1,25 +1,44 @@
-"""Writing one output file without leaving half of it behind.
+"""Writing a command's output files: all of them, or none.
 
-A regular file (or one reached through a symbolic link) is written to a
-temporary file in its folder and renamed into place: a failure leaves the old
-file as it was.  The new file gets the mode of the file it replaces, or the
-default mode under the user's umask, as ``open`` would give it.  A path that
-is not a regular file (``/dev/null``, ``/dev/stdout``, a named pipe) is written
-to directly: renaming over it would replace the device.
+Every command writes its outputs through one :class:`OutputTransaction`
+(``with transaction() as tx: tx.add(path, data)``).  Each output is written to a
+temporary file in its target folder (``.NAME.XXXXXXXX.partial``) and checked;
+only when all of them are ready are they renamed into place.  If a rename
+fails, the files already renamed get their old content back: each old file is
+kept, as a hard link ``.NAME.XXXXXXXX.old``, until the transaction ends.  A
+failure, or Ctrl-C (KeyboardInterrupt) while the outputs are being prepared or
+renamed, therefore leaves every file as it was, and nothing temporary behind;
+an error names the output's path, never a temporary one.
+
+A regular file (or one reached through a symbolic link, which is written
+through) gets the mode of the file it replaces, or the default mode under the
+user's umask, as ``open`` would give it.  A write-protected old file is
+refused, as ``rm`` asks before removing one.  A path that is not a regular
+file (``/dev/null``, ``/dev/stdout``, a named pipe) is written to directly, once
+every regular file is in place: renaming over it would replace the device.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
+import io
 import os
 import secrets
+import shutil
+import signal
 import stat
-import tempfile
-from collections.abc import Iterable, Iterator
+import threading
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
-from typing import IO
+from typing import IO, Union
 
 from generator.errors import SpacegenError
+
+Data = Union[str, bytes, Callable[[IO[str]], None]]
+"""What an output holds: text (written as UTF-8, ``\\n`` line ends), bytes, or a function
+that writes the text to the handle it is given."""
 
 
 def refuse_inputs(path: str | Path, inputs: Iterable[str | Path | None]) -> None:
@@ -33,62 +52,359 @@ def refuse_inputs(path: str | Path, inputs: Iterable[str | Path | None]) -> None
                 raise SpacegenError(f"{path}: is the input {inp}; write the output to another file")
 
 
+class _FdWriter(io.BufferedIOBase):
+    """An open file descriptor as a binary stream: every byte goes, whole, through
+    ``os.write``.  Once released it swallows what it is given (the rest of a failed
+    output), so that nothing reaches a descriptor number used again elsewhere."""
+
+    def __init__(self, fd: int):
+        super().__init__()
+        self.fd: int | None = fd
+        self.count = 0
+
+    def writable(self) -> bool:
+        return True
+
+    def write(self, b) -> int:
+        view = memoryview(b).cast("B")
+        n = len(view)
+        if self.fd is None:
+            return n
+        while view:
+            view = view[os.write(self.fd, view):]
+        self.count += n
+        return n
+
+    def release(self) -> None:
+        self.fd = None
+
+
+def _text_handle(buffer: IO[bytes]) -> io.TextIOWrapper:
+    return io.TextIOWrapper(buffer, encoding="utf-8", newline="\n")
+
+
+@dataclass
+class _Output:
+    path: Path            # as given: what errors name
+    target: Path          # the file that changes (a link resolved)
+    what: str
+    direct: bool          # a device or pipe: written at the end, in place
+    mode: int | None      # the old file's permission bits; None when there is none
+    tmp: Path | None = None
+    backup: Path | None = None
+    data: bytes = b""     # a direct output's content
+    renamed: bool = False
+
+
+@contextlib.contextmanager
+def _interrupts_held() -> Iterator[list]:
+    """Inside the block, Ctrl-C (SIGINT) is noted in the yielded list instead of raised;
+    outside the main thread there is nothing to hold."""
+    caught: list = []
+    if threading.current_thread() is not threading.main_thread():
+        yield caught
+        return
+    try:
+        old = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    except (ValueError, OSError):
+        yield caught
+        return
+    try:
+        yield caught
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def _fsync(fd: int) -> None:
+    """Make the data reach the disk (a full disk may only show here); file systems
+    that cannot sync are let be."""
+    try:
+        os.fsync(fd)
+    except OSError as err:
+        if err.errno not in (errno.EINVAL, errno.ENOTSUP, errno.EOPNOTSUPP):
+            raise
+
+
+def _file_above(path: Path) -> Path:
+    """The nearest folder of ``path`` that exists (a file, when a folder was expected)."""
+    above = Path(os.path.abspath(path)).parent
+    while not above.exists() and above != above.parent:
+        above = above.parent
+    return above
+
+
+def _is_device_path(path: Path) -> bool:
+    """``/dev/stdout`` and its kind: written in place even when they lead to a regular file."""
+    return Path(os.path.abspath(path)).parts[1:2] in (("dev",), ("proc",))
+
+
+class OutputTransaction:
+    """The outputs of one command, written as a set.  Use :func:`transaction`."""
+
+    def __init__(self, inputs: Iterable[str | Path | None] = ()):
+        self.inputs = [i for i in inputs if i is not None]
+        self.outputs: list[_Output] = []
+        self._folders: list[Path] = []     # made by this transaction, outermost first
+        self._kept: list[Path] = []        # backups that could not be put back: never removed
+        self._closed = False
+
+    # ------------------------------------------------------------------ staging
+
+    def add(self, path: str | Path, data: Data, what: str = "the output",
+            make_folders: bool = False) -> Path:
+        """Write ``data`` to a temporary file beside ``path`` now; it replaces ``path`` at
+        :meth:`commit`.  ``make_folders``: create missing folders (removed again if the
+        transaction fails).  Returns ``path``."""
+        with self.open(path, what, make_folders) as fh:
+            if callable(data):
+                data(fh)
+            elif isinstance(data, bytes):
+                fh.flush()
+                fh.buffer.write(data)
+            else:
+                fh.write(data)
+        return Path(path)
+
+    @contextlib.contextmanager
+    def open(self, path: str | Path, what: str = "the output",
+             make_folders: bool = False) -> Iterator[io.TextIOWrapper]:
+        """A text handle (UTF-8, ``\\n`` line ends; its ``buffer`` takes bytes) whose content
+        is staged for ``path`` when the block ends without an exception."""
+        if self._closed:
+            raise RuntimeError("the output transaction is already closed")
+        out = self._plan(Path(path), what, make_folders)
+        if out.direct:
+            buf = io.BytesIO()
+            fh = _text_handle(buf)
+            yield fh
+            fh.flush()
+            out.data = buf.getvalue()
+            self.outputs.append(out)
+            return
+        self._make_folders(out)
+        folder = out.target.parent
+        out.tmp = folder / f".{out.target.name}.{secrets.token_hex(4)}.partial"
+        self.outputs.append(out)             # before the file exists: Ctrl-C cannot leak it
+        try:
+            fd = os.open(out.tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0), 0o666)
+        except OSError as err:
+            raise self._error(out, err, f"cannot write {what} in {folder}") from None
+        raw = _FdWriter(fd)
+        fh = _text_handle(raw)
+        try:
+            yield fh
+            fh.flush()
+            _fsync(fd)
+            size = os.fstat(fd).st_size
+        except OSError as err:
+            raise self._error(out, err) from None
+        finally:
+            raw.release()
+            fh.close()
+            os.close(fd)
+        if size != raw.count:
+            raise SpacegenError(f"{out.path}: cannot write {what}: {size} of {raw.count} bytes"
+                                " reached the disk; nothing was written")
+        if out.mode is not None:
+            try:
+                os.chmod(out.tmp, out.mode)
+            except OSError as err:
+                raise self._error(out, err) from None
+
+    def _plan(self, path: Path, what: str, make_folders: bool) -> _Output:
+        """The checks that need no writing: the path is a file's, not an input, not given
+        twice, and its folder exists (or may be made)."""
+        if not str(path).strip():
+            raise SpacegenError(f"an empty file name for {what}")
+        refuse_inputs(path, self.inputs)
+        try:
+            st = os.stat(path)
+        except FileNotFoundError:
+            st = None
+        except NotADirectoryError:
+            raise SpacegenError(f"{path}: {_file_above(path)} is not a folder; nothing was written") from None
+        except OSError as err:
+            raise self._error(_Output(path, path, what, False, None), err) from None
+        if st is not None and stat.S_ISDIR(st.st_mode):
+            raise SpacegenError(f"{path}: is a folder; nothing was written (give a file name for {what})")
+        if st is not None and (not stat.S_ISREG(st.st_mode) or _is_device_path(path)):
+            return _Output(path, path, what, True, None)
+        target = Path(os.path.realpath(path))
+        for other in self.outputs:
+            if other.target == target:
+                raise SpacegenError(f"{path}: is also {other.path}, given as another output")
+        if st is not None and (not st.st_mode & 0o222 or not os.access(target, os.W_OK)):
+            raise SpacegenError(f"{path}: is write-protected (mode {stat.S_IMODE(st.st_mode):04o});"
+                                f" nothing was written (make it writable to replace it)")
+        folder = target.parent
+        if not folder.is_dir() and not make_folders:
+            raise SpacegenError(f"{path}: the folder {folder} does not exist; nothing was written")
+        return _Output(path, target, what, False, None if st is None else stat.S_IMODE(st.st_mode))
+
+    def _make_folders(self, out: _Output) -> None:
+        missing = []
+        folder = out.target.parent
+        while not folder.is_dir():
+            missing.append(folder)
+            folder = folder.parent
+        for folder in reversed(missing):
+            self._folders.append(folder)     # before it exists, as for the temporary files
+            try:
+                os.mkdir(folder)
+            except FileExistsError:
+                self._folders.pop()
+                if not folder.is_dir():
+                    raise SpacegenError(f"{out.path}: {folder} is not a folder; nothing was written") from None
+            except OSError as err:
+                self._folders.pop()
+                raise self._error(out, err, f"cannot make the folder {folder} for {out.what}") from None
+
+    @staticmethod
+    def _error(out: _Output, err: OSError, doing: str | None = None) -> SpacegenError:
+        reason = err.strerror or str(err)
+        return SpacegenError(f"{out.path}: {doing or f'cannot write {out.what}'}: {reason}; nothing was written")
+
+    # ------------------------------------------------------------------ commit
+
+    def commit(self) -> list[Path]:
+        """Rename every staged file into place, then write the direct outputs.  On any
+        failure the renamed files get their old content back, and the error names the
+        output that failed."""
+        if self._closed:
+            raise RuntimeError("the output transaction is already closed")
+        try:
+            with _interrupts_held() as caught:
+                for out in self.outputs:
+                    if not out.direct:
+                        self._replace(out)
+                if caught:
+                    raise KeyboardInterrupt
+            for out in self.outputs:
+                if out.direct:
+                    self._write_direct(out)
+        except BaseException as exc:
+            with _interrupts_held():
+                unrestored = self._roll_back()
+                self._clean(failed=True)
+            if unrestored:
+                first = str(exc).removesuffix("; nothing was written") if isinstance(exc, SpacegenError) \
+                    else f"writing the outputs was {'interrupted' if isinstance(exc, KeyboardInterrupt) else 'stopped'}"
+                raise SpacegenError(f"{first}; and " + "; ".join(unrestored)) from None
+            raise
+        with _interrupts_held():
+            self._clean(failed=False)
+        return [out.path for out in self.outputs]
+
+    def _replace(self, out: _Output) -> None:
+        if out.mode is not None:
+            out.backup = out.target.with_name(f".{out.target.name}.{secrets.token_hex(4)}.old")
+            try:
+                try:
+                    os.link(out.target, out.backup)
+                except OSError as err:
+                    if err.errno not in (errno.EPERM, errno.ENOTSUP, errno.EOPNOTSUPP, errno.EXDEV, errno.EMLINK):
+                        raise
+                    shutil.copy2(out.target, out.backup)
+            except OSError as err:
+                raise self._error(out, err, f"cannot keep the old {out.what} while replacing it") from None
+        out.renamed = True          # before the rename: undoing a rename that did not happen is harmless
+        try:
+            os.replace(out.tmp, out.target)
+        except OSError as err:
+            raise self._error(out, err) from None
+
+    def _write_direct(self, out: _Output) -> None:
+        try:
+            fd = os.open(out.path, os.O_WRONLY | os.O_TRUNC | getattr(os, "O_CLOEXEC", 0))
+            try:
+                _FdWriter(fd).write(out.data)
+            finally:
+                os.close(fd)
+        except BrokenPipeError:
+            raise               # a pipe closed by its reader: the command line stops quietly
+        except OSError as err:
+            raise self._error(out, err) from None
+
+    def _roll_back(self) -> list[str]:
+        """Put the old files back; what could not be, one item each."""
+        unrestored = []
+        for out in reversed(self.outputs):
+            if not out.renamed:
+                continue
+            try:
+                if out.backup is not None:
+                    if out.backup.exists():
+                        os.rename(out.backup, out.target)    # rename(2) replaces atomically
+                elif out.tmp is not None and not out.tmp.exists():
+                    os.unlink(out.target)                     # it was new
+            except OSError as err:
+                self._kept.append(out.backup)
+                unrestored.append(f"{out.path} could not be restored ({err.strerror or err}): its old"
+                                  f" content is kept in {out.backup}" if out.backup else
+                                  f"{out.path} could not be removed ({err.strerror or err})")
+            out.renamed = False
+        return unrestored
+
+    def _clean(self, failed: bool) -> None:
+        self._closed = True
+        for out in self.outputs:
+            for leftover in (out.tmp, out.backup):
+                if leftover is not None and leftover not in self._kept:
+                    with contextlib.suppress(FileNotFoundError, NotADirectoryError):
+                        os.unlink(leftover)
+        if failed:
+            for folder in reversed(self._folders):
+                with contextlib.suppress(OSError):
+                    os.rmdir(folder)
+
+    def abort(self) -> None:
+        """Remove every staged file (and the folders made for them); nothing changes."""
+        if not self._closed:
+            with _interrupts_held():
+                self._clean(failed=True)
+
+
+@contextlib.contextmanager
+def transaction(inputs: Iterable[str | Path | None] = ()) -> Iterator[OutputTransaction]:
+    """An :class:`OutputTransaction` that commits when the block ends without an
+    exception, and is aborted otherwise.  No output may be one of ``inputs``."""
+    tx = OutputTransaction(inputs)
+    try:
+        yield tx
+    except BaseException:
+        tx.abort()
+        raise
+    tx.commit()
+
+
 @contextlib.contextmanager
 def atomic_open(path: str | Path, what: str = "the output",
-                inputs: Iterable[str | Path | None] = ()) -> Iterator[IO[str]]:
-    """A text handle (UTF-8, ``\\n`` line ends) whose content replaces ``path`` when the
-    block ends without an exception; OSErrors become a SpacegenError naming ``path``.
-    ``path`` may not be one of ``inputs`` (:func:`refuse_inputs`)."""
-    path = Path(path)
-    refuse_inputs(path, inputs)
-    try:
-        st = os.stat(path)
-    except FileNotFoundError:
-        st = None
-    except OSError as err:
-        raise SpacegenError(f"{path}: cannot write {what}: {err.strerror}") from None
-    if st is not None and stat.S_ISDIR(st.st_mode):
-        raise SpacegenError(f"{path}: is a folder; give a file name for {what}")
-    if st is not None and not stat.S_ISREG(st.st_mode):
-        try:
-            with open(path, "w", encoding="utf-8", newline="\n") as fh:
-                yield fh
-        except BrokenPipeError:
-            raise                  # a pipe closed by its reader: the command line stops quietly
-        except OSError as err:
-            raise SpacegenError(f"{path}: cannot write {what}: {err.strerror}") from None
-        return
-    target = Path(os.path.realpath(path))
-    folder = target.parent
-    if not folder.is_dir():
-        raise SpacegenError(f"{path}: the folder {folder} does not exist")
-    tmp = folder / f".{target.name}.{secrets.token_hex(4)}.partial"
-    try:
-        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-    except OSError as err:
-        raise SpacegenError(f"{path}: cannot write {what} in {folder}: {err.strerror}") from None
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            yield fh
-        if st is not None:
-            os.chmod(tmp, stat.S_IMODE(st.st_mode))
-        os.replace(tmp, target)
-    except OSError as err:
-        raise SpacegenError(f"{path}: cannot write {what}: {err.strerror}") from None
-    finally:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
+                inputs: Iterable[str | Path | None] = (), make_folders: bool = False) -> Iterator[IO[str]]:
+    """A text handle whose content replaces ``path`` when the block ends without an
+    exception (a transaction of one output)."""
+    with transaction(inputs) as tx, tx.open(path, what, make_folders) as fh:
+        yield fh
 
 
-def write_text(path: str | Path, text: str, what: str = "the output",
-               inputs: Iterable[str | Path | None] = ()) -> None:
-    """Write ``text`` to ``path`` as :func:`atomic_open` does."""
-    with atomic_open(path, what, inputs) as fh:
-        fh.write(text)
+def write_text(path: str | Path, text: str | bytes, what: str = "the output",
+               inputs: Iterable[str | Path | None] = (), make_folders: bool = False) -> None:
+    """Write ``text`` (or bytes) to ``path`` as a transaction of one output."""
+    with transaction(inputs) as tx:
+        tx.add(path, text, what, make_folders)
 
 
 PLOT_FORMATS = ("png", "pdf", "svg", "svgz", "eps", "ps", "jpg", "jpeg", "tif", "tiff", "webp")
 """File types that --plot writes (matplotlib's, chosen by the suffix)."""
+
+
+def require_matplotlib(option: str = "--plot") -> None:
+    """A SpacegenError when plots cannot be drawn (matplotlib is an optional extra): a
+    command checks it before doing any work."""
+    try:
+        import matplotlib.figure  # noqa: F401
+    except ImportError:
+        raise SpacegenError(f"{option} needs matplotlib, which is not installed: pip install 'spacegen[plot]'"
+                            f" (or leave out {option})") from None
 
 
 def check_output(path: str | Path, what: str, formats: tuple[str, ...] | None = None,
@@ -129,36 +445,12 @@ def check_outputs(outputs, inputs, make_folders: bool = True) -> None:
 
 
 def write_files(files: dict[str, str | bytes], outdir: Path, inputs=()) -> list[Path]:
-    """Write every file to a temporary name first, then rename them into place.
-
-    Nothing in ``outdir`` changes unless all files were written; no file may be one of
-    ``inputs`` (the model file).
-    """
+    """Write every file into ``outdir`` (made if missing) as one transaction: nothing in
+    ``outdir`` changes unless all of them are written; no file may be one of ``inputs``."""
+    outdir = Path(outdir)
     if outdir.exists() and not outdir.is_dir():
-        raise SpacegenError(f"{outdir}: exists and is not a folder")
-    for name in files:
-        if (outdir / name).is_dir():
-            raise SpacegenError(f"{outdir / name}: is a folder; nothing was written")
-        refuse_inputs(outdir / name, inputs)
-    outdir.mkdir(parents=True, exist_ok=True)
-    tmpdir = Path(tempfile.mkdtemp(prefix=".spacegen-", dir=outdir))
-    written = []
-    try:
-        staged = []
+        raise SpacegenError(f"{outdir}: exists and is not a folder; nothing was written")
+    with transaction(inputs) as tx:
         for name, data in files.items():
-            tmp = tmpdir / name
-            if isinstance(data, bytes):
-                tmp.write_bytes(data)
-            else:
-                with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
-                    fh.write(data)
-            staged.append((tmp, outdir / name))
-        for tmp, final in staged:
-            os.replace(tmp, final)
-            written.append(final)
-    finally:
-        for leftover in tmpdir.iterdir() if tmpdir.exists() else ():
-            leftover.unlink()
-        if tmpdir.exists():
-            tmpdir.rmdir()
-    return written
+            tx.add(outdir / name, data, name, make_folders=True)
+    return [outdir / name for name in files]

@@ -18,13 +18,15 @@ from typing import Sequence
 from generator import __version__
 from generator.emit.base import environment
 from generator.errors import SpacegenError
+from generator.fileio import write_files
 from generator.model import Model
 
 STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic")
 
 
 def cache_dir() -> Path:
-    return Path(os.environ.get("SPACEGEN_CACHE", Path.home() / ".cache" / "spacegen"))
+    """``$SPACEGEN_CACHE``, or ``~/.cache/spacegen`` when it is unset or empty."""
+    return Path(os.environ.get("SPACEGEN_CACHE") or Path.home() / ".cache" / "spacegen")
 
 
 def find_compiler(preferred: str | None = None) -> str:
@@ -62,12 +64,12 @@ def compile_shared(files: dict[str, str], *, cc: str | None = None, opt: str = "
 def publish_folder(files: dict[str, str], folder: Path, finish=None) -> None:
     """Write ``files`` into a temporary sibling of ``folder``, run ``finish(tmp)`` on it,
     then rename it to ``folder``: readers see all of it or nothing.  A concurrent
-    writer that got there first wins; its folder is kept."""
+    writer that got there first wins; its folder is kept.  The files are written by
+    :func:`generator.fileio.write_files`, as every output is."""
     folder.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=".stage-", dir=folder.parent))
     try:
-        for name, text in files.items():
-            (tmp / name).write_text(text)
+        write_files(files, tmp)
         if finish is not None:
             finish(tmp)
         try:
@@ -84,12 +86,9 @@ def compile_driver(model: Model, files: dict[str, str], outdir: Path, *, cc: str
                    extra: Sequence[str] = ()) -> Path:
     """Build the stdin/stdout test driver of the generated C (for sanitizer runs)."""
     cc = find_compiler(cc)
-    outdir.mkdir(parents=True, exist_ok=True)
-    for name, text in files.items():
-        (outdir / name).write_text(text)
     driver = environment().get_template("c/driver.c.jinja").render(
         prefix=model.name, PREFIX=model.name.upper(), version=__version__)
-    (outdir / "driver.c").write_text(driver)
+    write_files({**files, "driver.c": driver}, outdir)
     exe = outdir / "driver"
     res = subprocess.run([cc, *STRICT_FLAGS, "-O1", "-g", *extra, str(outdir / f"{model.name}.c"),
                           str(outdir / "driver.c"), "-o", str(exe), "-lm"], capture_output=True, text=True)

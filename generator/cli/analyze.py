@@ -7,7 +7,6 @@ parser hands it the rest of the command line.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import math
 import sys
@@ -21,14 +20,13 @@ from generator.analysis.core import (
     _fit_warnings,
     _render_plot,
     _report,
-    _write_bytes,
     _write_series,
     analyze_file,
     plane_normal_vector,
 )
 from generator.cli.parser import OneLineParser
 from generator.errors import SpacegenError
-from generator.fileio import PLOT_FORMATS, atomic_open, check_outputs
+from generator.fileio import PLOT_FORMATS, check_outputs, require_matplotlib, transaction
 
 
 def parser() -> argparse.ArgumentParser:
@@ -125,6 +123,8 @@ def main_analyze(argv: list[str] | None = None) -> int:
             inputs.append(("--markers-ref", args.markers_ref))
         check_outputs([("--series", args.series, "the series", None),
                        ("--plot", args.plot, "the plot", PLOT_FORMATS)], inputs, make_folders=False)
+        if args.plot:
+            require_matplotlib()
         if args.plane_normal is not None:
             plane_normal_vector(args.plane_normal)
         an = analyze_file(args.poses, args.pair[0], args.pair[1], marker_ref=args.markers_ref,
@@ -132,13 +132,11 @@ def main_analyze(argv: list[str] | None = None) -> int:
                           derivative=args.derivative, ends=args.ends, time_tol=args.time_tol,
                           origin=args.origin, plane_normal=args.plane_normal)
         figure = _render_plot(an, args.plot) if args.plot else None
-        with contextlib.ExitStack() as stack:
+        with transaction([path for _, path in inputs]) as tx:
             if args.series:
-                series = stack.enter_context(atomic_open(args.series, "the series"))
-                _write_series(series, an)
-                series.flush()
-            if args.plot:
-                _write_bytes(args.plot, figure, "the plot")
+                tx.add(args.series, lambda fh: _write_series(fh, an), "the series")
+            if figure is not None:
+                tx.add(args.plot, figure, "the plot")
     except SpacegenError as err:
         print(f"spacegen analyze: error: {'; '.join(err.problems)}", file=sys.stderr)
         return 2

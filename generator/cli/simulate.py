@@ -9,14 +9,15 @@ from pathlib import Path
 import numpy as np
 
 from generator import registry
-from generator.cli.parser import MODEL_HELP, console, float_arg
-from generator.errors import SpacegenError
-from generator.fileio import PLOT_FORMATS, check_outputs
+from generator.build import cache_dir, compiled
+from generator.cli.parser import MODEL_HELP, console, float_arg, warn
+from generator.fileio import PLOT_FORMATS, check_outputs, require_matplotlib, transaction
 from generator.model import DEFAULT_MODEL, load_model
 from generator.rotations import trunk_angles
-from generator.simulate.flight import momentum_drift, parse_pose, parse_twist, simulate
+from generator.simulate.flight import check_steps, momentum_drift, parse_pose, parse_twist, simulate
 from generator.simulate.motion import read_motion
-from generator.simulate.output import plot, write_csv
+from generator.simulate.output import render_plot, write_rows
+from generator.simulate.plausibility import drift_warnings, sampling_warnings
 
 
 def register(sub) -> None:
@@ -45,30 +46,47 @@ def run(args) -> int:
         inputs.append(("MODEL", args.model or DEFAULT_MODEL))
     check_outputs([("--out", args.out, "the trajectory", None), ("--plot", args.plot, "the plot", PLOT_FORMATS)],
                   inputs)
+    if args.plot:
+        require_matplotlib()
     M01 = parse_pose(args.pose)
     W01 = parse_twist(args.twist)
     motion = read_motion(args.motion, model, smooth=args.smooth)
+    check_steps(model, motion, args.dt, args.method)
+    for line in sampling_warnings(motion):
+        warn(line)
     out = console()
-    err = lambda msg: print(f"spacegen: {msg}", file=sys.stderr)  # noqa: E731
+    made = []
+
+    def progress(msg: str) -> None:
+        made.append(msg)
+        print(f"spacegen: {msg}", file=sys.stderr)
+
     t0 = time.perf_counter()
-    traj = simulate(model, motion, dt=args.dt, method=args.method, M01=M01, W01=W01, progress=err)
-    elapsed = time.perf_counter() - t0
-    write_csv(traj, args.out)
-    if args.plot:
-        try:
-            plot(traj, args.plot)
-        except SpacegenError:
-            Path(args.out).unlink(missing_ok=True)
-            raise
+    _, integrators = compiled(model, progress=progress)
+    t1 = time.perf_counter()
+    traj = simulate(model, motion, dt=args.dt, method=args.method, M01=M01, W01=W01, integrators=integrators)
+    t2 = time.perf_counter()
+    figure = render_plot(traj, args.plot) if args.plot else None
+    with transaction([path for _, path in inputs]) as tx:
+        tx.add(args.out, lambda fh: write_rows(traj, fh), "the trajectory", make_folders=True)
+        if figure is not None:
+            tx.add(args.plot, figure, "the plot", make_folders=True)
     som, tilt, twist = np.degrees(trunk_angles(traj.M01)[-1])
-    drift = momentum_drift(traj)[-1]
+    drift = momentum_drift(traj)
     duration = traj.t[-1] - traj.t[0]
     nsteps = len(traj.t) - 1
     out.print(f"simulated {model.name} with {traj.method}: {nsteps} step{'s' if nsteps != 1 else ''} of {traj.dt:g} s, "
-              f"{duration:g} s of flight, in {elapsed:.2f} s")
+              f"{duration:g} s of flight, in {t2 - t1:.3g} s")
+    if made:
+        out.print(f"  before that, generating and compiling the C of {model.name} took {t1 - t0:.3g} s"
+                  f" (cached in {cache_dir()}: later runs skip it)")
+    else:
+        out.print(f"  the C of {model.name} came from the cache ({cache_dir()}) in {t1 - t0:.3g} s")
     som, tilt, twist = (round(float(x), 2) + 0.0 for x in (som, tilt, twist))   # no "-0.00"
     out.print(f"  final trunk angles (deg): somersault {som:.2f}, tilt {tilt:.2f}, twist {twist:.2f}")
     out.print(f"  angular momentum about the centre of mass: |h(0)| = {np.linalg.norm(traj.h[0]):.6g} kg m^2/s")
-    out.print(f"  its relative drift at the end: {drift:.3g}")
+    out.print(f"  its relative drift at the end: {drift[-1]:.3g}")
     out.print(f"  wrote {args.out} ({len(traj.t)} rows)" + (f" and {args.plot}" if args.plot else ""))
+    for line in drift_warnings(traj, motion, drift):
+        warn(line)
     return 0

@@ -107,11 +107,10 @@ def _numbers(text: str, n: int, what: str) -> np.ndarray:
     return vals
 
 
-def simulate(model: Model, motion: Motion, *, dt: float | None = None, method: str = DEFAULT_METHOD,
-             M01=None, W01=None, p=None, files: dict | None = None, integrators: CIntegrators | None = None,
-             progress=None) -> Trajectory:
-    """Integrate the trunk over ``motion`` from t[0] to t[-1] (whole steps of ``dt``;
-    default: the motion's median sample step)."""
+def check_steps(model: Model, motion: Motion, dt: float | None = None,
+                method: str = DEFAULT_METHOD) -> tuple[float, int]:
+    """``(dt, nsteps)`` of a flight over ``motion``, checked as :func:`simulate` does
+    before it needs the compiled C."""
     if method not in METHODS:
         raise SpacegenError(f"unknown method {method!r} (expected {' or '.join(METHODS)})")
     if tuple(motion.coordinates) != tuple(model.coordinates):
@@ -128,6 +127,15 @@ def simulate(model: Model, motion: Motion, *, dt: float | None = None, method: s
         raise SpacegenError(f"--dt {dt:g} s gives {nsteps} steps over {motion.duration:g} s, about"
                             f" {need / 1e9:.3g} GB of samples and results (the limit is"
                             f" {MAX_BYTES / 1e9:g} GB): use a larger --dt")
+    return dt, nsteps
+
+
+def simulate(model: Model, motion: Motion, *, dt: float | None = None, method: str = DEFAULT_METHOD,
+             M01=None, W01=None, p=None, files: dict | None = None, integrators: CIntegrators | None = None,
+             progress=None) -> Trajectory:
+    """Integrate the trunk over ``motion`` from t[0] to t[-1] (whole steps of ``dt``;
+    default: the motion's median sample step)."""
+    dt, nsteps = check_steps(model, motion, dt, method)
     M01 = np.eye(4) if M01 is None else check_pose(M01)
     W01 = np.zeros(6) if W01 is None else np.asarray(W01, dtype=float).reshape(6)
     if integrators is None:

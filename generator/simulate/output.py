@@ -1,43 +1,48 @@
-"""The trajectory's files: CSV (one row per step) and the plot of angles and momentum drift."""
+"""The trajectory's files: CSV (one row per step) and the plot of angles and momentum drift.
+
+Both are written through :mod:`generator.fileio`: ``spacegen simulate`` stages the
+CSV and the rendered plot in one transaction, so that either both files are
+replaced or neither is.
+"""
 
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
+from typing import IO
 
 import numpy as np
 
 from generator.errors import SpacegenError
-from generator.fileio import atomic_open
+from generator.fileio import require_matplotlib, write_text
 from generator.rotations import trunk_angles
 from generator.simulate.flight import COLUMNS, Trajectory, momentum_drift
 
 
+def write_rows(traj: Trajectory, fh: IO[str]) -> None:
+    """The trajectory as CSV text, one row per step, %.17g (see :data:`COLUMNS`)."""
+    fh.write(",".join(COLUMNS) + "\n")
+    for row in traj.rows:
+        fh.write(",".join("%.17g" % v for v in row) + "\n")
+
+
 def write_csv(traj: Trajectory, path: str | Path) -> None:
-    """The trajectory as CSV, one row per step, %.17g (see :data:`COLUMNS`)."""
-    path = Path(path)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise SpacegenError(f"{path}: cannot write ({err.strerror or err})") from None
-    with atomic_open(path, "the trajectory") as f:
-        f.write(",".join(COLUMNS) + "\n")
-        for row in traj.rows:
-            f.write(",".join("%.17g" % v for v in row) + "\n")
+    """Write the trajectory CSV (:func:`write_rows`) to ``path``, making its folder if needed."""
+    write_text(path, lambda fh: write_rows(traj, fh), "the trajectory", make_folders=True)
 
 
 # ---------------------------------------------------------------- angles and plot
 
-def plot(traj: Trajectory, path: str | Path, title: str | None = None) -> None:
-    """Somersault, tilt and twist (degrees), and the momentum drift, against time."""
-    try:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        raise SpacegenError("--plot needs matplotlib (pip install 'spacegen[plot]')") from None
+def render_plot(traj: Trajectory, path: str | Path, title: str | None = None) -> bytes:
+    """Somersault, tilt and twist (degrees), and the momentum drift, against time, as the
+    bytes of a file in the format of ``path``'s suffix (nothing is written)."""
+    require_matplotlib()
+    from matplotlib.figure import Figure
+
     ang = np.degrees(trunk_angles(traj.M01))
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True, constrained_layout=True)
+    fig = Figure(figsize=(7, 6), layout="constrained")
+    a1, a2 = fig.subplots(2, 1, sharex=True)
     for k, name in enumerate(("somersault", "tilt", "twist")):
         a1.plot(traj.t, ang[:, k], label=name)
     a1.set_ylabel("angle (deg)")
@@ -52,10 +57,14 @@ def plot(traj: Trajectory, path: str | Path, title: str | None = None) -> None:
     a2.set_ylabel("|h - h(0)| / |h(0)|")
     a2.set_xlabel("t (s)")
     a2.grid(True, alpha=0.3)
+    buf = io.BytesIO()
     try:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=120)
+        fig.savefig(buf, format=Path(path).suffix.lower().lstrip(".") or None, dpi=120)
     except (OSError, ValueError) as err:
-        raise SpacegenError(f"{path}: cannot write the plot ({err})") from None
-    finally:
-        plt.close(fig)
+        raise SpacegenError(f"{path}: cannot draw the plot ({err})") from None
+    return buf.getvalue()
+
+
+def plot(traj: Trajectory, path: str | Path, title: str | None = None) -> None:
+    """Write the figure of :func:`render_plot` to ``path``, making its folder if needed."""
+    write_text(path, render_plot(traj, path, title), "the plot", make_folders=True)
