@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 import subprocess
 import sys
@@ -556,14 +557,15 @@ def test_collinear_marker_reference_is_rejected(tmp_path, capsys):
     line = np.array([[0, 0, 0], [0.05, 0.01, 0], [0.1, 0.02, 0]], float)
     write_marker_csv(tmp_path / "m.csv", t, {"B": M}, line)
     write_reference(tmp_path / "ref.csv", ["B"], line)
-    with pytest.raises(SpacegenError, match="m.csv.*collinear"):
+    with pytest.raises(SpacegenError, match="ref.csv: body B: markers m0, m1, m2 are collinear"):
         load_poses(tmp_path / "m.csv", tmp_path / "ref.csv")
-    with pytest.raises(SpacegenError, match="collinear"):
+    with pytest.raises(SpacegenError, match="m.csv: body B: .*collinear"):
         load_poses(tmp_path / "m.csv")
     rc = main_analyze([str(tmp_path / "m.csv"), "--pair", "world", "B", "--markers-ref",
                        str(tmp_path / "ref.csv")])
     err = capsys.readouterr().err
-    assert rc == 2 and "collinear" in err and "m.csv" in err and len(err.strip().splitlines()) == 1
+    assert rc == 2 and len(err.strip().splitlines()) == 1
+    assert f"{tmp_path / 'ref.csv'}: body B: markers m0, m1, m2 are collinear" in err, err
 
 
 def test_too_few_markers_in_a_sample_names_the_line(tmp_path):
@@ -801,6 +803,37 @@ def test_cli_plot_and_series_replace_old_files(tmp_path, pose_csv, capsys):
     assert main_analyze([str(pose_csv), "--pair", "femur", "ulna", "--series", str(series),
                          "--plot", str(fig)]) == 0
     assert series.read_text().startswith("t,isa,omega") and "<svg" in fig.read_text()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f.svg", "poses.csv", "s.csv"]
+
+
+@pytest.mark.parametrize("how", ["rename", "write-protected", "folder"])
+def test_cli_series_that_cannot_be_replaced_leaves_the_plot_too(tmp_path, pose_csv, capsys, monkeypatch, how):
+    """The series and the plot are one set: when the series cannot be replaced (its rename
+    fails, it is write-protected, or a folder took its place), the old plot stays."""
+    series, fig = tmp_path / "s.csv", tmp_path / "f.svg"
+    fig.write_text("old figure")
+    if how == "folder":
+        series.mkdir()
+    else:
+        series.write_text("old series\n")
+    if how == "write-protected":
+        series.chmod(0o444)
+    if how == "rename":
+        real = os.replace
+
+        def replace(src, dst):
+            if Path(dst).name == "s.csv":
+                raise OSError(28, "No space left on device")
+            return real(src, dst)
+
+        monkeypatch.setattr(os, "replace", replace)
+    rc = main_analyze([str(pose_csv), "--pair", "femur", "ulna", "--plot", str(fig), "--series", str(series)])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1 and str(series) in err, err
+    assert ".partial" not in err
+    assert fig.read_text() == "old figure"
+    if how != "folder":
+        assert series.read_text() == "old series\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["f.svg", "poses.csv", "s.csv"]
 
 

@@ -342,7 +342,17 @@ def load_marker_reference(path: str | Path) -> dict[str, dict[str, np.ndarray]]:
         ref[body][marker] = xyz
     if not ref:
         raise SpacegenError(f"{src}: no markers")
+    for body, markers in ref.items():
+        pts = np.stack(list(markers.values()))
+        if len(pts) < 3 or _collinear((pts - pts.mean(axis=0))[None], np.ones((1, len(pts))), COLLINEAR_TOL)[0]:
+            raise SpacegenError(f"{src}: body {body}: markers {', '.join(markers)} are "
+                                + ("collinear" if len(pts) >= 3 else "fewer than 3")
+                                + "; at least 3 non-collinear markers are needed")
     return ref
+
+
+COLLINEAR_TOL = 0.02
+"""Second over first singular value of a centred marker set below which it counts as a line."""
 
 
 def _collinear(centred: np.ndarray, weights: np.ndarray, tol: float) -> np.ndarray:
