@@ -111,3 +111,96 @@ def test_generate_never_overwrites_its_model_file(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "is the input" in err and model.read_text() == text
     assert sorted(p.name for p in tmp_path.iterdir()) == ["two_link.h"]
+
+
+def _generated_twice(tmp_path):
+    """An output folder generated from two_link, and a changed two_link to generate again."""
+    out = tmp_path / "out"
+    assert cli.main(["generate", "two_link", "-o", str(out)]) == 0
+    text = (Path(__file__).resolve().parents[1] / "generator" / "models" / "two_link.toml").read_text()
+    changed = tmp_path / "two_link.toml"
+    changed.write_text(text.replace("\nmass = 10.0\n", "\nmass = 12.5\n", 1))
+    assert changed.read_text() != text
+    return out, changed, {p.name: p.read_bytes() for p in out.iterdir()}
+
+
+def _unchanged(out, before):
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before, "old files changed or temporaries left"
+
+
+@pytest.mark.parametrize("how", ["rename", "write", "write-protected", "folder", "unwritable-folder"])
+def test_generate_replaces_all_files_or_none(tmp_path, capsys, monkeypatch, how):
+    """Issue 13: one old file that cannot be replaced (a failing rename, a full disk, a
+    write-protected file, a folder in its place, a folder that takes no new file) leaves
+    every old file as it was, and the error names that file, not a temporary one."""
+    import os
+
+    out, changed, before = _generated_twice(tmp_path)
+    capsys.readouterr()
+    victim = out / "two_link.h"
+    if how == "rename":
+        real = os.replace
+        monkeypatch.setattr(os, "replace", lambda s, d: (_ for _ in ()).throw(OSError(5, "Input/output error"))
+                            if Path(d).name == victim.name else real(s, d))
+    elif how == "write":
+        real_write = os.write
+        calls = []
+
+        def write(fd, data):
+            calls.append(1)
+            if len(calls) == 3:
+                raise OSError(28, "No space left on device")
+            return real_write(fd, data)
+        monkeypatch.setattr(os, "write", write)
+    elif how == "write-protected":
+        victim.chmod(0o444)
+        before = {p.name: p.read_bytes() for p in out.iterdir()}
+    elif how == "folder":
+        victim.unlink()
+        victim.mkdir()
+        before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    elif how == "unwritable-folder":
+        real_open = os.open
+        monkeypatch.setattr(os, "open", lambda p, flags, *a: (_ for _ in ()).throw(PermissionError(13, "Permission denied"))
+                            if flags & os.O_CREAT and Path(p).parent == out else real_open(p, flags, *a))
+    assert cli.main(["generate", str(changed), "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith(f"spacegen: error: {out}/"), err
+    assert ".partial" not in err and ".old" not in err and "nothing was written" in err, err
+    if how in ("rename", "write-protected", "folder"):
+        assert f"{victim}:" in err, err
+    if how == "folder":
+        assert victim.is_dir() and not list(victim.iterdir())
+        out_files = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+        assert out_files == before and sorted(p.name for p in out.iterdir()) == sorted([*before, victim.name])
+    else:
+        _unchanged(out, before)
+
+
+def test_generate_interrupted_while_renaming_keeps_the_old_set(tmp_path, capsys, monkeypatch):
+    import os
+
+    out, changed, before = _generated_twice(tmp_path)
+    real = os.replace
+    calls = []
+
+    def replace(s, d):
+        calls.append(d)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(s, d)
+
+    monkeypatch.setattr(os, "replace", replace)
+    assert cli.main(["generate", str(changed), "-o", str(out)]) == 130
+    assert len(calls) == 3
+    _unchanged(out, before)
+
+
+def test_generate_into_new_folders_leaves_none_behind_on_failure(tmp_path, capsys, monkeypatch):
+    import os
+
+    real = os.replace
+    monkeypatch.setattr(os, "replace", lambda s, d: (_ for _ in ()).throw(OSError(28, "No space left on device"))
+                        if Path(d).suffix == ".casadi" else real(s, d))
+    assert cli.main(["generate", "two_link", "-o", str(tmp_path / "a" / "b")]) == 2
+    assert list(tmp_path.iterdir()) == []

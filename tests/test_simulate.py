@@ -367,3 +367,117 @@ def test_the_default_model_file_is_an_input_too(tmp_path, capsys, monkeypatch):
     assert "--out names the same file as the input MODEL" in _err(
         capsys, ["simulate", "--motion", "m.csv", "--out", "gymnast"])
     assert (tmp_path / "gymnast").read_text() == text
+
+
+# ------------------------------------------------------------------ issue 13: nothing lost, plausible input
+
+def _motion_and_old_outputs(tmp_path):
+    t = np.linspace(0.0, 1.0, 101)
+    write_motion(tmp_path / "m.csv", t, {"q1": q_of_t(t)})
+    (tmp_path / "P.csv").write_text("old trajectory\n")
+    (tmp_path / "P.png").write_bytes(b"old plot")
+    return ["simulate", "two_link", "--motion", str(tmp_path / "m.csv"), "--out", str(tmp_path / "P.csv"),
+            "--plot", str(tmp_path / "P.png")]
+
+
+def _kept(tmp_path):
+    assert (tmp_path / "P.csv").read_text() == "old trajectory\n"
+    assert (tmp_path / "P.png").read_bytes() == b"old plot"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["P.csv", "P.png", "m.csv"]
+
+
+def test_plot_without_matplotlib_is_refused_before_the_flight(tmp_path, capsys, monkeypatch):
+    import generator.cli.simulate as cli_simulate
+
+    args = _motion_and_old_outputs(tmp_path)
+    monkeypatch.setitem(sys.modules, "matplotlib", None)
+    monkeypatch.setitem(sys.modules, "matplotlib.figure", None)
+    ran = []
+    monkeypatch.setattr(cli_simulate, "compiled", lambda *a, **k: ran.append(1))
+    err = _err(capsys, args)
+    assert err == ("spacegen: error: --plot needs matplotlib, which is not installed: pip install"
+                   " 'spacegen[plot]' (or leave out --plot)")
+    assert not ran, "the C was prepared before the plot was refused"
+    _kept(tmp_path)
+
+
+@pytest.mark.parametrize("how", ["write-protected", "rename", "draw", "write"])
+def test_a_plot_that_cannot_be_written_keeps_the_old_trajectory(tmp_path, capsys, monkeypatch, how):
+    """Issue 13: the CSV and the plot are replaced together or not at all."""
+    args = _motion_and_old_outputs(tmp_path)
+    if how == "write-protected":
+        (tmp_path / "P.png").chmod(0o444)
+    elif how == "rename":
+        real = os.replace
+        monkeypatch.setattr(os, "replace", lambda s, d: (_ for _ in ()).throw(OSError(28, "No space left on device"))
+                            if Path(d).name == "P.png" else real(s, d))
+    elif how == "draw":
+        from matplotlib.figure import Figure
+        monkeypatch.setattr(Figure, "savefig", lambda self, *a, **k: (_ for _ in ()).throw(ValueError("bad")))
+    elif how == "write":
+        real_write = os.write
+        monkeypatch.setattr(os, "write", lambda fd, data: (_ for _ in ()).throw(OSError(28, "No space left on device"))
+                            if bytes(data[:4]) == b"\x89PNG" else real_write(fd, data))
+    err = _err(capsys, args)
+    assert len(err.splitlines()) == 1 and f"{tmp_path / 'P.png'}: " in err and ".partial" not in err, err
+    _kept(tmp_path)
+
+
+def test_the_summary_says_what_took_the_time(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("SPACEGEN_CACHE", str(tmp_path / "fresh-cache"))
+    t = np.linspace(0.0, 1.0, 101)
+    write_motion(tmp_path / "m.csv", t, {"q1": q_of_t(t)})
+    args = ["simulate", "two_link", "--motion", str(tmp_path / "m.csv"), "--out", str(tmp_path / "o.csv")]
+    assert main(args) == 0
+    first = capsys.readouterr().out
+    assert main(args) == 0
+    second = capsys.readouterr().out
+    import re
+    flight = re.search(r"1 s of flight, in ([\d.e-]+) s\n", first)
+    built = re.search(r"before that, generating and compiling the C of two_link took ([\d.e-]+) s \(cached in "
+                      + re.escape(str(tmp_path / "fresh-cache")) + r": later runs skip it\)", first)
+    assert flight and built, first
+    assert float(flight.group(1)) < float(built.group(1)), first
+    assert "generating" not in second and "came from the cache" in second, second
+
+
+def test_an_empty_cache_variable_counts_as_unset(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    monkeypatch.setenv("SPACEGEN_CACHE", "")
+    assert build.cache_dir() == tmp_path / "home" / ".cache" / "spacegen"
+
+
+def _stderr_warnings(capsys, args):
+    assert main(args) == 0
+    return [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("spacegen: warning:")]
+
+
+def test_plausible_input_gets_no_warning(tmp_path, capsys):
+    t = np.linspace(0.0, 1.0, 101)
+    write_motion(tmp_path / "m.csv", t, {"q1": q_of_t(t)})
+    assert _stderr_warnings(capsys, ["simulate", "two_link", "--motion", str(tmp_path / "m.csv"), "--twist",
+                                     "0,0.3,0.2,0,0,0", "--out", str(tmp_path / "o.csv")]) == []
+
+
+def test_times_in_milliseconds_are_suspected_from_the_drift(tmp_path, capsys):
+    t = np.linspace(0.0, 1.0, 101)
+    write_motion(tmp_path / "m.csv", 1000 * t, {"q1": q_of_t(t)})
+    warnings = _stderr_warnings(capsys, ["simulate", "two_link", "--motion", str(tmp_path / "m.csv"), "--twist",
+                                         "0,0.3,0.2,0,0,0", "--out", str(tmp_path / "o.csv")])
+    traj = np.loadtxt(tmp_path / "o.csv", delimiter=",", skiprows=1)
+    h = traj[:, 22:25]
+    drift = np.max(np.linalg.norm(h - h[0], axis=1)) / np.linalg.norm(h[0])
+    assert drift > 1e3        # the flight is absurd: the check is on the drift the file shows
+    assert len(warnings) == 1 and f"drifts by {drift:.3g} of |h(0)|" in warnings[0], warnings
+    assert "are the times in" in warnings[0] and "(not milliseconds)" in warnings[0]
+
+
+def test_irregular_sampling_is_warned_about(tmp_path, capsys):
+    rng = np.random.default_rng(7)
+    t = np.sort(np.r_[0.0, rng.uniform(0, 1, 60), 1.0])
+    write_motion(tmp_path / "m.csv", t, {"q1": q_of_t(t)})
+    d = np.diff(t)
+    warnings = _stderr_warnings(capsys, ["simulate", "two_link", "--motion", str(tmp_path / "m.csv"),
+                                         "--out", str(tmp_path / "o.csv")])
+    assert any(f"the samples are irregular (steps from {d.min():.3g} to {d.max():.3g} s" in w for w in warnings), warnings
