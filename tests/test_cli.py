@@ -70,8 +70,10 @@ def test_a_folder_in_the_way_leaves_every_file_untouched(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("args, expected", [
-    (["frob"], "spacegen: error: spacegen: argument command: invalid choice: 'frob'"),
-    ([], "spacegen: error: spacegen: the following arguments are required: command"),
+    (["frob"], "spacegen: error: argument command: invalid choice: 'frob'"),
+    ([], "spacegen: error: the following arguments are required: command (see spacegen -h)"),
+    (["check", "two_link", "--frob", "x"],
+     "spacegen: error: check: unrecognized arguments: --frob x (see spacegen check -h)"),
     (["simulate", "two_link", "--motion", "m.csv", "--out", "o.csv", "--dt", "nan"],
      "spacegen: error: simulate: argument --dt: 'nan' is not finite (see spacegen simulate -h)"),
     (["simulate", "two_link", "--motion", "m.csv", "--out", "o.csv", "--method", "euler"],

@@ -255,6 +255,24 @@ def test_yeadon_bad_values_are_named(tmp_path, change, expected):
     assert expected in str(err.value) and str(path) in str(err.value)
 
 
+@pytest.mark.parametrize("text, expected", [
+    ("Ls0p: 0.9\nLs1p: [1, 2\nLs2p: 0.8\n", "line 3, column 5: not a yeadon measurement file (YAML `key: value`"
+                                           " lines): expected ',' or ']', but got ':'"),
+    ("Ls0p: 0.9\n  Ls1p: 0.8\n", "line 2, column 7: not a yeadon measurement file (YAML `key: value` lines):"
+                                 " mapping values are not allowed here"),
+    ("Ls0p: !!python/object:os.system {}\n", "line 1, column 7: not a yeadon measurement file (YAML `key: value`"
+                                            " lines): the tag !!python/object:os.system is not allowed (a"
+                                            " measurement is a plain number)"),
+])
+def test_yeadon_yaml_errors_are_one_line(tmp_path, capsys, text, expected):
+    from generator.cli import main
+
+    path = write(tmp_path, "bad.yaml", text)
+    assert main(["import", str(path), "-o", str(tmp_path / "m.toml")]) == 2
+    assert capsys.readouterr().err == f"spacegen: error: {path}: {expected}\n"
+    assert not (tmp_path / "m.toml").exists()
+
+
 def test_yeadon_empty_file_and_implausible_units(tmp_path):
     with pytest.raises(ModelError, match="not a yeadon measurement file"):
         import_yeadon(write(tmp_path, "empty.txt", ""))
@@ -370,8 +388,11 @@ def test_cli_import_export_option_misuse(tmp_path, capsys):
     assert "--free-root applies to biomod files only, this is urdf" in err(["import", str(urdf), "--free-root", "-o", out])
     assert "--density-set applies to yeadon" in err(["import", str(urdf), "--density-set", "Dempster", "-o", out])
     assert "--asymmetric applies to yeadon" in err(["import", str(urdf), "--asymmetric", "-o", out])
-    (tmp_path / "d.urdf").mkdir()
-    assert "d.urdf: is a folder, not a urdf file" in err(["import", str(tmp_path / "d.urdf"), "-o", out])
+    for name in ("d.urdf", "plain"):       # a folder is a folder, whatever its suffix
+        (tmp_path / name).mkdir()
+        assert err(["import", str(tmp_path / name), "-o", out]) == (
+            f"spacegen: error: {tmp_path / name}: is a folder; give the URDF, bioMod or yeadon file to import\n")
+    assert err(["import", str(tmp_path / "nope.dat"), "-o", out]) == f"spacegen: error: {tmp_path / 'nope.dat'}: no such file\n"
     assert "root rotation sequence ''" in err(["export", "two_link", "--root-rotations", "", "-o",
                                                str(tmp_path / "r.bioMod")])
 

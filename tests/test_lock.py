@@ -204,3 +204,16 @@ def test_example_on_the_locked_model_finds_the_same_optimum(tmp_path):
     rate_small, final_small = solve("--module-dir", str(tmp_path), "--module", "gymnast_arms_casadi")
     assert abs(rate_full - rate_small) < 1e-4 * abs(rate_full)
     assert np.abs(final_full - final_small).max() < 0.01
+
+
+@pytest.mark.parametrize("option, value, expected", [
+    ("--keep", "", "--keep '': names no joint; give the joints that stay free (every other is held)"),
+    ("--keep", " , ", "--keep ' , ': names no joint; give the joints that stay free (every other is held)"),
+    ("--lock", "", "--lock '': names no joint; give the joints to hold, NAME[=VALUE]"),
+])
+def test_an_empty_joint_list_is_named_as_such(tmp_path, capsys, option, value, expected):
+    from generator.cli import main
+
+    assert main(["lock", "gymnast", option, value, "-o", str(tmp_path / "m.toml")]) == 2
+    assert capsys.readouterr().err == f"spacegen: error: {expected}\n"
+    assert not (tmp_path / "m.toml").exists()

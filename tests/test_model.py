@@ -1241,3 +1241,52 @@ def test_unused_parameters_are_reported(tmp_path, capsys):
     path.write_text(text)
     assert main(["check", str(path)]) == 0
     assert "parameter(s) k are not used by any field" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------- issue 13: messages that show the problem
+
+def test_a_triangle_violation_is_printed_with_the_digits_that_show_it(tmp_path):
+    d = two_link()
+    d["body"][0]["inertia"] = [0.5, 0.5, 1.00000001, 0.0, 0.0, 0.0]
+    (line,) = problems(tmp_path, d)
+    m = re.search(r"principal moments ([\d.e-]+) \+ ([\d.e-]+) = ([\d.e-]+) < ([\d.e-]+)$", line)
+    assert m, line
+    a, b, s, c = (float(x) for x in m.groups())
+    assert a + b < c and s < c, line          # the printed numbers themselves break the inequality
+    assert abs(c - 1.00000001) < 1e-12
+
+
+def test_check_prints_a_symmetric_composite_inertia(tmp_path, capsys):
+    from generator.model.random_tree import random_model_dict
+
+    d = random_model_dict(0, 5)
+    m = model_from_dict(d, "r.toml")
+    res = reference.evaluate(m, reference.State.neutral(m))
+    _, _, I_G = A.inertia_from_pseudo(res.J_star)
+    assert np.max(np.abs(I_G - I_G.T)) > 0, "pick a model whose sum is not exactly symmetric"
+    assert main(["check", str(write(tmp_path, d, "r.toml"))]) == 0
+    out = capsys.readouterr().out
+    rows = [ln.strip(" []").split(",") for ln in out.split("composite inertia")[1].splitlines()[1:4]]
+    printed = np.array([[x.strip() for x in r] for r in rows])
+    assert printed.shape == (3, 3) and (printed == printed.T).all(), out
+    np.testing.assert_allclose(printed.astype(float), I_G, rtol=1e-5, atol=1e-12)
+
+
+@pytest.mark.parametrize("name, text, kind", [
+    ("robot.urdf", '<?xml version="1.0"?>\n<robot name="r"><link name="a"/></robot>\n', "URDF"),
+    ("robot.xml", '<robot name="r"><link name="a"/></robot>\n', "URDF"),
+    ("arm.bioMod", "version 4\nsegment a\nendsegment\n", "bioMod"),
+    ("person.txt", "# measurements\nmeasurementconversionfactor: 1\nLs0p: 0.9\n", "yeadon measurement"),
+])
+def test_a_file_to_import_is_pointed_to_spacegen_import(tmp_path, capsys, name, text, kind):
+    path = tmp_path / name
+    path.write_text(text)
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (f"spacegen: error: {path}: not a model file (TOML) but, it seems, a {kind} file: make a"
+                   f" model of it with `spacegen import {path} -o model.toml`")
+
+
+def test_plain_bad_toml_still_says_toml(tmp_path):
+    (line,) = problems(tmp_path, 'name = "x"\n[[body]\n', "m.toml")
+    assert "not valid TOML" in line and "spacegen import" not in line

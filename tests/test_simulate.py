@@ -169,7 +169,9 @@ def _err(capsys, args):
 
 @pytest.mark.parametrize("case, header, rows, expect", [
     ("missing", ["t"], None, r"missing columns for the joint coordinates q1"),
-    ("unknown", ["t", "q1", "q2"], None, r"unknown column 'q2'"),
+    ("unknown_without_q", ["t", "q1", "q2_d"], None, r"unknown column 'q2_d'"),
+    ("instead", ["t", "q2", "q2_d"], None, r"missing columns for the joint coordinates q1 of model 'two_link'"
+                                         r" \(the file has q2, q2_d instead\)"),
     ("unknown_d", ["t", "q1", "qq1_d"], None, r"unknown column 'qq1_d' \(did you mean q1_d\?\)"),
     ("no_t", ["time", "q1"], None, r"no time column 't'"),
     ("dd_only", ["t", "q1", "q1_dd"], None, r"column q1_dd needs q1_d"),
@@ -481,3 +483,30 @@ def test_irregular_sampling_is_warned_about(tmp_path, capsys):
     warnings = _stderr_warnings(capsys, ["simulate", "two_link", "--motion", str(tmp_path / "m.csv"),
                                          "--out", str(tmp_path / "o.csv")])
     assert any(f"the samples are irregular (steps from {d.min():.3g} to {d.max():.3g} s" in w for w in warnings), warnings
+
+
+def test_columns_of_held_joints_are_ignored_with_one_warning(tmp_path, capsys):
+    """A motion file written for the whole gymnast, on the gymnast with two free joints:
+    one warning for the 27 held joints' 54 columns, and the flight is that of the
+    file without them."""
+    locked = tmp_path / "locked.toml"
+    assert main(["lock", "gymnast", "--keep", "shoulder_l_abd,shoulder_r_abd", "-o", str(locked)]) == 0
+    full = load_model("gymnast")
+    t = np.linspace(0.0, 0.2, 21)
+    cols = {}
+    for k, c in enumerate(full.coordinates):
+        cols[c] = 0.3 * np.sin((k + 1) * t) if c.startswith("shoulder_") and c.endswith("_abd") else 0 * t
+        cols[c + "_d"] = np.gradient(cols[c], t)
+    write_motion(tmp_path / "full.csv", t, cols)
+    keep = ["t", "shoulder_l_abd", "shoulder_l_abd_d", "shoulder_r_abd", "shoulder_r_abd_d"]
+    write_motion(tmp_path / "own.csv", t, cols, header=keep)
+    capsys.readouterr()
+    assert main(["simulate", str(locked), "--motion", str(tmp_path / "full.csv"), "--twist", "0,1,0,0,0,0",
+                 "--out", str(tmp_path / "a.csv")]) == 0
+    err = [ln for ln in capsys.readouterr().err.splitlines() if not ln.startswith("spacegen: generating")]
+    assert len(err) == 1 and err[0].startswith(f"spacegen: warning: {tmp_path / 'full.csv'}: line 1: ignored 54"
+                                               " columns for joints that model 'gymnast' does not have"), err
+    assert main(["simulate", str(locked), "--motion", str(tmp_path / "own.csv"), "--twist", "0,1,0,0,0,0",
+                 "--out", str(tmp_path / "b.csv")]) == 0
+    assert "warning" not in capsys.readouterr().err
+    assert (tmp_path / "a.csv").read_text() == (tmp_path / "b.csv").read_text()

@@ -19,6 +19,7 @@ def run(args) -> int:
     warn_unused(model)
     res = reference.evaluate(model, reference.State.neutral(model))
     m, c1, I_G = A.inertia_from_pseudo(res.J_star)
+    I_G = 0.5 * (I_G + I_G.T)      # symmetric by definition; printed so, not with rounding noise
     out = console()
     out.print(f"model {model.name!r} ({model.source}): OK")
     out.print(f"  bodies: {len(model.bodies)} ({', '.join(b.name for b in model.bodies)})")

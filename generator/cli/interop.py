@@ -113,6 +113,10 @@ def _warn(lines) -> None:
 
 
 def cmd_import(args) -> int:
+    if Path(args.file).is_dir():
+        raise SpacegenError(f"{args.file}: is a folder; give the URDF, bioMod or yeadon file to import")
+    if not Path(args.file).exists():
+        raise SpacegenError(f"{args.file}: no such file")
     fmt = _format(args.file, args.format, IMPORT_FORMATS, "input")
     for option, given, applies in (("--free-root", args.free_root, "biomod"),
                                    ("--density-set", args.density_set is not None, "yeadon"),

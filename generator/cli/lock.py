@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from generator.cli.parser import warn
+from generator.errors import SpacegenError
 from generator.fileio import write_text
 from generator.model import BUNDLED_MODELS, DEFAULT_MODEL, load_model
 from generator.model.lock import lock_joints, parse_lock_spec
@@ -26,6 +27,10 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    for option, given, what in (("--keep", args.keep, "the joints that stay free (every other is held)"),
+                                ("--lock", args.lock, "the joints to hold, NAME[=VALUE]")):
+        if given is not None and not given.replace(",", "").strip():
+            raise SpacegenError(f"{option} {given!r}: names no joint; give {what}")
     model = load_model(args.model)
     locked = parse_lock_spec(model, args.keep, args.lock)
     res = lock_joints(model, locked, name=args.name)

@@ -19,9 +19,24 @@ class OneLineParser(argparse.ArgumentParser):
     command and a pointer to its help), exit status 2, instead of the usage block."""
 
     def error(self, message: str):
-        message = message.removeprefix("spacegen: ")
-        self.exit(EXIT_BAD_INPUT, f"spacegen: error: {self.prog.removeprefix('spacegen').strip() or 'spacegen'}:"
-                  f" {message} (see {self.prog} -h)\n")
+        command = self.prog.removeprefix("spacegen").strip()
+        where = f"{command}: " if command else ""
+        self.exit(EXIT_BAD_INPUT, f"spacegen: error: {where}{message} (see {self.prog} -h)\n")
+
+    def parse_args(self, args=None, namespace=None):
+        """As argparse's, but an unknown argument is reported by the subcommand it was given to."""
+        parsed, extra = self.parse_known_args(args, namespace)
+        if extra:
+            self._parser_of(parsed).error(f"unrecognized arguments: {' '.join(extra)}")
+        return parsed
+
+    def _parser_of(self, parsed) -> argparse.ArgumentParser:
+        for action in self._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                chosen = action.choices.get(getattr(parsed, action.dest, None) or "")
+                if chosen is not None:
+                    return chosen._parser_of(parsed) if isinstance(chosen, OneLineParser) else chosen
+        return self
 
 
 def float_arg(text: str) -> float:

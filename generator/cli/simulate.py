@@ -52,7 +52,7 @@ def run(args) -> int:
     W01 = parse_twist(args.twist)
     motion = read_motion(args.motion, model, smooth=args.smooth)
     check_steps(model, motion, args.dt, args.method)
-    for line in sampling_warnings(motion):
+    for line in motion.warnings + sampling_warnings(motion):
         warn(line)
     out = console()
     made = []

@@ -86,6 +86,17 @@ MAX_EXTENT = 2.5
 """The largest plausible distance (m) of a joint from the hips."""
 
 
+def _yaml_problem(err) -> str:
+    """One line for a YAML error: where it is, and what is wrong there."""
+    mark = getattr(err, "problem_mark", None)
+    where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
+    problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+    tag = re.search(r"tag '(?:tag:yaml\.org,2002:)?([^']*)'", problem)
+    if tag and "constructor" in problem:
+        problem = f"the tag !!{tag.group(1)} is not allowed (a measurement is a plain number)"
+    return f"{where}not a yeadon measurement file (YAML `key: value` lines): {problem}"
+
+
 def _check_measurements(path: Path) -> None:
     """The measurement file as yeadon will read it, checked first: one ``key: number`` per
     key, finite, a positive conversion factor and total mass (yeadon itself ignores a
@@ -99,7 +110,7 @@ def _check_measurements(path: Path) -> None:
     except (OSError, UnicodeDecodeError) as e:
         raise ModelError(f"{source}: cannot read: {e}") from None
     except yaml.YAMLError as e:
-        raise ModelError(f"{source}: not a yeadon measurement file (YAML `key: value` lines): {e}") from None
+        raise ModelError(f"{source}: {_yaml_problem(e)}") from None
     if not isinstance(data, dict) or not data:
         raise ModelError(f"{source}: not a yeadon measurement file: expected `key: value` lines"
                          " (95 measurements and measurementconversionfactor)")

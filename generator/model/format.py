@@ -316,5 +316,12 @@ def check_inertia(I: np.ndarray, tol: float = 1e-12) -> str | None:
                 f" must exceed {tol:g} times the largest)")
     a, b, c = eig
     if a + b < c * (1 - 1e-9):
-        return (f"breaks the triangle inequality: principal moments {a:.6g} + {b:.6g} < {c:.6g}")
+        p = _digits_apart(a + b, c)
+        return (f"breaks the triangle inequality: principal moments {a:.{p}g} + {b:.{p}g} = {a + b:.{p}g}"
+                f" < {c:.{p}g}")
     return None
+
+
+def _digits_apart(x: float, y: float) -> int:
+    """The fewest significant digits, from 6 to 17, that print x and y differently."""
+    return next((p for p in range(6, 18) if f"{x:.{p}g}" != f"{y:.{p}g}"), 17)

@@ -327,6 +327,10 @@ def load_model_text(text: str, source: str = "<string>") -> Model:
     try:
         data = tomllib.loads(text)
     except ValueError as e:  # TOMLDecodeError, or an integer literal of over 4300 digits
+        other = _other_format(text, source)
+        if other:
+            raise ModelError(f"{source}: not a model file (TOML) but, it seems, a {other} file: make a"
+                             f" model of it with `spacegen import {source} -o model.toml`") from None
         raise ModelError(f"{source}: not valid TOML: {e}{_toml_hint(text, str(e))}") from None
     except RecursionError:
         raise ModelError(f"{source}: not readable as TOML: arrays or tables are nested too deeply") from None
@@ -334,6 +338,24 @@ def load_model_text(text: str, source: str = "<string>") -> Model:
         raise ModelError(f"{source}: the file is empty (or only comments): a model needs a name"
                          " and at least the trunk [[body]]")
     return model_from_dict(data, source, hashlib.sha256(text.encode("utf-8", "surrogatepass")).hexdigest())
+
+
+IMPORTED_SUFFIXES = {".urdf": "URDF", ".xml": "URDF", ".biomod": "bioMod", ".yaml": "yeadon measurement",
+                     ".yml": "yeadon measurement"}
+"""Suffixes of the files that ``spacegen import`` reads, and what they are."""
+
+
+def _other_format(text: str, source: str) -> str | None:
+    """The kind of file ``spacegen import`` reads that this text (not TOML) seems to be."""
+    head = text.lstrip()[:200].lower()
+    if head.startswith("<") and "<robot" in text:
+        return "URDF"
+    if re.match(r"(//[^\n]*\n\s*)*version\s+\d", head):
+        return "bioMod"
+    first = next((ln.strip() for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")), "")
+    if re.match(r"[A-Za-z_]\w*\s*:\s*[-+.\d]", first):
+        return "yeadon measurement"
+    return IMPORTED_SUFFIXES.get(Path(source).suffix.lower())
 
 
 def _toml_hint(text: str, msg: str) -> str:

@@ -41,6 +41,8 @@ class Motion:
     given: dict[str, str] = field(default_factory=dict)
     """How each coordinate is interpolated: 'q' (spline of q), 'q,qd' or 'q,qd,qdd'."""
     _splines: list = field(default_factory=list, repr=False)
+    warnings: list[str] = field(default_factory=list)
+    """What reading the file let pass, one line each (columns it ignored)."""
 
     @property
     def duration(self) -> float:
@@ -167,7 +169,7 @@ def read_motion(path: str | Path, model: Model, *, smooth: float = 0.0) -> Motio
         raise SpacegenError(f"{src}: a motion file is CSV")
     table = read_table(path, "motion file")
     header = list(table.columns)
-    _check_header(header, model, src, table.header_line)
+    ignored = _check_header(header, model, src, table.header_line)
     for name, col in table.columns.items():
         bad = np.flatnonzero(~np.isfinite(col))
         if bad.size:
@@ -195,10 +197,17 @@ def read_motion(path: str | Path, model: Model, *, smooth: float = 0.0) -> Motio
                 out[:, j] = data[:, col[c + suffix]]
         return out
 
-    return motion_from_arrays(model, t, q, optional("_d"), optional("_dd"), source=src, smooth=smooth)
+    motion = motion_from_arrays(model, t, q, optional("_d"), optional("_dd"), source=src, smooth=smooth)
+    if ignored:
+        shown = ", ".join(ignored[:6]) + (f" and {len(ignored) - 6} more" if len(ignored) > 6 else "")
+        motion.warnings.append(
+            f"{src}: line {table.header_line}: ignored {len(ignored)} column{'s' if len(ignored) > 1 else ''}"
+            f" for joints that model {model.name!r} does not have (held by `spacegen lock`, or of another"
+            f" model): {shown}")
+    return motion
 
 
-def _check_header(header: list[str], model: Model, src: str, lineno: int) -> None:
+def _check_header(header: list[str], model: Model, src: str, lineno: int) -> list[str]:
     empty = [k + 1 for k, h in enumerate(header) if not h]
     if empty:
         raise SpacegenError(f"{src}: line {lineno}: column {empty[0]} of the header has no name")
@@ -210,17 +219,32 @@ def _check_header(header: list[str], model: Model, src: str, lineno: int) -> Non
     problems = []
     if "t" not in header:
         problems.append(f"{src}: line {lineno}: no time column 't'")
-    for h in header:
-        if h not in known:
+    unknown = [h for h in header if h not in known]
+    # <name>, <name>_d, <name>_dd with <name> a column too: a joint the model does not have
+    # (held, say); a derivative column without its own q column is a typo
+    ignored = [h for h in unknown if _base(h) in header]
+    for h in unknown:
+        if h not in ignored:
             close = difflib.get_close_matches(h, sorted(known - set(header)), n=1)
             hint = f" (did you mean {close[0]}?)" if close else ""
             problems.append(f"{src}: line {lineno}: unknown column {h!r}{hint}: model {model.name!r} "
                             f"has no joint coordinate of that name")
     missing = [c for c in model.coordinates if c not in header]
     if missing:
+        extra = f" (the file has {', '.join(ignored[:6])}{' ...' if len(ignored) > 6 else ''} instead)" \
+            if ignored else ""
         problems.append(f"{src}: line {lineno}: missing columns for the joint coordinates "
-                        f"{', '.join(missing)} of model {model.name!r}")
+                        f"{', '.join(missing)} of model {model.name!r}{extra}")
     if problems:
         raise SpacegenError(problems)
+    return ignored
+
+
+def _base(column: str) -> str:
+    """The coordinate a column is for: ``q1`` for ``q1``, ``q1_d`` and ``q1_dd``."""
+    for suffix in ("_dd", "_d"):
+        if column.endswith(suffix):
+            return column[: -len(suffix)]
+    return column
 
 
