@@ -171,6 +171,8 @@ def main(argv=None) -> int:
     opti.set_initial(X, guess)
     ipopt = {"max_iter": args.max_iter, "tol": 1e-8, "print_level": 0 if args.quiet else 5,
              "hessian_approximation": "exact" if args.exact_hessian else "limited-memory"}
+    if args.quiet:
+        ipopt["sb"] = "yes"      # "suppress banner": IPOPT's greeting, which print_level 0 keeps
     opti.solver("ipopt", {"print_time": False}, ipopt)
 
     print(f"{m.NAME}: {N} intervals of {dt:.4g} s, controls {', '.join(CONTROLLED)}; "

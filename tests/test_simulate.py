@@ -330,6 +330,7 @@ def test_example_round_trip(tmp_path):
     assert "Traceback" not in res.stderr, res.stderr
     out = res.stdout
     assert re.search(r"IPOPT: \w+ after \d+ iterations in [\d.]+ s", out), out
+    assert "Ipopt" not in out and "*****" not in out, "--quiet still prints IPOPT's banner"
     assert re.search(r"final: somersault [-\d.]+ deg, tilt [-\d.]+ deg, twist [-\d.]+ deg", out), out
     check = [float(v) for v in re.search(r"check with 10 rk4 steps per interval: somersault ([-\d.]+) deg, "
                                          r"tilt ([-\d.]+) deg, twist ([-\d.]+) deg", out).groups()]
