@@ -355,7 +355,7 @@ def machine() -> dict[str, str]:
     gxx = run(["g++", "--version"]).splitlines()[0]
     return {"cpu": cpu, "cores": str(os.cpu_count()), "os": platform.platform(), "python": platform.python_version(),
             "gcc": gcc, "g++": gxx, **{p: ver(p) for p in ("pin", "biorbd-casadi", "casadi", "numpy", "sympy",
-                                                          "yourdfpy", "example-robot-data", "cmeel-eigen")}}
+                                                          "example-robot-data", "cmeel-eigen")}}
 
 
 LABELS = {"spacegen C": "spacegen generated C `trunk_acc` (gcc {c})",
@@ -377,7 +377,7 @@ def report(results: list[dict], info: dict, rounds: int) -> str:
     lines = [f"Run on {time.strftime('%Y-%m-%d')}: {info['cpu']}, {info['cores']} cores, {info['os']}; "
              f"Python {info['python']}; {info['gcc']}; {info['g++']}; pin (Pinocchio) {info['pin']}, "
              f"biorbd-casadi {info['biorbd-casadi']}, casadi {info['casadi']}, cmeel-eigen {info['cmeel-eigen']}, "
-             f"example-robot-data {info['example-robot-data']}, yourdfpy {info['yourdfpy']}, numpy {info['numpy']}, "
+             f"example-robot-data {info['example-robot-data']}, numpy {info['numpy']}, "
              f"sympy {info['sympy']}.",
              "",
              f"Same model, the same {N_STATES} seeded states, one run; the codes run interleaved, {rounds} rounds, "

@@ -52,6 +52,34 @@ def _biorbd_agrees(path, m, seq="xyz", tol=1e-9):
 BOX = '<inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial>'
 
 
+def test_urdf_import_needs_no_mesh_library(tmp_path, monkeypatch):
+    """Issue 13: the importer reads URDF with the standard library (yourdfpy pulled in
+    trimesh's mesh stack), and still agrees with Pinocchio, rpy origins, mimic-free
+    multi-joint chains and geometry included."""
+    import sys
+
+    for heavy in ("yourdfpy", "trimesh", "lxml", "urdf_parser_py"):
+        monkeypatch.setitem(sys.modules, heavy, None)
+    text = f"""<robot name="arm">
+  <link name="base">{BOX}<visual><geometry><mesh filename="base.stl"/></geometry></visual></link>
+  <link name="upper"><inertial><origin xyz="0.1 0.02 -0.3" rpy="0.3 -0.2 0.7"/><mass value="2.5"/>
+    <inertia ixx="0.2" ixy="0.01" ixz="-0.02" iyy="0.15" iyz="0.005" izz="0.1"/></inertial></link>
+  <link name="fore">{BOX}</link>
+  <joint name="shoulder" type="revolute"><parent link="base"/><child link="upper"/>
+    <origin xyz="0 0.2 0.4" rpy="0.1 0.2 -0.3"/><axis xyz="0 1 1"/>
+    <limit lower="-1" upper="1" effort="10" velocity="3"/></joint>
+  <joint name="elbow" type="prismatic"><parent link="upper"/><child link="fore"/>
+    <origin xyz="0 0 -0.5"/><axis xyz="1 0 0"/><limit lower="0" upper="0.1" effort="1" velocity="1"/></joint>
+  <transmission name="t"/>
+</robot>"""
+    path = write(tmp_path, "arm.urdf", text)
+    res = import_urdf(path)
+    assert [b.name for b in res.model.bodies] == ["base", "upper", "fore"] and res.model.nq == 2
+    assert any("limits of 2 joint(s)" in w and "visual geometry of 1" in w and "1 <transmission>" in w
+               for w in res.warnings), res.warnings
+    _pin_agrees(path, res.model)
+
+
 def test_urdf_massless_link_with_inertia_keeps_it_as_pinocchio(tmp_path):
     text = f"""<robot name="r">
   <link name="base">{BOX}</link>

@@ -14,7 +14,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from generator.errors import SpacegenError
+from generator.errors import ModelError, SpacegenError
 from generator.fileio import write_text
 from generator.interop.biomod import export_biomod, import_biomod
 from generator.interop.urdf import export_urdf, import_urdf
@@ -114,9 +114,9 @@ def _warn(lines) -> None:
 
 def cmd_import(args) -> int:
     if Path(args.file).is_dir():
-        raise SpacegenError(f"{args.file}: is a folder; give the URDF, bioMod or yeadon file to import")
+        raise ModelError(f"{args.file}: is a folder; give the URDF, bioMod or yeadon file to import")
     if not Path(args.file).exists():
-        raise SpacegenError(f"{args.file}: no such file")
+        raise ModelError(f"{args.file}: no such file")
     fmt = _format(args.file, args.format, IMPORT_FORMATS, "input")
     for option, given, applies in (("--free-root", args.free_root, "biomod"),
                                    ("--density-set", args.density_set is not None, "yeadon"),

@@ -5,7 +5,7 @@ model as a TOML-ready dictionary, the validated :class:`~generator.model.Model`
 and the list of warnings (what the source had that spacegen does not use).
 Every exporter returns the file text and its warnings.  See docs/interop.md.
 
-- :mod:`.urdf`: ``import_urdf`` (through yourdfpy), ``export_urdf`` (xml.etree);
+- :mod:`.urdf`: ``import_urdf`` and ``export_urdf`` (xml.etree);
 - :mod:`.biomod`: ``import_biomod`` (own parser), ``export_biomod``, and the
   conversions between our trunk state and biorbd's root coordinates;
 - :mod:`.yeadon_import`: ``import_yeadon`` (through the yeadon package);

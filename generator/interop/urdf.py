@@ -1,4 +1,4 @@
-"""URDF import (through yourdfpy) and export (through xml.etree).
+"""URDF import and export (through xml.etree).
 
 Import: the root link becomes the free-floating trunk; revolute, continuous,
 prismatic and fixed joints map to our joints; a joint's origin is the child
@@ -20,10 +20,12 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from collections import Counter
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from generator import algebra as A
 from generator.errors import ModelError
 from generator.model import DEFAULT_GRAVITY, Model, chain
 from generator.model.names import comment_text
@@ -34,34 +36,103 @@ PRISMATIC_LIMIT = 1e6
 """Limits written on exported prismatic joints (m): URDF requires some."""
 
 
-def _load(path: Path):
-    import logging
+@dataclass
+class _Inertial:
+    mass: float | None
+    origin: np.ndarray           # 4x4
+    inertia: np.ndarray | None   # 3x3
 
-    import yourdfpy
 
+@dataclass
+class _Link:
+    name: str
+    inertial: _Inertial | None
+    visuals: list
+    collisions: list
+
+
+@dataclass
+class _Mimic:
+    joint: str
+    multiplier: float
+    offset: float
+
+
+@dataclass
+class _Joint:
+    name: str
+    type: str
+    parent: str
+    child: str
+    origin: np.ndarray | None
+    axis: np.ndarray | None
+    mimic: _Mimic | None
+    limit: ET.Element | None
+    dynamics: ET.Element | None
+    safety_controller: ET.Element | None
+    calibration: ET.Element | None
+
+
+@dataclass
+class _Robot:
+    name: str
+    links: list[_Link]
+    joints: list[_Joint]
+    root: ET.Element
+
+
+def _load(path: Path) -> _Robot:
+    """The URDF's links and joints: what a model keeps, read with ElementTree after
+    :func:`_check_structure` (every other element is only counted, in the warnings)."""
     source = str(path)
     if not path.is_file():
         raise ModelError(f"{source}: no such file")
     try:
-        tree = ET.parse(source)
+        root = ET.parse(source).getroot()
     except ET.ParseError as e:
         raise ModelError(f"{source}: not a valid XML file: {e}") from None
-    _check_structure(source, tree.getroot())
-    logger = logging.getLogger("yourdfpy")
-    level = logger.level
-    logger.setLevel(logging.CRITICAL)
-    try:
-        return yourdfpy.URDF.load(source, build_scene_graph=False, build_collision_scene_graph=False,
-                                  load_meshes=False, load_collision_meshes=False)
-    except (KeyError, AttributeError, ValueError, TypeError) as e:
-        raise ModelError(f"{source}: not a valid URDF file (yourdfpy: {type(e).__name__}: {e})") from None
-    finally:
-        logger.setLevel(level)
+    _check_structure(source, root)
+    links = []
+    for el in root.findall("link"):
+        inertial = None
+        ie = el.find("inertial")
+        if ie is not None:
+            mass = ie.find("mass")
+            inertia = ie.find("inertia")
+            inertial = _Inertial(
+                None if mass is None else _numbers(mass, "value")[0], _origin(ie.find("origin")),
+                None if inertia is None else A.inertia_tensor(
+                    [_numbers(inertia, k, "0")[0] for k in ("ixx", "iyy", "izz", "ixy", "iyz", "ixz")]).astype(float))
+        links.append(_Link(el.get("name"), inertial, el.findall("visual"), el.findall("collision")))
+    joints = []
+    for el in root.findall("joint"):
+        axis, mimic = el.find("axis"), el.find("mimic")
+        joints.append(_Joint(
+            el.get("name"), el.get("type"), el.find("parent").get("link"), el.find("child").get("link"),
+            None if el.find("origin") is None else _origin(el.find("origin")),
+            None if axis is None else _numbers(axis, "xyz", "1 0 0"),
+            None if mimic is None else _Mimic(mimic.get("joint"), _numbers(mimic, "multiplier", "1")[0],
+                                              _numbers(mimic, "offset", "0")[0]),
+            *(el.find(tag) for tag in ("limit", "dynamics", "safety_controller", "calibration"))))
+    return _Robot(root.get("name"), links, joints, root)
+
+
+def _numbers(el: ET.Element, attr: str, default: str | None = None) -> np.ndarray:
+    return np.array([float(v) for v in el.get(attr, default).split()])
+
+
+def _origin(el: ET.Element | None) -> np.ndarray:
+    """An ``<origin xyz rpy>`` (each default 0) as a 4x4 pose (URDF: R = Rz(y) Ry(p) Rx(r))."""
+    T = np.eye(4)
+    if el is not None:
+        T[:3, :3] = np.asarray(A.rpy_matrix(_numbers(el, "rpy", "0 0 0")), float)
+        T[:3, 3] = _numbers(el, "xyz", "0 0 0")
+    return T
 
 
 def _check_structure(source: str, root: ET.Element) -> None:
-    """What yourdfpy needs, checked first so that a malformed file gets a message naming the
-    element (yourdfpy itself raises KeyError or AttributeError)."""
+    """What :func:`_load` reads, checked first so that a malformed file gets a message
+    naming the element."""
     problems = []
     if root.tag != "robot":
         raise ModelError(f"{source}: not a URDF file: the root element is <{root.tag}>, not <robot>")
@@ -100,8 +171,10 @@ def _check_structure(source: str, root: ET.Element) -> None:
 
 
 _NUMERIC = {"origin": (("xyz", 3), ("rpy", 3)), "axis": (("xyz", 3),), "mass": (("value", 1),),
-            "inertia": tuple((a, 1) for a in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"))}
-"""Numeric attributes that yourdfpy reads, with their number of values."""
+            "inertia": tuple((a, 1) for a in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")),
+            "mimic": (("multiplier", 1), ("offset", 1)),
+            "limit": tuple((a, 1) for a in ("lower", "upper", "effort", "velocity"))}
+"""Numeric attributes of the elements that are read, with their number of values."""
 
 
 def _owner(root: ET.Element, el: ET.Element) -> str:
@@ -121,8 +194,7 @@ def import_urdf(path: str | Path, name: str | None = None, gravity=None) -> Impo
     """
     path = Path(path)
     source = str(path)
-    urdf = _load(path)
-    robot = urdf.robot
+    robot = _load(path)
     warnings: list[str] = []
     problems: list[str] = []
     links = {}
@@ -297,8 +369,8 @@ def _our_limit(joint) -> bool:
     """True for the wide limits that :func:`export_urdf` writes on a prismatic joint."""
     lim = joint.limit
     return joint.type == "prismatic" and all(
-        getattr(lim, k, None) is not None and abs(float(getattr(lim, k))) == PRISMATIC_LIMIT
-        for k in ("lower", "upper", "effort", "velocity")) and float(lim.lower) < 0 < float(lim.upper)
+        lim.get(k) is not None and abs(float(lim.get(k))) == PRISMATIC_LIMIT
+        for k in ("lower", "upper", "effort", "velocity")) and float(lim.get("lower")) < 0 < float(lim.get("upper"))
 
 
 def _ignored(path: Path, robot) -> list[str]:
@@ -315,10 +387,7 @@ def _ignored(path: Path, robot) -> list[str]:
     nc = sum(1 for link in robot.links if link.collisions)
     if nv or nc:
         parts.append(f"visual geometry of {nv} and collision geometry of {nc} link(s)")
-    top = Counter(el.tag for el in ET.parse(str(path)).getroot()
-                  if isinstance(el.tag, str) and el.tag not in ("link", "joint", "material"))
-    if robot.materials:
-        top["material"] = len(robot.materials)
+    top = Counter(el.tag for el in robot.root if isinstance(el.tag, str) and el.tag not in ("link", "joint"))
     parts += [f"{n} <{tag}> element(s)" for tag, n in sorted(top.items())]
     if not parts:
         return []
