@@ -101,14 +101,11 @@ def _interrupts_held() -> Iterator[list]:
     """Inside the block, Ctrl-C (SIGINT) is noted in the yielded list instead of raised;
     outside the main thread there is nothing to hold."""
     caught: list = []
-    if threading.current_thread() is not threading.main_thread():
+    old = signal.getsignal(signal.SIGINT)
+    if threading.current_thread() is not threading.main_thread() or old is None:
         yield caught
         return
-    try:
-        old = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
-    except (ValueError, OSError):
-        yield caught
-        return
+    signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
     try:
         yield caught
     finally:
@@ -226,7 +223,7 @@ class OutputTransaction:
         except OSError as err:
             raise self._error(_Output(path, path, what, False, None), err) from None
         if st is not None and stat.S_ISDIR(st.st_mode):
-            raise SpacegenError(f"{path}: is a folder; nothing was written (give a file name for {what})")
+            raise SpacegenError(f"{path}: is a folder; nothing was written")
         if st is not None and (not stat.S_ISREG(st.st_mode) or _is_device_path(path)):
             return _Output(path, path, what, True, None)
         target = Path(os.path.realpath(path))
@@ -452,5 +449,5 @@ def write_files(files: dict[str, str | bytes], outdir: Path, inputs=()) -> list[
         raise SpacegenError(f"{outdir}: exists and is not a folder; nothing was written")
     with transaction(inputs) as tx:
         for name, data in files.items():
-            tx.add(outdir / name, data, name, make_folders=True)
+            tx.add(outdir / name, data, make_folders=True)
     return [outdir / name for name in files]
