@@ -163,8 +163,11 @@ def test_generate_replaces_all_files_or_none(tmp_path, capsys, monkeypatch, how)
         before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
     elif how == "unwritable-folder":
         real_open = os.open
-        monkeypatch.setattr(os, "open", lambda p, flags, *a: (_ for _ in ()).throw(PermissionError(13, "Permission denied"))
-                            if flags & os.O_CREAT and Path(p).parent == out else real_open(p, flags, *a))
+        def refusing(p, flags, *a):
+            if flags & os.O_CREAT and Path(p).parent == out:
+                raise PermissionError(13, "Permission denied")
+            return real_open(p, flags, *a)
+        monkeypatch.setattr(os, "open", refusing)
     assert cli.main(["generate", str(changed), "-o", str(out)]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and err.startswith(f"spacegen: error: {out}/"), err

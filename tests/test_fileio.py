@@ -2,6 +2,7 @@
 
 import os
 import stat
+from pathlib import Path
 
 import pytest
 
@@ -55,8 +56,6 @@ def test_bad_places_are_named(tmp_path):
 
 
 def test_an_output_may_not_be_the_input(tmp_path, capsys):
-    from pathlib import Path
-
     from generator.cli import main
 
     model = tmp_path / "m.toml"
@@ -117,7 +116,8 @@ def test_a_failed_rename_puts_back_the_files_already_renamed(tmp_path, monkeypat
             for n in NAMES:
                 tx.add(tmp_path / n, f"new {n}\n")
     assert len(calls) == 3
-    assert str(err.value) == f"{tmp_path / 'b.txt'}: cannot write the output: No space left on device; nothing was written"
+    assert str(err.value) == (f"{tmp_path / 'b.txt'}: cannot write the output: No space left on device;"
+                              " nothing was written")
     _assert_untouched(tmp_path, NAMES[:2])
 
 
@@ -226,7 +226,6 @@ def test_an_unwritable_folder_changes_nothing(tmp_path, monkeypatch):
             raise PermissionError(13, "Permission denied")
         return real(path, flags, *a, **k)
 
-    from pathlib import Path
     monkeypatch.setattr(os, "open", refusing)
     with pytest.raises(SpacegenError, match=r"ro/b\.txt: cannot write the output in .*ro: Permission denied"):
         with transaction() as tx:

@@ -420,7 +420,8 @@ def test_cli_import_export_option_misuse(tmp_path, capsys):
         (tmp_path / name).mkdir()
         assert err(["import", str(tmp_path / name), "-o", out]) == (
             f"spacegen: error: {tmp_path / name}: is a folder; give the URDF, bioMod or yeadon file to import\n")
-    assert err(["import", str(tmp_path / "nope.dat"), "-o", out]) == f"spacegen: error: {tmp_path / 'nope.dat'}: no such file\n"
+    assert err(["import", str(tmp_path / "nope.dat"), "-o", out]) == (
+        f"spacegen: error: {tmp_path / 'nope.dat'}: no such file\n")
     assert "root rotation sequence ''" in err(["export", "two_link", "--root-rotations", "", "-o",
                                                str(tmp_path / "r.bioMod")])
 

@@ -483,7 +483,8 @@ def test_irregular_sampling_is_warned_about(tmp_path, capsys):
     d = np.diff(t)
     warnings = _stderr_warnings(capsys, ["simulate", "two_link", "--motion", str(tmp_path / "m.csv"),
                                          "--out", str(tmp_path / "o.csv")])
-    assert any(f"the samples are irregular (steps from {d.min():.3g} to {d.max():.3g} s" in w for w in warnings), warnings
+    expected = f"the samples are irregular (steps from {d.min():.3g} to {d.max():.3g} s"
+    assert any(expected in w for w in warnings), warnings
 
 
 def test_columns_of_held_joints_are_ignored_with_one_warning(tmp_path, capsys):
