@@ -1257,14 +1257,16 @@ def test_a_triangle_violation_is_printed_with_the_digits_that_show_it(tmp_path):
 
 
 def test_check_prints_a_symmetric_composite_inertia(tmp_path, capsys):
-    from generator.model.random_tree import random_model_dict
+    """The yeadon person's composite inertia has zero products whose sum over the
+    bodies is rounding noise of either sign (7.3e-17 against -3.8e-17)."""
+    from generator.interop.yeadon_import import import_yeadon
 
-    d = random_model_dict(0, 5)
-    m = model_from_dict(d, "r.toml")
-    res = reference.evaluate(m, reference.State.neutral(m))
-    _, _, I_G = A.inertia_from_pseudo(res.J_star)
-    assert np.max(np.abs(I_G - I_G.T)) > 0, "pick a model whose sum is not exactly symmetric"
-    assert main(["check", str(write(tmp_path, d, "r.toml"))]) == 0
+    path = tmp_path / "person.toml"
+    path.write_text(import_yeadon(Path(__file__).parent / "data" / "yeadon_measurements.txt").toml())
+    m = load_model(path)
+    _, _, I_G = A.inertia_from_pseudo(reference.evaluate(m, reference.State.neutral(m)).J_star)
+    assert f"{I_G[1, 2]:.6g}" != f"{I_G[2, 1]:.6g}", "the sum must not be symmetric by itself"
+    assert main(["check", str(path)]) == 0
     out = capsys.readouterr().out
     rows = [ln.strip(" []").split(",") for ln in out.split("composite inertia")[1].splitlines()[1:4]]
     printed = np.array([[x.strip() for x in r] for r in rows])
