@@ -178,6 +178,8 @@ def solve(Fr, N: int, T: float, *, guess=None, max_iter: int = 1000, exact_hessi
     opti.set_initial(X, X_guess)
     ipopt = {"max_iter": max_iter, "tol": 1e-8, "print_level": 0 if quiet else 5,
              "hessian_approximation": "exact" if exact_hessian else "limited-memory"}
+    if quiet:
+        ipopt["sb"] = "yes"      # "suppress banner": IPOPT's greeting, which print_level 0 keeps
     opti.solver("ipopt", {"print_time": False}, ipopt)
     if before_solve is not None:
         before_solve(opti)

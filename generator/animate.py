@@ -14,8 +14,7 @@ matplotlib's writers make the file: Pillow for GIF, ffmpeg (when on the PATH) fo
 
 from __future__ import annotations
 
-import os
-import secrets
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +22,7 @@ import numpy as np
 from generator import reference
 from generator import simulate as S
 from generator.errors import SpacegenError
+from generator.fileio import write_text
 from generator.model import Model
 from generator.rotations import ROT_TOL, trunk_angles
 from generator.tables import read_table
@@ -228,15 +228,18 @@ def animate(traj: S.Trajectory, model: Model, path: str | Path, *, motion: S.Mot
 
     path = Path(path)
     suffix = path.suffix.lower()
-    tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.partial{suffix}")
     writer = animation.PillowWriter(fps=fps) if suffix == ".gif" else animation.FFMpegWriter(fps=fps)
     try:
-        anim = animation.FuncAnimation(fig, draw, frames=len(times), blit=False)
-        anim.save(str(tmp), writer=writer, dpi=80)
-        os.replace(tmp, path)
+        # matplotlib's writers want a file name: render in a private folder, then
+        # publish the bytes through the one output writer
+        with tempfile.TemporaryDirectory(prefix="spacegen-animate-") as scratch:
+            frames = Path(scratch) / f"flight{suffix}"
+            anim = animation.FuncAnimation(fig, draw, frames=len(times), blit=False)
+            anim.save(str(frames), writer=writer, dpi=80)
+            data = frames.read_bytes()
     except (OSError, RuntimeError, ValueError) as err:
-        raise SpacegenError(f"{path}: cannot write the animation ({err})") from None
+        raise SpacegenError(f"{path}: cannot draw the animation ({err})") from None
     finally:
-        tmp.unlink(missing_ok=True)
         plt.close(fig)
+    write_text(path, data, "the animation")
     return len(times)

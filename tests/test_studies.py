@@ -476,22 +476,23 @@ def test_plots_of_a_grid(tmp_path, capsys, motion_file, client, cache):
 # ---------------------------------------------------------------- last: it kills a worker of the cluster
 
 def test_a_worker_killed_mid_sweep_still_gives_every_flight(tmp_path, client, motion_file):
-    """SIGKILL to a LocalCluster worker while it flies a chunk: Dask runs the chunk again."""
+    """A LocalCluster worker SIGKILLs itself in the middle of its chunk (the first time the
+    chunk runs): Dask runs the chunk again on a worker that lives, and every flight is there."""
     model = load_model("two_link")
     motion = S.read_motion(motion_file, model)
     study = F.FlightStudy(model, motion, c_sources(model), ("wz",), np.eye(4), S.parse_twist(TWIST), dt=2e-5)
-    (address, pid), = list(client.run(os.getpid).items())[:1]
-    busy = []
+    marker = str(tmp_path / "killed")
 
-    def kill(i, rows):
-        if not busy:
-            busy.append(client.processing([address])[address])
-            os.kill(pid, signal.SIGKILL)
+    def dies_once(shared, start, values):
+        rows = F.run_flights(shared, start, values[:1])      # some work done, then the process dies
+        if start == 2 and not os.path.exists(marker):
+            open(marker, "w").close()
+            os.kill(os.getpid(), signal.SIGKILL)
+        return F.run_flights(shared, start, values) if len(values) > 1 else rows
 
     design = studies.make_grid(wz=(0.0, 2.0, 8))
-    res = R.run(F.run_flights, study, design, definition=study.definition(), chunk=2, client=client,
-                on_chunk=kill)
-    assert busy and busy[0], "the worker had no chunk when it was killed"
+    res = R.run(dies_once, study, design, definition=study.definition(), chunk=2, client=client)
+    assert os.path.exists(marker), "no worker was killed"
     assert sorted(res.computed) == list(range(4))
     rows = res.table.to_pylist()
     assert [r["flight"] for r in rows] == list(range(8))

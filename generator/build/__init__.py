@@ -6,11 +6,22 @@
 """
 
 from generator.build.binding import (
-    CIntegrators, CModel, c_index, check_files_are_for, load, load_with_integrators, values,
+    CIntegrators,
+    CModel,
+    c_index,
+    check_files_are_for,
+    load,
+    load_with_integrators,
+    values,
 )
 from generator.build.cache import c_sources, compiled, generator_digest
 from generator.build.compile import (
-    STRICT_FLAGS, cache_dir, compile_driver, compile_shared, find_compiler, publish_folder,
+    STRICT_FLAGS,
+    cache_dir,
+    compile_driver,
+    compile_shared,
+    find_compiler,
+    publish_folder,
 )
 
 __all__ = [

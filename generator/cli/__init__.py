@@ -17,7 +17,6 @@ from generator.cli.parser import EXIT_BAD_INPUT, OneLineParser
 from generator.errors import SpacegenError
 
 
-
 def build_parser() -> OneLineParser:
     ap = OneLineParser(prog="spacegen", description=__doc__.splitlines()[0])
     ap.add_argument("--version", action="version", version=f"spacegen {__version__}")

@@ -14,7 +14,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from generator.errors import SpacegenError
+from generator.errors import ModelError, SpacegenError
 from generator.fileio import write_text
 from generator.interop.biomod import export_biomod, import_biomod
 from generator.interop.urdf import export_urdf, import_urdf
@@ -113,6 +113,10 @@ def _warn(lines) -> None:
 
 
 def cmd_import(args) -> int:
+    if Path(args.file).is_dir():
+        raise ModelError(f"{args.file}: is a folder; give the URDF, bioMod or yeadon file to import")
+    if not Path(args.file).exists():
+        raise ModelError(f"{args.file}: no such file")
     fmt = _format(args.file, args.format, IMPORT_FORMATS, "input")
     for option, given, applies in (("--free-root", args.free_root, "biomod"),
                                    ("--density-set", args.density_set is not None, "yeadon"),

@@ -7,7 +7,13 @@
 """
 
 from generator.simulate.flight import (
-    COLUMNS, Trajectory, momentum_drift, parse_pose, parse_twist, same_model, simulate,
+    COLUMNS,
+    Trajectory,
+    momentum_drift,
+    parse_pose,
+    parse_twist,
+    same_model,
+    simulate,
 )
 from generator.simulate.motion import Motion, motion_from_arrays, read_motion
 from generator.simulate.output import plot, write_csv

@@ -4,14 +4,14 @@ matplotlib (``pip install 'spacegen[plot]'``)."""
 
 from __future__ import annotations
 
-import os
-import secrets
+import io
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 
 from generator.errors import SpacegenError
+from generator.fileio import write_text
 from generator.studies.grid import Design
 
 UNITS = {"final_somersault": "deg", "final_tilt": "deg", "final_twist": "deg", "final_t": "s"}
@@ -72,13 +72,11 @@ def plot_study(table: pa.Table, design: Design, value: str, path: str | Path, ti
             ax.set_ylabel(design.names[1])
         ax.set_title(title or value)
         path = Path(path)
-        tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.partial{path.suffix}")
+        buf = io.BytesIO()
         try:
-            fig.savefig(tmp, dpi=120)
-            os.replace(tmp, path)
-        except (OSError, ValueError) as err:
-            raise SpacegenError(f"{path}: cannot write the plot ({err})") from None
-        finally:
-            tmp.unlink(missing_ok=True)
+            fig.savefig(buf, dpi=120, format=path.suffix.lstrip(".").lower() or "png")
+        except ValueError as err:
+            raise SpacegenError(f"{path}: cannot draw the plot ({err})") from None
+        write_text(path, buf.getvalue(), "the plot")
     finally:
         plt.close(fig)
