@@ -52,6 +52,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from generator.interop import biomod as bio  # noqa: E402
+from generator.interop import biorbd as biorbd_root  # noqa: E402
+from generator import rotations  # noqa: E402
 from benchfile import write_section  # noqa: E402
 from generator.emit import casadi as emit_casadi  # noqa: E402
 from generator.model.lock import lock_joints  # noqa: E402
@@ -230,7 +232,7 @@ def our_root_dynamics(m):
     root = (p, somersault, tilt, twist) with R = Ry Rx Rz, computed with our ``trunk_acc`` of the
     generated module ``m`` (SX): the same map, so both libraries' dynamics can run in one
     transcription.  w_b = E th', v_b = R^T p'; th'' = E^-1 (w_b' - (dE/dt) th'),
-    p'' = R (v_b' + w_b x v_b) (:func:`generator.interop.biomod.trunk_acc_from_root`)."""
+    p'' = R (v_b' + w_b x v_b) (:func:`generator.interop.biorbd.trunk_acc_from_root`)."""
     ta = m.trunk_acc()
     p_default = ca.DM.zeros(m.NP)
 
@@ -335,12 +337,12 @@ def solve_biorbd(ex, N, T, max_iter, max_cpu_time, coord_names, tmpdir, expand=T
     guess = np.zeros((nx, N + 1))
     for k, (M, W, arm) in enumerate(zip(Ms, Ws, arms)):
         th = angles[k]
-        assert np.allclose(bio.euler_matrix("yxz", th), M[:3, :3], atol=1e-12)
+        assert np.allclose(rotations.euler_matrix("yxz", th), M[:3, :3], atol=1e-12)
         guess[:3, k] = M[:3, 3]
         guess[3:6, k] = th
         guess[6:6 + nc, k] = arm
         guess[nr:nr + 3, k] = M[:3, :3] @ W[3:]
-        guess[nr + 3:nr + 6, k] = np.linalg.solve(bio.euler_rate_matrix(th, "yxz"), W[:3])
+        guess[nr + 3:nr + 6, k] = np.linalg.solve(biorbd_root.euler_rate_matrix(th, "yxz"), W[:3])
     opti.set_initial(X, guess)
     opti.solver("ipopt", {"print_time": False}, ipopt_options(max_iter, max_cpu_time))
 
@@ -348,7 +350,7 @@ def solve_biorbd(ex, N, T, max_iter, max_cpu_time, coord_names, tmpdir, expand=T
                               "nvar": opti.nx, "ncon": opti.ng,
                               "symbolic": "SX" if fd_sx is not None or dynamics is not None else "MX"})
     Xs = np.asarray(value(X))
-    R = np.stack([bio.euler_matrix("yxz", Xs[3:6, k]) for k in range(N + 1)])
+    R = np.stack([rotations.euler_matrix("yxz", Xs[3:6, k]) for k in range(N + 1)])
     res["angles"] = np.degrees(ex.trunk_angles(R))
     res["euler_final"] = np.degrees(Xs[3:6, N])
     res["w0"] = float(value(w_som))
@@ -367,7 +369,7 @@ def one_step_check(ex, ours, theirs, T, N):
     xb0 = np.concatenate([np.zeros(6), up, [0, 0, ex.TAKEOFF_VZ, w, 0, 0], np.zeros(2)])
     xb = np.asarray(theirs["Fb"](xb0, u)).ravel()
     Ro = xo[:12].reshape(3, 4)[:, :3]
-    Rb = bio.euler_matrix("yxz", xb[3:6])
+    Rb = rotations.euler_matrix("yxz", xb[3:6])
     return float(np.abs(Ro - Rb).max())
 
 

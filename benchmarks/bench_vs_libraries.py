@@ -50,6 +50,7 @@ sys.path.insert(0, str(ROOT))
 from benchfile import write_section  # noqa: E402
 from generator import build, reference  # noqa: E402
 from generator.interop import biomod as bio  # noqa: E402
+from generator.interop import biorbd as biorbd_root  # noqa: E402
 from generator.interop.pin_urdf import PinURDF, example_robot  # noqa: E402
 from generator.interop.urdf import export_urdf, import_urdf  # noqa: E402
 from generator.model import load_model  # noqa: E402
@@ -239,7 +240,7 @@ def bench_model(key: str, work: Path, rounds: int, seconds: float, pin_exe: Path
     while len(states) < N_STATES:
         st = reference.random_state(model, rng)
         st.p = None
-        if abs(math.cos(bio.root_state(st.M01, st.W01)[0][4])) > 0.2:
+        if abs(math.cos(biorbd_root.root_state(st.M01, st.W01)[0][4])) > 0.2:
             states.append(st)
     ref = np.array([reference.evaluate(model, st).dW01 for st in states])
 
@@ -270,11 +271,11 @@ def bench_model(key: str, work: Path, rounds: int, seconds: float, pin_exe: Path
     # --- biorbd: exported bioMod, ForwardDynamicsFreeFloatingBase, expanded to SX
     biomod = folder / f"{key}.bioMod"
     biomod.write_text(bio.export_biomod(model)[0])
-    bio_mx, bm = bio.biorbd_forward_dynamics(biomod)
+    bio_mx, bm = biorbd_root.biorbd_forward_dynamics(biomod)
     bio_sx = bio_mx.expand()
     bio_args = []
     for st in states:
-        q6, qd6 = bio.root_state(st.M01, st.W01)
+        q6, qd6 = biorbd_root.root_state(st.M01, st.W01)
         bio_args.append((np.concatenate([q6, st.q]), np.concatenate([qd6, st.qd]), st.qdd))
     np.concatenate([np.concatenate(a) for a in bio_args]).tofile(folder / "biorbd.bin")
     bio_src = casadi_c(bio_sx, folder, "biorbd_fd")
@@ -316,7 +317,7 @@ def bench_model(key: str, work: Path, rounds: int, seconds: float, pin_exe: Path
         a = pin_out[:, 6 * k:6 * k + 6]
         errors[route] = rel(np.concatenate([a[:, 3:], a[:, :3]], axis=1), ref)
     bio_out = np.fromfile(folder / "out_biorbd.bin").reshape(-1, 6)
-    errors["biorbd CasADi C"] = rel(np.array([bio.trunk_acc_from_root(a[0][:6], a[1][:6], o)
+    errors["biorbd CasADi C"] = rel(np.array([biorbd_root.trunk_acc_from_root(a[0][:6], a[1][:6], o)
                                               for a, o in zip(bio_args, bio_out)]), ref)
     errors["spacegen CasADi C"] = rel(np.fromfile(folder / "out_casadi_ours.bin").reshape(-1, 6), ref)
     bad = {k: v for k, v in errors.items() if not v < CHECK_TOL}

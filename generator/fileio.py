@@ -87,6 +87,14 @@ def write_text(path: str | Path, text: str, what: str = "the output",
         fh.write(text)
 
 
+def write_bytes(path: str | Path, data: bytes, what: str = "the output",
+                inputs: Iterable[str | Path | None] = ()) -> None:
+    """Write ``data`` to ``path`` as :func:`atomic_open` does (through its binary buffer)."""
+    with atomic_open(path, what, inputs) as fh:
+        fh.flush()
+        fh.buffer.write(data)
+
+
 PLOT_FORMATS = ("png", "pdf", "svg", "svgz", "eps", "ps", "jpg", "jpeg", "tif", "tiff", "webp")
 """File types that --plot writes (matplotlib's, chosen by the suffix)."""
 

@@ -1,20 +1,39 @@
-"""Rotations and poses as numbers: validation of a 4x4 pose, Euler and trunk angles.
+"""Rotations and poses as numbers: validation of a 4x4 pose, the nearest rotation, and the
+angle conventions (URDF roll-pitch-yaw, Euler/Tait-Bryan sequences, the trunk's angles).
 
-The symbolic 4x4 algebra is :mod:`generator.algebra`; this module holds the numeric
-conversions that several layers use (the importers, the integrators' binding,
-simulate and the studies).
+The 4x4 algebra, symbolic or numeric, is :mod:`generator.algebra` (its
+``rot_x``, ``rot_y``, ``rot_z`` and ``rpy_matrix`` build the matrices from angles);
+this module holds the numeric conversions that several layers use (the model
+importers, the biorbd root coordinates, the integrators' binding, simulate, the
+analysis and the studies).
 """
 
 from __future__ import annotations
 
+import math
+import warnings
+
 import numpy as np
 
+from generator import algebra as A
 from generator.errors import SpacegenError
 
 ROT_TOL = 1e-6
 """How far from orthonormal a given rotation may be (it is then projected)."""
 MAX_POSITION = 1e6
 """Largest position coordinate (m) accepted in a pose."""
+
+TAIT_BRYAN = ("xyz", "xzy", "yxz", "yzx", "zxy", "zyx")
+"""The Euler sequences of three different axes (rotating axes: ``R = R_i R_j R_k``)."""
+
+
+def project_rotation(R: np.ndarray) -> np.ndarray:
+    """Nearest rotation (SVD ``U diag(1,1,det) V^T``) of each 3x3 in R (..., 3, 3)."""
+    U, _, Vt = np.linalg.svd(R)
+    d = np.sign(np.linalg.det(U @ Vt))
+    U = U.copy()
+    U[..., :, 2] *= np.where(d == 0, 1.0, d)[..., None]
+    return U @ Vt
 
 
 def check_pose(M, what: str = "pose") -> np.ndarray:
@@ -30,10 +49,63 @@ def check_pose(M, what: str = "pose") -> np.ndarray:
     if err > ROT_TOL or np.linalg.det(R) <= 0:
         raise SpacegenError(f"{what}: the rotation block is not a rotation (|R^T R - 1| = {err:.2g}, "
                             f"det = {np.linalg.det(R):.6g}); tolerance {ROT_TOL:g}")
-    U, _, Vt = np.linalg.svd(R)
-    M[:3, :3] = U @ Vt
+    M[:3, :3] = project_rotation(R)
     M[3] = [0, 0, 0, 1]
     return M
+
+
+def clean_zero(x: float, tol: float = 1e-14) -> float:
+    """0.0 for noise below tol (and for -0.0), else x."""
+    x = float(x)
+    return 0.0 if abs(x) < tol else x
+
+
+def rpy_from_matrix(R: np.ndarray) -> tuple[float, float, float]:
+    """URDF roll, pitch, yaw with ``R = Rz(yaw) Ry(pitch) Rx(roll)`` (:func:`generator.algebra.rpy_matrix`)."""
+    R = np.asarray(R, float)
+    cp = math.hypot(R[0, 0], R[1, 0])
+    pitch = math.atan2(-R[2, 0], cp)
+    # the general formula, and near pitch = +-pi/2 (roll and yaw then turn about one axis)
+    # the one with yaw = 0: whichever reproduces R better
+    candidates = [(math.atan2(-R[1, 2], R[1, 1]), pitch, 0.0)]
+    if cp > 0.0:
+        candidates.append((math.atan2(R[2, 1], R[2, 2]), pitch, math.atan2(R[1, 0], R[0, 0])))
+    best = None
+    for c in candidates:
+        c = tuple(clean_zero(x) for x in c)
+        e = float(np.max(np.abs(A.rpy_matrix(c) - R)))
+        if best is None or e < best[0]:
+            best = (e, c)
+    err, out = best
+    if not err < 1e-9:
+        raise ValueError(f"not a rotation matrix (error {err:.3g})")
+    return out
+
+
+def check_sequence(seq: str) -> str:
+    """``seq`` if it is a Tait-Bryan sequence (three different axes), else a SpacegenError."""
+    if seq not in TAIT_BRYAN:
+        raise SpacegenError(f"root rotation sequence {seq!r}: give three different axes, one of"
+                            f" {', '.join(TAIT_BRYAN)}")
+    return seq
+
+
+def euler_matrix(seq: str, angles) -> np.ndarray:
+    """biorbd's Euler rotation: ``R = R_seq[0](a0) R_seq[1](a1) R_seq[2](a2)`` (rotating axes)."""
+    R = np.eye(3)
+    for c, a in zip(seq, angles):
+        R = R @ {"x": A.rot_x, "y": A.rot_y, "z": A.rot_z}[c](a)
+    return np.asarray(R, float)
+
+
+def euler_angles(R: np.ndarray, seq: str = "xyz") -> np.ndarray:
+    """(a, b, c) with ``R = R_seq[0](a) R_seq[1](b) R_seq[2](c)`` (rotating axes), b in
+    [-pi/2, pi/2]; singular where b = +-pi/2."""
+    from scipy.spatial.transform import Rotation
+
+    with warnings.catch_warnings():   # gimbal lock: scipy sets c = 0, which still gives R
+        warnings.filterwarnings("ignore", message="Gimbal lock detected")
+        return Rotation.from_matrix(np.asarray(R, float)).as_euler(check_sequence(seq).upper())
 
 
 def trunk_angles(M01) -> np.ndarray:

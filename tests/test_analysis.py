@@ -763,7 +763,7 @@ def test_cli_output_in_a_missing_folder_is_refused_before_the_analysis(tmp_path,
     keep.write_text("old\n")
     base = [str(pose_csv), "--pair", "femur", "ulna"]
     calls = []
-    monkeypatch.setattr("generator.analysis.core.relative_motion",
+    monkeypatch.setattr("generator.analysis.run.relative_motion",
                         lambda *a, **k: calls.append(1) or relative_motion(*a, **k))
     for extra, name in ((["--series", str(keep), "--plot", str(tmp_path / "nodir" / "x.png")], "x.png"),
                         (["--series", str(tmp_path / "nodir" / "s.csv")], "s.csv")):

@@ -20,6 +20,7 @@ from conftest import generated
 
 from generator import build, reference
 from generator.interop import biomod as bio
+from generator.interop import biorbd as biorbd_root
 from generator.interop.pin_urdf import PinURDF, example_robot
 from generator.interop.urdf import import_urdf
 from generator.pipeline import generate
@@ -65,21 +66,21 @@ def test_c_trunk_acc_equals_biorbd_free_floating_base_on_the_gymnast(tmp_path):
     assert not warnings
     path = tmp_path / "gymnast.bioMod"
     path.write_text(text)
-    fd, bm = bio.biorbd_forward_dynamics(path)
+    fd, bm = biorbd_root.biorbd_forward_dynamics(path)
     assert bm.nbQ() == 6 + model.nq
     assert [s.to_string() for s in bm.nameDof()][6:9] == ["head_RotY", "head_RotX", "head_RotZ"]
     rng = np.random.default_rng(12)
     worst, n = 0.0, 0
     while n < N_STATES:
         st = reference.random_state(model, rng)
-        q6, qd6 = bio.root_state(st.M01, st.W01)
+        q6, qd6 = biorbd_root.root_state(st.M01, st.W01)
         if abs(math.cos(q6[4])) < 0.2:      # Euler angles near gimbal lock: ill-conditioned rates
             continue
         n += 1
         qdd6 = np.array(fd(np.concatenate([q6, st.q]), np.concatenate([qd6, st.qd]), st.qdd)).ravel()
-        theirs = bio.trunk_acc_from_root(q6, qd6, qdd6)
+        theirs = biorbd_root.trunk_acc_from_root(q6, qd6, qdd6)
         ours = cmodel.trunk_acc(st.M01, st.W01, st.q, st.qd, st.qdd)
         worst = max(worst, rel(ours, theirs))
         # and the other way: our result in biorbd's root coordinates
-        assert rel(bio.root_acc_from_trunk(st.M01, st.W01, ours), qdd6) < TOL
+        assert rel(biorbd_root.root_acc_from_trunk(st.M01, st.W01, ours), qdd6) < TOL
     assert worst < TOL, worst

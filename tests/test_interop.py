@@ -14,10 +14,11 @@ import numpy as np
 import pytest
 
 from generator import algebra as A
-from generator import reference
+from generator import reference, rotations
 from generator.cli.interop import register
 from generator.errors import ModelError, SpacegenError
 from generator.interop import biomod as bio
+from generator.interop import biorbd as biorbd_root
 from generator.interop.pin_urdf import PinURDF
 from generator.interop.urdf import export_urdf, import_urdf
 from generator.interop.yeadon_import import R_OURS_YEADON, import_yeadon
@@ -395,14 +396,14 @@ def test_biomod_import_matches_biorbd_on_the_same_file(tmp_path):
     text = "\n".join(res.warnings)
     for what in ("marker", "contact", "ranges", "meshes", "HandOffset"):
         assert what in text, what
-    f, bm = bio.biorbd_forward_dynamics(path)
+    f, bm = biorbd_root.biorbd_forward_dynamics(path)
     assert bm.nbQ() == 6 + m.nq
     for st in states(m, 4):
-        q6, qd6 = bio.root_state(st.M01, st.W01)
+        q6, qd6 = biorbd_root.root_state(st.M01, st.W01)
         if abs(math.cos(q6[4])) < 0.2:      # near the Euler-angle singularity
             continue
         out = np.array(f(np.concatenate([q6, st.q]), np.concatenate([qd6, st.qd]), st.qdd)).ravel()
-        theirs = bio.trunk_acc_from_root(q6, qd6, out)
+        theirs = biorbd_root.trunk_acc_from_root(q6, qd6, out)
         assert rel(reference.evaluate(m, st).dW01, theirs) < 1e-9
 
 
@@ -492,14 +493,14 @@ def test_exported_biomod_loads_in_biorbd_with_the_same_dynamics(tmp_path, spec):
     m = model_of(spec)
     text, _ = bio.export_biomod(m)
     path = write(tmp_path, "m.bioMod", text)
-    f, bm = bio.biorbd_forward_dynamics(path)
+    f, bm = biorbd_root.biorbd_forward_dynamics(path)
     assert bm.nbQ() == 6 + m.nq
     for st in states(m, 5, 10):
-        q6, qd6 = bio.root_state(st.M01, st.W01)
+        q6, qd6 = biorbd_root.root_state(st.M01, st.W01)
         if abs(math.cos(q6[4])) < 0.2:
             continue
         out = np.array(f(np.concatenate([q6, st.q]), np.concatenate([qd6, st.qd]), st.qdd)).ravel()
-        assert rel(reference.evaluate(m, st).dW01, bio.trunk_acc_from_root(q6, qd6, out)) < 1e-9
+        assert rel(reference.evaluate(m, st).dW01, biorbd_root.trunk_acc_from_root(q6, qd6, out)) < 1e-9
 
 
 def test_biomod_export_names_and_layout():
@@ -520,10 +521,10 @@ def _trajectory(t):
 
 def _pose(t, seq="xyz"):
     p, th = _trajectory(t)
-    return A.pose(bio.euler_matrix(seq, th), p)
+    return A.pose(rotations.euler_matrix(seq, th), p)
 
 
-@pytest.mark.parametrize("seq", bio.ROOT_SEQUENCES)
+@pytest.mark.parametrize("seq", rotations.TAIT_BRYAN)
 def test_root_conversion_against_finite_differences(seq):
     h = 1e-4
     for t in (-0.8, 0.1, 0.9):
@@ -538,7 +539,7 @@ def test_root_conversion_against_finite_differences(seq):
             return np.concatenate([A.unskew3(Ws[:3, :3]), Ws[:3, 3]])
 
         dW = (twist(t + h) - twist(t - h)) / (2 * h)
-        q, qd = bio.root_state(M, np.concatenate([w_b, v_b]), seq)
+        q, qd = biorbd_root.root_state(M, np.concatenate([w_b, v_b]), seq)
         p, th = _trajectory(t)
         dp = (_trajectory(t + h)[0] - _trajectory(t - h)[0]) / (2 * h)
         dth = (_trajectory(t + h)[1] - _trajectory(t - h)[1]) / (2 * h)
@@ -546,9 +547,9 @@ def test_root_conversion_against_finite_differences(seq):
         ddth = (_trajectory(t + h)[1] - 2 * th + _trajectory(t - h)[1]) / h ** 2
         assert np.allclose(q, np.concatenate([p, th]), atol=1e-12)
         assert np.allclose(qd, np.concatenate([dp, dth]), atol=1e-6)
-        ours = bio.trunk_acc_from_root(q, qd, np.concatenate([ddp, ddth]), seq)
+        ours = biorbd_root.trunk_acc_from_root(q, qd, np.concatenate([ddp, ddth]), seq)
         assert np.allclose(ours, dW, atol=2e-5), (ours, dW)
-        back = bio.root_acc_from_trunk(M, np.concatenate([w_b, v_b]), ours, seq)
+        back = biorbd_root.root_acc_from_trunk(M, np.concatenate([w_b, v_b]), ours, seq)
         assert np.allclose(back, np.concatenate([ddp, ddth]), atol=1e-10)
 
 
@@ -561,14 +562,14 @@ def test_biomod_root_sequence_in_biorbd(tmp_path, seq):
     assert f"segment {m.bodies[0].name}\n    translations xyz\n    rotations {seq}\n" in text
     path = write(tmp_path, "m.bioMod", text)
     assert_same_model(m, bio.import_biomod(path).model)
-    f, _ = bio.biorbd_forward_dynamics(path)
+    f, _ = biorbd_root.biorbd_forward_dynamics(path)
     checked = 0
     for st in states(m, 5, 11):
-        q6, qd6 = bio.root_state(st.M01, st.W01, seq)
+        q6, qd6 = biorbd_root.root_state(st.M01, st.W01, seq)
         if abs(math.cos(q6[4])) < 0.2:
             continue
         out = np.array(f(np.concatenate([q6, st.q]), np.concatenate([qd6, st.qd]), st.qdd)).ravel()
-        assert rel(reference.evaluate(m, st).dW01, bio.trunk_acc_from_root(q6, qd6, out, seq)) < 1e-9
+        assert rel(reference.evaluate(m, st).dW01, biorbd_root.trunk_acc_from_root(q6, qd6, out, seq)) < 1e-9
         checked += 1
     assert checked >= 3
 
@@ -580,10 +581,10 @@ def test_biomod_root_sequence_is_validated():
 
 def test_euler_angles_round_trip():
     rng = np.random.default_rng(3)
-    for seq in bio.ROOT_SEQUENCES:
+    for seq in rotations.TAIT_BRYAN:
         for _ in range(20):
             th = rng.uniform([-np.pi, -1.5, -np.pi], [np.pi, 1.5, np.pi])
-            assert np.allclose(bio.euler_angles(bio.euler_matrix(seq, th), seq), th, atol=1e-12)
+            assert np.allclose(rotations.euler_angles(rotations.euler_matrix(seq, th), seq), th, atol=1e-12)
 
 
 
@@ -593,15 +594,15 @@ def test_root_state_at_the_sequence_singularity_is_a_clear_error(seq):
 
     th = np.array([0.3, np.pi / 2, 0.2])
     M01 = np.eye(4)
-    M01[:3, :3] = bio.euler_matrix(seq, th)
+    M01[:3, :3] = rotations.euler_matrix(seq, th)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        ang = bio.euler_angles(M01[:3, :3], seq)          # defined (a + c or a - c), no warning
-    assert np.allclose(bio.euler_matrix(seq, ang), M01[:3, :3], atol=1e-12)
+        ang = rotations.euler_angles(M01[:3, :3], seq)          # defined (a + c or a - c), no warning
+    assert np.allclose(rotations.euler_matrix(seq, ang), M01[:3, :3], atol=1e-12)
     with pytest.raises(SpacegenError, match=f"root rotations {seq}: the middle angle is 90 deg"):
-        bio.root_state(M01, np.ones(6), seq)
+        biorbd_root.root_state(M01, np.ones(6), seq)
     with pytest.raises(SpacegenError, match="singularity"):
-        bio.root_acc_from_trunk(M01, np.ones(6), np.ones(6), seq)
+        biorbd_root.root_acc_from_trunk(M01, np.ones(6), np.ones(6), seq)
 
 # ----------------------------------------------------------------------------- yeadon
 

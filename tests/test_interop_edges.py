@@ -18,11 +18,12 @@ from generator import algebra as A
 from generator import reference
 from generator.errors import ModelError
 from generator.interop import biomod as bio
+from generator.interop import biorbd as biorbd_root
 from generator.interop.pin_urdf import PinURDF
 from generator.interop.urdf import import_urdf
 from generator.interop.yeadon_import import import_yeadon
 from generator.model import load_model, load_model_text
-from generator.model.tree import rpy_from_matrix
+from generator.rotations import rpy_from_matrix
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -34,15 +35,15 @@ def _pin_agrees(path, m, rename=None):
 
 
 def _biorbd_agrees(path, m, seq="xyz", tol=1e-9):
-    f, bm = bio.biorbd_forward_dynamics(path)
+    f, bm = biorbd_root.biorbd_forward_dynamics(path)
     assert bm.nbQ() == 6 + m.nq
     checked = 0
     for st in states(m, 8, n=10):
-        q6, qd6 = bio.root_state(st.M01, st.W01, seq)
+        q6, qd6 = biorbd_root.root_state(st.M01, st.W01, seq)
         if abs(math.cos(q6[4])) < 0.2:
             continue
         out = np.array(f(np.concatenate([q6, st.q]), np.concatenate([qd6, st.qd]), st.qdd)).ravel()
-        assert rel(reference.evaluate(m, st).dW01, bio.trunk_acc_from_root(q6, qd6, out, seq)) < tol
+        assert rel(reference.evaluate(m, st).dW01, biorbd_root.trunk_acc_from_root(q6, qd6, out, seq)) < tol
         checked += 1
     assert checked >= 3
 

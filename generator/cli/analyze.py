@@ -12,23 +12,15 @@ import json
 import math
 import sys
 
-from generator.analysis.core import (
-    AUTO_WINDOW_S,
-    MAX_COORD,
-    MAX_POLYORDER,
-    MIN_SPREAD,
-    Thresholds,
-    _fit_warnings,
-    _render_plot,
-    _report,
-    _write_bytes,
-    _write_series,
-    analyze_file,
-    plane_normal_vector,
-)
+from generator.analysis.centres import plane_normal_vector
+from generator.analysis.derivatives import AUTO_WINDOW_S, MAX_POLYORDER
+from generator.analysis.poses import MAX_COORD
+from generator.analysis.report import fit_warnings, render_plot, text_report, write_series
+from generator.analysis.run import analyze_file
+from generator.analysis.thresholds import MIN_SPREAD, Thresholds
 from generator.cli.parser import OneLineParser
 from generator.errors import SpacegenError
-from generator.fileio import PLOT_FORMATS, atomic_open, check_outputs
+from generator.fileio import PLOT_FORMATS, atomic_open, check_outputs, write_bytes
 
 
 def parser() -> argparse.ArgumentParser:
@@ -131,22 +123,22 @@ def main_analyze(argv: list[str] | None = None) -> int:
                           thresholds=th, window=window, polyorder=args.polyorder,
                           derivative=args.derivative, ends=args.ends, time_tol=args.time_tol,
                           origin=args.origin, plane_normal=args.plane_normal)
-        figure = _render_plot(an, args.plot) if args.plot else None
+        figure = render_plot(an, args.plot) if args.plot else None
         with contextlib.ExitStack() as stack:
             if args.series:
                 series = stack.enter_context(atomic_open(args.series, "the series"))
-                _write_series(series, an)
+                write_series(series, an)
                 series.flush()
             if args.plot:
-                _write_bytes(args.plot, figure, "the plot")
+                write_bytes(args.plot, figure, "the plot")
     except SpacegenError as err:
         print(f"spacegen analyze: error: {'; '.join(err.problems)}", file=sys.stderr)
         return 2
-    for line in _fit_warnings(an):
+    for line in fit_warnings(an):
         print(f"spacegen analyze: warning: {line}", file=sys.stderr)
     if args.json:
         print(json.dumps(an.to_dict(), allow_nan=False))
     else:
-        print(_report(an))
+        print(text_report(an))
     return 0
 

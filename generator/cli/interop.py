@@ -11,18 +11,15 @@ exit status and raises :class:`~generator.errors.SpacegenError` for bad input.
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
+from generator.cli.parser import warn
 from generator.errors import SpacegenError
 from generator.fileio import write_text
-from generator.interop.biomod import export_biomod, import_biomod
-from generator.interop.urdf import export_urdf, import_urdf
-from generator.interop.yeadon_import import DENSITY_SETS, import_yeadon
-from generator.model import DEFAULT_MODEL, check_model_name, load_model
+from generator.interop.formats import EXPORT_FORMATS, IMPORT_FORMATS, export_model, import_file
+from generator.interop.yeadon_import import DENSITY_SETS
+from generator.model import DEFAULT_MODEL, load_model
 
-IMPORT_FORMATS = ("urdf", "biomod", "yeadon")
-EXPORT_FORMATS = ("urdf", "biomod")
 SUFFIXES = {".urdf": "urdf", ".xml": "urdf", ".biomod": "biomod", ".txt": "yeadon", ".yaml": "yeadon",
             ".yml": "yeadon"}
 
@@ -73,45 +70,6 @@ def _format(path: str, given: str | None, choices: tuple[str, ...], what: str) -
     return fmt
 
 
-def import_file(path: str, fmt: str, *, name=None, free_root=False, density_set="Dempster",
-                symmetric=True):
-    """The :class:`~generator.interop.tree.ImportResult` of one file; ``name``, when
-    given, must already be a valid model name (it is not changed into one)."""
-    if name is not None:
-        check_model_name(name, "--name")
-    if Path(path).is_dir():
-        raise SpacegenError(f"{path}: is a folder, not a {fmt} file")
-    if fmt == "urdf":
-        return import_urdf(path, name=name)
-    if fmt == "biomod":
-        return import_biomod(path, name=name, free_root=free_root)
-    if fmt == "yeadon":
-        return import_yeadon(path, name=name, symmetric=symmetric, density_set=density_set)
-    raise SpacegenError(f"unknown import format {fmt!r}")
-
-
-def export_model(model, fmt: str, root_rotations: str | None = None) -> tuple[str, list[str]]:
-    if fmt == "urdf":
-        if root_rotations is not None:
-            raise SpacegenError("--root-rotations: a URDF has no root coordinates (its floating"
-                                " root is the free-flyer of the loader); it applies to bioMod only")
-        text, warnings = export_urdf(model)
-    elif fmt == "biomod":
-        text, warnings = export_biomod(model, "xyz" if root_rotations is None else root_rotations)
-    else:
-        raise SpacegenError(f"unknown export format {fmt!r}")
-    if model.parameters:
-        shown = ", ".join(f"{n} = {v!r}" for n, v in model.parameters)
-        warnings = [f"{model.source}: the parameters are written at their default values ({shown}):"
-                    f" {fmt} has no parameters", *warnings]
-    return text, warnings
-
-
-def _warn(lines) -> None:
-    for line in lines:
-        print(f"spacegen: warning: {line}", file=sys.stderr)
-
-
 def cmd_import(args) -> int:
     fmt = _format(args.file, args.format, IMPORT_FORMATS, "input")
     for option, given, applies in (("--free-root", args.free_root, "biomod"),
@@ -122,7 +80,8 @@ def cmd_import(args) -> int:
     res = import_file(args.file, fmt, name=args.name, free_root=args.free_root,
                       density_set=args.density_set or "Dempster", symmetric=not args.asymmetric)
     write_text(Path(args.output), res.toml(), inputs=[args.file])
-    _warn(res.warnings)
+    for line in res.warnings:
+        warn(line)
     m = res.model
     print(f"imported {args.file} ({fmt}) as model '{m.name}': {len(m.bodies)} bodies, {m.nq} joint"
           f" coordinates, {sum(float(m.resolver()(b.mass)) for b in m.bodies):.6g} kg -> {args.output}")
@@ -134,7 +93,8 @@ def cmd_export(args) -> int:
     model = load_model(args.model)
     text, warnings = export_model(model, fmt, args.root_rotations)
     write_text(Path(args.output), text, inputs=[args.model or DEFAULT_MODEL])
-    _warn(warnings)
+    for line in warnings:
+        warn(line)
     print(f"exported model '{model.name}' ({len(model.bodies)} bodies, {model.nq} joint coordinates)"
           f" as {fmt} -> {args.output}")
     return 0

@@ -1,4 +1,4 @@
-"""bioMod (biorbd, bioptim) import and export, and biorbd's root coordinates.
+"""bioMod (biorbd, bioptim) import and export.
 
 The bioMod text format is read by our own parser (:func:`parse_biomod`):
 segments with ``parent``, ``RT`` (as a matrix, or as Euler angles, a sequence
@@ -11,7 +11,7 @@ Import: the root segment's six degrees of freedom (translations x, y, z and
 rotations about x, y, z, in any order) are the free flight of our trunk;
 every other segment's translations then rotations are its joint axes, applied
 in order at its RT origin.  Massless (virtual) segments are merged as
-:func:`generator.interop.tree.fold_massless` describes.
+:func:`generator.model.tree.fold_massless` describes.
 
 Export: the trunk is a root segment ``translations xyz``, ``rotations xyz`` (or
 another Tait-Bryan sequence, ``root_rotations``);
@@ -22,10 +22,8 @@ names ride along in ``// spacegen: joints ...`` comment lines, which our
 importer reads back.  biorbd's generalized coordinates are then the six root
 coordinates, followed by our joint coordinates in model order.
 
-Root coordinates (:func:`root_state`, :func:`trunk_acc_from_root`): biorbd's
-root q is the trunk origin position ``p`` in frame 0 and the Euler angles
-``(a, b, c)`` of ``R01 = Rx(a) Ry(b) Rz(c)`` (or the file's sequence); its qdot and qddot are their time
-derivatives.  See docs/interop.md for the derivation.
+The conversions between our trunk state and biorbd's root coordinates are in
+:mod:`generator.interop.biorbd`.
 """
 
 from __future__ import annotations
@@ -40,10 +38,11 @@ from pathlib import Path
 import numpy as np
 
 from generator import algebra as A
-from generator.errors import ModelError, SpacegenError
+from generator.errors import ModelError
 from generator.model import DEFAULT_GRAVITY, Model, chain
 from generator.model.names import comment_text
 from generator.model.tree import ImportResult, JointSpec, Node, build, fold_massless
+from generator.rotations import check_sequence, euler_matrix, project_rotation
 
 LETTERS = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 
@@ -210,8 +209,7 @@ def _rt(tk: _Tokens, in_matrix: bool, line: int, what: str) -> np.ndarray:
         if not (np.allclose(M[3], [0, 0, 0, 1], atol=1e-9) and np.allclose(R.T @ R, np.eye(3), atol=1e-6)
                 and np.linalg.det(R) > 0):
             raise tk.error(line, f"{what}: not a rotation and translation matrix: {M.tolist()}")
-        U, _, Vt = np.linalg.svd(R)
-        Rn = U @ Vt
+        Rn = project_rotation(R)
         dev = float(np.max(np.abs(Rn - R)))
         if dev > 1e-12:
             tk.warnings.append(f"{tk.source}: line {line}: {what}: the rotation is orthonormal only to"
@@ -226,14 +224,6 @@ def _rt(tk: _Tokens, in_matrix: bool, line: int, what: str) -> np.ndarray:
         raise tk.error(sline, f"{what}: the angle sequence must be three of x, y, z (like xyz), got {seq!r}")
     t = tk.numbers(3, f"{what} translation")
     return A.pose(euler_matrix(seq, angles), t)
-
-
-def euler_matrix(seq: str, angles) -> np.ndarray:
-    """biorbd's Euler rotation: ``R = R_seq[0](a0) R_seq[1](a1) R_seq[2](a2)`` (rotating axes)."""
-    R = np.eye(3)
-    for c, a in zip(seq, angles):
-        R = R @ {"x": A.rot_x, "y": A.rot_y, "z": A.rot_z}[c](a)
-    return np.asarray(R, float)
 
 
 def parse_biomod(text: str, source: str = "<string>") -> BioMod:
@@ -544,7 +534,7 @@ def export_biomod(model: Model, root_rotations: str = "xyz") -> tuple[str, list[
     """bioMod text of the model (parameters at their default values) and the warnings.
 
     biorbd's generalized coordinates of the file are the trunk's six (see
-    :func:`root_state`, with ``seq = root_rotations``) followed by the model's
+    :func:`generator.interop.biorbd.root_state`, with ``seq = root_rotations``) followed by the model's
     coordinates in model order.  The root's Euler angles are singular where the
     middle one is +-pi/2: choose ``root_rotations`` so that the motion stays away
     from it (a somersault about y: ``yxz``, somersault, tilt, twist).
@@ -636,142 +626,3 @@ def export_biomod(model: Model, root_rotations: str = "xyz") -> tuple[str, list[
             out += dofs(trans, rot, names)
         out += inertial(body) + ["endsegment", ""]
     return "\n".join(out), warnings
-
-
-# ----------------------------------------------------------------------------- root coordinates
-
-ROOT_SEQUENCES = ("xyz", "xzy", "yxz", "yzx", "zxy", "zyx")
-_AXES = {"x": 0, "y": 1, "z": 2}
-
-
-def check_sequence(seq: str) -> str:
-    """``seq`` if it is a Tait-Bryan sequence (three different axes), else a SpacegenError."""
-    if seq not in ROOT_SEQUENCES:
-        raise SpacegenError(f"root rotation sequence {seq!r}: give three different axes, one of"
-                            f" {', '.join(ROOT_SEQUENCES)}")
-    return seq
-
-
-def euler_angles(R: np.ndarray, seq: str = "xyz") -> np.ndarray:
-    """(a, b, c) with ``R = R_seq[0](a) R_seq[1](b) R_seq[2](c)`` (rotating axes), b in
-    [-pi/2, pi/2]; singular where b = +-pi/2."""
-    import warnings
-
-    from scipy.spatial.transform import Rotation
-
-    with warnings.catch_warnings():   # gimbal lock: scipy sets c = 0, which still gives R
-        warnings.filterwarnings("ignore", message="Gimbal lock detected")
-        return Rotation.from_matrix(np.asarray(R, float)).as_euler(check_sequence(seq).upper())
-
-
-def euler_xyz(R: np.ndarray) -> np.ndarray:
-    """(a, b, c) with ``R = Rx(a) Ry(b) Rz(c)``, b in [-pi/2, pi/2]."""
-    return euler_angles(R, "xyz")
-
-
-def _hat(k: int) -> np.ndarray:
-    e = np.zeros(3)
-    e[k] = 1.0
-    return np.asarray(A.skew3(e), float)
-
-
-def euler_rate_matrix(angles, seq: str = "xyz") -> np.ndarray:
-    """E with ``w_b = E (a', b', c')``: the angular velocity, in the rotated (trunk)
-    frame, of ``R = R_i(a) R_j(b) R_k(c)``: its columns are ``R_k^T R_j^T e_i``,
-    ``R_k^T e_j`` and ``e_k``."""
-    i, j, k = (_AXES[c] for c in check_sequence(seq))
-    Rj, Rk = euler_matrix(seq[1], angles[1:2]), euler_matrix(seq[2], angles[2:3])
-    e = np.eye(3)
-    return np.column_stack([Rk.T @ Rj.T @ e[i], Rk.T @ e[j], e[k]])
-
-
-def euler_rate_matrix_dot(angles, rates, seq: str = "xyz") -> np.ndarray:
-    """dE/dt, from ``d(R_m^T)/dt = -theta_m' [e_m]x R_m^T``."""
-    i, j, k = (_AXES[c] for c in check_sequence(seq))
-    Rj, Rk = euler_matrix(seq[1], angles[1:2]), euler_matrix(seq[2], angles[2:3])
-    _, db, dc = rates
-    e = np.eye(3)
-    Sj, Sk = _hat(j), _hat(k)
-    col0 = -dc * Sk @ Rk.T @ Rj.T @ e[i] - db * Rk.T @ Sj @ Rj.T @ e[i]
-    col1 = -dc * Sk @ Rk.T @ e[j]
-    return np.column_stack([col0, col1, np.zeros(3)])
-
-
-def _solve_rates(E: np.ndarray, rhs: np.ndarray, th: np.ndarray, seq: str) -> np.ndarray:
-    """``E^-1 rhs``; a SpacegenError at the sequence's singularity (middle angle +-pi/2),
-    where the Euler-angle rates of a rotation are undefined."""
-    if abs(np.linalg.det(E)) < 1e-12:
-        raise SpacegenError(f"root rotations {seq}: the middle angle is {math.degrees(th[1]):.6g} deg, at the "
-                            "singularity of this sequence, where its angle rates are undefined; export the "
-                            "root with another sequence (--root-rotations)")
-    return np.linalg.solve(E, rhs)
-
-
-def root_state(M01, W01, seq: str = "xyz") -> tuple[np.ndarray, np.ndarray]:
-    """biorbd's root (q, qdot) (6 each) for our trunk pose M01 and twist W01 = (w_b, v_b).
-
-    q = (p, a, b, c) with p the trunk origin in frame 0 and R01 = R_seq(a, b, c)
-    (:func:`euler_matrix`); qdot = (p', a', b', c') with p' = R01 v_b and
-    (a', b', c') = E^-1 w_b.
-    """
-    from generator.rotations import check_pose
-
-    M01 = check_pose(M01, "M01")
-    W01 = np.asarray(W01, float)
-    if W01.shape != (6,):
-        raise SpacegenError(f"W01: expected 6 values, got shape {W01.shape}")
-    R = M01[:3, :3]
-    th = euler_angles(R, seq)
-    q = np.concatenate([M01[:3, 3], th])
-    qd = np.concatenate([R @ W01[3:], _solve_rates(euler_rate_matrix(th, seq), W01[:3], th, seq)])
-    return q, qd
-
-
-def trunk_acc_from_root(q, qd, qdd, seq: str = "xyz") -> np.ndarray:
-    """Our W01' = (w_b', v_b') from biorbd's root (q, qdot, qddot).
-
-    w_b = E th' gives w_b' = E th'' + E' th'; v_b = R^T p' gives
-    v_b' = R^T p'' - w_b x v_b.
-    """
-    q, qd, qdd = (np.asarray(x, float) for x in (q, qd, qdd))
-    for what, x in (("q", q), ("qdot", qd), ("qddot", qdd)):
-        if x.shape != (6,):
-            raise SpacegenError(f"root {what}: expected the 6 root values, got shape {x.shape}")
-    th, dth, ddth = q[3:], qd[3:], qdd[3:]
-    R = euler_matrix(seq, th)
-    E = euler_rate_matrix(th, seq)
-    w = E @ dth
-    v = R.T @ qd[:3]
-    dw = E @ ddth + euler_rate_matrix_dot(th, dth, seq) @ dth
-    dv = R.T @ qdd[:3] - np.cross(w, v)
-    return np.concatenate([dw, dv])
-
-
-def root_acc_from_trunk(M01, W01, dW01, seq: str = "xyz") -> np.ndarray:
-    """biorbd's root qddot (6) for our trunk state and W01': the inverse of
-    :func:`trunk_acc_from_root`."""
-    q, qd = root_state(M01, W01, seq)
-    dW01 = np.asarray(dW01, float)
-    th, dth = q[3:], qd[3:]
-    R = euler_matrix(seq, th)
-    E = euler_rate_matrix(th, seq)
-    w, v = np.asarray(W01, float)[:3], np.asarray(W01, float)[3:]
-    ddth = _solve_rates(E, dW01[:3] - euler_rate_matrix_dot(th, dth, seq) @ dth, th, seq)
-    ddp = R @ (dW01[3:] + np.cross(w, v))
-    return np.concatenate([ddp, ddth])
-
-
-def biorbd_forward_dynamics(path: str | Path):
-    """A casadi Function ``(Q, Qdot, QddotJoints) -> Qddot_root`` of biorbd_casadi's
-    ``ForwardDynamicsFreeFloatingBase`` for a bioMod file, and the biorbd model."""
-    import biorbd_casadi as biorbd
-    import casadi as ca
-
-    m = biorbd.Model(str(path))
-    nq = m.nbQ()
-    Q = ca.MX.sym("Q", nq)
-    Qd = ca.MX.sym("Qdot", nq)
-    Qdd = ca.MX.sym("QddotJoints", nq - 6)
-    out = m.ForwardDynamicsFreeFloatingBase(Q, Qd, Qdd).to_mx()
-    return ca.Function("biorbd_free_floating_base", [Q, Qd, Qdd], [out],
-                       ["Q", "Qdot", "QddotJoints"], ["Qddot_root"]), m

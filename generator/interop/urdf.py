@@ -5,7 +5,7 @@ prismatic and fixed joints map to our joints; a joint's origin is the child
 body's placement; a link's ``<inertial>`` origin (xyz and rpy) gives the centre
 of mass, and its inertia is rotated into the link frame.  Mimic, planar and
 floating joints below the root are reported as errors.  Links without mass are
-merged as described in :func:`generator.interop.tree.fold_massless`.  What a
+merged as described in :func:`generator.model.tree.fold_massless`.  What a
 model does not keep (limits, damping, geometry, transmissions...) is listed in
 the warnings.
 

@@ -55,7 +55,7 @@ def model_nodes(model: Model) -> list[Node]:
 def lock_joints(model: Model, locked: Mapping[str, float], name: str | None = None) -> ImportResult:
     """The model with the joints in ``locked`` held at their values (rad or m).
 
-    Returns the :class:`~generator.interop.tree.ImportResult` of the new model
+    Returns the :class:`~generator.model.tree.ImportResult` of the new model
     (its TOML text, the validated model, the warnings).  Its coordinates are the
     remaining ones, in model order.
     """

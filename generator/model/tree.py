@@ -22,6 +22,7 @@ from generator.errors import ModelError
 from generator.model.format import DEFAULT_GRAVITY, Model, check_inertia
 from generator.model.load import model_from_dict
 from generator.model.names import NameTable, comment_text, model_identifier
+from generator.rotations import clean_zero, rpy_from_matrix
 
 ZERO_TRANSLATION = 1e-12
 """A placement whose translation is at most this (m) counts as a pure rotation."""
@@ -201,34 +202,6 @@ def _merge_into_child(nodes: list[Node], node: Node, child: Node) -> None:
     nodes.remove(node)
 
 
-def rpy_from_matrix(R: np.ndarray) -> tuple[float, float, float]:
-    """URDF roll, pitch, yaw with ``R = Rz(yaw) Ry(pitch) Rx(roll)``."""
-    R = np.asarray(R, float)
-    cp = math.hypot(R[0, 0], R[1, 0])
-    pitch = math.atan2(-R[2, 0], cp)
-    # the general formula, and near pitch = +-pi/2 (roll and yaw then turn about one axis)
-    # the one with yaw = 0: whichever reproduces R better
-    candidates = [(math.atan2(-R[1, 2], R[1, 1]), pitch, 0.0)]
-    if cp > 0.0:
-        candidates.append((math.atan2(R[2, 1], R[2, 2]), pitch, math.atan2(R[1, 0], R[0, 0])))
-    best = None
-    for c in candidates:
-        c = tuple(_clean(x) for x in c)
-        e = float(np.max(np.abs(A.rpy_matrix(c) - R)))
-        if best is None or e < best[0]:
-            best = (e, c)
-    err, out = best
-    if not err < 1e-9:
-        raise ValueError(f"not a rotation matrix (error {err:.3g})")
-    return out
-
-
-def _clean(x: float, tol: float = 1e-14) -> float:
-    """0.0 for noise below tol (and for -0.0), else x."""
-    x = float(x)
-    return 0.0 if abs(x) < tol else x
-
-
 def axis_value(u: np.ndarray):
     """A unit axis as the model file writes it: "x", "-y" ... or a list."""
     u = np.asarray(u, float)
@@ -238,14 +211,14 @@ def axis_value(u: np.ndarray):
                     ("-x", (-1, 0, 0)), ("-y", (0, -1, 0)), ("-z", (0, 0, -1))):
         if np.allclose(u, v, rtol=0.0, atol=1e-12):
             return name
-    return [_clean(x) for x in u]
+    return [clean_zero(x) for x in u]
 
 
 def inertia_values(I: np.ndarray) -> list[float]:
     """(Ixx, Iyy, Izz, Ixy, Iyz, Ixz), with noise below 1e-14 of the largest entry removed."""
     I = 0.5 * (np.asarray(I, float) + np.asarray(I, float).T)
     scale = max(float(np.max(np.abs(I))), 1e-300)
-    return [_clean(x, 1e-14 * scale) for x in A.inertia_entries(I)]
+    return [clean_zero(x, 1e-14 * scale) for x in A.inertia_entries(I)]
 
 
 def build(nodes: list[Node], name: str, source: str, warnings: list[str], *,
@@ -271,7 +244,7 @@ def build(nodes: list[Node], name: str, source: str, warnings: list[str], *,
         b: dict = {"name": new_name[n.name]}
         if k > 0:
             b["parent"] = new_name[n.parent]
-            b["xyz"] = [_clean(x) for x in n.placement[:3, 3]]
+            b["xyz"] = [clean_zero(x) for x in n.placement[:3, 3]]
             try:
                 b["rpy"] = list(rpy_from_matrix(n.placement[:3, :3]))
             except ValueError as e:
@@ -286,7 +259,7 @@ def build(nodes: list[Node], name: str, source: str, warnings: list[str], *,
             if joints:
                 b["joints"] = joints
         b["mass"] = float(n.mass)
-        b["com"] = [_clean(x) for x in n.com]
+        b["com"] = [clean_zero(x) for x in n.com]
         b["inertia"] = inertia_values(n.inertia)
         bodies.append(b)
     problems += bodies_t.problems + joints_t.problems

@@ -33,6 +33,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from generator import algebra as A
+from generator.rotations import project_rotation
 
 
 def step_samples(limb: Callable, n: int, dt: float, t0: float = 0.0) -> np.ndarray:
@@ -62,8 +63,7 @@ def taylor2_step_numpy(acc: Acc, M: np.ndarray, W: np.ndarray, limb: Sequence, d
     dW0 = M @ A.twist_matrix(a) @ Minv
     H0 = dW0 + W0 @ W0
     dm = np.eye(4) + W0 * dt + 0.5 * H0 * dt * dt
-    U, _, Vt = np.linalg.svd(dm[:3, :3])
-    dm[:3, :3] = U @ Vt
+    dm[:3, :3] = project_rotation(dm[:3, :3])
     M1 = dm @ M
     W0n = W0 + dW0 * dt
     return M1, A.twist_vector(np.linalg.inv(M1) @ W0n @ M1)
