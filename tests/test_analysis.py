@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from generator.algebra import skew3
 from generator.analysis import (
     ENTRY_NAMES,
     MIN_SPREAD,
@@ -140,8 +141,7 @@ def test_w_and_h_match_closed_form_joint_formulas():
     dq = 0.8 * np.pi * np.cos(np.pi * t)
     ddq = -0.8 * np.pi**2 * np.sin(np.pi * t)
     L = np.zeros((4, 4))
-    L[:3, :3] = np.array([[0, -U_AXIS[2], U_AXIS[1]], [U_AXIS[2], 0, -U_AXIS[0]],
-                          [-U_AXIS[1], U_AXIS[0], 0]])
+    L[:3, :3] = skew3(U_AXIS)
     L[:3, 3] = -np.cross(U_AXIS, C_AXIS)
     W_exact = L[None] * dq[:, None, None]
     H_exact = L[None] * ddq[:, None, None] + (L @ L)[None] * dq[:, None, None] ** 2
@@ -341,8 +341,7 @@ def test_rolling_disc_isa_and_acceleration_centre():
 def test_acceleration_centre_of_a_constructed_h():
     rng = np.random.default_rng(5)
     w, al, P = rng.normal(size=3), rng.normal(size=3), rng.normal(size=3)
-    K = lambda v: np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-    G = K(al) + K(w) @ K(w)
+    G = skew3(al) + skew3(w) @ skew3(w)
     H = np.zeros((4, 4))
     H[:3, :3] = G
     H[:3, 3] = -G @ P   # the point P has zero acceleration
@@ -352,7 +351,7 @@ def test_acceleration_centre_of_a_constructed_h():
     assert math.isclose(c.condition, cond)
     assert acceleration_centre(H, cond_max=cond / 2).point is None
     # w parallel to alpha and a with a component along them: no point at all
-    H[:3, :3] = K(w) + K(w) @ K(w)
+    H[:3, :3] = skew3(w) + skew3(w) @ skew3(w)
     H[:3, 3] = w
     assert acceleration_centre(H).kind == "none"
 
