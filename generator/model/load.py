@@ -10,6 +10,7 @@ import hashlib
 import json
 import re
 import tomllib
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -46,28 +47,61 @@ from generator.model.format import (
 def model_from_dict(data: Any, source: str = "<memory>", sha256: str | None = None) -> Model:
     """Validate a parsed model file and build the :class:`Model`.
 
-    Raises ModelError listing every problem found.
+    Raises ModelError listing every problem found, in the order of the file: the top
+    level, the parameters, the gravity, then each body (name, parent, placement,
+    joints, inertial data), then the lengths of the header's macro names.
     """
     ck = _Checker(source)
     if not isinstance(data, dict):
         raise ModelError(f"{source}: the model must be a TOML table")
     ck.keys("model", data, TOP_KEYS)
+    name = _model_name_field(ck, data)
+    params = _parameters(ck, data.get("parameters", {}))
+    gravity = ck.vector("model", "gravity", data.get("gravity", list(DEFAULT_GRAVITY)), 3, params)
+    taken = _Taken()
+    bodies, parent_index = _bodies(ck, _body_tables(ck, data), params, taken)
+    if name is not None:
+        _macro_lengths(ck, name, [(f"parameter '{n}'", n) for n in params],
+                       [(label, n) for n, label in taken.joints.items()],
+                       [(label, n) for n, label in taken.body_folded.values()])
+    if gravity is None or ck.problems:
+        raise ModelError(ck.problems or [f"{source}: invalid model"])
+    if sha256 is None:
+        sha256 = hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()
+    model = Model(name, gravity, tuple(params.items()), tuple(bodies), source, sha256,
+                  tuple(parent_index))
+    why = _numeric_problem(model)
+    if why:
+        raise ModelError(f"{source}: model: {why}")
+    return model
 
-    name = None
+
+@dataclass
+class _Taken:
+    """The body and joint names read so far (label of each), and their upper-case forms."""
+
+    bodies: dict[str, str] = field(default_factory=dict)
+    body_folded: dict[str, tuple[str, str]] = field(default_factory=dict)
+    joints: dict[str, str] = field(default_factory=dict)
+    joint_folded: dict[str, tuple[str, str]] = field(default_factory=dict)
+
+
+def _model_name_field(ck: _Checker, data: dict) -> str | None:
     if "name" not in data:
         ck.add("model", "name", "missing")
-    else:
-        name = ck.name("model", "name", data["name"])
-        if name is not None:
-            name = _model_name(ck, name)
+        return None
+    name = ck.name("model", "name", data["name"])
+    return _model_name(ck, name) if name is not None else None
 
+
+def _parameters(ck: _Checker, raw: Any) -> dict[str, float]:
+    """The ``[parameters]`` table: name = number, no two names equal but for case."""
     params: dict[str, float] = {}
-    param_folded: dict[str, str] = {}
-    raw_params = data.get("parameters", {})
-    if not isinstance(raw_params, dict):
+    folded_names: dict[str, str] = {}
+    if not isinstance(raw, dict):
         ck.add("model", "parameters", "must be a table of name = number")
-        raw_params = {}
-    for pname, pval in raw_params.items():
+        return params
+    for pname, pval in raw.items():
         item = f"parameter '{pname}'"
         if ck.name(item, "name", pname) is None:
             continue
@@ -79,29 +113,32 @@ def model_from_dict(data: Any, source: str = "<memory>", sha256: str | None = No
             ck.add(item, "value", why)
             continue
         folded = pname.upper()
-        if folded in param_folded:
-            ck.add(item, "name", f"'{pname}' differs from parameter '{param_folded[folded]}' only in case"
+        if folded in folded_names:
+            ck.add(item, "name", f"'{pname}' differs from parameter '{folded_names[folded]}' only in case"
                    " (the generated C macros are upper case)")
             continue
-        param_folded[folded] = pname
+        folded_names[folded] = pname
         params[pname] = x
+    return params
 
-    gravity = ck.vector("model", "gravity", data.get("gravity", list(DEFAULT_GRAVITY)), 3, params)
 
+def _body_tables(ck: _Checker, data: dict) -> list[dict]:
+    """The ``[[body]]`` array of tables, or [] after reporting what is wrong with it."""
     raw_bodies = data.get("body")
     if raw_bodies is None:
         ck.add("model", "body", "no [[body]] entries: a model needs at least the trunk")
-        raw_bodies = []
-    elif not isinstance(raw_bodies, list) or not all(isinstance(b, dict) for b in raw_bodies):
+        return []
+    if not isinstance(raw_bodies, list) or not all(isinstance(b, dict) for b in raw_bodies):
         ck.add("model", "body", "must be an array of tables ([[body]])")
-        raw_bodies = []
-    elif not raw_bodies:
+        return []
+    if not raw_bodies:
         ck.add("model", "body", "is empty: a model needs at least the trunk [[body]]")
+    return raw_bodies
 
-    names_seen: dict[str, str] = {}
-    joint_names: dict[str, str] = {}
-    body_folded: dict[str, tuple[str, str]] = {}
-    joint_folded: dict[str, tuple[str, str]] = {}
+
+def _bodies(ck: _Checker, raw_bodies: list[dict], params: dict[str, float],
+            taken: _Taken) -> tuple[list[Body], list[int]]:
+    """The valid bodies, and the index of each one's parent (-1 for the trunk)."""
     body_names = [b.get("name") if isinstance(b.get("name"), str) else None for b in raw_bodies]
     bodies: list[Body] = []
     parent_index: list[int] = []
@@ -109,136 +146,140 @@ def model_from_dict(data: Any, source: str = "<memory>", sha256: str | None = No
     for k, b in enumerate(raw_bodies):
         label = f"body #{k + 1}" + (f" '{body_names[k]}'" if body_names[k] else "")
         ck.keys(label, b, BODY_KEYS)
-        bname = ck.name(label, "name", b["name"]) if "name" in b else None
-        if "name" not in b:
-            ck.add(label, "name", "missing")
-        if bname is not None and bname.upper() in RESERVED_BODY_NAMES:
-            ck.add(label, "name", f"'{bname}' is reserved: the header defines <MODEL>_BODY_{bname.upper()}"
-                   " for the list of body names")
-            bname = None
-        if bname is not None:
-            if bname in names_seen:
-                ck.add(label, "name", f"duplicate body name '{bname}' (also {names_seen[bname]})")
-            elif bname.upper() in body_folded:
-                other, where = body_folded[bname.upper()]
-                ck.add(label, "name", f"body name '{bname}' differs from '{other}' ({where}) only in"
-                       " case (the generated C macros are upper case)")
-            else:
-                names_seen[bname] = label
-                body_folded[bname.upper()] = (bname, label)
-
-        parent = None
-        pidx = -1
-        if k == 0:
-            for f in ("parent", "joints", "xyz", "rpy"):
-                if f in b:
-                    ck.add(label, f, "the first body is the free-floating trunk: it has no parent,"
-                           " no joint frame and no joints")
-        else:
-            if "parent" not in b:
-                ck.add(label, "parent", "missing (only the first body, the trunk, has no parent)")
-            else:
-                parent = b["parent"]
-                if not isinstance(parent, str):
-                    ck.add(label, "parent", f"must be a body name, got {_fmt(parent)}")
-                    parent = None
-                elif parent == bname:
-                    ck.add(label, "parent", f"cycle: body '{bname}' is its own parent")
-                elif parent in body_names[:k]:
-                    pidx = body_names.index(parent)
-                elif parent in body_names[k + 1:]:
-                    chain = _cycle(body_names, raw_bodies, k)
-                    if chain:
-                        ck.add(label, "parent", "cycle: " + " -> ".join(chain))
-                    else:
-                        ck.add(label, "parent", f"parent '{parent}' is defined after its child;"
-                               " define every body after its parent")
-                else:
-                    hint = _close(parent, [n for n in body_names if n])
-                    ck.add(label, "parent", f"unknown parent '{parent}'"
-                           + (f" (did you mean '{hint}'?)" if hint else ""))
-
+        bname = _body_name(ck, label, b, taken)
+        parent, pidx = _parent(ck, label, b, k, bname, body_names, raw_bodies)
         xyz = ck.vector(label, "xyz", b.get("xyz", [0.0, 0.0, 0.0]), 3, params)
         rpy = ck.vector(label, "rpy", b.get("rpy", [0.0, 0.0, 0.0]), 3, params)
-
-        joints: list[Joint] = []
-        raw_joints = b.get("joints", []) if k > 0 else []
-        if not isinstance(raw_joints, list):
-            ck.add(label, "joints", "must be an array of tables {name, type, axis}")
-            raw_joints = []
-        for jk, j in enumerate(raw_joints):
-            jl = f"{label}, joint #{jk + 1}"
-            if not isinstance(j, dict):
-                ck.add(jl, None, f"must be a table {{ name, type, axis }}, got {_fmt(j)}")
-                continue
-            if isinstance(j.get("name"), str):
-                jl += f" '{j['name']}'"
-            ck.keys(jl, j, JOINT_KEYS)
-            jname = ck.name(jl, "name", j["name"]) if "name" in j else None
-            if "name" not in j:
-                ck.add(jl, "name", "missing")
-            if jname is not None:
-                if jname in joint_names:
-                    ck.add(jl, "name", f"duplicate joint name '{jname}' (also {joint_names[jname]})")
-                elif jname.upper() in joint_folded:
-                    other, where = joint_folded[jname.upper()]
-                    ck.add(jl, "name", f"joint name '{jname}' differs from '{other}' ({where}) only in"
-                           " case (the generated C macros are upper case)")
-                elif jname in params:
-                    ck.add(jl, "name", f"joint name '{jname}' is also a parameter name")
-                else:
-                    joint_names[jname] = jl
-                    joint_folded[jname.upper()] = (jname, jl)
-            jtype = j.get("type")
-            if "type" not in j:
-                ck.add(jl, "type", f"missing (one of {', '.join(JOINT_TYPES)})")
-            elif jtype not in JOINT_TYPES:
-                ck.add(jl, "type", f"must be one of {', '.join(JOINT_TYPES)}, got {_fmt(jtype)}")
-            axis = _axis(ck, jl, j.get("axis"), params)
-            if jname is not None and jtype in JOINT_TYPES and axis is not None:
-                joints.append(Joint(jname, jtype, axis, coord))
-            coord += 1
-
-        mass = None
-        if "mass" not in b:
-            ck.add(label, "mass", "missing")
-        else:
-            mass = ck.value(label, "mass", b["mass"], params)
-            if mass is not None and not _num(mass, params) > 0.0:
-                ck.add(label, "mass", f"must be positive, got {_fmt(_num(mass, params))}"
-                       + (f" (parameter '{mass}')" if isinstance(mass, str) else ""))
-                mass = None
-        com = ck.vector(label, "com", b["com"], 3, params) if "com" in b else None
-        if "com" not in b:
-            ck.add(label, "com", "missing")
-        inertia = ck.vector(label, "inertia", b["inertia"], 6, params) if "inertia" in b else None
-        if "inertia" not in b:
-            ck.add(label, "inertia", "missing (Ixx Iyy Izz Ixy Iyz Ixz about the centre of mass)")
-        if inertia is not None:
-            ixx, iyy, izz, ixy, iyz, ixz = (_num(v, params) for v in inertia)
-            why = check_inertia(np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]))
-            if why:
-                ck.add(label, "inertia", why)
-                inertia = None
-
+        joints, coord = _joints(ck, label, b.get("joints", []) if k > 0 else [], params, taken, coord)
+        mass, com, inertia = _inertial(ck, label, b, params)
         if None not in (bname, xyz, rpy, mass, com, inertia):
             bodies.append(Body(bname, parent, xyz, rpy, tuple(joints), mass, com, inertia))
             parent_index.append(pidx)
+    return bodies, parent_index
 
-    if name is not None:
-        _macro_lengths(ck, name, [(f"parameter '{n}'", n) for n in params],
-                       [(label, n) for n, label in joint_names.items()],
-                       [(label, n) for n, label in body_folded.values()])
-    if gravity is None or ck.problems:
-        raise ModelError(ck.problems or [f"{source}: invalid model"])
-    if sha256 is None:
-        sha256 = hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()
-    model = Model(name, gravity, tuple(params.items()), tuple(bodies), source, sha256,
-                  tuple(parent_index))
-    why = _numeric_problem(model)
-    if why:
-        raise ModelError(f"{source}: model: {why}")
-    return model
+
+def _body_name(ck: _Checker, label: str, b: dict, taken: _Taken) -> str | None:
+    bname = ck.name(label, "name", b["name"]) if "name" in b else None
+    if "name" not in b:
+        ck.add(label, "name", "missing")
+    if bname is not None and bname.upper() in RESERVED_BODY_NAMES:
+        ck.add(label, "name", f"'{bname}' is reserved: the header defines <MODEL>_BODY_{bname.upper()}"
+               " for the list of body names")
+        bname = None
+    if bname is not None:
+        if bname in taken.bodies:
+            ck.add(label, "name", f"duplicate body name '{bname}' (also {taken.bodies[bname]})")
+        elif bname.upper() in taken.body_folded:
+            other, where = taken.body_folded[bname.upper()]
+            ck.add(label, "name", f"body name '{bname}' differs from '{other}' ({where}) only in"
+                   " case (the generated C macros are upper case)")
+        else:
+            taken.bodies[bname] = label
+            taken.body_folded[bname.upper()] = (bname, label)
+    return bname
+
+
+def _parent(ck: _Checker, label: str, b: dict, k: int, bname: str | None, body_names: list,
+            raw_bodies: list[dict]) -> tuple[str | None, int]:
+    """Body k's parent and its index: a body defined before it; the trunk (k = 0) has none."""
+    if k == 0:
+        for f in ("parent", "joints", "xyz", "rpy"):
+            if f in b:
+                ck.add(label, f, "the first body is the free-floating trunk: it has no parent,"
+                       " no joint frame and no joints")
+        return None, -1
+    if "parent" not in b:
+        ck.add(label, "parent", "missing (only the first body, the trunk, has no parent)")
+        return None, -1
+    parent = b["parent"]
+    if not isinstance(parent, str):
+        ck.add(label, "parent", f"must be a body name, got {_fmt(parent)}")
+        return None, -1
+    if parent == bname:
+        ck.add(label, "parent", f"cycle: body '{bname}' is its own parent")
+    elif parent in body_names[:k]:
+        return parent, body_names.index(parent)
+    elif parent in body_names[k + 1:]:
+        loop = _cycle(body_names, raw_bodies, k)
+        if loop:
+            ck.add(label, "parent", "cycle: " + " -> ".join(loop))
+        else:
+            ck.add(label, "parent", f"parent '{parent}' is defined after its child;"
+                   " define every body after its parent")
+    else:
+        hint = _close(parent, [n for n in body_names if n])
+        ck.add(label, "parent", f"unknown parent '{parent}'"
+               + (f" (did you mean '{hint}'?)" if hint else ""))
+    return parent, -1
+
+
+def _joints(ck: _Checker, label: str, raw_joints: Any, params: dict[str, float], taken: _Taken,
+            coord: int) -> tuple[list[Joint], int]:
+    """The valid joints of one body, and the next free coordinate index (every joint
+    table takes one, valid or not)."""
+    joints: list[Joint] = []
+    if not isinstance(raw_joints, list):
+        ck.add(label, "joints", "must be an array of tables {name, type, axis}")
+        return joints, coord
+    for jk, j in enumerate(raw_joints):
+        jl = f"{label}, joint #{jk + 1}"
+        if not isinstance(j, dict):
+            ck.add(jl, None, f"must be a table {{ name, type, axis }}, got {_fmt(j)}")
+            continue
+        if isinstance(j.get("name"), str):
+            jl += f" '{j['name']}'"
+        ck.keys(jl, j, JOINT_KEYS)
+        jname = ck.name(jl, "name", j["name"]) if "name" in j else None
+        if "name" not in j:
+            ck.add(jl, "name", "missing")
+        if jname is not None:
+            if jname in taken.joints:
+                ck.add(jl, "name", f"duplicate joint name '{jname}' (also {taken.joints[jname]})")
+            elif jname.upper() in taken.joint_folded:
+                other, where = taken.joint_folded[jname.upper()]
+                ck.add(jl, "name", f"joint name '{jname}' differs from '{other}' ({where}) only in"
+                       " case (the generated C macros are upper case)")
+            elif jname in params:
+                ck.add(jl, "name", f"joint name '{jname}' is also a parameter name")
+            else:
+                taken.joints[jname] = jl
+                taken.joint_folded[jname.upper()] = (jname, jl)
+        jtype = j.get("type")
+        if "type" not in j:
+            ck.add(jl, "type", f"missing (one of {', '.join(JOINT_TYPES)})")
+        elif jtype not in JOINT_TYPES:
+            ck.add(jl, "type", f"must be one of {', '.join(JOINT_TYPES)}, got {_fmt(jtype)}")
+        axis = _axis(ck, jl, j.get("axis"), params)
+        if jname is not None and jtype in JOINT_TYPES and axis is not None:
+            joints.append(Joint(jname, jtype, axis, coord))
+        coord += 1
+    return joints, coord
+
+
+def _inertial(ck: _Checker, label: str, b: dict, params: dict[str, float]) -> tuple:
+    """(mass, com, inertia) of one body, each None when missing or invalid."""
+    mass = None
+    if "mass" not in b:
+        ck.add(label, "mass", "missing")
+    else:
+        mass = ck.value(label, "mass", b["mass"], params)
+        if mass is not None and not _num(mass, params) > 0.0:
+            ck.add(label, "mass", f"must be positive, got {_fmt(_num(mass, params))}"
+                   + (f" (parameter '{mass}')" if isinstance(mass, str) else ""))
+            mass = None
+    com = ck.vector(label, "com", b["com"], 3, params) if "com" in b else None
+    if "com" not in b:
+        ck.add(label, "com", "missing")
+    inertia = ck.vector(label, "inertia", b["inertia"], 6, params) if "inertia" in b else None
+    if "inertia" not in b:
+        ck.add(label, "inertia", "missing (Ixx Iyy Izz Ixy Iyz Ixz about the centre of mass)")
+    if inertia is not None:
+        ixx, iyy, izz, ixy, iyz, ixz = (_num(v, params) for v in inertia)
+        why = check_inertia(np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]))
+        if why:
+            ck.add(label, "inertia", why)
+            inertia = None
+    return mass, com, inertia
 
 
 def _macro_lengths(ck: "_Checker", name: str, params, joints, bodies) -> None:
