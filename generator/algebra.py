@@ -6,7 +6,7 @@ symbolic expansion.  Structural zeros are the integer literal 0, so sympy drops
 the products they meet and the zero pattern of W, H, L, J, Phi and Gamma
 propagates without any simplification pass.
 
-Conventions (see ../shared/MATH.md):
+Conventions (see docs/math.md):
 
 * twists and actions are 6-vectors, angular part first: (wx, wy, wz, vx, vy, vz)
   and (tx, ty, tz, fx, fy, fz);

@@ -1,7 +1,7 @@
-"""The numeric reference: the chain recursion of MATH.md, literally, in numpy.
+"""The numeric reference: the chain recursion of docs/math.md, literally, in numpy.
 
-Everything is written in the trunk frame 1 as in ../shared/MATH.md ("The
-free-flying trunk, written in the trunk frame") and evaluated with float
+Everything is written in the trunk frame 1 as in docs/math.md ("The
+free-flying trunk") and evaluated with float
 arrays through the same :mod:`generator.algebra` as the symbolic expansion.
 It is deliberately plain: it is what the generated code is checked against.
 """

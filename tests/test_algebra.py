@@ -1,4 +1,4 @@
-"""The identities of MATH.md, checked numerically, and the algebra run on sympy."""
+"""The identities of docs/math.md, checked numerically, and the algebra run on sympy."""
 
 import numpy as np
 import sympy as sp

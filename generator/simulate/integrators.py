@@ -1,7 +1,7 @@
 """Integrators of the free-flying trunk: the limb samples a step needs, and a plain
 numpy version of both methods to check the generated C and CasADi against.
 
-Two methods (docs/simulate.md, shared/MATH.md "Integration"):
+Two methods (docs/simulate.md, docs/math.md "Integration of the flight"):
 
 ``taylor2``
     SPACELIB's scheme exactly as its sample program TEST runs it, in frame 0:
