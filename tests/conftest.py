@@ -1,6 +1,21 @@
-import functools
+"""What the tests share: the repository paths, the session's generated models, the
+relative difference of two arrays and seeded random states.
 
+The tests are a package (``tests``, with a subpackage per layer of ``generator``), so
+their modules import these as ``from tests.conftest import ...``; the C compile and
+sanitizer checks are in :mod:`tests.cbuild`.
+"""
+
+import functools
+from pathlib import Path
+
+import numpy as np
 import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+"""The repository root."""
+DATA = ROOT / "tests" / "data"
+"""The test models and input files."""
 
 
 def pytest_addoption(parser):
@@ -15,7 +30,11 @@ def update_golden(request):
 
 @functools.lru_cache(maxsize=None)
 def generated(name: str):
-    """The pipeline's output for a bundled or test model, computed once per session."""
+    """The pipeline's output for a bundled or test model, computed once per session.
+
+    ``name``: a bundled model, a path, or ``random:SEED:BODIES:FLAGS`` (flags ``p``
+    parametric, ``g`` gravity) for :func:`generator.model.random_tree.random_model`.
+    """
     from generator.model import load_model
     from generator.model.random_tree import random_model
     from generator.pipeline import generate
@@ -26,3 +45,18 @@ def generated(name: str):
     else:
         model = load_model(name)
     return generate(model)
+
+
+def rel(a, b) -> float:
+    """``max |a - b| / max |b|`` over all entries (the denominator at least 1e-300)."""
+    a, b = np.asarray(a, float).ravel(), np.asarray(b, float).ravel()
+    return float(np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-300))
+
+
+def states(model, seed: int, n: int, **kw) -> list:
+    """``n`` random states of ``model`` from the seed (:func:`generator.reference.random_state`,
+    which takes ``kw``)."""
+    from generator import reference
+
+    rng = np.random.default_rng(seed)
+    return [reference.random_state(model, rng, **kw) for _ in range(n)]

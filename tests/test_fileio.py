@@ -7,6 +7,7 @@ import pytest
 
 from generator.errors import SpacegenError
 from generator.fileio import atomic_open, write_text
+from tests.conftest import ROOT
 
 
 def test_new_file_gets_the_umask_mode_and_an_old_file_keeps_its_mode(tmp_path):
@@ -55,12 +56,11 @@ def test_bad_places_are_named(tmp_path):
 
 
 def test_an_output_may_not_be_the_input(tmp_path, capsys):
-    from pathlib import Path
 
     from generator.cli import main
 
     model = tmp_path / "m.toml"
-    text = (Path(__file__).resolve().parents[1] / "generator" / "models" / "two_link.toml").read_text()
+    text = (ROOT / "generator" / "models" / "two_link.toml").read_text()
     model.write_text(text)
     link = tmp_path / "link.toml"
     link.symlink_to(model)

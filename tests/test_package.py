@@ -14,7 +14,8 @@ import grimp
 import pytest
 from importlinter import cli as importlinter_cli
 
-ROOT = Path(__file__).resolve().parents[1]
+from tests import cbuild
+from tests.conftest import ROOT
 
 
 def test_import_linter_contracts_are_kept(monkeypatch):
@@ -94,7 +95,4 @@ def test_wheel_installs_and_generates_without_the_source_tree(tmp_path):
     res = subprocess.run([str(venv / "bin" / "spacegen"), "generate", "two_link", "-o", "out"], cwd=work,
                          env=env, capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
-    cc = "gcc"
-    res = subprocess.run([cc, "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-c", "out/two_link.c",
-                          "out/two_link_integrators.c"], cwd=work, capture_output=True, text=True)
-    assert res.returncode == 0, res.stderr
+    cbuild.compile_clean("gcc", ["out/two_link.c", "out/two_link_integrators.c"], cwd=work)

@@ -8,14 +8,11 @@ from generator import reference
 from generator.interop import pinocchio as pin_bridge
 from generator.model import load_model, model_from_dict
 from generator.model.random_tree import random_model
+from tests.conftest import rel
 
 pin = pytest.importorskip("pinocchio")
 
 RTOL = 1e-10
-
-
-def rel_err(a, b):
-    return np.max(np.abs(np.asarray(a) - b)) / max(np.max(np.abs(b)), 1e-300)
 
 
 def check_against_pinocchio(model, seed, n_states):
@@ -25,7 +22,7 @@ def check_against_pinocchio(model, seed, n_states):
         st = reference.random_state(model, rng)
         ours = reference.evaluate(model, st).dW01
         theirs = pin_bridge.trunk_acc(model, st, built)
-        assert rel_err(ours, theirs) < RTOL, (model.name, ours, theirs)
+        assert rel(ours, theirs) < RTOL, (model.name, ours, theirs)
 
 
 @pytest.mark.parametrize("name", ["gymnast", "two_link"])

@@ -13,7 +13,6 @@ import re
 import subprocess
 import sys
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -42,8 +41,7 @@ from generator.analysis import (
 )
 from generator.cli.analyze import main_analyze
 from generator.errors import SpacegenError
-
-ROOT = Path(__file__).resolve().parents[1]
+from tests.conftest import ROOT
 
 
 # --- motion builders ---------------------------------------------------------
@@ -135,7 +133,7 @@ def analyse(t, M, a_pose=None, window=0, **kw):
 # --- derivatives --------------------------------------------------------------
 
 def test_w_and_h_match_closed_form_joint_formulas():
-    """For a joint of constant screw L: W = L q', H = L q'' + L^2 q'^2 (MATH.md)."""
+    """For a joint of constant screw L: W = L q', H = L q'' + L^2 q'^2 (docs/math.md, "Chains")."""
     fs = 200.0
     t, theta, M = hinge(fs)
     dq = 0.8 * np.pi * np.cos(np.pi * t)
@@ -179,8 +177,8 @@ def test_ends_nan_option_marks_the_end_samples():
 
 
 def test_relative_motion_frames_follow_the_composition_rules():
-    """W_AB(0) = W_0B - W_0A and H_AB(0) = H_0B - H_0A - 2 W_0A W_AB(0) (MATH.md,
-    composition along a chain); W_AB(B) = M_AB^-1 W_AB(A) M_AB."""
+    """W_AB(0) = W_0B - W_0A and H_AB(0) = H_0B - H_0A - 2 W_0A W_AB(0) (docs/math.md,
+    "Chains"); W_AB(B) = M_AB^-1 W_AB(A) M_AB."""
     rng = np.random.default_rng(3)
     t, _, M_AB = hinge()
     MA = smooth_path(t, rng)

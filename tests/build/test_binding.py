@@ -4,13 +4,13 @@ integrators of another model are refused."""
 
 import numpy as np
 import pytest
-from conftest import generated
 
 from generator import build, reference, registry
 from generator import simulate as S
 from generator.errors import SpacegenError
 from generator.model import bundled_model_path, load_model_text
 from generator.model.lock import lock_joints
+from tests.conftest import generated
 
 
 def generated_files(model):

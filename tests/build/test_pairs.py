@@ -3,10 +3,10 @@ of the model's motion (poses differentiated numerically, generator.analysis)."""
 
 import numpy as np
 import pytest
-from conftest import generated
 
 from generator import algebra as A
 from generator import analysis, build, reference
+from tests.conftest import generated
 
 H_STEP = 1e-4
 

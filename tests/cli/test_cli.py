@@ -1,11 +1,11 @@
 """`spacegen generate`: output folder, summary, and no half-written output on failure."""
 
-from pathlib import Path
 
 import pytest
 
 from generator import cli
 from generator.errors import SpacegenError
+from tests.conftest import ROOT
 
 
 def test_generate_writes_and_summarises(tmp_path, capsys):
@@ -104,7 +104,7 @@ def test_piped_output_is_not_wrapped_and_a_closed_pipe_is_quiet(tmp_path):
 
 
 def test_generate_never_overwrites_its_model_file(tmp_path, capsys):
-    text = (Path(__file__).resolve().parents[1] / "generator" / "models" / "two_link.toml").read_text()
+    text = (ROOT / "generator" / "models" / "two_link.toml").read_text()
     model = tmp_path / "two_link.h"        # a model file named like the header it would generate
     model.write_text(text)
     assert cli.main(["generate", str(model), "-o", str(tmp_path)]) == 2

@@ -5,12 +5,10 @@ import os
 import shutil
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 import sympy as sp
-from conftest import generated
 
 from generator import build, reference
 from generator.emit import c as emit_c
@@ -19,20 +17,17 @@ from generator.errors import SpacegenError
 from generator.interop import pinocchio as pin_bridge
 from generator.symbolic.expand import SYM_MASK
 from generator.symbolic.program import Array, Function, input_array
+from tests import cbuild
+from tests.conftest import DATA, ROOT, generated, rel
+from tests.conftest import states as random_states
 
-ROOT = Path(__file__).resolve().parents[1]
-MODELS = ["two_link", "gymnast", "random:3:8:pg", "random:21:12:g", str(ROOT / "tests" / "data" / "same_axis.toml"),
-          str(ROOT / "tests" / "data" / "param_axes.toml")]
+MODELS = ["two_link", "gymnast", "random:3:8:pg", "random:21:12:g", str(DATA / "same_axis.toml"),
+          str(DATA / "param_axes.toml")]
 N_STATES = 200
 
 
-def rel(a, b):
-    return np.max(np.abs(np.asarray(a) - b)) / max(np.max(np.abs(b)), 1e-300)
-
-
 def states(model, seed, n=N_STATES):
-    rng = np.random.default_rng(seed)
-    return [reference.random_state(model, rng, p_spread=0.2) for _ in range(n)]
+    return random_states(model, seed, n, p_spread=0.2)
 
 
 @pytest.fixture(scope="module", params=MODELS)
@@ -93,43 +88,29 @@ def test_three_paths_agree(gen, cmodel):
         assert rel(c, expanded) < 1e-12
 
 
-@pytest.mark.parametrize("cc", ["gcc", "clang"])
+@pytest.mark.parametrize("cc", cbuild.COMPILERS)
 def test_compiles_cleanly(gen, cc, tmp_path):
-    assert shutil.which(cc), f"{cc} is not installed (the README's test set-up installs it)"
-    for name, text in gen.files.items():
-        (tmp_path / name).write_text(text)
+    cbuild.require(cc)
+    cbuild.write_sources(gen.files, tmp_path)
     src = tmp_path / f"{gen.model.name}.c"
     for opt in ("-O0", "-O2"):
-        res = subprocess.run([cc, *build.STRICT_FLAGS, opt, "-c", str(src), "-o", str(tmp_path / "x.o")],
-                             capture_output=True, text=True)
-        assert res.returncode == 0 and res.stderr == "", res.stderr
-    # stricter still, for embedded users who build with these (float NAN/INFINITY would promote)
-    extra = ["-Wdouble-promotion", "-Wshadow", "-Wstrict-prototypes", "-Wmissing-prototypes"]
-    res = subprocess.run([cc, *build.STRICT_FLAGS, *extra, "-O2", "-c", str(src), "-o", str(tmp_path / "x.o")],
-                         capture_output=True, text=True)
-    assert res.returncode == 0 and res.stderr == "", res.stderr
+        cbuild.compile_clean(cc, [src], opt, out=tmp_path / "x.o")
+    cbuild.compile_clean(cc, [src], *cbuild.EXTRA_WARNINGS, "-O2", out=tmp_path / "x.o")
     # the header is valid C++ too
     if shutil.which("g++") and cc == "gcc":
-        (tmp_path / "use.cpp").write_text(f'#include "{gen.model.name}.h"\nint main() {{ return 0; }}\n')
-        res = subprocess.run(["g++", "-Wall", "-Wextra", "-Werror", "-c", str(tmp_path / "use.cpp"),
-                              "-I", str(tmp_path), "-o", str(tmp_path / "use.o")], capture_output=True, text=True)
-        assert res.returncode == 0, res.stderr
+        cbuild.compile_cpp(tmp_path, f'#include "{gen.model.name}.h"\nint main() {{ return 0; }}\n')
 
 
 def test_sanitizers(gen, tmp_path):
     model = gen.model
-    exe = build.compile_driver(model, gen.files, tmp_path, cc="gcc",
-                               extra=["-fsanitize=address,undefined", "-fno-sanitize-recover=all"])
+    exe = build.compile_driver(model, gen.files, tmp_path, cc="gcc", extra=list(cbuild.ASAN_UBSAN))
     sts = states(model, 4, 30)
     lines = []
     for st in sts:
         vals = np.concatenate([st.M01.ravel(), st.W01, st.q, st.qd, st.qdd, st.p if model.n_params else []])
         lines.append(" ".join(repr(float(v)) for v in vals))
-    env = dict(os.environ, ASAN_OPTIONS="detect_leaks=1", UBSAN_OPTIONS="halt_on_error=1")
-    res = subprocess.run([str(exe)], input="\n".join(lines) + "\n", capture_output=True, text=True, env=env)
-    assert res.returncode == 0, res.stderr
-    assert "runtime error" not in res.stderr and "AddressSanitizer" not in res.stderr
-    rows = [np.array(l.split(), float) for l in res.stdout.strip().splitlines()]
+    out = cbuild.run_sanitized(exe, "\n".join(lines) + "\n")
+    rows = [np.array(l.split(), float) for l in out.strip().splitlines()]
     assert len(rows) == len(sts)
     for st, row in zip(sts, rows):
         assert rel(row[:6], reference.evaluate(model, st).dW01) < 1e-12
@@ -138,7 +119,7 @@ def test_sanitizers(gen, tmp_path):
 def test_same_axis_joints_share_one_angle():
     """j1 and j2 (about z at one origin) and r1, r2 are expanded as one rotation by the
     sum of their angles: three sin/cos pairs for five revolute coordinates."""
-    gen = generated(str(ROOT / "tests" / "data" / "same_axis.toml"))
+    gen = generated(str(DATA / "same_axis.toml"))
     assert gen.model.nq == 7
     trig = {rhs for fn in gen.functions.values() for _, rhs in fn.assignments if isinstance(rhs, (sp.sin, sp.cos))}
     assert len(trig) == 6
@@ -187,7 +168,7 @@ def test_checked_in_files_are_up_to_date(name, update_golden):
             diff = "".join(difflib.unified_diff(old.splitlines(True), text.splitlines(True),
                                                 str(path), "regenerated", n=1))
             problems.append(diff[:4000])
-    assert not problems, "generated/ is stale; run `pytest tests/test_codegen.py --update-golden`:\n" + "\n".join(problems)
+    assert not problems, "generated/ is stale; run `pytest tests/emit/test_c.py -k checked_in --update-golden`:\n" + "\n".join(problems)
 
 
 def test_depth_first_order_is_a_valid_schedule():

@@ -9,27 +9,21 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import generated
 
 from generator import build, reference, registry
 from generator.emit import casadi as emit_casadi
 from generator.symbolic.expand import SYM_MASK
+from tests.conftest import DATA, ROOT, generated, rel
 
 ca = pytest.importorskip("casadi")
 
-ROOT = Path(__file__).resolve().parents[1]
-MODELS = ["two_link", "gymnast", "random:3:8:pg", str(Path(__file__).parent / "data" / "param_axes.toml")]
+MODELS = ["two_link", "gymnast", "random:3:8:pg", str(DATA / "param_axes.toml")]
 N_STATES = 25
 # the registry's CasADi functions; the reference values below are written out per function,
 # so a registry entry without a check here fails test_casadi_matches_c_and_reference
 CASADI = registry.entries(casadi=True)
 NAMES = [e.name for e in registry.entries("expression", casadi=True) if e.name != "body_kinematics"]
 INTEGRATORS = [e.name for e in registry.entries("integrator", casadi=True)]
-
-
-def rel(a, b):
-    a, b = np.asarray(a, float).ravel(), np.asarray(b, float).ravel()
-    return np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-300)
 
 
 @pytest.fixture(scope="module", params=MODELS)

@@ -16,7 +16,6 @@ import math
 
 import numpy as np
 import pytest
-from conftest import generated
 
 from generator import build, reference
 from generator.interop import biomod as bio
@@ -24,14 +23,11 @@ from generator.interop import biorbd as biorbd_root
 from generator.interop.pin_urdf import PinURDF, example_robot
 from generator.interop.urdf import import_urdf
 from generator.pipeline import generate
+from tests.conftest import generated, rel
 
 TOL = 1e-9
 N_STATES = 50
 ROBOTS = ["solo12", "anymal", "anymal_c", "talos"]
-
-
-def rel(a, b):
-    return np.max(np.abs(np.asarray(a) - b)) / max(np.max(np.abs(b)), 1e-300)
 
 
 @functools.lru_cache(maxsize=None)

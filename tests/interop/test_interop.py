@@ -8,7 +8,6 @@ every exporter by a round trip model -> file -> model that keeps every quantity.
 import argparse
 import math
 import tomllib
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -25,22 +24,17 @@ from generator.interop.yeadon_import import R_OURS_YEADON, import_yeadon
 from generator.model import chain, load_model, load_model_text
 from generator.model.random_tree import random_model
 from generator.model.tree import dump_toml
+from tests.conftest import DATA, rel
+from tests.conftest import states as random_states
 
-DATA = Path(__file__).parent / "data"
 YEADON_FILE = DATA / "yeadon_measurements.txt"
 
 
-def rel(a, b):
-    return np.max(np.abs(np.asarray(a) - b)) / max(np.max(np.abs(b)), 1e-300)
-
-
 def states(model, seed, n=20):
-    rng = np.random.default_rng(seed)
-    out = []
-    for _ in range(n):
-        st = reference.random_state(model, rng)
+    """Random states at the parameters' default values (what an exported file holds)."""
+    out = random_states(model, seed, n)
+    for st in out:
         st.p = None
-        out.append(st)
     return out
 
 

@@ -12,7 +12,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_interop import YEADON_FILE, rel, states, write
 
 from generator import algebra as A
 from generator import reference
@@ -24,8 +23,8 @@ from generator.interop.urdf import import_urdf
 from generator.interop.yeadon_import import import_yeadon
 from generator.model import load_model, load_model_text
 from generator.rotations import rpy_from_matrix
-
-ROOT = Path(__file__).resolve().parents[1]
+from tests.conftest import DATA, ROOT, rel
+from tests.interop.test_interop import YEADON_FILE, states, write
 
 
 def _pin_agrees(path, m, rename=None):
@@ -228,7 +227,6 @@ def test_biomod_segment_that_is_its_own_parent(tmp_path):
 
 
 def test_biomod_export_of_a_body_named_root(tmp_path):
-    from pathlib import Path
 
     import generator
 
@@ -380,7 +378,7 @@ def test_cli_import_export_option_misuse(tmp_path, capsys):
 def test_export_warns_about_parameters_and_reimport_keeps_quiet_about_its_own_limits(tmp_path, capsys):
     from generator.cli import main
 
-    src = ROOT / "tests" / "data" / "param_axes.toml"
+    src = DATA / "param_axes.toml"
     urdf = tmp_path / "p.urdf"
     assert main(["export", str(src), "-o", str(urdf)]) == 0
     assert "the parameters are written at their default values" in capsys.readouterr().err

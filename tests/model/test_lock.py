@@ -1,7 +1,6 @@
 """Locked joints (generator.lock, spacegen lock): the locked model is the original body
 with those coordinates held, checked against the numeric reference of the original."""
 
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,13 +11,9 @@ from generator.errors import ModelError
 from generator.model import load_model, load_model_text
 from generator.model.lock import lock_joints, parse_lock_spec
 from generator.model.random_tree import random_model
+from tests.conftest import ROOT, rel
 
 TOL = 1e-10
-
-
-def rel(a, b):
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    return float(np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-300))
 
 
 def full_state(model, locked, small, st):
@@ -149,7 +144,7 @@ def test_lock_errors():
 def test_a_lock_that_makes_an_invalid_model_says_so():
     """A prismatic joint held 1e12 m out puts a centre of mass beyond the model's bounds:
     the error is about the locked model, not about the user's file."""
-    text = (Path(__file__).resolve().parents[1] / "generator" / "models" / "two_link.toml").read_text()
+    text = (ROOT / "generator" / "models" / "two_link.toml").read_text()
     model = load_model_text(text.replace('type = "revolute", axis = "z"', 'type = "prismatic", axis = "x"'),
                             "slide.toml")
     with pytest.raises(ModelError) as err:
@@ -178,12 +173,11 @@ def test_example_on_the_locked_model_finds_the_same_optimum(tmp_path):
     import re
     import subprocess
     import sys
-    from pathlib import Path
 
     from generator.emit import casadi as emit_casadi
     from generator.pipeline import generate
 
-    root = Path(__file__).resolve().parents[1]
+    root = ROOT
     full = load_model("gymnast")
     small = lock_joints(full, parse_lock_spec(full, "shoulder_l_abd,shoulder_r_abd", None),
                         name="gymnast_arms").model

@@ -1,19 +1,17 @@
 """The integrators: C against numpy (scipy expm, SVD) and CasADi, physics of free
 flight, convergence orders, orthonormality, and clean compilation."""
 
-import os
 import shutil
-import subprocess
-from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import generated
 
 from generator import algebra as A
 from generator import build, reference, registry
 from generator.emit import casadi as emit_casadi
 from generator.simulate import integrators as I
+from tests import cbuild
+from tests.conftest import DATA, generated
 
 MODELS = ["two_link", "gymnast", "random:3:8:pg"]
 
@@ -166,7 +164,7 @@ def test_free_flight_gymnast_rk4():
 
 
 def test_taylor2_does_not_keep_momentum():
-    """Seed's scheme: the momentum drifts at O(dt) (MATH.md: it does not keep momentum exactly)."""
+    """Seed's scheme: the momentum drifts at O(dt) (docs/math.md: it does not keep momentum exactly)."""
     m, M0, W0, L, rows = free_flight("gymnast", "taylor2", 0.3, 1e-3)
     h = rows[:, 21:24]
     drift = np.linalg.norm(h - h[0], axis=1).max() / np.linalg.norm(h[0])
@@ -247,22 +245,15 @@ def test_simulate_rejects_bad_arguments(lib):
             ci.simulate("rk4", np.eye(4), np.zeros(6), np.zeros(shape), 0.01)
 
 
-@pytest.mark.parametrize("cc", ["gcc", "clang"])
+@pytest.mark.parametrize("cc", cbuild.COMPILERS)
 def test_integrators_compile_cleanly(gen, cc, tmp_path):
-    assert shutil.which(cc), f"{cc} is not installed"
+    cbuild.require(cc)
     name = gen.model.name
-    for fname, text in gen.files.items():
-        if fname.endswith((".c", ".h")):
-            (tmp_path / fname).write_text(text)
+    cbuild.write_sources(gen.files, tmp_path)
     for opt in ("-O0", "-O2"):
-        res = subprocess.run([cc, *build.STRICT_FLAGS, opt, "-c", str(tmp_path / f"{name}_integrators.c"),
-                              "-o", str(tmp_path / "x.o")], capture_output=True, text=True)
-        assert res.returncode == 0 and res.stderr == "", res.stderr
+        cbuild.compile_clean(cc, [tmp_path / f"{name}_integrators.c"], opt, out=tmp_path / "x.o")
     if shutil.which("g++") and cc == "gcc":
-        (tmp_path / "use.cpp").write_text(f'#include "{name}_integrators.h"\nint main() {{ return 0; }}\n')
-        res = subprocess.run(["g++", "-Wall", "-Wextra", "-Werror", "-c", str(tmp_path / "use.cpp"),
-                              "-I", str(tmp_path), "-o", str(tmp_path / "use.o")], capture_output=True, text=True)
-        assert res.returncode == 0, res.stderr
+        cbuild.compile_cpp(tmp_path, f'#include "{name}_integrators.h"\nint main() {{ return 0; }}\n')
 
 
 DRIVER = r"""
@@ -314,22 +305,13 @@ def test_sanitizers(name, tmp_path):
     gen = generated(name)
     model = gen.model
     name, P = model.name, model.name.upper()
-    for fname, text in gen.files.items():
-        if fname.endswith((".c", ".h")):
-            (tmp_path / fname).write_text(text)
+    cbuild.write_sources(gen.files, tmp_path)
     defaults = "".join(f"    p[{k}] = {float(v)!r};\n" for k, v in enumerate(model.default_parameters()))
     (tmp_path / "drv.c").write_text(DRIVER.format(name=name, P=P, defaults=defaults))
-    exe = tmp_path / "drv"
-    res = subprocess.run(["gcc", *build.STRICT_FLAGS, "-O1", "-g", "-fsanitize=address,undefined",
-                          "-fno-sanitize-recover=all", str(tmp_path / f"{name}.c"),
-                          str(tmp_path / f"{name}_integrators.c"), str(tmp_path / "drv.c"), "-o", str(exe), "-lm"],
-                         capture_output=True, text=True)
-    assert res.returncode == 0, res.stderr
-    env = dict(os.environ, ASAN_OPTIONS="detect_leaks=1", UBSAN_OPTIONS="halt_on_error=1")
-    res = subprocess.run([str(exe)], capture_output=True, text=True, env=env)
-    assert res.returncode == 0, res.stderr
-    assert "runtime error" not in res.stderr and "AddressSanitizer" not in res.stderr
-    assert np.isfinite(np.array(res.stdout.split(), float)).all()
+    exe = cbuild.compile_clean("gcc", [tmp_path / f"{name}.c", tmp_path / f"{name}_integrators.c", tmp_path / "drv.c"],
+                               "-O1", "-g", *cbuild.ASAN_UBSAN, out=tmp_path / "drv", link=True)
+    out = cbuild.run_sanitized(exe)
+    assert np.isfinite(np.array(out.split(), float)).all()
 
 
 def test_casadi_F_is_differentiable_at_rest():
@@ -351,21 +333,17 @@ def test_casadi_F_is_differentiable_at_rest():
     assert np.abs(fd - jac).max() < 1e-8
 
 
-@pytest.mark.parametrize("cc", ["gcc", "clang"])
+@pytest.mark.parametrize("cc", cbuild.COMPILERS)
 def test_model_without_joints_compiles_cleanly(cc, tmp_path):
     """nq = 0: the strict build at every optimisation level (gcc -O2 once warned of an
     uninitialised limb array)."""
-    assert shutil.which(cc), f"{cc} is not installed"
-    g = generated(str(Path(__file__).parent / "data" / "no_joints.toml"))
+    cbuild.require(cc)
+    g = generated(str(DATA / "no_joints.toml"))
     assert g.model.nq == 0
-    for fname, text in g.files.items():
-        if fname.endswith((".c", ".h")):
-            (tmp_path / fname).write_text(text)
+    cbuild.write_sources(g.files, tmp_path)
     for src in ("no_joints.c", "no_joints_integrators.c"):
         for opt in ("-O0", "-O1", "-O2", "-O3", "-Os"):
-            res = subprocess.run([cc, *build.STRICT_FLAGS, opt, "-c", str(tmp_path / src), "-o", str(tmp_path / "x.o")],
-                                 capture_output=True, text=True)
-            assert res.returncode == 0 and res.stderr == "", (src, opt, res.stderr)
+            cbuild.compile_clean(cc, [tmp_path / src], opt, out=tmp_path / "x.o")
 
 
 def test_simulate_refuses_a_step_that_is_not_positive(lib, gen):
@@ -383,15 +361,9 @@ def test_headers_keep_a_users_restrict_macro_in_cpp(gen, tmp_path):
     if not shutil.which("g++"):
         pytest.skip("g++ is not installed")
     name = gen.model.name
-    for fname, text in gen.files.items():
-        if fname.endswith(".h"):
-            (tmp_path / fname).write_text(text)
-    (tmp_path / "use.cpp").write_text(
-        f'#define restrict __restrict__\n#include "{name}_integrators.h"\n#include "{name}.h"\n'
-        "int f(double *restrict a) { return a != 0; }\nint main() { return 0; }\n")
-    res = subprocess.run(["g++", "-Wall", "-Wextra", "-Werror", "-pedantic", "-c", str(tmp_path / "use.cpp"),
-                          "-I", str(tmp_path), "-o", str(tmp_path / "use.o")], capture_output=True, text=True)
-    assert res.returncode == 0, res.stderr
+    cbuild.write_sources(gen.files, tmp_path, (".h",))
+    cbuild.compile_cpp(tmp_path, f'#define restrict __restrict__\n#include "{name}_integrators.h"\n#include "{name}.h"\n'
+                       "int f(double *restrict a) { return a != 0; }\nint main() { return 0; }\n", "-pedantic")
 
 
 NULL_LIMB_DRIVER = r"""
@@ -449,31 +421,27 @@ int main(int argc, char **argv)
 """
 
 
-@pytest.mark.parametrize("cc", ["gcc", "clang"])
+@pytest.mark.parametrize("cc", cbuild.COMPILERS)
 def test_model_without_joints_null_limb_is_clean_under_ubsan(cc, tmp_path):
     """nq = 0: every integrator function called with limb (and u, p) NULL, as the ctypes binding
     passes empty arrays, under -fsanitize=undefined -fno-sanitize-recover=all.  No pointer
     arithmetic on NULL (clang reports even NULL + 0), the same results as with valid pointers,
     and the steps equal the numpy ones."""
-    assert shutil.which(cc), f"{cc} is not installed"
-    san = ["-fsanitize=undefined", "-fno-sanitize-recover=all"]
-    env = dict(os.environ, UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1")
+    cbuild.require(cc)
+    env = {"UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1"}
     # the sanitizer runtime: skip only if the compiler cannot build and run with it at all
     (tmp_path / "probe.c").write_text(NULL_PLUS_ZERO)
-    res = subprocess.run([cc, "-std=c99", "-O1", *san, str(tmp_path / "probe.c"), "-o", str(tmp_path / "probe")],
-                         capture_output=True, text=True)
+    res = cbuild.try_build(cc, tmp_path / "probe.c", tmp_path / "probe", "-O1", *cbuild.UBSAN)
     if res.returncode != 0:
         pytest.skip(f"{cc} cannot build with -fsanitize=undefined here: {res.stderr.strip()[:300]}")
-    probe = subprocess.run([str(tmp_path / "probe")], capture_output=True, text=True, env=env)
+    probe = cbuild.run(tmp_path / "probe", env=env)
     if cc == "clang":  # the check this test is about is live (gcc 12's UBSan does not do NULL + 0)
         assert probe.returncode != 0 and "applying zero offset to null pointer" in probe.stderr, probe.stderr
-    g = generated(str(Path(__file__).parent / "data" / "no_joints.toml"))
+    g = generated(str(DATA / "no_joints.toml"))
     model = g.model
     assert model.nq == 0 and model.n_params == 0
     name, P = model.name, model.name.upper()
-    for fname, text in g.files.items():
-        if fname.endswith((".c", ".h")):
-            (tmp_path / fname).write_text(text)
+    cbuild.write_sources(g.files, tmp_path)
     (tmp_path / "drv.c").write_text(NULL_LIMB_DRIVER.format(name=name, P=P))
     M0 = np.array([[0.6, -0.8, 0, 0.1], [0.8, 0.6, 0, 0.2], [0, 0, 1, 0.3], [0, 0, 0, 1]])
     W0 = np.array([0.3, 4.0, 0.7, 0.1, 0.2, 3.0])
@@ -482,14 +450,9 @@ def test_model_without_joints_null_limb_is_clean_under_ubsan(cc, tmp_path):
     Mt, Wt = I.taylor2_step_numpy(acc, M0, W0, (e, e, e), 0.01)
     Mr, Wr = I.rk4_step_numpy(acc, M0, W0, [(e, e, e)] * 3, 0.01)
     for opt in ("-O0", "-O2"):
-        exe = tmp_path / f"drv{opt}"
-        res = subprocess.run([cc, *build.STRICT_FLAGS, opt, "-g", *san, str(tmp_path / f"{name}.c"),
-                              str(tmp_path / f"{name}_integrators.c"), str(tmp_path / "drv.c"), "-o", str(exe), "-lm"],
-                             capture_output=True, text=True)
-        assert res.returncode == 0 and res.stderr == "", res.stderr
-        res = subprocess.run([str(exe)], capture_output=True, text=True, env=env)
-        assert "runtime error" not in res.stderr and res.returncode == 0, (opt, res.returncode, res.stderr)
-        v = np.array(res.stdout.split(), float)
+        exe = cbuild.compile_clean(cc, [tmp_path / f"{name}.c", tmp_path / f"{name}_integrators.c", tmp_path / "drv.c"],
+                                   opt, "-g", *cbuild.UBSAN, out=tmp_path / f"drv{opt}", link=True)
+        v = np.array(cbuild.run_sanitized(exe, env=env).split(), float)
         assert v.size == 44
         assert np.abs(v[:16] - Mt.ravel()).max() < 1e-12 and np.abs(v[16:22] - Wt).max() < 1e-12 * np.abs(Wt).max()
         assert np.abs(v[22:38] - Mr.ravel()).max() < 1e-12 and np.abs(v[38:44] - Wr).max() < 1e-12 * np.abs(Wr).max()
