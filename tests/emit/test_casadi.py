@@ -122,10 +122,12 @@ def test_module_builds_the_saved_functions(gen, loaded):
 
 def _isolated_python(code: str, cwd: Path) -> subprocess.CompletedProcess:
     """``python -I -S`` with only casadi's site-packages on sys.path: no .pth files run,
-    so spacegen's editable install is not importable."""
+    so spacegen's editable install is not importable.  (An editable install leaves the
+    wheel's force-included ``generator/templates`` in site-packages, a namespace package
+    without a module of spacegen: the check is on a module.)"""
     site = str(Path(ca.__file__).resolve().parents[1])
     prelude = (f"import sys; sys.path.append({site!r}); import importlib.util; "
-               f"assert importlib.util.find_spec('generator') is None, 'spacegen is importable'; "
+               f"assert importlib.util.find_spec('generator.errors') is None, 'spacegen is importable'; "
                f"assert {str(ROOT)!r} not in sys.path and '' not in sys.path, sys.path; ")
     return subprocess.run([sys.executable, "-I", "-S", "-c", prelude + code], cwd=cwd,
                           capture_output=True, text=True, timeout=120)
