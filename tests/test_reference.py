@@ -30,7 +30,7 @@ def test_bundled_models_against_pinocchio(name):
     check_against_pinocchio(load_model(name), 0, 20)
 
 
-@pytest.mark.parametrize("seed", range(50))
+@pytest.mark.parametrize("seed", [*range(10), *(pytest.param(s, marks=pytest.mark.slow) for s in range(10, 50))])
 def test_random_trees_against_pinocchio(seed):
     rng = np.random.default_rng(1000 + seed)
     n = int(rng.integers(2, 31))

@@ -28,7 +28,7 @@ def numeric_WH(model, qfun, a, b):
     return (Mp - Mm) / (2 * H_STEP) @ Minv, (Mp - 2 * M0 + Mm) / H_STEP ** 2 @ Minv
 
 
-@pytest.fixture(scope="module", params=["gymnast", "random:21:12:g"])
+@pytest.fixture(scope="module", params=["gymnast", pytest.param("random:21:12:g", marks=pytest.mark.slow)])
 def cm(request):
     gen = generated(request.param)
     return gen.model, build.load(gen.model, gen.files)

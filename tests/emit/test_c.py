@@ -21,8 +21,12 @@ from tests import cbuild
 from tests.conftest import DATA, ROOT, generated, rel
 from tests.conftest import states as random_states
 
-MODELS = ["two_link", "gymnast", "random:3:8:pg", "random:21:12:g", str(DATA / "same_axis.toml"),
-          str(DATA / "param_axes.toml")]
+SLOW = pytest.mark.slow
+MODELS = ["two_link", "gymnast", "random:3:8:pg", pytest.param("random:21:12:g", marks=SLOW),
+          str(DATA / "same_axis.toml"), str(DATA / "param_axes.toml")]
+# the strict builds of the large models are in the slow tier (the small ones, param_axes with
+# parameters, use the same templates)
+COMPILED = [pytest.param(m, marks=SLOW) if m in ("gymnast", "random:3:8:pg") else m for m in MODELS]
 N_STATES = 200
 
 
@@ -89,8 +93,10 @@ def test_three_paths_agree(gen, cmodel):
 
 
 @pytest.mark.parametrize("cc", cbuild.COMPILERS)
-def test_compiles_cleanly(gen, cc, tmp_path):
+@pytest.mark.parametrize("name", COMPILED)
+def test_compiles_cleanly(name, cc, tmp_path):
     cbuild.require(cc)
+    gen = generated(name)
     cbuild.write_sources(gen.files, tmp_path)
     src = tmp_path / f"{gen.model.name}.c"
     for opt in ("-O0", "-O2"):
@@ -101,6 +107,7 @@ def test_compiles_cleanly(gen, cc, tmp_path):
         cbuild.compile_cpp(tmp_path, f'#include "{gen.model.name}.h"\nint main() {{ return 0; }}\n')
 
 
+@pytest.mark.slow
 def test_sanitizers(gen, tmp_path):
     model = gen.model
     exe = build.compile_driver(model, gen.files, tmp_path, cc="gcc", extra=list(cbuild.ASAN_UBSAN))
@@ -136,6 +143,7 @@ def test_refuses_free_symbols():
         emit_c.render(load_model("two_link"), {"bad": fn})
 
 
+@pytest.mark.slow
 def test_deterministic_across_hash_seeds(tmp_path):
     """Two fresh processes with different hash seeds write byte-identical files."""
     outs = []

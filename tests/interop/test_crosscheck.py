@@ -39,6 +39,7 @@ def robot(name):
     return path, model, build.load(model, gen.files)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ROBOTS)
 def test_c_trunk_acc_equals_pinocchio_on_the_original_urdf(name):
     path, model, cmodel = robot(name)

@@ -1145,6 +1145,7 @@ PROPERTY = settings(max_examples=300, deadline=None, derandomize=True, database=
                                            HealthCheck.filter_too_much])
 
 
+@pytest.mark.slow
 def test_random_mutations_of_model_dicts():
     seen = Counter()
 
@@ -1168,6 +1169,7 @@ def test_random_mutations_of_model_dicts():
     assert seen["loaded"] >= 30 and seen["error"] >= 30, seen
 
 
+@pytest.mark.slow
 def test_random_mutations_of_model_texts():
     seen = Counter()
 
@@ -1185,6 +1187,7 @@ def test_random_mutations_of_model_texts():
     assert seen["loaded"] >= 30 and seen["error"] >= 30, seen
 
 
+@pytest.mark.slow
 def test_random_mutations_of_model_files(tmp_path_factory):
     """The same through load_model and files, bytes included (invalid UTF-8 too)."""
     folder = tmp_path_factory.mktemp("mutated")

@@ -39,7 +39,7 @@ def assert_same_dynamics(model, locked, small, rng, n=8):
         assert rel(a.com, b.com) < TOL and rel(a.com_vel, b.com_vel) < TOL
 
 
-@pytest.mark.parametrize("seed", range(12))
+@pytest.mark.parametrize("seed", [*range(3), *(pytest.param(s, marks=pytest.mark.slow) for s in range(3, 12))])
 def test_locked_random_models_keep_the_dynamics(seed):
     """Random trees (multi-axis, prismatic, general axes), random joints held at random values."""
     model = random_model(300 + seed, 6 + seed % 5)
@@ -165,6 +165,7 @@ def test_cli_lock(tmp_path, capsys):
     assert not bad.exists()
 
 
+@pytest.mark.slow
 def test_example_on_the_locked_model_finds_the_same_optimum(tmp_path):
     """The optimal-control example (30 intervals: it converges in about 100 iterations) on F of
     the locked gymnast (27 joints locked in the model)

@@ -298,6 +298,7 @@ int main(void)
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["two_link", "random:3:8:pg"])
 def test_sanitizers(name, tmp_path):
     """Every integrator function under AddressSanitizer and UBSan (the C does not depend on
@@ -333,6 +334,7 @@ def test_casadi_F_is_differentiable_at_rest():
     assert np.abs(fd - jac).max() < 1e-8
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cc", cbuild.COMPILERS)
 def test_model_without_joints_compiles_cleanly(cc, tmp_path):
     """nq = 0: the strict build at every optimisation level (gcc -O2 once warned of an
@@ -421,6 +423,7 @@ int main(int argc, char **argv)
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cc", cbuild.COMPILERS)
 def test_model_without_joints_null_limb_is_clean_under_ubsan(cc, tmp_path):
     """nq = 0: every integrator function called with limb (and u, p) NULL, as the ctypes binding

@@ -316,6 +316,7 @@ def test_jumping_qdd_matches_F(tmp_path):
     assert np.abs(traj.rows[:, 13:19] - ref[:, 12:18]).max() < 1e-8
 
 
+@pytest.mark.slow
 def test_example_round_trip(tmp_path):
     """The optimal-control example (a few iterations on a coarse grid) runs, and its motion
     file re-simulated through the C gives the angles it checked with F."""
