@@ -125,7 +125,7 @@ def main() -> int:
     lines.append("### Scaling: seeded random trees")
     lines.append("")
     lines.append("Mixed revolute/prismatic, principal and general axes, fixed bodies and multi-axis joints "
-                 "(`generator.random_model`, seed = 100 + bodies).")
+                 "(`generator.model.random_tree`, seed = 100 + bodies).")
     lines.append("")
     lines.append("| bodies | coordinates | generation (s) | s per coordinate | trunk_acc flops | flops per coordinate |")
     lines.append("|---|---|---|---|---|---|")

@@ -393,7 +393,7 @@ def report(results: list[dict], info: dict, rounds: int) -> str:
              "`time / spacegen C` is how many times longer a call takes than spacegen's generated C.", "",
              "Pinocchio routes for the root acceleration with prescribed joint accelerations: "
              "(1) `crba` for M(q), `rnea(q, v, [0, qdd])` for the bias, then M[:6,:6] a_root = -tau[:6] "
-             "(as generator/pin_bridge.py); (2) the same `rnea`, then the composite inertia of the whole tree "
+             "(as generator/interop/pinocchio.py); (2) the same `rnea`, then the composite inertia of the whole tree "
              "at the root accumulated from `data.liMi` and `model.inertias` (crba's backward pass without its "
              "columns), then the 6x6 solve. The second is the fastest route found; `aba` does not apply "
              "(the joint torques are unknown), and ccrba / computeCentroidalMap compute the whole centroidal "

@@ -1,6 +1,6 @@
 """Pinocchio on an original URDF file, for the cross-checks and the benchmarks.
 
-Independent of :mod:`generator.pin_bridge` (which builds Pinocchio's model from
+Independent of :mod:`generator.interop.pinocchio` (which builds Pinocchio's model from
 ours): the URDF is read by Pinocchio's own parser with a free-flyer root joint,
 and our states are mapped onto its coordinates by joint name.
 """

@@ -1,4 +1,4 @@
-"""The ctypes bindings of the generated C (generator/build.py, generator/integrators.py):
+"""The ctypes bindings of the generated C (generator/build/binding.py):
 every array is checked against the model before the C reads it, and files or
 integrators of another model are refused."""
 

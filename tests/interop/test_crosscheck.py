@@ -2,7 +2,7 @@
 
 - trunk_acc of robots of example-robot-data, imported from their URDF by our
   importer, against Pinocchio loaded from the ORIGINAL URDF by Pinocchio's own
-  parser with a free-flyer root (not through generator.pin_bridge), joints
+  parser with a free-flyer root (not through generator.interop.pinocchio), joints
   matched by name, every joint moving;
 - trunk_acc of the gymnast against biorbd_casadi's
   ForwardDynamicsFreeFloatingBase on the exported bioMod, through the
