@@ -40,8 +40,8 @@ import numpy as np
 from generator import algebra as A
 from generator.errors import ModelError
 from generator.model import DEFAULT_GRAVITY, Model, chain
-from generator.model.names import comment_text
-from generator.model.tree import ImportResult, JointSpec, Node, build, fold_massless
+from generator.model.names import comment_text, fresh_names
+from generator.model.tree import ImportResult, JointSpec, Node, build, fold_massless, number_text
 from generator.rotations import check_sequence, euler_matrix, project_rotation
 
 LETTERS = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
@@ -480,10 +480,6 @@ def model_from_biomod(bm: BioMod, source: str, name: str, free_root: bool = Fals
 
 # ----------------------------------------------------------------------------- export
 
-def _f(x) -> str:
-    return repr(float(x) + 0.0)
-
-
 def _principal(u: np.ndarray) -> str | None:
     for c, v in LETTERS.items():
         if np.array_equal(u, np.array(v)):
@@ -526,7 +522,7 @@ def _groups(body, value) -> list[tuple[np.ndarray | None, str, str, list[str]]]:
 
 def _matrix_rt(M: np.ndarray) -> list[str]:
     rows = ["    RTinMatrix 1", "    RT"]
-    rows += ["        " + " ".join(_f(x) for x in M[r]) for r in range(4)]
+    rows += ["        " + " ".join(number_text(x) for x in M[r]) for r in range(4)]
     return rows
 
 
@@ -551,15 +547,8 @@ def export_biomod(model: Model, root_rotations: str = "xyz") -> tuple[str, list[
     if model.parameters:
         out.append("// Parameters at their default values: "
                    + ", ".join(f"{n} = {v!r}" for n, v in model.parameters))
-    out += ["", "gravity " + " ".join(_f(value(g)) for g in model.gravity), ""]
-    taken = {b.name for b in model.bodies}
-
-    def fresh(base: str) -> str:
-        name, k = base, 2
-        while name in taken:
-            name, k = f"{base}_{k}", k + 1
-        taken.add(name)
-        return name
+    out += ["", "gravity " + " ".join(number_text(value(g)) for g in model.gravity), ""]
+    fresh = fresh_names(b.name for b in model.bodies)
 
     # biorbd reads 'parent root' as the ground: a body named root (any case) gets another name
     seg_of = {}
@@ -572,9 +561,9 @@ def export_biomod(model: Model, root_rotations: str = "xyz") -> tuple[str, list[
 
     def inertial(body) -> list[str]:
         I = np.asarray(A.inertia_tensor([value(v) for v in body.inertia]), float)
-        rows = [f"    mass {_f(value(body.mass))}",
-                "    com " + " ".join(_f(value(v)) for v in body.com), "    inertia"]
-        return rows + ["        " + " ".join(_f(x) for x in I[r]) for r in range(3)]
+        rows = [f"    mass {number_text(value(body.mass))}",
+                "    com " + " ".join(number_text(value(v)) for v in body.com), "    inertia"]
+        return rows + ["        " + " ".join(number_text(x) for x in I[r]) for r in range(3)]
 
     def dofs(trans: str, rot: str, names: list[str]) -> list[str]:
         rows = []
@@ -595,7 +584,7 @@ def export_biomod(model: Model, root_rotations: str = "xyz") -> tuple[str, list[
         rpy = [float(value(v)) for v in body.rpy]
         xyz = [float(value(v)) for v in body.xyz]
         euler_rt = ["    RTinMatrix 0",
-                    f"    RT {_f(rpy[2])} {_f(rpy[1])} {_f(rpy[0])} zyx {' '.join(_f(x) for x in xyz)}"]
+                    f"    RT {number_text(rpy[2])} {number_text(rpy[1])} {number_text(rpy[0])} zyx {' '.join(number_text(x) for x in xyz)}"]
         groups = _groups(body, value)
         parent = seg_of[body.parent]
         before = None  # rotation to undo at the start of the next segment (None: RT is P)

@@ -26,8 +26,8 @@ import numpy as np
 
 from generator.errors import ModelError
 from generator.model import DEFAULT_GRAVITY, Model, chain
-from generator.model.names import comment_text
-from generator.model.tree import ImportResult, JointSpec, Node, build, fold_massless
+from generator.model.names import comment_text, fresh_names
+from generator.model.tree import ImportResult, JointSpec, Node, build, fold_massless, number_text
 
 MOVING = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}
 PRISMATIC_LIMIT = 1e6
@@ -327,12 +327,8 @@ def _ignored(path: Path, robot) -> list[str]:
 
 # ----------------------------------------------------------------------------- export
 
-def _f(x) -> str:
-    return repr(float(x) + 0.0)
-
-
 def _vec(v) -> str:
-    return " ".join(_f(x) for x in v)
+    return " ".join(number_text(x) for x in v)
 
 
 def export_urdf(model: Model) -> tuple[str, list[str]]:
@@ -350,24 +346,17 @@ def export_urdf(model: Model) -> tuple[str, list[str]]:
         " free-floating trunk: load it with a free-flyer root joint."
         + (f" Parameters at their default values: {', '.join(f'{n} = {v!r}' for n, v in model.parameters)}."
            if model.parameters else "") + " "))
-    taken = {b.name for b in model.bodies} | {j.name for j in model.joints} | {PINOCCHIO_ROOT_JOINT}
-
-    def fresh(base: str) -> str:
-        name, k = base, 2
-        while name in taken:
-            name, k = f"{base}_{k}", k + 1
-        taken.add(name)
-        return name
+    fresh = fresh_names([*(b.name for b in model.bodies), *(j.name for j in model.joints), PINOCCHIO_ROOT_JOINT])
 
     links, joints = [], []
     for i, body in enumerate(model.bodies):
         link = ET.Element("link", {"name": body.name})
         inertial = ET.SubElement(link, "inertial")
         ET.SubElement(inertial, "origin", {"xyz": _vec(value(v) for v in body.com), "rpy": "0 0 0"})
-        ET.SubElement(inertial, "mass", {"value": _f(value(body.mass))})
+        ET.SubElement(inertial, "mass", {"value": number_text(value(body.mass))})
         ixx, iyy, izz, ixy, iyz, ixz = (value(v) for v in body.inertia)
-        ET.SubElement(inertial, "inertia", {"ixx": _f(ixx), "ixy": _f(ixy), "ixz": _f(ixz),
-                                            "iyy": _f(iyy), "iyz": _f(iyz), "izz": _f(izz)})
+        ET.SubElement(inertial, "inertia", {"ixx": number_text(ixx), "ixy": number_text(ixy), "ixz": number_text(ixz),
+                                            "iyy": number_text(iyy), "iyz": number_text(iyz), "izz": number_text(izz)})
         if i == 0:
             links.append(link)
             continue
@@ -411,6 +400,6 @@ def _joint(name, kind, parent, child, xyz, rpy, axis) -> ET.Element:
     if axis is not None:
         ET.SubElement(j, "axis", {"xyz": _vec(axis)})
     if kind == "prismatic":
-        ET.SubElement(j, "limit", {"lower": _f(-PRISMATIC_LIMIT), "upper": _f(PRISMATIC_LIMIT),
-                                   "effort": _f(PRISMATIC_LIMIT), "velocity": _f(PRISMATIC_LIMIT)})
+        ET.SubElement(j, "limit", {"lower": number_text(-PRISMATIC_LIMIT), "upper": number_text(PRISMATIC_LIMIT),
+                                   "effort": number_text(PRISMATIC_LIMIT), "velocity": number_text(PRISMATIC_LIMIT)})
     return j

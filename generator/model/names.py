@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 import unicodedata
+from collections.abc import Callable, Iterable
 
 from generator.model.format import C_KEYWORDS, MAX_NAME
 
@@ -27,7 +28,6 @@ def c_identifier(name: str, prefix: str) -> str:
     return s
 
 
-
 def model_identifier(name: str) -> str:
     """``name`` made into a valid model name: :func:`c_identifier`, then runs of '_'
     made one and '_' stripped from both ends (a model name starts with a letter and
@@ -39,6 +39,21 @@ def model_identifier(name: str) -> str:
     if s in C_KEYWORDS:
         s = f"{s}_model"
     return s
+
+
+def fresh_names(taken: Iterable[str]) -> Callable[[str], str]:
+    """A function that gives ``base``, or the first of ``base_2``, ``base_3`` ... that is not
+    taken yet (by ``taken`` or an earlier call), and takes it."""
+    used = set(taken)
+
+    def fresh(base: str) -> str:
+        name, k = base, 2
+        while name in used:
+            name, k = f"{base}_{k}", k + 1
+        used.add(name)
+        return name
+    return fresh
+
 
 class NameTable:
     """Sanitises the names of one kind (bodies, or joints) and checks them.

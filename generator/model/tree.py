@@ -277,6 +277,12 @@ def build(nodes: list[Node], name: str, source: str, warnings: list[str], *,
 
 # ----------------------------------------------------------------------------- TOML
 
+def number_text(x) -> str:
+    """The float ``x`` as the shortest text that reads back exactly (Python's repr), -0.0 as 0.0:
+    how model files and exported files write numbers."""
+    return repr(float(x) + 0.0)
+
+
 def _value(v) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
@@ -287,7 +293,7 @@ def _value(v) -> str:
     if isinstance(v, float):
         if not math.isfinite(v):
             raise ValueError(f"not a finite number: {v!r}")
-        return repr(v + 0.0)
+        return number_text(v)
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_value(x) for x in v) + "]"
     if isinstance(v, dict):
