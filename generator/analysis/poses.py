@@ -1,5 +1,5 @@
 """Pose sequences: tables of ``t`` and ``<body>_M00 ... <body>_M23`` to a checked
-:class:`PoseSequence`, and back to CSV."""
+:class:`PoseSequence`, and back to CSV; the shape checks of 4x4 matrix arguments."""
 
 from __future__ import annotations
 
