@@ -395,6 +395,14 @@ def write_text(path: str | Path, text: str | bytes, what: str = "the output",
         tx.add(path, text, what, make_folders)
 
 
+def write_bytes(path: str | Path, data: bytes, what: str = "the output",
+                inputs: Iterable[str | Path | None] = ()) -> None:
+    """Write ``data`` to ``path`` as :func:`atomic_open` does (through its binary buffer)."""
+    with atomic_open(path, what, inputs) as fh:
+        fh.flush()
+        fh.buffer.write(data)
+
+
 PLOT_FORMATS = ("png", "pdf", "svg", "svgz", "eps", "ps", "jpg", "jpeg", "tif", "tiff", "webp")
 """File types that --plot writes (matplotlib's, chosen by the suffix)."""
 

@@ -11,19 +11,12 @@ import json
 import math
 import sys
 
-from generator.analysis.core import (
-    AUTO_WINDOW_S,
-    MAX_COORD,
-    MAX_POLYORDER,
-    MIN_SPREAD,
-    Thresholds,
-    _fit_warnings,
-    _render_plot,
-    _report,
-    _write_series,
-    analyze_file,
-    plane_normal_vector,
-)
+from generator.analysis.centres import plane_normal_vector
+from generator.analysis.derivatives import AUTO_WINDOW_S, MAX_POLYORDER
+from generator.analysis.poses import MAX_COORD
+from generator.analysis.report import fit_warnings, render_plot, text_report, write_series
+from generator.analysis.run import analyze_file
+from generator.analysis.thresholds import MIN_SPREAD, Thresholds
 from generator.cli.parser import OneLineParser
 from generator.errors import SpacegenError
 from generator.fileio import PLOT_FORMATS, check_outputs, require_matplotlib, transaction
@@ -131,20 +124,20 @@ def main_analyze(argv: list[str] | None = None) -> int:
                           thresholds=th, window=window, polyorder=args.polyorder,
                           derivative=args.derivative, ends=args.ends, time_tol=args.time_tol,
                           origin=args.origin, plane_normal=args.plane_normal)
-        figure = _render_plot(an, args.plot) if args.plot else None
+        figure = render_plot(an, args.plot) if args.plot else None
         with transaction([path for _, path in inputs]) as tx:
             if args.series:
-                tx.add(args.series, lambda fh: _write_series(fh, an), "the series")
+                tx.add(args.series, lambda fh: write_series(fh, an), "the series")
             if figure is not None:
                 tx.add(args.plot, figure, "the plot")
     except SpacegenError as err:
         print(f"spacegen analyze: error: {'; '.join(err.problems)}", file=sys.stderr)
         return 2
-    for line in _fit_warnings(an):
+    for line in fit_warnings(an):
         print(f"spacegen analyze: warning: {line}", file=sys.stderr)
     if args.json:
         print(json.dumps(an.to_dict(), allow_nan=False))
     else:
-        print(_report(an))
+        print(text_report(an))
     return 0
 

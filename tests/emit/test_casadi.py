@@ -9,27 +9,21 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import generated
 
 from generator import build, reference, registry
 from generator.emit import casadi as emit_casadi
 from generator.symbolic.expand import SYM_MASK
+from tests.conftest import DATA, ROOT, generated, rel
 
 ca = pytest.importorskip("casadi")
 
-ROOT = Path(__file__).resolve().parents[1]
-MODELS = ["two_link", "gymnast", "random:3:8:pg", str(Path(__file__).parent / "data" / "param_axes.toml")]
+MODELS = ["two_link", "gymnast", "random:3:8:pg", str(DATA / "param_axes.toml")]
 N_STATES = 25
 # the registry's CasADi functions; the reference values below are written out per function,
 # so a registry entry without a check here fails test_casadi_matches_c_and_reference
 CASADI = registry.entries(casadi=True)
 NAMES = [e.name for e in registry.entries("expression", casadi=True) if e.name != "body_kinematics"]
 INTEGRATORS = [e.name for e in registry.entries("integrator", casadi=True)]
-
-
-def rel(a, b):
-    a, b = np.asarray(a, float).ravel(), np.asarray(b, float).ravel()
-    return np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-300)
 
 
 @pytest.fixture(scope="module", params=MODELS)
@@ -128,10 +122,12 @@ def test_module_builds_the_saved_functions(gen, loaded):
 
 def _isolated_python(code: str, cwd: Path) -> subprocess.CompletedProcess:
     """``python -I -S`` with only casadi's site-packages on sys.path: no .pth files run,
-    so spacegen's editable install is not importable."""
+    so spacegen's editable install is not importable.  (An editable install leaves the
+    wheel's force-included ``generator/templates`` in site-packages, a namespace package
+    without a module of spacegen: the check is on a module.)"""
     site = str(Path(ca.__file__).resolve().parents[1])
     prelude = (f"import sys; sys.path.append({site!r}); import importlib.util; "
-               f"assert importlib.util.find_spec('generator') is None, 'spacegen is importable'; "
+               f"assert importlib.util.find_spec('generator.errors') is None, 'spacegen is importable'; "
                f"assert {str(ROOT)!r} not in sys.path and '' not in sys.path, sys.path; ")
     return subprocess.run([sys.executable, "-I", "-S", "-c", prelude + code], cwd=cwd,
                           capture_output=True, text=True, timeout=120)

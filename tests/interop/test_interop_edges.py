@@ -12,19 +12,19 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_interop import YEADON_FILE, rel, states, write
 
 from generator import algebra as A
 from generator import reference
 from generator.errors import ModelError
 from generator.interop import biomod as bio
+from generator.interop import biorbd as biorbd_root
 from generator.interop.pin_urdf import PinURDF
 from generator.interop.urdf import import_urdf
 from generator.interop.yeadon_import import import_yeadon
 from generator.model import load_model, load_model_text
-from generator.model.tree import rpy_from_matrix
-
-ROOT = Path(__file__).resolve().parents[1]
+from generator.rotations import rpy_from_matrix
+from tests.conftest import DATA, ROOT, rel
+from tests.interop.test_interop import YEADON_FILE, states, write
 
 
 def _pin_agrees(path, m, rename=None):
@@ -34,15 +34,15 @@ def _pin_agrees(path, m, rename=None):
 
 
 def _biorbd_agrees(path, m, seq="xyz", tol=1e-9):
-    f, bm = bio.biorbd_forward_dynamics(path)
+    f, bm = biorbd_root.biorbd_forward_dynamics(path)
     assert bm.nbQ() == 6 + m.nq
     checked = 0
     for st in states(m, 8, n=10):
-        q6, qd6 = bio.root_state(st.M01, st.W01, seq)
+        q6, qd6 = biorbd_root.root_state(st.M01, st.W01, seq)
         if abs(math.cos(q6[4])) < 0.2:
             continue
         out = np.array(f(np.concatenate([q6, st.q]), np.concatenate([qd6, st.qd]), st.qdd)).ravel()
-        assert rel(reference.evaluate(m, st).dW01, bio.trunk_acc_from_root(q6, qd6, out, seq)) < tol
+        assert rel(reference.evaluate(m, st).dW01, biorbd_root.trunk_acc_from_root(q6, qd6, out, seq)) < tol
         checked += 1
     assert checked >= 3
 
@@ -255,7 +255,6 @@ def test_biomod_segment_that_is_its_own_parent(tmp_path):
 
 
 def test_biomod_export_of_a_body_named_root(tmp_path):
-    from pathlib import Path
 
     import generator
 
@@ -429,7 +428,7 @@ def test_cli_import_export_option_misuse(tmp_path, capsys):
 def test_export_warns_about_parameters_and_reimport_keeps_quiet_about_its_own_limits(tmp_path, capsys):
     from generator.cli import main
 
-    src = ROOT / "tests" / "data" / "param_axes.toml"
+    src = DATA / "param_axes.toml"
     urdf = tmp_path / "p.urdf"
     assert main(["export", str(src), "-o", str(urdf)]) == 0
     assert "the parameters are written at their default values" in capsys.readouterr().err

@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from generator.algebra import skew3
 from generator.analysis import (
     ENTRY_NAMES,
     MIN_SPREAD,
@@ -42,9 +43,7 @@ from generator.analysis import (
 )
 from generator.cli.analyze import main_analyze
 from generator.errors import SpacegenError
-
-ROOT = Path(__file__).resolve().parents[1]
-
+from tests.conftest import ROOT
 
 # --- motion builders ---------------------------------------------------------
 
@@ -135,14 +134,13 @@ def analyse(t, M, a_pose=None, window=0, **kw):
 # --- derivatives --------------------------------------------------------------
 
 def test_w_and_h_match_closed_form_joint_formulas():
-    """For a joint of constant screw L: W = L q', H = L q'' + L^2 q'^2 (MATH.md)."""
+    """For a joint of constant screw L: W = L q', H = L q'' + L^2 q'^2 (docs/math.md, "Chains")."""
     fs = 200.0
     t, theta, M = hinge(fs)
     dq = 0.8 * np.pi * np.cos(np.pi * t)
     ddq = -0.8 * np.pi**2 * np.sin(np.pi * t)
     L = np.zeros((4, 4))
-    L[:3, :3] = np.array([[0, -U_AXIS[2], U_AXIS[1]], [U_AXIS[2], 0, -U_AXIS[0]],
-                          [-U_AXIS[1], U_AXIS[0], 0]])
+    L[:3, :3] = skew3(U_AXIS)
     L[:3, 3] = -np.cross(U_AXIS, C_AXIS)
     W_exact = L[None] * dq[:, None, None]
     H_exact = L[None] * ddq[:, None, None] + (L @ L)[None] * dq[:, None, None] ** 2
@@ -180,8 +178,8 @@ def test_ends_nan_option_marks_the_end_samples():
 
 
 def test_relative_motion_frames_follow_the_composition_rules():
-    """W_AB(0) = W_0B - W_0A and H_AB(0) = H_0B - H_0A - 2 W_0A W_AB(0) (MATH.md,
-    composition along a chain); W_AB(B) = M_AB^-1 W_AB(A) M_AB."""
+    """W_AB(0) = W_0B - W_0A and H_AB(0) = H_0B - H_0A - 2 W_0A W_AB(0) (docs/math.md,
+    "Chains"); W_AB(B) = M_AB^-1 W_AB(A) M_AB."""
     rng = np.random.default_rng(3)
     t, _, M_AB = hinge()
     MA = smooth_path(t, rng)
@@ -342,8 +340,7 @@ def test_rolling_disc_isa_and_acceleration_centre():
 def test_acceleration_centre_of_a_constructed_h():
     rng = np.random.default_rng(5)
     w, al, P = rng.normal(size=3), rng.normal(size=3), rng.normal(size=3)
-    K = lambda v: np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-    G = K(al) + K(w) @ K(w)
+    G = skew3(al) + skew3(w) @ skew3(w)
     H = np.zeros((4, 4))
     H[:3, :3] = G
     H[:3, 3] = -G @ P   # the point P has zero acceleration
@@ -353,7 +350,7 @@ def test_acceleration_centre_of_a_constructed_h():
     assert math.isclose(c.condition, cond)
     assert acceleration_centre(H, cond_max=cond / 2).point is None
     # w parallel to alpha and a with a component along them: no point at all
-    H[:3, :3] = K(w) + K(w) @ K(w)
+    H[:3, :3] = skew3(w) + skew3(w) @ skew3(w)
     H[:3, 3] = w
     assert acceleration_centre(H).kind == "none"
 
@@ -765,7 +762,7 @@ def test_cli_output_in_a_missing_folder_is_refused_before_the_analysis(tmp_path,
     keep.write_text("old\n")
     base = [str(pose_csv), "--pair", "femur", "ulna"]
     calls = []
-    monkeypatch.setattr("generator.analysis.core.relative_motion",
+    monkeypatch.setattr("generator.analysis.run.relative_motion",
                         lambda *a, **k: calls.append(1) or relative_motion(*a, **k))
     for extra, name in ((["--series", str(keep), "--plot", str(tmp_path / "nodir" / "x.png")], "x.png"),
                         (["--series", str(tmp_path / "nodir" / "s.csv")], "s.csv")):
