@@ -121,7 +121,7 @@ def _generated_twice(tmp_path):
     """An output folder generated from two_link, and a changed two_link to generate again."""
     out = tmp_path / "out"
     assert cli.main(["generate", "two_link", "-o", str(out)]) == 0
-    text = (Path(__file__).resolve().parents[1] / "generator" / "models" / "two_link.toml").read_text()
+    text = (ROOT / "generator" / "models" / "two_link.toml").read_text()
     changed = tmp_path / "two_link.toml"
     changed.write_text(text.replace("\nmass = 10.0\n", "\nmass = 12.5\n", 1))
     assert changed.read_text() != text

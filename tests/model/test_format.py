@@ -39,6 +39,7 @@ from generator.model import (
     load_model_text,
     model_from_dict,
 )
+from tests.conftest import DATA
 
 SPACEGEN = Path(sys.executable).with_name("spacegen")
 
@@ -1265,7 +1266,7 @@ def test_check_prints_a_symmetric_composite_inertia(tmp_path, capsys):
     from generator.interop.yeadon_import import import_yeadon
 
     path = tmp_path / "person.toml"
-    path.write_text(import_yeadon(Path(__file__).parent / "data" / "yeadon_measurements.txt").toml())
+    path.write_text(import_yeadon(DATA / "yeadon_measurements.txt").toml())
     m = load_model(path)
     _, _, I_G = A.inertia_from_pseudo(reference.evaluate(m, reference.State.neutral(m)).J_star)
     assert f"{I_G[1, 2]:.6g}" != f"{I_G[2, 1]:.6g}", "the sum must not be symmetric by itself"

@@ -16,6 +16,7 @@ from generator.model import bundled_model_path, load_model
 from generator.rotations import trunk_angles
 from generator.simulate import integrators as I
 from tests.conftest import ROOT, generated
+
 EXPECTED_COLUMNS = (["t", "M00", "M01", "M02", "M03", "M10", "M11", "M12", "M13", "M20", "M21", "M22", "M23",
                      "wx", "wy", "wz", "vx", "vy", "vz", "comx", "comy", "comz", "hx", "hy", "hz"])
 

@@ -30,7 +30,7 @@ from generator.studies import flights as F
 from generator.studies import grid as G
 from generator.studies import runner as R
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 TESTS = Path(__file__).resolve().parent
 TWIST = "0,0,2,0.1,0,1"
 
