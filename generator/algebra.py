@@ -1,9 +1,9 @@
 """The 4x4 matrix algebra of Legnani and Casolo, written once for any scalar.
 
 Every function takes and returns numpy arrays.  Float arrays give the numeric
-reference; arrays of ``dtype=object`` holding sympy expressions give the
-symbolic expansion.  Structural zeros are the integer literal 0, so sympy drops
-the products they meet and the zero pattern of W, H, L, J, Phi and Gamma
+reference; arrays of ``dtype=object`` holding symengine (or sympy) expressions give the
+symbolic expansion.  Structural zeros are the integer literal 0, so the
+products they meet vanish and the zero pattern of W, H, L, J, Phi and Gamma
 propagates without any simplification pass.
 
 Conventions (see ../shared/MATH.md):
@@ -18,6 +18,7 @@ Conventions (see ../shared/MATH.md):
 from __future__ import annotations
 
 import math
+import sys
 from typing import Any, Sequence
 
 import numpy as np
@@ -35,7 +36,7 @@ __all__ = [
 
 
 def is_symbolic(*xs: Any) -> bool:
-    """True when any argument (scalar or array) holds a sympy expression."""
+    """True when any argument (scalar or array) holds a symbolic (symengine or sympy) expression."""
     for x in xs:
         a = np.asarray(x, dtype=object) if not isinstance(x, np.ndarray) else x
         if a.dtype == object:
@@ -68,9 +69,8 @@ def zeros(shape: Any, symbolic: bool = False) -> np.ndarray:
 
 def _fn(name: str):
     def f(x):
-        if hasattr(x, "free_symbols"):
-            import sympy
-            return getattr(sympy, name)(x)
+        if hasattr(x, "free_symbols"):   # sympy or symengine: that library's function
+            return getattr(sys.modules[type(x).__module__.partition(".")[0]], name)(x)
         return getattr(math, name)(x)
     f.__name__ = name
     return f

@@ -26,11 +26,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import sympy as sp
+import symengine as se
 
 from . import algebra as A
 from . import chain
-from .model import Body, Model
+from .model import Model
 from .program import Array, Function, Program, input_array
 
 TWIST_MASK = [(2, 1), (0, 2), (1, 0), (0, 3), (1, 3), (2, 3)]
@@ -110,17 +110,17 @@ def _same_axis_groups(joints) -> list[list]:
     return groups
 
 
-def _trig_let(prog: Program, q):
+def _trig_let(prog: Program):
     """Replace sin(q_k), cos(q_k) by named symbols bound once."""
     cache: dict = {}
 
     def sub(e):
-        if not isinstance(e, sp.Basic):
+        if not isinstance(e, se.Basic) or e.is_Atom:
             return e
         reps = {}
-        for f in e.atoms(sp.sin, sp.cos):
+        for f in e.atoms(se.sin, se.cos):
             if f not in cache:
-                cache[f] = prog.let(f, "s" if f.func is sp.sin else "c")
+                cache[f] = prog.let(f, "s" if isinstance(f, se.sin) else "c")
             reps[f] = cache[f]
         return e.xreplace(reps) if reps else e
 
@@ -133,198 +133,234 @@ def expand(model: Model, *, fold_constants: bool = True) -> Expansion:
     ``fold_constants=False`` turns every numeric field into a symbol bound to
     its value; it exists to measure what constant folding saves.
     """
-    prog = Program()
-    nq, npar = model.nq, model.n_params
-    ins = {
-        "M01": input_array("M01", 16, "trunk pose in the inertial frame, row-major 4x4"),
-        "W01": input_array("W01", 6, "trunk twist (wx wy wz vx vy vz), trunk frame, rad/s and m/s"),
-        "q": input_array("q", nq, "joint coordinates, rad or m"),
-        "qd": input_array("qd", nq, "joint rates"),
-        "qdd": input_array("qdd", nq, "joint accelerations"),
-        "p": input_array("p", npar, "parameters"),
-    }
-    q, qd, qdd = ins["q"].symbols, ins["qd"].symbols, ins["qdd"].symbols
-    p_syms = ins["p"].symbols
-    if fold_constants:
-        value = model.resolver(p_syms)
-    else:
-        base = model.resolver(p_syms)
-        consts: dict[float, sp.Symbol] = {}
+    ex = _Expander(model, fold_constants)
+    ex.build_nodes()
+    ex.attach_inertias()
+    ex.forward_motion()
+    ex.fold_subtrees()
+    ex.solve_trunk()
+    ex.momentum_and_com()
+    ex.poses()
+    ex.relative_motion()
+    return ex.expansion()
 
-        def value(v):
-            v = base(v)
-            if isinstance(v, float) and v not in (0.0, 1.0, -1.0):
-                if v not in consts:
-                    consts[v] = sp.Symbol(f"k_{len(consts)}")
-                    prog.assignments.append((consts[v], sp.Float(v)))
-                return consts[v]
-            return v
-    trig = _trig_let(prog, q)
 
-    def simplify_entries(X):
+class _Expander:
+    """The steps of :func:`expand`, sharing one program and the node list."""
+
+    def __init__(self, model: Model, fold_constants: bool):
+        self.model = model
+        self.prog = prog = Program()
+        nq, npar = model.nq, model.n_params
+        self.ins = {
+            "M01": input_array("M01", 16, "trunk pose in the inertial frame, row-major 4x4"),
+            "W01": input_array("W01", 6, "trunk twist (wx wy wz vx vy vz), trunk frame, rad/s and m/s"),
+            "q": input_array("q", nq, "joint coordinates, rad or m"),
+            "qd": input_array("qd", nq, "joint rates"),
+            "qdd": input_array("qdd", nq, "joint accelerations"),
+            "p": input_array("p", npar, "parameters"),
+        }
+        self.value = _value_resolver(model, prog, self.ins["p"].symbols, fold_constants)
+        self.trig = _trig_let(prog)
+        M01 = np.array(self.ins["M01"].symbols, dtype=object).reshape(4, 4)
+        M01[3, :] = [0, 0, 0, 1]
+        self.M01 = M01
+        self.W01 = A.twist_matrix(list(self.ins["W01"].symbols))
+        self.out: dict[str, list] = {}
+
+    def entries(self, X: np.ndarray) -> np.ndarray:
+        """Integral floats as integers, sin/cos of coordinates as bound symbols."""
         out = X.copy()
         for ix in np.ndindex(X.shape):
-            out[ix] = trig(_num(X[ix]))
+            out[ix] = self.trig(_num(X[ix]))
         return out
 
-    M01 = np.array(ins["M01"].symbols, dtype=object).reshape(4, 4)
-    M01[3, :] = [0, 0, 0, 1]
-    W01 = A.twist_matrix(list(ins["W01"].symbols))
-
-    # ---- nodes: one per joint axis, fixed bodies merged --------------------------------
-    nodes: list[_Node] = [_Node(0, -1, A.eye(4, True), None)]
-    body_node = [0]  # node carrying each body
-    body_pose_in_node = [A.eye(4, True)]  # body frame in its node frame (constant)
-    for i, body in enumerate(model.bodies[1:], start=1):
-        k = model.parent_index[i]
-        n_parent = body_node[k]
-        P = simplify_entries(body_pose_in_node[k] @ sym(chain.placement(body, value)))
-        if not body.joints:
+    def build_nodes(self) -> None:
+        """One node per joint axis (same-axis runs merged), fixed bodies merged into theirs."""
+        model, value = self.model, self.value
+        q, qd, qdd = self.ins["q"].symbols, self.ins["qd"].symbols, self.ins["qdd"].symbols
+        self.nodes = nodes = [_Node(0, -1, A.eye(4, True), None)]
+        self.body_node = body_node = [0]  # node carrying each body
+        self.body_pose = body_pose = [A.eye(4, True)]  # body frame in its node frame (constant)
+        for i, body in enumerate(model.bodies[1:], start=1):
+            k = model.parent_index[i]
+            n_parent = body_node[k]
+            P = self.entries(body_pose[k] @ sym(chain.placement(body, value)))
+            if not body.joints:
+                body_node.append(n_parent)
+                body_pose.append(P)
+                continue
+            for jn, group in enumerate(_same_axis_groups(body.joints)):
+                joint = group[0]
+                qs = sum(q[g.index] for g in group)
+                Xj = self.entries(sym(chain.joint_pose(joint, value, qs)))
+                X = P @ Xj if jn == 0 else Xj
+                Pn = P if jn == 0 else A.eye(4, True)
+                node = _Node(i, n_parent, self.entries(X), joint, Pn, Xj)
+                node.qd = sum(qd[g.index] for g in group)
+                node.qdd = sum(qdd[g.index] for g in group)
+                nodes.append(node)
+                n_parent = len(nodes) - 1
             body_node.append(n_parent)
-            body_pose_in_node.append(P)
-            continue
-        for jn, group in enumerate(_same_axis_groups(body.joints)):
-            joint = group[0]
-            qs = sum(q[g.index] for g in group)
-            Xj = simplify_entries(sym(chain.joint_pose(joint, value, qs)))
-            X = P @ Xj if jn == 0 else Xj
-            Pn = P if jn == 0 else A.eye(4, True)
-            node = _Node(i, n_parent, simplify_entries(X), joint, Pn, Xj)
-            node.qd = sum(qd[g.index] for g in group)
-            node.qdd = sum(qdd[g.index] for g in group)
-            nodes.append(node)
-            n_parent = len(nodes) - 1
-        body_node.append(n_parent)
-        body_pose_in_node.append(A.eye(4, True))
+            body_pose.append(A.eye(4, True))
 
-    for i, body in enumerate(model.bodies):
-        n = nodes[body_node[i]]
-        Ji = A.tensor_to_frame(body_pose_in_node[i], sym(chain.body_inertia(body, value)))
-        Ji = simplify_entries(Ji)
-        n.J = Ji if n.J is None else n.J + Ji
-        n.merged.append((i, body_pose_in_node[i]))
+    def attach_inertias(self) -> None:
+        """J of each node: the pseudo-inertias of the bodies rigidly on it, in its frame."""
+        for i, body in enumerate(self.model.bodies):
+            n = self.nodes[self.body_node[i]]
+            Ji = self.entries(A.tensor_to_frame(self.body_pose[i], sym(chain.body_inertia(body, self.value))))
+            n.J = Ji if n.J is None else n.J + Ji
+            n.merged.append((i, self.body_pose[i]))
 
-    # ---- forward: W_0i(i) and D_i = W_0i' with W01' = 0, in each node's frame ---------
-    nodes[0].W = W01
-    nodes[0].D = A.zeros((4, 4), symbolic=True)
-    for n in nodes[1:]:
-        par = nodes[n.parent]
-        L = sym(chain.joint_screw(n.joint, value))
-        Wp = let_twist(prog, A.twist_matrix(A.twist_vector_from_frame(n.X, A.twist_vector(par.W))), "Wp")
-        n.W = let_twist(prog, Wp + L * n.qd, "W")
-        Dp = A.twist_matrix(A.twist_vector_from_frame(n.X, A.twist_vector(par.D)))
-        n.D = let_twist(prog, Dp + L * n.qdd + (Wp @ L - L @ Wp) * n.qd, "D")
+    def forward_motion(self) -> None:
+        """W_0i(i) and D_i = W_0i' with W01' = 0, in each node's frame."""
+        prog = self.prog
+        self.nodes[0].W = self.W01
+        self.nodes[0].D = A.zeros((4, 4), symbolic=True)
+        for n in self.nodes[1:]:
+            par = self.nodes[n.parent]
+            L = sym(chain.joint_screw(n.joint, self.value))
+            Wp = let_twist(prog, A.twist_matrix(A.twist_vector_from_frame(n.X, A.twist_vector(par.W))), "Wp")
+            n.W = let_twist(prog, Wp + L * n.qd, "W")
+            Dp = A.twist_matrix(A.twist_vector_from_frame(n.X, A.twist_vector(par.D)))
+            n.D = let_twist(prog, Dp + L * n.qdd + (Wp @ L - L @ Wp) * n.qd, "D")
 
-    # ---- per node: actions and momenta of the bodies on it --------------------------
-    Jsub: list = [None] * len(nodes)
-    Phisub: list = [None] * len(nodes)
-    Gamsub: list = [None] * len(nodes)
-    for idx, n in enumerate(nodes):
-        if n.J is None:
-            Jsub[idx] = A.zeros((4, 4), symbolic=True)
-            Phisub[idx] = A.zeros((4, 4), symbolic=True)
-            Gamsub[idx] = A.zeros((4, 4), symbolic=True)
-            continue
-        H_tilde = prog.let_array(n.D + A.twist_square(n.W), "Ht", POSE_MASK)
-        Jsub[idx] = n.J
-        Phisub[idx] = skew_action(H_tilde @ n.J)
-        Gamsub[idx] = skew_action(n.W @ n.J)
+    def fold_subtrees(self) -> None:
+        """J, Phi = skew(H~ J) and Gamma = skew(W J) of each node, folded backward into
+        the trunk frame as subtree composites: J*, the bias action and the momentum."""
+        prog, nodes = self.prog, self.nodes
+        Jsub, Phisub, Gamsub = [], [], []
+        for n in nodes:
+            if n.J is None:
+                Jsub.append(A.zeros((4, 4), symbolic=True))
+                Phisub.append(A.zeros((4, 4), symbolic=True))
+                Gamsub.append(A.zeros((4, 4), symbolic=True))
+                continue
+            H_tilde = prog.let_array(n.D + A.twist_square(n.W), "Ht", POSE_MASK)
+            Jsub.append(n.J)
+            Phisub.append(skew_action(H_tilde @ n.J))
+            Gamsub.append(skew_action(n.W @ n.J))
+        for idx in range(len(nodes) - 1, 0, -1):
+            n = nodes[idx]
+            Jc = let_symmetric(prog, Jsub[idx], "J")
+            Phic = let_action(prog, Phisub[idx], "Phi")
+            Gamc = let_action(prog, Gamsub[idx], "Gam")
+            Jsub[n.parent] = Jsub[n.parent] + A.tensor_to_frame(n.P, _rotate_tensor(prog, n, Jc))
+            Phisub[n.parent] = Phisub[n.parent] + A.action_matrix(A.action_vector_to_frame(n.X, A.action_vector(Phic)))
+            Gamsub[n.parent] = Gamsub[n.parent] + A.action_matrix(A.action_vector_to_frame(n.X, A.action_vector(Gamc)))
+        self.J_star = let_symmetric(prog, Jsub[0], "Js")
+        self.Phi_bias = let_action(prog, Phisub[0], "Phib")
+        self.Gamma1 = let_action(prog, Gamsub[0], "Gam1")
 
-    # ---- backward: fold the subtree composites into the parent frames ---------------
-    for idx in range(len(nodes) - 1, 0, -1):
-        n = nodes[idx]
-        Jc = let_symmetric(prog, Jsub[idx], "J")
-        Phic = let_action(prog, Phisub[idx], "Phi")
-        Gamc = let_action(prog, Gamsub[idx], "Gam")
-        Jsub[n.parent] = Jsub[n.parent] + A.tensor_to_frame(n.P, _rotate_tensor(prog, n, Jc))
-        Phisub[n.parent] = Phisub[n.parent] + A.action_matrix(A.action_vector_to_frame(n.X, A.action_vector(Phic)))
-        Gamsub[n.parent] = Gamsub[n.parent] + A.action_matrix(A.action_vector_to_frame(n.X, A.action_vector(Gamc)))
-    J_star = let_symmetric(prog, Jsub[0], "Js")
-    Phi_bias = let_action(prog, Phisub[0], "Phib")
-    Gamma1 = let_action(prog, Gamsub[0], "Gam1")
+    def solve_trunk(self) -> None:
+        """The 6x6 trunk system, and its solution through the centre of mass."""
+        prog, J_star = self.prog, self.J_star
+        g0 = sym(chain.gravity(self.model, self.value))
+        g1 = list(self.M01[:3, :3].T @ g0)
+        Hg = A.gravity_matrix(g1)
+        Phi_star = let_action(prog, skew_action(Hg @ J_star) - self.Phi_bias, "rhs")
+        self.out["b"] = list(A.action_vector(Phi_star))
+        self.out["A"] = _system_entries(J_star)
+        self.out["dW01"] = _solve_through_com(prog, J_star, A.action_vector(self.Phi_bias), g1)
 
-    # ---- the trunk system, solved through the centre of mass -------------------------
-    g0 = sym(chain.gravity(model, value))
-    g1 = list(M01[:3, :3].T @ g0)
-    Hg = A.gravity_matrix(g1)
-    Phi_star = let_action(prog, skew_action(Hg @ J_star) - Phi_bias, "rhs")
-    rhs = A.action_vector(Phi_star)
-    system = _system_entries(J_star)
-    dW01 = _solve_through_com(prog, J_star, A.action_vector(Phi_bias), g1)
+    def momentum_and_com(self) -> None:
+        prog, J_star, M01 = self.prog, self.J_star, self.M01
+        gamma0 = A.action_vector_to_frame(M01, A.action_vector(self.Gamma1))
+        inv_m = prog.let(1 / J_star[3, 3], "invm")
+        c1 = [prog.let(J_star[r, 3] * inv_m, "c") for r in range(3)]
+        self.out["Gamma"] = list(gamma0)
+        self.out["com"] = list(M01[:3, :3] @ A.array(c1) + M01[:3, 3])
+        self.out["vcom"] = [prog.let(gamma0[3 + r], "pl") * inv_m for r in range(3)]
 
-    # ---- momentum, centre of mass, poses --------------------------------------------
-    gamma0 = A.action_vector_to_frame(M01, A.action_vector(Gamma1))
-    m = J_star[3, 3]
-    inv_m = prog.let(1 / m, "invm")
-    c1 = [prog.let(J_star[r, 3] * inv_m, "c") for r in range(3)]
-    com0 = M01[:3, :3] @ A.array(c1) + M01[:3, 3]
-    vcom = [prog.let(gamma0[3 + r], "pl") * inv_m for r in range(3)]
+    def poses(self) -> None:
+        """M_1 of every node, and M_0i of every body."""
+        prog, nodes = self.prog, self.nodes
+        self.M1 = M1 = [A.eye(4, True)] + [None] * (len(nodes) - 1)
+        for idx, n in enumerate(nodes[1:], start=1):
+            M1[idx] = prog.let_array(M1[n.parent] @ n.X, "M1", POSE_MASK)
+        poses = []
+        for i in range(len(self.model.bodies)):
+            M1i = M1[self.body_node[i]] @ self.body_pose[i]
+            poses.extend(prog.let_array(self.M01 @ M1i, "M0", POSE_MASK).reshape(-1))
+        self.out["M0i"] = poses
 
-    poses = []
-    M1_nodes: list = [A.eye(4, True)]
-    for n in nodes[1:]:
-        M1_nodes.append(A.zeros((4, 4), True))
-    for idx, n in enumerate(nodes[1:], start=1):
-        M1_nodes[idx] = prog.let_array(M1_nodes[n.parent] @ n.X, "M1", POSE_MASK)
-    for i in range(len(model.bodies)):
-        M1i = M1_nodes[body_node[i]] @ body_pose_in_node[i]
-        M0i = prog.let_array(M01 @ M1i, "M0", POSE_MASK)
-        poses.extend(M0i.reshape(-1))
+    def relative_motion(self) -> None:
+        """Motion relative to the trunk, in the trunk frame (for the ISA of body pairs)."""
+        prog, nodes = self.prog, self.nodes
+        zero6 = [0] * 6
+        W1, D1 = [zero6], [zero6]
+        for idx, n in enumerate(nodes[1:], start=1):
+            L1 = A.twist_vector_to_frame(self.M1[idx], A.twist_vector(sym(chain.joint_screw(n.joint, self.value))))
+            Wp, Dp = W1[n.parent], D1[n.parent]
+            W1.append([prog.let(Wp[k] + L1[k] * n.qd, "W1") for k in range(6)])
+            br = _bracket(Wp, L1)
+            D1.append([prog.let(Dp[k] + L1[k] * n.qdd + br[k] * n.qd, "D1") for k in range(6)])
+        rel_M, rel_W, rel_H = [], [], []
+        for i in range(len(self.model.bodies)):
+            nd = self.body_node[i]
+            M1i = self.M1[nd] @ self.body_pose[i]
+            H1i = A.twist_matrix(D1[nd]) + A.twist_square(A.twist_matrix(W1[nd]))
+            rel_M.extend(M1i[:3, :].reshape(-1))
+            rel_W.extend(W1[nd])
+            rel_H.extend(prog.let(e, "H1") for e in H1i[:3, :].reshape(-1))
+        self.out.update(M1i=rel_M, W1i=rel_W, H1i=rel_H)
 
-    # ---- motion relative to the trunk, in the trunk frame (for the ISA of body pairs) ----
-    zero6 = [0] * 6
-    W1_nodes, D1_nodes = [zero6], [zero6]
-    for idx, n in enumerate(nodes[1:], start=1):
-        L1 = A.twist_vector_to_frame(M1_nodes[idx], A.twist_vector(sym(chain.joint_screw(n.joint, value))))
-        Wp, Dp = W1_nodes[n.parent], D1_nodes[n.parent]
-        W1_nodes.append([prog.let(Wp[k] + L1[k] * n.qd, "W1") for k in range(6)])
-        br = _bracket(Wp, L1)
-        D1_nodes.append([prog.let(Dp[k] + L1[k] * n.qdd + br[k] * n.qd, "D1") for k in range(6)])
-    rel_M, rel_W, rel_H = [], [], []
-    for i in range(len(model.bodies)):
-        nd = body_node[i]
-        M1i = M1_nodes[nd] @ body_pose_in_node[i]
-        H1i = A.twist_matrix(D1_nodes[nd]) + A.twist_square(A.twist_matrix(W1_nodes[nd]))
-        rel_M.extend(M1i[:3, :].reshape(-1))
-        rel_W.extend(W1_nodes[nd])
-        rel_H.extend(prog.let(e, "H1") for e in H1i[:3, :].reshape(-1))
+    def expansion(self) -> Expansion:
+        """The program with one function per output set (each keeps what it needs)."""
+        exp = Expansion(self.model, self.prog, self.ins)
+        I, o = self.ins, self.out
+        full = [I["M01"], I["W01"], I["q"], I["qd"], I["qdd"], I["p"]]
+        vel = [I["M01"], I["W01"], I["q"], I["qd"], I["p"]]
+        specs = [
+            ("trunk_acc", full,
+             [("dW01", "trunk acceleration W01' (dwx dwy dwz ax ay az), trunk frame")],
+             "The trunk acceleration W01' from prescribed joint motion, free flight."),
+            ("trunk_system", full,
+             [("A", "upper triangle, row-major, of the symmetric 6x6 matrix"), ("b", "right-hand side (tau*, f*)")],
+             "The 6x6 trunk system A (dw, a) = b, trunk frame."),
+            ("composite", [I["q"], I["p"]],
+             [("Jstar", "J* upper triangle: J00 J01 J02 J03 J11 J12 J13 J22 J23 J33")],
+             "The composite pseudo-inertia J* in the trunk frame."),
+            ("momentum", vel,
+             [("Gamma", "(hx hy hz px py pz): angular momentum about the inertial origin, linear momentum")],
+             "The whole-body momentum Gamma in the inertial frame."),
+            ("com", vel,
+             [("com", "centre of mass, inertial frame, m"), ("vcom", "its velocity, inertial frame, m/s")],
+             "The whole-body centre of mass and its velocity."),
+            ("body_poses", [I["M01"], I["q"], I["p"]],
+             [("M0i", "row-major 4x4 pose M_0i of each body, model order")],
+             "Every body's pose M_0i in the inertial frame."),
+            ("body_kinematics", [I["q"], I["qd"], I["qdd"], I["p"]],
+             [("M1i", "per body, the top 3 rows of M_1i, row-major (12 each)"),
+              ("W1i", "per body, the twist of W_1i (wx wy wz vx vy vz) (6 each)"),
+              ("H1i", "per body, the top 3 rows of H_1i = [[G, a]], row-major (12 each)")],
+             "Every body's pose, velocity and acceleration relative to the trunk, in the trunk frame."),
+        ]
+        o["Jstar"] = [self.J_star[r, c] for r, c in SYM_MASK]
+        for name, inputs, outputs, doc in specs:
+            arrays = [Array(a, tuple(o[a]), adoc) for a, adoc in outputs]
+            exp.functions[name] = self.prog.slice(name, inputs, arrays, doc)
+        return exp
 
-    exp = Expansion(model, prog, ins)
-    I = ins
-    exp.functions["trunk_acc"] = prog.slice(
-        "trunk_acc", [I["M01"], I["W01"], I["q"], I["qd"], I["qdd"], I["p"]],
-        [Array("dW01", tuple(dW01), "trunk acceleration W01' (dwx dwy dwz ax ay az), trunk frame")],
-        "The trunk acceleration W01' from prescribed joint motion, free flight.")
-    exp.functions["trunk_system"] = prog.slice(
-        "trunk_system", [I["M01"], I["W01"], I["q"], I["qd"], I["qdd"], I["p"]],
-        [Array("A", tuple(system), "upper triangle, row-major, of the symmetric 6x6 matrix"),
-         Array("b", tuple(rhs), "right-hand side (tau*, f*)")],
-        "The 6x6 trunk system A (dw, a) = b, trunk frame.")
-    exp.functions["composite"] = prog.slice(
-        "composite", [I["q"], I["p"]],
-        [Array("Jstar", tuple(J_star[r, c] for r, c in SYM_MASK),
-               "J* upper triangle: J00 J01 J02 J03 J11 J12 J13 J22 J23 J33")],
-        "The composite pseudo-inertia J* in the trunk frame.")
-    exp.functions["momentum"] = prog.slice(
-        "momentum", [I["M01"], I["W01"], I["q"], I["qd"], I["p"]],
-        [Array("Gamma", tuple(gamma0), "(hx hy hz px py pz): angular momentum about the inertial origin, linear momentum")],
-        "The whole-body momentum Gamma in the inertial frame.")
-    exp.functions["com"] = prog.slice(
-        "com", [I["M01"], I["W01"], I["q"], I["qd"], I["p"]],
-        [Array("com", tuple(com0), "centre of mass, inertial frame, m"),
-         Array("vcom", tuple(vcom), "its velocity, inertial frame, m/s")],
-        "The whole-body centre of mass and its velocity.")
-    exp.functions["body_poses"] = prog.slice(
-        "body_poses", [I["M01"], I["q"], I["p"]],
-        [Array("M0i", tuple(poses), "row-major 4x4 pose M_0i of each body, model order")],
-        "Every body's pose M_0i in the inertial frame.")
-    exp.functions["body_kinematics"] = prog.slice(
-        "body_kinematics", [I["q"], I["qd"], I["qdd"], I["p"]],
-        [Array("M1i", tuple(rel_M), "per body, the top 3 rows of M_1i, row-major (12 each)"),
-         Array("W1i", tuple(rel_W), "per body, the twist of W_1i (wx wy wz vx vy vz) (6 each)"),
-         Array("H1i", tuple(rel_H), "per body, the top 3 rows of H_1i = [[G, a]], row-major (12 each)")],
-        "Every body's pose, velocity and acceleration relative to the trunk, in the trunk frame.")
-    return exp
+
+def _value_resolver(model: Model, prog: Program, p_syms, fold_constants: bool):
+    """The model's values with parameters as symbols; unfolded, every other number
+    is a symbol bound to its value too."""
+    base = model.resolver(p_syms)
+    if fold_constants:
+        return base
+    consts: dict[float, se.Symbol] = {}
+
+    def value(v):
+        v = base(v)
+        if isinstance(v, float) and v not in (0.0, 1.0, -1.0):
+            if v not in consts:
+                consts[v] = se.Symbol(f"k_{len(consts)}")
+                prog.assignments.append((consts[v], se.RealDouble(v)))
+            return consts[v]
+        return v
+
+    return value
 
 
 def _bracket(a, b) -> list:
@@ -365,7 +401,7 @@ def _rotate_tensor(prog: Program, n: _Node, J: np.ndarray) -> np.ndarray:
 
 
 def sym(X: np.ndarray) -> np.ndarray:
-    """An object array with integral floats as sympy Integers (no ``1.0*x`` products)."""
+    """An object array with integral floats as Integers (no ``1.0*x`` products)."""
     out = np.empty(X.shape, dtype=object)
     for ix in np.ndindex(X.shape):
         out[ix] = _num(X[ix])
@@ -376,8 +412,8 @@ def _num(e):
     if isinstance(e, (float, np.floating)):
         f = float(e)
         if f.is_integer():
-            return sp.Integer(int(f))
-        return sp.Float(f)
+            return se.Integer(int(f))
+        return se.RealDouble(f)
     return e
 
 

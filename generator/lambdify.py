@@ -1,5 +1,5 @@
-"""Python callables from a :class:`~generator.program.Function`, through sympy's
-Python printer (what ``sympy.lambdify`` uses), for the three-way agreement tests.
+"""Python callables from a :class:`~generator.program.Function` (Python floats and the
+``math`` module), for the three-way agreement tests.
 """
 
 from __future__ import annotations
@@ -7,26 +7,29 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import sympy as sp
-from sympy.printing.pycode import PythonCodePrinter
+import symengine as se
 
+from .emit import printer
 from .program import Function
 
 
-class _Printer(PythonCodePrinter):
-    def _print_Symbol(self, expr):
-        return expr.name
+class MathPrinter(printer.Printer):
+    """Python arithmetic on floats with the ``math`` module."""
+
+    functions = {**printer.math_functions("math."), se.Abs: "abs"}
+    sqrt = "math.sqrt"
+    pow = "math.pow"
 
 
 def lambdify_function(fn: Function):
     """``f(*inputs) -> tuple of output arrays``, inputs as 1-D float sequences."""
-    pr = _Printer({"fully_qualified_modules": True, "standard": "python3"})
+    pr = MathPrinter()
+    names = {lhs.name: f"v{k}" for k, (lhs, _) in enumerate(fn.assignments)}
+    rename = printer.renamer(names)
     lines = [f"def {fn.name}({', '.join(a.name for a in fn.inputs)}):"]
     for lhs, rhs in fn.assignments:
-        lines.append(f"    {lhs.name} = {pr.doprint(rhs)}")
-    outs = []
-    for a in fn.outputs:
-        outs.append("[" + ", ".join(pr.doprint(sp.sympify(e)) for e in a.symbols) + "]")
+        lines.append(f"    {names[lhs.name]} = {rename(pr(rhs))}")
+    outs = ["[" + ", ".join(rename(pr(e)) for e in a.symbols) + "]" for a in fn.outputs]
     lines.append(f"    return ({', '.join(outs)},)")
     ns = {"math": math}
     exec("\n".join(lines), ns)

@@ -1,9 +1,13 @@
-"""Straight-line programs of sympy expressions: the typed result of expansion.
+"""Straight-line programs of symengine expressions: the typed result of expansion.
 
 A :class:`Program` is a list of assignments ``symbol = expression`` in
 dependency order, built node by node so that the size grows linearly with the
 chain.  A :class:`Function` names some input arrays and output arrays of a
 program; :meth:`Program.slice` keeps only the assignments a function needs.
+
+Expressions are symengine's (its arithmetic is C++: expansion, simplification
+and common subexpressions run on them end to end); symbols carry no
+assumptions.
 """
 
 from __future__ import annotations
@@ -12,7 +16,7 @@ from dataclasses import dataclass, field
 from typing import Iterable, Sequence
 
 import numpy as np
-import sympy as sp
+import symengine as se
 
 
 @dataclass(frozen=True)
@@ -20,7 +24,7 @@ class Array:
     """A named flat array of a generated function: C ``double name[n]``."""
 
     name: str
-    symbols: tuple[sp.Expr, ...]
+    symbols: tuple[se.Basic, ...]
     doc: str = ""
 
     @property
@@ -35,19 +39,19 @@ class Function:
     name: str
     inputs: tuple[Array, ...]
     outputs: tuple[Array, ...]
-    assignments: list[tuple[sp.Symbol, sp.Expr]]
+    assignments: list[tuple[se.Symbol, se.Basic]]
     doc: str = ""
 
-    def free_symbols(self) -> set[sp.Symbol]:
+    def free_symbols(self) -> set[se.Symbol]:
         """Symbols used but neither assigned nor an input: must be empty to emit."""
-        known = {s for a in self.inputs for s in a.symbols if isinstance(s, sp.Symbol)}
-        used: set[sp.Symbol] = set()
+        known = {s for a in self.inputs for s in a.symbols if isinstance(s, se.Symbol)}
+        used: set[se.Symbol] = set()
         for lhs, rhs in self.assignments:
             used |= rhs.free_symbols
             known.add(lhs)
         for a in self.outputs:
             for e in a.symbols:
-                used |= sp.sympify(e).free_symbols
+                used |= se.sympify(e).free_symbols
         return used - known
 
 
@@ -55,17 +59,17 @@ class Function:
 class Program:
     """Assignments built while expanding the chain; ``let`` names one node."""
 
-    assignments: list[tuple[sp.Symbol, sp.Expr]] = field(default_factory=list)
+    assignments: list[tuple[se.Symbol, se.Basic]] = field(default_factory=list)
     _count: dict[str, int] = field(default_factory=dict)
 
     def let(self, expr, hint: str = "x"):
         """A symbol bound to ``expr``; atoms and negated atoms are returned as they are."""
-        expr = sp.sympify(expr)
-        if _trivial(expr):
+        expr = distribute(se.sympify(expr))
+        if is_copy(expr):
             return expr
         n = self._count.get(hint, 0)
         self._count[hint] = n + 1
-        s = sp.Symbol(f"{hint}_{n}")
+        s = se.Symbol(f"{hint}_{n}")
         self.assignments.append((s, expr))
         return s
 
@@ -84,10 +88,10 @@ class Program:
 
 def needed_assignments(assignments, outputs: Sequence[Array]) -> list:
     """The assignments that ``outputs`` depend on, in their original order."""
-    needed: set[sp.Symbol] = set()
+    needed: set[se.Symbol] = set()
     for a in outputs:
         for e in a.symbols:
-            needed |= sp.sympify(e).free_symbols
+            needed |= se.sympify(e).free_symbols
     keep = []
     for lhs, rhs in reversed(assignments):
         if lhs in needed:
@@ -95,6 +99,24 @@ def needed_assignments(assignments, outputs: Sequence[Array]) -> list:
             needed |= rhs.free_symbols
     keep.reverse()
     return keep
+
+
+def needed_many(assignments, groups: Sequence[Sequence[Array]]) -> list[list]:
+    """:func:`needed_assignments` for several groups of outputs of one program, each
+    assignment's operands found once."""
+    pos = {lhs: k for k, (lhs, _) in enumerate(assignments)}
+    deps = [[pos[s] for s in rhs.free_symbols if s in pos] for _, rhs in assignments]
+    out = []
+    for outputs in groups:
+        keep = bytearray(len(assignments))
+        stack = [pos[s] for a in outputs for e in a.symbols for s in se.sympify(e).free_symbols if s in pos]
+        while stack:
+            k = stack.pop()
+            if not keep[k]:
+                keep[k] = 1
+                stack.extend(d for d in deps[k] if not keep[d])
+        out.append([a for a, k in zip(assignments, keep) if k])
+    return out
 
 
 def depth_first(assignments, outputs: Sequence[Array]) -> list:
@@ -110,7 +132,7 @@ def depth_first(assignments, outputs: Sequence[Array]) -> list:
     done, out = set(), []
     for a in outputs:
         for e in a.symbols:
-            roots = sorted(pos[s] for s in sp.sympify(e).free_symbols if s in pos)
+            roots = sorted(pos[s] for s in se.sympify(e).free_symbols if s in pos)
             for r in roots:
                 stack = [(r, 0)]
                 while stack:
@@ -126,6 +148,14 @@ def depth_first(assignments, outputs: Sequence[Array]) -> list:
                         done.add(k)
                         out.append(assignments[k])
     return out
+
+
+def emission_order(fn: Function, schedule: str = "depth-first", prefix: str = "t"):
+    """The assignments of ``fn`` in the order they are written (``depth-first``: see
+    :func:`depth_first`; ``program``: as they are), and the names they are written
+    with: ``{symbol name: prefix + k}``, numbered in that order."""
+    assigns = depth_first(fn.assignments, fn.outputs) if schedule == "depth-first" else list(fn.assignments)
+    return assigns, {lhs.name: f"{prefix}{k}" for k, (lhs, _) in enumerate(assigns)}
 
 
 def union(functions: Sequence[Function]) -> Function:
@@ -144,41 +174,65 @@ def union(functions: Sequence[Function]) -> Function:
                 names.add(a.name)
                 inputs.append(a)
     outputs = tuple(a for f in functions for a in f.outputs)
-    return Function("all", tuple(inputs), outputs, _program_order(order), "")
+    return Function("all", tuple(inputs), outputs, program_order(order), "")
 
 
-def _program_order(assigns):
-    """Stable topological order (the merged lists are each in dependency order)."""
+def program_order(assigns):
+    """Stable topological order: each assignment after those it reads, otherwise in
+    the order given."""
     pos = {lhs: k for k, (lhs, _) in enumerate(assigns)}
-    done, out = set(), []
-
-    def visit(k):
+    deps = [sorted({pos[s] for s in rhs.free_symbols if s in pos}, reverse=True) for _, rhs in assigns]
+    done = bytearray(len(assigns))
+    out = []
+    for k in range(len(assigns)):
         stack = [k]
         while stack:
             j = stack[-1]
-            if j in done:
+            if done[j]:
                 stack.pop()
                 continue
-            deps = [pos[s] for s in assigns[j][1].free_symbols if s in pos and pos[s] not in done]
-            if deps:
-                stack.extend(sorted(deps, reverse=True))
+            pending = [d for d in deps[j] if not done[d]]
+            if pending:
+                stack.extend(pending)
             else:
-                done.add(j)
+                done[j] = 1
                 out.append(assigns[j])
                 stack.pop()
-
-    for k in range(len(assigns)):
-        visit(k)
     return out
 
 
-def _trivial(e: sp.Expr) -> bool:
+def distribute(e: se.Basic) -> se.Basic:
+    """Numbers multiplied into the sums they scale, ``c*(x + y) -> c*x + c*y``, so that
+    the terms of a sum meet their like terms (symengine keeps ``c*(x + y)`` whole)."""
+    if e.is_Atom:
+        return e
+    if e.is_Add:
+        terms = []
+        for t in e.args:
+            t = distribute(t)
+            if t.is_Add:
+                terms.extend(t.args)
+            else:
+                terms.append(t)
+        return se.Add(*terms)
+    if e.is_Mul:
+        args = [distribute(a) for a in e.args]
+        if len(args) == 2 and args[0].is_Number and args[1].is_Add:
+            c = args[0]
+            return se.Add(*(c * t for t in args[1].args))
+        return se.Mul(*args)
+    return e.func(*(distribute(a) for a in e.args))
+
+
+def is_copy(e: se.Basic) -> bool:
+    """A symbol, a number or a negated symbol: nothing to compute."""
     if e.is_Atom:
         return True
-    if e.is_Mul and len(e.args) == 2 and e.args[0] == -1 and e.args[1].is_Atom:
-        return True
+    if e.is_Mul:
+        a = e.args
+        return len(a) == 2 and a[0] == -1 and a[1].is_Atom
     return False
 
 
 def input_array(name: str, n: int, doc: str = "") -> Array:
-    return Array(name, tuple(sp.Symbol(f"{name}[{k}]") for k in range(n)), doc)
+    return Array(name, tuple(se.Symbol(f"{name}[{k}]") for k in range(n)), doc)

@@ -6,9 +6,12 @@ Stages, each measured by its effect on :func:`count_ops`:
 2. ``trig``: sin(q)^2 + cos(q)^2 = 1 wherever both squares meet with one
    coefficient in a sum;
 3. ``factor``: greedy factoring of sums (shared coefficients and symbols);
-4. ``cse``: common-subexpression elimination over the whole function (symengine's),
-   then the factoring once more on its output.
+4. ``cse``: common-subexpression elimination over the whole function (symengine's);
+5. ``propagate``: temporaries that are a copy or a negation of a symbol or a number
+   are substituted away; symengine rebuilds each expression they occur in, which
+   merges like terms and cancels ``a - a``; then the factoring once more.
 
+Everything runs on symengine expressions (C++ arithmetic, no assumptions).
 The structural identities (zero patterns, skew from X - X^T, block W^2,
 subtree folding, merging of fixed bodies, the solve through the centre of
 mass, division-free inverses) are applied while expanding, in
@@ -20,14 +23,17 @@ from __future__ import annotations
 from collections import Counter
 from dataclasses import dataclass, field, replace
 
-import sympy as sp
+import symengine as se
 
-from .program import Array, Function
+from .program import Function, is_copy, needed_many, program_order, union
+
+_TRIG = (se.sin, se.cos, se.tan, se.asin, se.acos, se.atan, se.atan2)
+_ONE, _HALF, _MHALF = se.Integer(1), se.Rational(1, 2), se.Rational(-1, 2)
 
 
 @dataclass(frozen=True)
 class OpCount:
-    """Floating-point operations of a function, as the C printer writes them."""
+    """Floating-point operations of a function, as the printers write them."""
 
     add: int = 0
     mul: int = 0
@@ -53,254 +59,252 @@ class OpCount:
                 f"sqrt {self.sqrt}), trig {self.trig}")
 
 
-def _ops(e: sp.Basic, acc: list[int]) -> None:
+def _ops(e: se.Basic, acc: list[int]) -> None:
+    """Count as :mod:`generator.emit.printer` prints: a Mul is ``c*n1*n2/(d1*d2)``
+    (a coefficient of -1 is a sign), a power 2..4 is repeated products."""
     if e.is_Atom:
         return
     if e.is_Add:
         acc[0] += len(e.args) - 1
+        for a in e.args:
+            _ops(a, acc)
     elif e.is_Mul:
-        num, den = [], []
+        num = den = 0
         for a in e.args:
             if a.is_Pow and a.exp.is_Number and a.exp < 0:
-                den.append(a)
-            elif a == -1:
+                den += 1
+                x = a.exp
+                _ops(a.base if x == -1 else se.Pow(a.base, -x), acc)
+            elif a.is_Number and a == -1:
                 continue
             else:
-                num.append(a)
-        acc[1] += max(len(num) - 1, 0)
+                num += 1
+                _ops(a, acc)
+        acc[1] += max(num - 1, 0)
         if den:
             acc[2] += 1
-            acc[1] += len(den) - 1
-            for d in den:
-                if d.exp != -1:
-                    _ops(sp.Pow(d.base, -d.exp, evaluate=False), acc)
-                else:
-                    _ops(d.base, acc)
-            for a in num:
-                _ops(a, acc)
-            return
+            acc[1] += den - 1
     elif e.is_Pow:
-        x = e.exp
-        if x == sp.Rational(1, 2):
+        b, x = e.args
+        if x == _HALF:
             acc[3] += 1
-        elif x == -1:
+        elif x == _MHALF:
             acc[2] += 1
+            acc[3] += 1
         elif x.is_Integer and x > 0:
             acc[1] += int(x) - 1
         elif x.is_Integer and x < 0:
             acc[2] += 1
             acc[1] += int(-x) - 1
-        elif x == sp.Rational(-1, 2):
-            acc[2] += 1
-            acc[3] += 1
         else:
             acc[4] += 1
-    elif isinstance(e, (sp.sin, sp.cos, sp.tan, sp.atan2, sp.asin, sp.acos, sp.atan)):
-        acc[4] += 1
-    for a in e.args:
-        _ops(a, acc)
+        _ops(b, acc)
+    else:
+        if isinstance(e, _TRIG):
+            acc[4] += 1
+        for a in e.args:
+            _ops(a, acc)
 
 
 def count_expr(e) -> OpCount:
     acc = [0, 0, 0, 0, 0]
-    _ops(sp.sympify(e), acc)
+    _ops(se.sympify(e), acc)
     return OpCount(*acc)
 
 
 def count_ops(fn: Function) -> OpCount:
     """Operations of all assignments and outputs of ``fn``."""
-    total = OpCount()
+    acc = [0, 0, 0, 0, 0]
     for _, rhs in fn.assignments:
-        total = total + count_expr(rhs)
+        _ops(rhs, acc)
     for a in fn.outputs:
         for e in a.symbols:
-            total = total + count_expr(e)
-    return total
-
-
-def _clean_floats(e: sp.Basic) -> sp.Basic:
-    reps = {f: sp.Integer(int(f)) for f in e.atoms(sp.Float) if float(f).is_integer()}
-    return e.xreplace(reps) if reps else e
+            _ops(se.sympify(e), acc)
+    return OpCount(*acc)
 
 
 def _map(fn: Function, f) -> Function:
-    assigns = [(lhs, f(rhs)) for lhs, rhs in fn.assignments]
-    outs = tuple(replace(a, symbols=tuple(f(sp.sympify(e)) for e in a.symbols)) for a in fn.outputs)
+    """``f`` applied to every right-hand side and output, each distinct one once."""
+    memo: dict = {}
+
+    def g(e):
+        e = se.sympify(e)
+        r = memo.get(e)
+        if r is None:
+            r = memo[e] = f(e)
+        return r
+
+    assigns = [(lhs, g(rhs)) for lhs, rhs in fn.assignments]
+    outs = tuple(replace(a, symbols=tuple(g(e) for e in a.symbols)) for a in fn.outputs)
     return replace(fn, assignments=assigns, outputs=outs)
 
 
 def clean(fn: Function) -> Function:
-    return _map(fn, _clean_floats)
+    """Integral floats (``2.0`` from products of constants) as integers."""
+    def f(e):
+        if e.is_Atom:
+            return se.Integer(int(float(e))) if isinstance(e, se.RealDouble) and float(e).is_integer() else e
+        reps = {x: se.Integer(int(float(x))) for x in e.atoms(se.RealDouble) if float(x).is_integer()}
+        return e.xreplace(reps) if reps else e
+    return _map(fn, f)
 
 
-def pythagoras(e: sp.Basic, pairs: dict[sp.Symbol, sp.Symbol]) -> sp.Basic:
+def pythagoras(e: se.Basic, pairs: dict[se.Symbol, se.Symbol]) -> se.Basic:
     """Replace ``k s^2 + k c^2`` by ``k`` in every sum, for the (s, c) pairs given."""
-    if e.is_Atom:
+    squares = {x ** 2 for sc in pairs.items() for x in sc}
+    return _pythagoras(e, pairs, squares)
+
+
+def _pythagoras(e, pairs, squares):
+    if e.is_Atom or not (e.atoms(se.Pow) & squares):
         return e
-    args = [pythagoras(a, pairs) for a in e.args]
-    e = e.func(*args) if any(a is not b for a, b in zip(args, e.args)) else e
+    e = e.func(*(_pythagoras(a, pairs, squares) for a in e.args))
     if not e.is_Add:
         return e
-    squares = {a.base for a in e.atoms(sp.Pow) if a.exp == 2}
-    if not any(s in squares and c in squares for s, c in pairs.items()):
-        return e
     terms = list(e.args)
-    changed = True
-    while changed:
-        changed = False
-        for s, c in pairs.items():
-            s2, c2 = s ** 2, c ** 2
-            by_rest = {}
-            for t in terms:
-                coeff = t.as_coefficient(s2)
-                if coeff is not None and not coeff.has(s):
-                    by_rest.setdefault(("s", coeff), t)
-            for t in terms:
-                coeff = t.as_coefficient(c2)
-                if coeff is not None and not coeff.has(c) and ("s", coeff) in by_rest:
-                    other = by_rest[("s", coeff)]
-                    terms = [u for u in terms if u is not t and u is not other] + [coeff]
-                    changed = True
-                    break
-            if changed:
-                break
-    return sp.Add(*terms)
+    by_base: dict = {}
+    for k, t in enumerate(terms):
+        for f in t.args if t.is_Mul else (t,):
+            if f in squares:
+                by_base.setdefault(f.args[0], {}).setdefault(t / f, k)
+    drop, keep = set(), []
+    for s, c in pairs.items():
+        if s in by_base and c in by_base:
+            with_c = by_base[c]
+            for coeff, k in by_base[s].items():
+                j = with_c.get(coeff)
+                if j is not None and not coeff.has(s) and not coeff.has(c) and not drop & {k, j}:
+                    drop |= {k, j}
+                    keep.append(coeff)
+    if not drop:
+        return e
+    return se.Add(*[t for k, t in enumerate(terms) if k not in drop], *keep)
 
 
 def trig_identities(fn: Function) -> Function:
     """Apply sin^2 + cos^2 = 1 to the sin/cos symbols bound in ``fn``."""
     sin_of, cos_of = {}, {}
     for lhs, rhs in fn.assignments:
-        if isinstance(rhs, sp.sin):
+        if isinstance(rhs, se.sin):
             sin_of[rhs.args[0]] = lhs
-        elif isinstance(rhs, sp.cos):
+        elif isinstance(rhs, se.cos):
             cos_of[rhs.args[0]] = lhs
     pairs = {sin_of[a]: cos_of[a] for a in sin_of if a in cos_of}
     if not pairs:
         return fn
-    return _map(fn, lambda e: pythagoras(e, pairs))
+    squares = {x ** 2 for sc in pairs.items() for x in sc}
+    return _map(fn, lambda e: _pythagoras(e, pairs, squares))
 
 
-def _cse_backend(exprs, backend: str):
-    if backend == "symengine":
-        import symengine as se
-        reps, reduced = se.cse([se.sympify(e) for e in exprs])
-        names = sp.numbered_symbols("_cse")
-        ren = {}
-        out_reps = []
-        for lhs, rhs in reps:
-            new = next(names)
-            ren[sp.Symbol(str(lhs))] = new
-            out_reps.append((new, sp.sympify(rhs).xreplace(ren)))
-        return out_reps, [sp.sympify(e).xreplace(ren) for e in reduced]
-    return sp.cse(exprs, symbols=sp.numbered_symbols("_cse"),
-                  optimizations="basic", order="none")
-
-
-def cse(fn: Function, prefix: str = "t", backend: str = "symengine") -> Function:
-    """Common-subexpression elimination over the whole function; temporaries renamed
-    ``t0, t1, ...`` in order of first use (deterministic)."""
+def cse(fn: Function, prefix: str = "t") -> Function:
+    """Common-subexpression elimination over the whole function (symengine's);
+    every assigned symbol renamed ``t0, t1, ...`` in dependency order."""
     exprs = [rhs for _, rhs in fn.assignments]
-    outs = [sp.sympify(e) for a in fn.outputs for e in a.symbols]
-    reps, reduced = _cse_backend(exprs + outs, backend)
-    assigns = list(reps)
-    for (lhs, _), rhs in zip(fn.assignments, reduced[:len(exprs)]):
-        assigns.append((lhs, rhs))
-    # reps come before every original assignment in cse's output; restore dependency order
-    assigns = _toposort(assigns)
-    out_exprs = reduced[len(exprs):]
-    rename = {}
-    for k, (lhs, _) in enumerate(assigns):
-        rename[lhs] = sp.Symbol(f"{prefix}{k}")
-    assigns = [(rename[lhs], rhs.xreplace(rename)) for lhs, rhs in assigns]
-    it = iter(out_exprs)
-    outputs = tuple(replace(a, symbols=tuple(next(it).xreplace(rename) for _ in a.symbols))
+    outs = [se.sympify(e) for a in fn.outputs for e in a.symbols]
+    reps, reduced = se.cse(exprs + outs)
+    assigns = list(reps) + list(zip((lhs for lhs, _ in fn.assignments), reduced[:len(exprs)]))
+    assigns = program_order(assigns)
+    rename = {lhs: se.Symbol(f"{prefix}{k}") for k, (lhs, _) in enumerate(assigns)}
+    assigns = [(rename[lhs], substitute(rhs, rename)) for lhs, rhs in assigns]
+    it = iter(reduced[len(exprs):])
+    outputs = tuple(replace(a, symbols=tuple(substitute(next(it), rename) for _ in a.symbols))
                     for a in fn.outputs)
     return replace(fn, assignments=assigns, outputs=outputs)
 
 
-def _toposort(assigns):
-    """Order assignments so each comes after the symbols it uses (stable)."""
-    defined_by = {lhs: k for k, (lhs, _) in enumerate(assigns)}
-    deps = [[defined_by[s] for s in rhs.free_symbols if s in defined_by] for _, rhs in assigns]
-    order, state = [], [0] * len(assigns)
-    for root in range(len(assigns)):
-        if state[root]:
-            continue
-        stack = [(root, 0)]
-        while stack:
-            node, k = stack.pop()
-            if k == 0:
-                if state[node]:
-                    continue
-                state[node] = 1
-            d = sorted(deps[node])
-            if k < len(d):
-                stack.append((node, k + 1))
-                if not state[d[k]]:
-                    stack.append((d[k], 0))
-            else:
-                state[node] = 2
-                order.append(node)
-    return [assigns[k] for k in order]
+def substitute(e: se.Basic, reps: dict) -> se.Basic:
+    """``e.xreplace(reps)`` for symbols, passing symengine only the entries ``e`` uses
+    (it copies the whole dictionary on every call)."""
+    if e.is_Atom:
+        return reps.get(e, e)
+    own = {s: reps[s] for s in e.free_symbols if s in reps}
+    return e.xreplace(own) if own else e
 
 
+def propagate_copies(fn: Function) -> Function:
+    """Substitute away every temporary that is a copy or a negation of a symbol or a
+    number.  The expressions that used one are rebuilt by symengine, which merges
+    their like terms and cancels ``a - a`` (which may make more copies: one pass in
+    dependency order finds them all)."""
+    subst: dict = {}
+    assigns = []
+    for lhs, rhs in fn.assignments:
+        rhs = substitute(rhs, subst)
+        if is_copy(rhs):
+            subst[lhs] = rhs
+        else:
+            assigns.append((lhs, rhs))
+    outs = tuple(replace(a, symbols=tuple(substitute(se.sympify(e), subst) for e in a.symbols))
+                 for a in fn.outputs)
+    return replace(fn, assignments=assigns, outputs=outs)
 
-def _factor_add(e: sp.Basic) -> sp.Basic:
-    terms = list(e.args)
+
+def _coeff_rest(t: se.Basic):
+    """(numeric coefficient, the rest) of a term."""
+    if t.is_Mul:
+        a = t.args
+        if a[0].is_Number:
+            return a[0], se.Mul(*a[1:])
+        return _ONE, t
+    if t.is_Number:
+        return t, _ONE
+    return _ONE, t
+
+
+def _factor_add(terms: list) -> se.Basic:
     # 1. a numeric coefficient shared by several terms
-    groups = {}
+    groups: dict = {}
     for t in terms:
-        c, rest = t.as_coeff_Mul()
-        groups.setdefault(abs(c), []).append((1 if c > 0 else -1, rest))
+        c, rest = _coeff_rest(t)
+        groups.setdefault(abs(c), []).append((c, rest))
     out = []
     for c, items in groups.items():
-        inner = [s * r for s, r in items]
         if len(items) > 1 and c != 1:
-            out.append(sp.Mul(c, _factor_syms(inner), evaluate=False))
+            inner = [rest if ci > 0 else -rest for ci, rest in items]
+            out.append(se.Mul(c, _factor_syms(inner)))
         else:
-            out.extend(sp.Mul(c, x) if c != 1 else x for x in inner)
+            out.extend(ci * rest for ci, rest in items)
     return _factor_syms(out) if len(out) > 1 else out[0]
 
-def _factor_syms(terms):
+
+def _factor_syms(terms: list) -> se.Basic:
     """Greedy: factor out the symbol shared by most product terms (>= 2)."""
     if len(terms) < 2:
-        return terms[0] if terms else sp.Integer(0)
-    cnt = Counter()
+        return terms[0] if terms else se.Integer(0)
+    cnt: Counter = Counter()
     for t in terms:
-        for f in set(sp.Mul.make_args(t)):
-            if f.is_Symbol:
-                cnt[f] += 1
-    if not cnt:
-        return sp.Add(*terms, evaluate=False)
-    s, k = max(sorted(cnt.items(), key=lambda kv: kv[0].name), key=lambda kv: kv[1])
-    if k < 2:
-        return sp.Add(*terms, evaluate=False)
+        if t.is_Mul:
+            cnt.update(f for f in t.args if f.is_Symbol)
+        elif t.is_Symbol:
+            cnt[t] += 1
+    best = max(cnt.values(), default=0)
+    if best < 2:
+        return se.Add(*terms)
+    s = min((f for f, k in cnt.items() if k == best), key=lambda f: f.name)
     with_s, without = [], []
     for t in terms:
-        args = list(sp.Mul.make_args(t))
-        if s in args:
-            args.remove(s)
-            with_s.append(sp.Mul(*args))
+        if t == s:
+            with_s.append(_ONE)
+        elif t.is_Mul and s in t.args:
+            with_s.append(t / s)
         else:
             without.append(t)
-    inner = _factor_syms(with_s)
-    head = sp.Mul(s, inner, evaluate=False)
+    head = se.Mul(s, _factor_syms(with_s))
     if not without:
         return head
-    rest = _factor_syms(without)
-    return sp.Add(head, rest, evaluate=False)
+    return se.Add(head, _factor_syms(without))
 
-def factor(e: sp.Basic) -> sp.Basic:
+
+def factor(e: se.Basic) -> se.Basic:
     """Greedy factoring of every sum: shared numeric coefficients, then the symbol
-    shared by most terms, recursively (``a*x + a*y -> a*(x + y)``).  Unevaluated,
-    so that the saved multiplications reach the printers."""
+    shared by most terms, recursively (``a*x + a*y -> a*(x + y)``).  symengine keeps
+    a product with a sum as it is, so the saved multiplications reach the printers."""
     if e.is_Atom:
         return e
     args = [factor(a) for a in e.args]
     if e.is_Add:
-        return _factor_add(sp.Add(*args, evaluate=False))
-    return e.func(*args, evaluate=False) if e.is_Mul or e.is_Pow else e.func(*args)
+        return _factor_add(args)
+    return e.func(*args)
 
 
 def factor_sums(fn: Function) -> Function:
@@ -315,18 +319,30 @@ class Simplified:
     stages: list[tuple[str, OpCount]] = field(default_factory=list)
 
 
-def simplify(fn: Function, *, trig: bool = True, do_cse: bool = True) -> Simplified:
-    stages = [("expanded node by node", count_ops(fn))]
+STAGES = ("integral constants", "sin^2 + cos^2 = 1", "factored sums", "common subexpressions",
+          "copies propagated, like terms merged, factored again")
+
+
+def _stages(fn: Function, trig: bool, do_cse: bool):
+    """(label, function) after each stage."""
     fn = clean(fn)
-    stages.append(("integral constants", count_ops(fn)))
+    yield STAGES[0], fn
     if trig:
         fn = trig_identities(fn)
-        stages.append(("sin^2 + cos^2 = 1", count_ops(fn)))
+        yield STAGES[1], fn
     if do_cse:
         fn = factor_sums(fn)
-        stages.append(("factored sums", count_ops(fn)))
-        fn = factor_sums(cse(fn))
-        stages.append(("common subexpressions, factored again", count_ops(fn)))
+        yield STAGES[2], fn
+        fn = cse(fn)
+        yield STAGES[3], fn
+        fn = factor_sums(propagate_copies(fn))
+        yield STAGES[4], fn
+
+
+def simplify(fn: Function, *, trig: bool = True, do_cse: bool = True) -> Simplified:
+    stages = [("expanded node by node", count_ops(fn))]
+    for label, fn in _stages(fn, trig, do_cse):
+        stages.append((label, count_ops(fn)))
     return Simplified(fn, stages)
 
 
@@ -337,37 +353,26 @@ def simplify_all(functions: dict[str, Function], *, trig: bool = True, do_cse: b
     subexpressions are found once; each function then keeps only the
     assignments its outputs need, and its counts are taken on that slice.
     """
-    from .program import needed_assignments, union
-
     names = list(functions)
-    u = union([functions[n] for n in names])
-
-    def split(fn_u: Function) -> dict[str, Function]:
-        out, k = {}, 0
-        for n in names:
-            f = functions[n]
-            outs = fn_u.outputs[k:k + len(f.outputs)]
-            k += len(f.outputs)
-            out[n] = replace(f, outputs=outs, assignments=needed_assignments(fn_u.assignments, outs))
-        return out
-
     result = {n: Simplified(f, [("expanded node by node", count_ops(f))]) for n, f in functions.items()}
-
-    def record(label: str, fn_u: Function) -> dict[str, Function]:
-        parts = split(fn_u)
-        for n, f in parts.items():
-            result[n].function = f
-            result[n].stages.append((label, count_ops(f)))
-        return parts
-
-    u = clean(u)
-    record("integral constants", u)
-    if trig:
-        u = trig_identities(u)
-        record("sin^2 + cos^2 = 1", u)
-    if do_cse:
-        u = factor_sums(u)
-        record("factored sums", u)
-        u = factor_sums(cse(u))
-        record("common subexpressions, factored again", u)
+    for label, u in _stages(union([functions[n] for n in names]), trig, do_cse):
+        groups, k = [], 0
+        for n in names:
+            groups.append(u.outputs[k:k + len(functions[n].outputs)])
+            k += len(functions[n].outputs)
+        ops = {}
+        for lhs, rhs in u.assignments:
+            acc = [0, 0, 0, 0, 0]
+            _ops(rhs, acc)
+            ops[lhs] = acc
+        for n, outs, assigns in zip(names, groups, needed_many(u.assignments, groups)):
+            part = replace(functions[n], outputs=outs, assignments=assigns)
+            total = [0, 0, 0, 0, 0]
+            for lhs, _ in assigns:
+                total = [x + y for x, y in zip(total, ops[lhs])]
+            for a in outs:
+                for e in a.symbols:
+                    _ops(se.sympify(e), total)
+            result[n].function = part
+            result[n].stages.append((label, OpCount(*total)))
     return result

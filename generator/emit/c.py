@@ -4,75 +4,23 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import sympy as sp
-from sympy.printing.c import C99CodePrinter
-from sympy.printing.precedence import PRECEDENCE
+import symengine as se
 
 from .. import __version__
 from ..errors import SpacegenError
 from ..model import Model
-from ..program import Function, depth_first
+from ..program import Function, emission_order
 from ..simplify import OpCount, count_ops
-from . import environment
+from . import environment, printer
+from .printer import float_literal
+
+__all__ = ["SpacegenCPrinter", "CConfig", "CFunction", "float_literal", "render"]
 
 
-class PowerDenominators:
-    """Mixin for printers that write small integer powers as products (``x*x``).
+class SpacegenCPrinter(printer.Printer):
+    """C99 (``<math.h>``): squares as products, shortest round-trip float literals."""
 
-    sympy's Mul printer writes a factor ``x**-2`` as ``/`` followed by the printed
-    ``x**2``, unparenthesised since a power binds tighter than a product; once the
-    power is printed as ``x*x`` that reads ``a/x*x``, which is ``(a/x)*x``.  A Mul with
-    such a factor is printed here as ``numerator/(denominator)`` instead.
-    """
-
-    def _print_Mul(self, expr):
-        def inverse(f):
-            return f.is_Pow and f.exp.is_number and f.exp.is_negative
-
-        if not any(inverse(f) and f.exp.is_Integer and int(f.exp) < -1 for f in expr.args):
-            return super()._print_Mul(expr)
-        num = [f for f in expr.args if not inverse(f)]
-        den = [f.base if f.exp == -1 else sp.Pow(f.base, -f.exp, evaluate=False) for f in expr.args if inverse(f)]
-        n = self.parenthesize(sp.Mul(*num, evaluate=False), PRECEDENCE["Mul"], strict=True) if num else "1.0"
-        d = "*".join(self.parenthesize(f, PRECEDENCE["Mul"], strict=True) for f in den)
-        return f"{n}/({d})"
-
-
-class SpacegenCPrinter(PowerDenominators, C99CodePrinter):
-    """C99 printer: squares as products, shortest round-trip float literals."""
-
-    def _print_Symbol(self, expr):
-        return expr.name
-
-    def _print_Float(self, expr):
-        return float_literal(float(expr))
-
-    def _print_Rational(self, expr):
-        return float_literal(float(expr))
-
-    def _print_Integer(self, expr):
-        return str(int(expr))
-
-    def _print_Pow(self, expr):
-        b, e = expr.base, expr.exp
-        if e.is_Integer and 1 < int(e) <= 4:
-            base = self.parenthesize(b, 60)
-            return "*".join([base] * int(e))
-        if e == -1:
-            return "1.0/" + self.parenthesize(b, 60)
-        if e.is_Integer and -4 <= int(e) < -1:
-            base = self.parenthesize(b, 60)
-            return "1.0/(" + "*".join([base] * int(-e)) + ")"
-        return super()._print_Pow(expr)
-
-
-def float_literal(x: float) -> str:
-    s = repr(x)
-    if s in ("inf", "-inf", "nan"):
-        raise SpacegenError(f"non-finite constant {s} in generated code")
-    if "e" not in s and "." not in s:
-        s += ".0"
-    return s
+    functions = {**printer.math_functions(""), se.Abs: "fabs"}
 
 
 @dataclass(frozen=True)
@@ -97,61 +45,53 @@ class CFunction:
     outputs: list[dict]
 
 
-def _print_cached(printer: SpacegenCPrinter, expr) -> str:
-    """Functions of one model share most assignments: print each expression once."""
-    cache = printer.__dict__.setdefault("_spacegen_cache", {})
-    text = cache.get(expr)
-    if text is None:
-        text = cache[expr] = printer.doprint(expr)
-    return text
-
-
-def _c_function(model: Model, fn: Function, printer: SpacegenCPrinter,
+def _c_function(model: Model, fn: Function, pr: SpacegenCPrinter,
                 config: CConfig = CConfig()) -> CFunction:
     free = fn.free_symbols()
     if free:
         names = ", ".join(sorted(s.name for s in free))
         raise SpacegenError(f"{model.source}: function {fn.name} uses symbols that are not inputs: {names}")
+    if config.schedule not in ("depth-first", "program"):
+        raise SpacegenError(f"unknown C statement schedule {config.schedule!r}")
+    assignments, names = emission_order(fn, config.schedule)
     used = set()
-    for _, rhs in fn.assignments:
-        used |= {s.name for s in rhs.free_symbols}
+    for _, rhs in assignments:
+        used |= rhs.free_symbols
     for a in fn.outputs:
         for e in a.symbols:
-            used |= {s.name for s in sp.sympify(e).free_symbols}
+            used |= se.sympify(e).free_symbols
     params, unused = [], []
     for a in fn.inputs:
         fixed = a.name in ("M01", "W01")
         params.append({"name": a.name, "const": True, "size": a.size, "fixed": fixed, "doc": a.doc})
-        if not any(s.name in used for s in a.symbols):
+        if not any(s in used for s in a.symbols):
             unused.append(a.name)
     outputs = []
     for a in fn.outputs:
         params.append({"name": a.name, "const": False, "size": a.size, "fixed": True, "doc": a.doc})
         outputs.append({"name": a.name, "size": a.size})
-    if config.schedule == "depth-first":
-        assignments = depth_first(fn.assignments, fn.outputs)
-    elif config.schedule == "program":
-        assignments = fn.assignments
-    else:
-        raise SpacegenError(f"unknown C statement schedule {config.schedule!r}")
-    body = [{"lhs": lhs.name, "rhs": _print_cached(printer, rhs)} for lhs, rhs in assignments]
-    for o in outputs:
-        o["values"] = [printer.doprint(sp.sympify(e)) for e in next(a for a in fn.outputs if a.name == o["name"]).symbols]
+    rename = printer.renamer(names)
+    body = []
+    for lhs, rhs in assignments:
+        name = names[lhs.name]
+        body.append({"lhs": name, "rhs": printer.wrap(f"    const double {name} = ", rename(pr(rhs)))})
+    for o, a in zip(outputs, fn.outputs):
+        o["values"] = [printer.wrap(f"    {a.name}[{k}] = ", rename(pr(e))) for k, e in enumerate(a.symbols)]
     return CFunction(fn.name, fn.doc, params, body, unused, count_ops(fn), outputs)
 
 
 def render(model: Model, functions: dict[str, Function], config: CConfig = CConfig(),
            extra_docs: dict | None = None) -> dict[str, str]:
     """``{filename: text}`` for the header and the source of ``model``."""
-    printer = SpacegenCPrinter()
-    cfuncs = [_c_function(model, fn, printer, config) for fn in functions.values()]
+    pr = SpacegenCPrinter()
+    cfuncs = [_c_function(model, fn, pr, config) for fn in functions.values()]
     env = environment()
     ctx = {
         "model": model,
         "prefix": model.name,
         "PREFIX": model.name.upper(),
         "version": __version__,
-        "sympy_version": sp.__version__,
+        "symengine_version": se.__version__,
         "functions": cfuncs,
         "coordinates": list(model.coordinates),
         "parameters": [{"name": n, "default": float_literal(v)} for n, v in model.parameters],

@@ -7,10 +7,14 @@ builds ``casadi.Function`` objects with named inputs and outputs, among them
 the integrators of :mod:`generator.integrators` (``taylor2_step``,
 ``rk4_step``, and the optimal-control forms ``ode`` = f and ``ode_rk4`` = F).
 
-The ``.casadi`` files are the module's functions serialized with
-``Function.save``; they load with ``casadi.Function.load`` where spacegen is not
-installed.  CasADi's serializer is deterministic for these SX functions (the
-same module gives byte-identical files in fresh processes with different hash
+The ``.casadi`` files hold the same functions serialized with ``Function.save``;
+they load with ``casadi.Function.load`` where spacegen is not installed.  They
+are not built by running the module: :class:`SXBuilder` makes the SX of every
+assignment of all functions once, straight from the program form, operation for
+operation as the printed module computes it (the printer and the builder share
+one layout of each sum and product), and the integrators come from the module's
+own code around that ``trunk_acc``.  CasADi's serializer is deterministic for
+these SX functions (byte-identical files in fresh processes with different hash
 seeds; tests/test_casadi.py checks it), so the files are checked in.
 """
 
@@ -21,16 +25,16 @@ import tempfile
 import types
 from pathlib import Path
 
-import sympy as sp
-from sympy.printing.pycode import PythonCodePrinter
+import casadi as ca
+import symengine as se
 
 from .. import __version__
 from ..errors import SpacegenError
 from ..model import Model
-from ..program import Function
+from ..program import Function, emission_order
 from ..simplify import count_ops
-from . import environment
-from .c import PowerDenominators, float_literal
+from . import environment, printer
+from .printer import float_literal
 
 #: The expression functions every model gets (any others the pipeline makes follow them).
 EXPRESSION_FUNCTIONS = ("trunk_acc", "trunk_system", "composite", "momentum", "com", "body_poses")
@@ -38,84 +42,53 @@ EXPRESSION_FUNCTIONS = ("trunk_acc", "trunk_system", "composite", "momentum", "c
 INTEGRATOR_FUNCTIONS = ("taylor2_step", "rk4_step", "ode", "ode_rk4")
 
 
-class CasadiPrinter(PowerDenominators, PythonCodePrinter):
+class CasadiPrinter(printer.Printer):
     """Python source of casadi SX arithmetic: ``ca.sin``, ``ca.cos``, ``ca.sqrt``;
     integer powers as products (as the C printer writes them), float literals
     that round-trip."""
 
-    _FUNCS = {"sin": "ca.sin", "cos": "ca.cos", "tan": "ca.tan", "asin": "ca.asin",
-              "acos": "ca.acos", "atan": "ca.atan", "atan2": "ca.atan2", "exp": "ca.exp",
-              "log": "ca.log", "Abs": "ca.fabs"}
-
-    def _print_Symbol(self, expr):
-        return expr.name
-
-    def _print_Float(self, expr):
-        return _paren_if_negative(float_literal(float(expr)))
-
-    def _print_Rational(self, expr):
-        return _paren_if_negative(float_literal(float(expr)))
-
-    def _print_Integer(self, expr):
-        return _paren_if_negative(str(int(expr)))
-
-    def _print_Pow(self, expr, rational=False):
-        b, e = expr.base, expr.exp
-        base = self.parenthesize(b, 60)
-        if e.is_Integer and 1 < int(e) <= 4:
-            return "*".join([base] * int(e))
-        if e == -1:
-            return "1.0/" + base
-        if e.is_Integer and -4 <= int(e) < -1:
-            return "1.0/(" + "*".join([base] * int(-e)) + ")"
-        if e == sp.Rational(1, 2):
-            return f"ca.sqrt({self._print(b)})"
-        if e == sp.Rational(-1, 2):
-            return f"1.0/ca.sqrt({self._print(b)})"
-        return f"ca.power({self._print(b)}, {self._print(e)})"
-
-    def _print_Function(self, expr):
-        name = expr.func.__name__
-        if name in self._FUNCS:
-            return f"{self._FUNCS[name]}({', '.join(self._print(a) for a in expr.args)})"
-        raise SpacegenError(f"the CasADi printer has no translation for {name}()")
-
-    _print_sin = _print_cos = _print_tan = _print_asin = _print_acos = _print_atan = _print_Function
-    _print_atan2 = _print_exp = _print_log = _print_Abs = _print_Function
+    functions = {**printer.math_functions("ca."), se.Abs: "ca.fabs"}
+    sqrt = "ca.sqrt"
+    pow = "ca.power"
 
 
-def _paren_if_negative(s: str) -> str:
-    return f"({s})" if s.startswith("-") else s
-
-
-def _casadi_function(model: Model, fn: Function, printer: CasadiPrinter) -> dict:
+def _casadi_function(model: Model, fn: Function, pr: CasadiPrinter) -> dict:
     free = fn.free_symbols()
     if free:
         names = ", ".join(sorted(s.name for s in free))
         raise SpacegenError(f"{model.source}: function {fn.name} uses symbols that are not inputs: {names}")
-    body = [f"{lhs.name} = {printer.doprint(rhs)}" for lhs, rhs in fn.assignments]
+    assignments, names = emission_order(fn)
+    rename = printer.renamer(names)
+    body = [{"lhs": names[lhs.name], "rhs": rename(pr(rhs))} for lhs, rhs in assignments]
     outputs = []
     for a in fn.outputs:
         outputs.append({"name": a.name, "size": a.size, "doc": a.doc,
-                        "entries": [printer.doprint(sp.sympify(e)) for e in a.symbols]})
+                        "entries": [rename(pr(e)) for e in a.symbols]})
     return {"name": fn.name, "doc": fn.doc, "ops": count_ops(fn),
             "inputs": [{"name": a.name, "size": a.size, "doc": a.doc} for a in fn.inputs],
             "body": body, "outputs": outputs}
 
 
-def render_module(model: Model, functions: dict[str, Function]) -> str:
-    """The text of ``<name>_casadi.py``."""
-    printer = CasadiPrinter()
+def _order(functions: dict[str, Function]) -> list[str]:
     missing = [n for n in EXPRESSION_FUNCTIONS if n not in functions]
     if missing:
         raise SpacegenError(f"CasADi target: missing functions {', '.join(missing)}")
+    return [*EXPRESSION_FUNCTIONS, *(k for k in functions if k not in EXPRESSION_FUNCTIONS)]
+
+
+def render_module(model: Model, functions: dict[str, Function], pr: CasadiPrinter | None = None) -> str:
+    """The text of ``<name>_casadi.py``."""
+    pr = pr or CasadiPrinter()
+    return _module_text(model, [_casadi_function(model, functions[n], pr) for n in _order(functions)])
+
+
+def _module_text(model: Model, functions: list[dict]) -> str:
     ctx = {
         "model": model,
         "prefix": model.name,
         "version": __version__,
-        "sympy_version": sp.__version__,
-        "functions": [_casadi_function(model, functions[n], printer)
-                      for n in [*EXPRESSION_FUNCTIONS, *(k for k in functions if k not in EXPRESSION_FUNCTIONS)]],
+        "symengine_version": se.__version__,
+        "functions": functions,
         "integrators": list(INTEGRATOR_FUNCTIONS),
         "coordinates": list(model.coordinates),
         "parameters": [{"name": n, "default": float_literal(v)} for n, v in model.parameters],
@@ -155,11 +128,131 @@ def casadi_file_name(model: Model, name: str) -> str:
     return f"{model.name}_{name}.casadi"
 
 
+class SXBuilder:
+    """casadi SX scalars of program-form expressions, each operation the one that
+    Python performs on the text :class:`CasadiPrinter` writes (``a*b*c`` is
+    ``(a*b)*c``, ``-x*y`` is ``(-x)*y``), through ``SX.binary``/``SX.unary``."""
+
+    _UNARY = {se.sin: ca.OP_SIN, se.cos: ca.OP_COS, se.tan: ca.OP_TAN, se.asin: ca.OP_ASIN,
+              se.acos: ca.OP_ACOS, se.atan: ca.OP_ATAN, se.exp: ca.OP_EXP, se.log: ca.OP_LOG,
+              se.Abs: ca.OP_FABS}
+
+    def __init__(self, pr: CasadiPrinter, values: dict[str, ca.SX]):
+        self.pr = pr
+        self.values = values
+        self._memo: dict = {}
+
+    def __call__(self, e) -> ca.SX:
+        e = se.sympify(e)
+        r = self._memo.get(e)
+        if r is None:
+            r = self._memo[e] = self._build(e, False)
+        return r
+
+    def assign(self, name: str, e) -> None:
+        self.values[name] = self(e)
+
+    def _build(self, e: se.Basic, neg: bool) -> ca.SX:
+        """``e``, or ``-e`` written as ``"-" + text(e)`` when ``neg``."""
+        B, U = ca.SX.binary, ca.SX.unary
+        if e.is_Number:
+            return ca.SX(-float(e) if neg else float(e))
+        if e.is_Add:
+            terms = self.pr.add_terms(e)
+            first_neg, _, m = terms[0]
+            acc = self._build(m, True) if first_neg else self(m)
+            for n, _, m in terms[1:]:
+                acc = B(ca.OP_SUB if n else ca.OP_ADD, acc, self(m))
+            return U(ca.OP_NEG, acc) if neg else acc
+        if e.is_Mul:
+            own, c, num, den = self.pr.mul_parts(e.args)
+            neg = neg != own
+            chain = [] if c is None else [ca.SX(-float(c) if neg else float(c))]
+            for _, f in num:
+                chain.extend(self._factors(f))
+            if not chain:
+                chain = [ca.SX(-1.0 if neg else 1.0)]
+            elif neg and c is None:
+                chain[0] = U(ca.OP_NEG, chain[0])
+            acc = _product(chain)
+            if den:
+                acc = B(ca.OP_DIV, acc, _product([x for _, f in den for x in self._factors(f)]))
+            return acc
+        if e.is_Pow:
+            b, x = e.args
+            if x.is_Integer and x > 0:
+                chain = self._factors(e)
+                if neg:
+                    chain[0] = U(ca.OP_NEG, chain[0])
+                return _product(chain)
+            if x.is_Integer or x == _MHALF:
+                d = _product([self(b)] * -int(x)) if x.is_Integer else U(ca.OP_SQRT, self(b))
+                return B(ca.OP_DIV, ca.SX(-1.0 if neg else 1.0), d)
+            v = U(ca.OP_SQRT, self(b)) if x == _HALF else ca.power(self(b), self(x))
+        elif e.is_Symbol:
+            v = self.values[e.name]
+        elif isinstance(e, se.atan2):
+            v = B(ca.OP_ATAN2, self(e.args[0]), self(e.args[1]))
+        else:
+            v = U(self._UNARY[type(e)], self(e.args[0]))
+        return U(ca.OP_NEG, v) if neg else v
+
+    def _factors(self, f: se.Basic) -> list:
+        """A positive integer power as the factors it is written with."""
+        if f.is_Pow and f.args[1].is_Integer and f.args[1] > 0:
+            return [self(f.args[0])] * int(f.args[1])
+        return [self(f)]
+
+
+_HALF, _MHALF = se.Rational(1, 2), se.Rational(-1, 2)
+
+
+def _product(chain: list) -> ca.SX:
+    acc = chain[0]
+    for x in chain[1:]:
+        acc = ca.SX.binary(ca.OP_MUL, acc, x)
+    return acc
+
+
+def build_sx(functions: dict[str, Function], pr: CasadiPrinter | None = None) -> dict[str, tuple[list, list]]:
+    """``{name: (input SX, output SX)}`` of the functions, from the program form; the
+    functions share their input symbols, and each assignment is built once."""
+    values: dict[str, ca.SX] = {}
+    symbols: dict[str, ca.SX] = {}
+    for fn in functions.values():
+        for a in fn.inputs:
+            if a.name not in symbols:
+                symbols[a.name] = v = ca.SX.sym(a.name, a.size)
+                values.update(zip((s.name for s in a.symbols), ca.vertsplit(v) if a.size else ()))
+    sx = SXBuilder(pr or CasadiPrinter(), values)
+    out = {}
+    for name, fn in functions.items():
+        for lhs, rhs in fn.assignments:
+            if lhs.name not in values:
+                sx.assign(lhs.name, rhs)
+        outs = [ca.vertcat(*[sx(e) for e in a.symbols]) if a.size else ca.SX(0, 1) for a in fn.outputs]
+        out[name] = ([symbols[a.name] for a in fn.inputs], outs)
+    return out
+
+
+def _function(model: Model, fn: Function, sx: tuple[list, list], opts=None) -> ca.Function:
+    """As the module's ``<name>(opts)`` makes it."""
+    return ca.Function(f"{model.name}_{fn.name}", sx[0], [ca.SX(o) for o in sx[1]], [a.name for a in fn.inputs],
+                       [a.name for a in fn.outputs], opts or {})
+
+
 def render(model: Model, functions: dict[str, Function]) -> dict[str, str | bytes]:
     """``{filename: text or bytes}``: the module and one ``.casadi`` file per function."""
-    text = render_module(model, functions)
-    mod = load_module(text, f"{model.name}_casadi")
+    pr = CasadiPrinter()
+    names = _order(functions)
+    text = render_module(model, functions, pr)
+    sx = build_sx({n: functions[n] for n in names}, pr)
+    built = {n: _function(model, functions[n], sx[n]) for n in names}
+    integrators = load_module(_module_text(model, []), f"{model.name}_casadi")
+    acc = _function(model, functions["trunk_acc"], sx["trunk_acc"], {"never_inline": True})
+    for name in INTEGRATOR_FUNCTIONS:
+        built[name] = getattr(integrators, name)(acc)
     files: dict[str, str | bytes] = {f"{model.name}_casadi.py": text}
-    for name, fn in mod.functions().items():
-        files[casadi_file_name(model, name)] = serialize(fn)
+    for name, f in built.items():
+        files[casadi_file_name(model, name)] = serialize(f)
     return files

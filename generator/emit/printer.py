@@ -1,0 +1,199 @@
+"""Math text of the program form: symengine expressions printed by one small printer
+per target (C, the CasADi module, Python's math for the tests).
+
+What is printed is what :func:`generator.simplify.count_ops` counts: a sum's terms
+joined by ``+`` and ``-``; a product as ``c*n1*n2/(d1*d2)`` (a coefficient of -1
+is a sign, negative powers go to the one denominator); integer powers as repeated
+products; ``x^(1/2)`` as ``sqrt``.  Terms and factors are ordered by their text,
+so the output depends on the expressions only (not on hashing).  Each distinct
+subexpression is printed once per printer.
+"""
+
+from __future__ import annotations
+
+import re
+
+import symengine as se
+
+from ..errors import SpacegenError
+
+ADD, MUL, ATOM = 1, 2, 3
+_HALF, _MHALF = se.Rational(1, 2), se.Rational(-1, 2)
+_IDENT = re.compile(r"[A-Za-z_]\w*")
+
+
+def float_literal(x: float) -> str:
+    """The shortest text that reads back as ``x`` (``1.0``, not ``1``)."""
+    s = repr(x)
+    if s in ("inf", "-inf", "nan"):
+        raise SpacegenError(f"non-finite constant {s} in generated code")
+    if "e" not in s and "." not in s:
+        s += ".0"
+    return s
+
+
+class Printer:
+    """The shared walk; a target sets its function names and literals."""
+
+    functions: dict[type, str] = {}
+    sqrt = "sqrt"
+    pow = "pow"
+
+    def __init__(self):
+        self._memo: dict = {}
+
+    def __call__(self, e) -> str:
+        return self.text(se.sympify(e))[0]
+
+    def text(self, e: se.Basic) -> tuple[str, int]:
+        """(text, precedence) of ``e``."""
+        r = self._memo.get(e)
+        if r is None:
+            r = self._memo[e] = self._print(e)
+        return r
+
+    def number(self, x: se.Basic) -> str:
+        """A non-negative number."""
+        if x.is_Integer:
+            return str(int(x))
+        return float_literal(float(x))
+
+    def _print(self, e: se.Basic) -> tuple[str, int]:
+        if e.is_Symbol:
+            return e.name, ATOM
+        if e.is_Number:
+            if e < 0:
+                return "-" + self.number(-e), ADD
+            return self.number(e), ATOM
+        if e.is_Add:
+            return self._add(e), ADD
+        if e.is_Mul:
+            return self._mul(e.args)
+        if e.is_Pow:
+            return self._pow(e)
+        name = self.functions.get(type(e))
+        if name is None:
+            raise SpacegenError(f"no {type(self).__name__} translation for {type(e).__name__}()")
+        return f"{name}({', '.join(self.text(a)[0] for a in e.args)})", ATOM
+
+    def _paren(self, e: se.Basic, prec: int) -> str:
+        t, p = self.text(e)
+        return t if p > prec else f"({t})"
+
+    def add_terms(self, e: se.Basic) -> list[tuple[bool, str, se.Basic]]:
+        """The terms of a sum as written: (negative, text, magnitude), positive ones
+        first, each group by text.  A magnitude may be a sum (symengine keeps
+        ``a - (b + c)``), written in parentheses."""
+        terms = []
+        for t in e.args:
+            neg = bool(t < 0) if t.is_Number else t.is_Mul and t.args[0].is_Number and bool(t.args[0] < 0)
+            m = -t if neg else t
+            terms.append((neg, self._paren(m, ADD), m))
+        terms.sort(key=lambda x: x[:2])
+        return terms
+
+    def mul_parts(self, args) -> tuple[bool, se.Basic | None, list, list]:
+        """A product as written, ``[-]c*n1*n2/(d1*d2)``: (negative, the coefficient's
+        magnitude or None, numerator factors, denominator factors), factors as
+        (text, expression) by text; an integer power is written as a product of its
+        base (``x*x``), spliced into the numerator's."""
+        c = args[0] if args[0].is_Number else None
+        factors = args[1:] if c is not None else args
+        num, den = [], []
+        for f in factors:
+            if f.is_Pow:
+                b, x = f.args
+                if x.is_Number and x < 0:
+                    d = b if x == -1 else se.Pow(b, -x)
+                    den.append((self.text(d)[0] if d.is_Pow else self._paren(d, MUL), d))
+                    continue
+                if x.is_Integer:
+                    num.append((self.text(f)[0], f))
+                    continue
+            num.append((self._paren(f, MUL), f))
+        num.sort(key=lambda x: x[0])
+        den.sort(key=lambda x: x[0])
+        neg = c is not None and bool(c < 0)
+        if neg:
+            c = -c
+        return neg, (c if c is not None and c != 1 else None), num, den
+
+    def _add(self, e: se.Basic) -> str:
+        terms = self.add_terms(e)
+        neg, first, _ = terms[0]
+        out = ["-" + first if neg else first]
+        for neg, t, _ in terms[1:]:
+            out.append(" - " if neg else " + ")
+            out.append(t)
+        return "".join(out)
+
+    def _mul(self, args) -> tuple[str, int]:
+        neg, c, num, den = self.mul_parts(args)
+        num = [t for t, _ in num]
+        if c is not None:
+            num.insert(0, self.number(c))
+        text = "*".join(num) if num else "1.0"
+        if den:
+            d = [t for t, _ in den]
+            text += "/" + (d[0] if len(d) == 1 and "*" not in d[0] else "(" + "*".join(d) + ")")
+        return ("-" if neg else "") + text, MUL
+
+    def _pow(self, e: se.Basic) -> tuple[str, int]:
+        b, x = e.args
+        if x.is_Integer:
+            k = int(x)
+            base = self._paren(b, MUL)
+            if k > 0:
+                return "*".join([base] * k), MUL
+            return "1.0/" + (base if k == -1 else "(" + "*".join([base] * -k) + ")"), MUL
+        if x == _HALF:
+            return f"{self.sqrt}({self.text(b)[0]})", ATOM
+        if x == _MHALF:
+            return f"1.0/{self.sqrt}({self.text(b)[0]})", MUL
+        return f"{self.pow}({self.text(b)[0]}, {self.text(x)[0]})", ATOM
+
+
+def math_functions(prefix: str) -> dict[type, str]:
+    """The names of the elementary functions, as ``<prefix>sin``..."""
+    return {se.sin: prefix + "sin", se.cos: prefix + "cos", se.tan: prefix + "tan", se.asin: prefix + "asin",
+            se.acos: prefix + "acos", se.atan: prefix + "atan", se.atan2: prefix + "atan2",
+            se.exp: prefix + "exp", se.log: prefix + "log"}
+
+
+def renamer(names: dict[str, str]):
+    """Text -> text with every identifier in ``names`` replaced."""
+    if not names:
+        return lambda text: text
+    get = names.get
+    return lambda text: _IDENT.sub(lambda m: get(m.group(), m.group()), text)
+
+
+def wrap(head: str, text: str, tail: str = ";", width: int = 120, indent: str = "        ") -> str:
+    """``text`` after ``head`` broken before ``+``/``-`` (the least nested one that
+    fits), so that no line of ``head + text + tail`` exceeds ``width``; the
+    continuation lines start with ``indent``."""
+    if len(head) + len(text) + len(tail) <= width:
+        return text
+    depth, breaks = 0, []   # (position of the space before the operator, paren depth)
+    for k, ch in enumerate(text):
+        if ch == "(":
+            depth += 1
+        elif ch == ")":
+            depth -= 1
+        elif ch == " " and text[k + 1:k + 2] in ("+", "-") and text[k + 2:k + 3] == " ":
+            breaks.append((k, depth))
+    lines, start, room = [], 0, width - len(head)
+    while len(text) - start + len(tail) > room:
+        fits = [(d, -k) for k, d in breaks if start < k and k - start <= room]
+        if not fits:
+            later = [k for k, _ in breaks if k > start]
+            if not later:
+                break
+            cut = later[0]
+        else:
+            cut = -min(fits)[1]
+        lines.append(text[start:cut])
+        start = cut + 1
+        room = width - len(indent)
+    lines.append(text[start:])
+    return ("\n" + indent).join(lines)
