@@ -145,7 +145,7 @@ def rot_axis(u: Sequence[Any], a: Any) -> np.ndarray:
         if key == axis:
             return f(a)
     K = skew3(u)
-    return eye(3, is_symbolic(K, a)) + sin(a) * K + (1 - cos(a)) * (K @ K)
+    return eye(3, is_symbolic(K, a)) + K * sin(a) + (K @ K) * (1 - cos(a))   # array first: numpy's product
 
 
 def rpy_matrix(rpy: Sequence[Any]) -> np.ndarray:

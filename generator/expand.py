@@ -31,7 +31,7 @@ import symengine as se
 from . import algebra as A
 from . import chain
 from .model import Model
-from .program import Array, Function, Program, input_array
+from .program import Array, Function, Program, input_array, needed_many
 
 TWIST_MASK = [(2, 1), (0, 2), (1, 0), (0, 3), (1, 3), (2, 3)]
 SYM_MASK = [(0, 0), (0, 1), (0, 2), (0, 3), (1, 1), (1, 2), (1, 3), (2, 2), (2, 3), (3, 3)]
@@ -127,21 +127,22 @@ def _trig_let(prog: Program):
     return sub
 
 
-def expand(model: Model, *, fold_constants: bool = True) -> Expansion:
+def expand(model: Model, *, fold_constants: bool = True, progress=None) -> Expansion:
     """Expand the chain of ``model`` into one program with all output functions.
 
     ``fold_constants=False`` turns every numeric field into a symbol bound to
-    its value; it exists to measure what constant folding saves.
+    its value; it exists to measure what constant folding saves.  ``progress``
+    is told the name of each step as it starts.
     """
+    say = progress or (lambda step: None)
     ex = _Expander(model, fold_constants)
-    ex.build_nodes()
-    ex.attach_inertias()
-    ex.forward_motion()
-    ex.fold_subtrees()
-    ex.solve_trunk()
-    ex.momentum_and_com()
-    ex.poses()
-    ex.relative_motion()
+    for step, run in (("frames", ex.build_nodes), ("inertias", ex.attach_inertias),
+                      ("velocities and accelerations", ex.forward_motion),
+                      ("subtree composites", ex.fold_subtrees), ("trunk system", ex.solve_trunk),
+                      ("momentum and centre of mass", ex.momentum_and_com), ("poses", ex.poses),
+                      ("motion relative to the trunk", ex.relative_motion)):
+        say(step)
+        run()
     return ex.expansion()
 
 
@@ -337,9 +338,9 @@ class _Expander:
              "Every body's pose, velocity and acceleration relative to the trunk, in the trunk frame."),
         ]
         o["Jstar"] = [self.J_star[r, c] for r, c in SYM_MASK]
-        for name, inputs, outputs, doc in specs:
-            arrays = [Array(a, tuple(o[a]), adoc) for a, adoc in outputs]
-            exp.functions[name] = self.prog.slice(name, inputs, arrays, doc)
+        outs = [[Array(a, tuple(o[a]), adoc) for a, adoc in outputs] for _, _, outputs, _ in specs]
+        for (name, inputs, _, doc), arrays, assigns in zip(specs, outs, needed_many(self.prog.assignments, outs)):
+            exp.functions[name] = Function(name, tuple(inputs), tuple(arrays), assigns, doc)
         return exp
 
 

@@ -7,25 +7,20 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import symengine as se
 
 from .emit import printer
 from .program import Function
 
 
-class MathPrinter(printer.Printer):
-    """Python arithmetic on floats with the ``math`` module."""
-
-    functions = {**printer.math_functions("math."), se.Abs: "abs"}
-    sqrt = "math.sqrt"
-    pow = "math.pow"
+#: The printer's text as Python arithmetic on floats with the ``math`` module.
+NAMES = printer.function_names("math.", fabs="abs")
 
 
 def lambdify_function(fn: Function):
     """``f(*inputs) -> tuple of output arrays``, inputs as 1-D float sequences."""
-    pr = MathPrinter()
+    pr = printer.Printer()
     names = {lhs.name: f"v{k}" for k, (lhs, _) in enumerate(fn.assignments)}
-    rename = printer.renamer(names)
+    rename = printer.renamer({**NAMES, **names})
     lines = [f"def {fn.name}({', '.join(a.name for a in fn.inputs)}):"]
     for lhs, rhs in fn.assignments:
         lines.append(f"    {names[lhs.name]} = {rename(pr(rhs))}")

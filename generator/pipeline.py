@@ -9,6 +9,7 @@ from typing import Callable
 from . import integrators
 from .emit import casadi as emit_casadi
 from .emit import c as emit_c
+from .emit.printer import Printer
 from .expand import Expansion, expand
 from .model import Model
 from .program import Function
@@ -41,29 +42,29 @@ class Generated:
 def generate(model: Model, progress: Callable[[str], None] | None = None, *,
              casadi: bool = True) -> Generated:
     """Expand, simplify and emit every function of ``model`` (C, and CasADi unless
-    ``casadi=False``)."""
+    ``casadi=False``).  ``progress`` is told each step as ``"<stage>: <step>"``."""
     say = progress or (lambda msg: None)
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    say("expanding the chain")
-    exp = expand(model)
+    exp = expand(model, progress=lambda step: say(f"expanding: {step}"))
     timings["expand"] = time.perf_counter() - t0
     functions, stages = {}, {}
     t1 = time.perf_counter()
-    say("simplifying (identities, common subexpressions)")
-    for name, s in simplify_all({n: exp.functions[n] for n in FUNCTIONS}).items():
+    simplified = simplify_all({n: exp.functions[n] for n in FUNCTIONS},
+                              progress=lambda step: say(f"simplifying: {step}"))
+    for name, s in simplified.items():
         functions[name] = s.function
         stages[name] = s.stages
     timings["simplify"] = time.perf_counter() - t1
     t2 = time.perf_counter()
-    say("emitting C")
-    files: dict[str, str | bytes] = dict(emit_c.render(model, functions))
+    pr = Printer()
+    files: dict[str, str | bytes] = dict(emit_c.render(model, functions, pr=pr,
+                                                       progress=lambda step: say(f"C: {step}")))
     files.update(integrators.render_c(model))
     timings["emit"] = time.perf_counter() - t2
     if casadi:
         t3 = time.perf_counter()
-        say("emitting CasADi")
-        files.update(emit_casadi.render(model, functions))
+        files.update(emit_casadi.render(model, functions, pr=pr, progress=lambda step: say(f"CasADi: {step}")))
         timings["emit_casadi"] = time.perf_counter() - t3
     timings["total"] = time.perf_counter() - t0
     return Generated(model, exp, functions, stages, files, timings)

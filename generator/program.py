@@ -41,18 +41,23 @@ class Function:
     outputs: tuple[Array, ...]
     assignments: list[tuple[se.Symbol, se.Basic]]
     doc: str = ""
+    memo: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    """What has been derived from the function, kept for the next caller (its
+    operation count, statement order...); a changed function is a new one."""
 
     def free_symbols(self) -> set[se.Symbol]:
         """Symbols used but neither assigned nor an input: must be empty to emit."""
-        known = {s for a in self.inputs for s in a.symbols if isinstance(s, se.Symbol)}
-        used: set[se.Symbol] = set()
-        for lhs, rhs in self.assignments:
-            used |= rhs.free_symbols
-            known.add(lhs)
-        for a in self.outputs:
-            for e in a.symbols:
-                used |= se.sympify(e).free_symbols
-        return used - known
+        if "free" not in self.memo:
+            known = {s for a in self.inputs for s in a.symbols if isinstance(s, se.Symbol)}
+            used: set[se.Symbol] = set()
+            for lhs, rhs in self.assignments:
+                used |= rhs.free_symbols
+                known.add(lhs)
+            for a in self.outputs:
+                for e in a.symbols:
+                    used |= se.sympify(e).free_symbols
+            self.memo["free"] = frozenset(used - known)
+        return set(self.memo["free"])
 
 
 @dataclass
@@ -61,10 +66,11 @@ class Program:
 
     assignments: list[tuple[se.Symbol, se.Basic]] = field(default_factory=list)
     _count: dict[str, int] = field(default_factory=dict)
+    _distributed: dict = field(default_factory=dict, repr=False)
 
     def let(self, expr, hint: str = "x"):
         """A symbol bound to ``expr``; atoms and negated atoms are returned as they are."""
-        expr = distribute(se.sympify(expr))
+        expr = distribute(se.sympify(expr), self._distributed)
         if is_copy(expr):
             return expr
         n = self._count.get(hint, 0)
@@ -101,9 +107,10 @@ def needed_assignments(assignments, outputs: Sequence[Array]) -> list:
     return keep
 
 
-def needed_many(assignments, groups: Sequence[Sequence[Array]]) -> list[list]:
+def needed_many(assignments, groups: Sequence[Sequence[Array]], masks: bool = False) -> list:
     """:func:`needed_assignments` for several groups of outputs of one program, each
-    assignment's operands found once."""
+    assignment's operands found once (``masks``: a bytearray per group, 1 where an
+    assignment is needed, instead of the lists)."""
     pos = {lhs: k for k, (lhs, _) in enumerate(assignments)}
     deps = [[pos[s] for s in rhs.free_symbols if s in pos] for _, rhs in assignments]
     out = []
@@ -115,7 +122,7 @@ def needed_many(assignments, groups: Sequence[Sequence[Array]]) -> list[list]:
             if not keep[k]:
                 keep[k] = 1
                 stack.extend(d for d in deps[k] if not keep[d])
-        out.append([a for a, k in zip(assignments, keep) if k])
+        out.append(keep if masks else [a for a, k in zip(assignments, keep) if k])
     return out
 
 
@@ -154,8 +161,11 @@ def emission_order(fn: Function, schedule: str = "depth-first", prefix: str = "t
     """The assignments of ``fn`` in the order they are written (``depth-first``: see
     :func:`depth_first`; ``program``: as they are), and the names they are written
     with: ``{symbol name: prefix + k}``, numbered in that order."""
-    assigns = depth_first(fn.assignments, fn.outputs) if schedule == "depth-first" else list(fn.assignments)
-    return assigns, {lhs.name: f"{prefix}{k}" for k, (lhs, _) in enumerate(assigns)}
+    key = ("order", schedule, prefix)
+    if key not in fn.memo:
+        assigns = depth_first(fn.assignments, fn.outputs) if schedule == "depth-first" else list(fn.assignments)
+        fn.memo[key] = assigns, {lhs.name: f"{prefix}{k}" for k, (lhs, _) in enumerate(assigns)}
+    return fn.memo[key]
 
 
 def union(functions: Sequence[Function]) -> Function:
@@ -201,27 +211,51 @@ def program_order(assigns):
     return out
 
 
-def distribute(e: se.Basic) -> se.Basic:
+def distribute(e: se.Basic, memo: dict | None = None) -> se.Basic:
     """Numbers multiplied into the sums they scale, ``c*(x + y) -> c*x + c*y``, so that
-    the terms of a sum meet their like terms (symengine keeps ``c*(x + y)`` whole)."""
+    the terms of a sum meet their like terms (symengine keeps ``c*(x + y)`` whole).
+    ``memo`` keeps the subexpressions done, for the next call."""
+    memo = {} if memo is None else memo
+    return _distribute(e, memo)[0]
+
+
+def _distribute(e: se.Basic, memo: dict) -> tuple[se.Basic, bool]:
+    """(the result, whether it differs from ``e``)."""
     if e.is_Atom:
-        return e
+        return e, False
+    r = memo.get(e)
+    if r is not None:
+        return r
     if e.is_Add:
-        terms = []
+        terms, changed = [], False
         for t in e.args:
-            t = distribute(t)
-            if t.is_Add:
+            t, c = _distribute(t, memo)
+            changed |= c
+            if c and t.is_Add:
                 terms.extend(t.args)
             else:
                 terms.append(t)
-        return se.Add(*terms)
-    if e.is_Mul:
-        args = [distribute(a) for a in e.args]
+        r = (se.Add(*terms), True) if changed else (e, False)
+    elif e.is_Mul:
+        args, changed = [], False
+        for a in e.args:
+            a, c = _distribute(a, memo)
+            changed |= c
+            args.append(a)
         if len(args) == 2 and args[0].is_Number and args[1].is_Add:
             c = args[0]
-            return se.Add(*(c * t for t in args[1].args))
-        return se.Mul(*args)
-    return e.func(*(distribute(a) for a in e.args))
+            r = se.Add(*(c * t for t in args[1].args)), True
+        else:
+            r = (se.Mul(*args), True) if changed else (e, False)
+    else:
+        args, changed = [], False
+        for a in e.args:
+            a, c = _distribute(a, memo)
+            changed |= c
+            args.append(a)
+        r = (e.func(*args), True) if changed else (e, False)
+    memo[e] = r
+    return r
 
 
 def is_copy(e: se.Basic) -> bool:
@@ -230,7 +264,7 @@ def is_copy(e: se.Basic) -> bool:
         return True
     if e.is_Mul:
         a = e.args
-        return len(a) == 2 and a[0] == -1 and a[1].is_Atom
+        return len(a) == 2 and a[0].is_Number and float(a[0]) == -1.0 and a[1].is_Atom
     return False
 
 

@@ -20,9 +20,10 @@ mass, division-free inverses) are applied while expanding, in
 
 from __future__ import annotations
 
-from collections import Counter
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
+import numpy as np
 import symengine as se
 
 from .program import Function, is_copy, needed_many, program_order, union
@@ -65,18 +66,21 @@ def _ops(e: se.Basic, acc: list[int]) -> None:
     if e.is_Atom:
         return
     if e.is_Add:
-        acc[0] += len(e.args) - 1
-        for a in e.args:
-            _ops(a, acc)
+        args = e.args
+        acc[0] += len(args) - 1
+        for a in args:
+            if not a.is_Atom:
+                _ops(a, acc)
     elif e.is_Mul:
         num = den = 0
         for a in e.args:
-            if a.is_Pow and a.exp.is_Number and a.exp < 0:
+            if a.is_Atom:
+                if not (a.is_Number and float(a) == -1.0):
+                    num += 1
+            elif a.is_Pow and a.args[1].is_Number and a.args[1].is_negative:
                 den += 1
-                x = a.exp
-                _ops(a.base if x == -1 else se.Pow(a.base, -x), acc)
-            elif a.is_Number and a == -1:
-                continue
+                b, x = a.args
+                _power(b, -x, acc)
             else:
                 num += 1
                 _ops(a, acc)
@@ -86,24 +90,30 @@ def _ops(e: se.Basic, acc: list[int]) -> None:
             acc[1] += den - 1
     elif e.is_Pow:
         b, x = e.args
-        if x == _HALF:
-            acc[3] += 1
-        elif x == _MHALF:
-            acc[2] += 1
-            acc[3] += 1
-        elif x.is_Integer and x > 0:
-            acc[1] += int(x) - 1
-        elif x.is_Integer and x < 0:
-            acc[2] += 1
-            acc[1] += int(-x) - 1
-        else:
-            acc[4] += 1
-        _ops(b, acc)
+        _power(b, x, acc)
     else:
         if isinstance(e, _TRIG):
             acc[4] += 1
         for a in e.args:
             _ops(a, acc)
+
+
+def _power(b: se.Basic, x: se.Basic, acc: list[int]) -> None:
+    if x.is_Integer:
+        k = int(x)
+        if k > 0:
+            acc[1] += k - 1
+        else:
+            acc[2] += 1
+            acc[1] += -k - 1
+    elif x == _HALF:
+        acc[3] += 1
+    elif x == _MHALF:
+        acc[2] += 1
+        acc[3] += 1
+    else:
+        acc[4] += 1
+    _ops(b, acc)
 
 
 def count_expr(e) -> OpCount:
@@ -113,14 +123,45 @@ def count_expr(e) -> OpCount:
 
 
 def count_ops(fn: Function) -> OpCount:
-    """Operations of all assignments and outputs of ``fn``."""
-    acc = [0, 0, 0, 0, 0]
-    for _, rhs in fn.assignments:
-        _ops(rhs, acc)
-    for a in fn.outputs:
-        for e in a.symbols:
-            _ops(se.sympify(e), acc)
-    return OpCount(*acc)
+    """Operations of all assignments and outputs of ``fn`` (kept in ``fn.memo``)."""
+    if "ops" not in fn.memo:
+        acc = [0, 0, 0, 0, 0]
+        for _, rhs in fn.assignments:
+            _ops(rhs, acc)
+        for a in fn.outputs:
+            for e in a.symbols:
+                _ops(se.sympify(e), acc)
+        fn.memo["ops"] = OpCount(*acc)
+    return fn.memo["ops"]
+
+
+class _Counts:
+    """The operation counts of the assignments of one program as it goes through the
+    stages: an assignment is counted again only when its expression changed."""
+
+    def __init__(self):
+        self.by_lhs: dict = {}
+
+    def of(self, assignments) -> np.ndarray:
+        """One row of counts per assignment."""
+        rows = np.zeros((len(assignments), 5), dtype=np.int64)
+        by_lhs = self.by_lhs
+        for k, (lhs, rhs) in enumerate(assignments):
+            old = by_lhs.get(lhs)
+            if old is None or old[0] is not rhs:
+                acc = [0, 0, 0, 0, 0]
+                _ops(rhs, acc)
+                old = by_lhs[lhs] = (rhs, acc)
+            rows[k] = old[1]
+        return rows
+
+    @staticmethod
+    def total(rows: np.ndarray, keep, outputs) -> OpCount:
+        acc = [int(x) for x in rows[np.frombuffer(keep, dtype=bool)].sum(axis=0)] if len(rows) else [0] * 5
+        for a in outputs:
+            for e in a.symbols:
+                _ops(se.sympify(e), acc)
+        return OpCount(*acc)
 
 
 def _map(fn: Function, f) -> Function:
@@ -259,8 +300,8 @@ def _factor_add(terms: list) -> se.Basic:
         groups.setdefault(abs(c), []).append((c, rest))
     out = []
     for c, items in groups.items():
-        if len(items) > 1 and c != 1:
-            inner = [rest if ci > 0 else -rest for ci, rest in items]
+        if len(items) > 1 and float(c) != 1.0:
+            inner = [rest if ci.is_positive else -rest for ci, rest in items]
             out.append(se.Mul(c, _factor_syms(inner)))
         else:
             out.extend(ci * rest for ci, rest in items)
@@ -271,12 +312,11 @@ def _factor_syms(terms: list) -> se.Basic:
     """Greedy: factor out the symbol shared by most product terms (>= 2)."""
     if len(terms) < 2:
         return terms[0] if terms else se.Integer(0)
-    cnt: Counter = Counter()
+    cnt: dict = {}
     for t in terms:
-        if t.is_Mul:
-            cnt.update(f for f in t.args if f.is_Symbol)
-        elif t.is_Symbol:
-            cnt[t] += 1
+        for f in t.args if t.is_Mul else (t,):
+            if f.is_Symbol:
+                cnt[f] = cnt.get(f, 0) + 1
     best = max(cnt.values(), default=0)
     if best < 2:
         return se.Add(*terms)
@@ -295,20 +335,92 @@ def _factor_syms(terms: list) -> se.Basic:
     return se.Add(head, _factor_syms(without))
 
 
-def factor(e: se.Basic) -> se.Basic:
+def factor(e: se.Basic, memo: dict | None = None) -> se.Basic:
     """Greedy factoring of every sum: shared numeric coefficients, then the symbol
     shared by most terms, recursively (``a*x + a*y -> a*(x + y)``).  symengine keeps
-    a product with a sum as it is, so the saved multiplications reach the printers."""
+    a product with a sum as it is, so the saved multiplications reach the printers.
+    ``memo`` keeps the subexpressions done, for the next call."""
+    return _factor(e, {} if memo is None else memo)[0]
+
+
+def _factor(e: se.Basic, memo: dict) -> tuple[se.Basic, bool]:
+    """(the result, whether it differs from ``e``)."""
     if e.is_Atom:
-        return e
-    args = [factor(a) for a in e.args]
-    if e.is_Add:
-        return _factor_add(args)
-    return e.func(*args)
+        return e, False
+    r = memo.get(e)
+    if r is None:
+        args, changed = [], False
+        for a in e.args:
+            a, c = _factor(a, memo)
+            changed |= c
+            args.append(a)
+        if e.is_Add:
+            r = _factor_add(args), True
+        else:
+            r = (e.func(*args), True) if changed else (e, False)
+        memo[e] = r
+    return r
 
 
 def factor_sums(fn: Function) -> Function:
-    return _map(fn, factor)
+    memo: dict = {}
+    return _map(fn, lambda e: factor(e, memo))
+
+
+class StageCounts(Sequence):
+    """``(label, OpCount)`` of one function after each stage, in order; the count of a
+    stage is taken when it is first read (the program of every stage is kept)."""
+
+    def __init__(self, table: "_StageTable", name: str):
+        self._table, self._name = table, name
+
+    def __len__(self) -> int:
+        return len(self._table.labels)
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            return [self[j] for j in range(len(self))[k]]
+        k = range(len(self))[k]
+        return self._table.labels[k], self._table.counts(k)[self._name]
+
+    def __repr__(self) -> str:
+        return repr(list(self))
+
+
+class _StageTable:
+    """The union program after each stage, sliced into the functions on demand."""
+
+    def __init__(self, functions: dict[str, Function]):
+        self.functions = functions
+        self.labels: list[str] = []
+        self.programs: list[Function] = []
+        self._counts: dict[int, dict[str, OpCount]] = {}
+        self._ops = _Counts()
+
+    def add(self, label: str, u: Function) -> None:
+        self.labels.append(label)
+        self.programs.append(u)
+
+    def parts(self, k: int) -> dict[str, Function]:
+        """Each function as the slice of stage ``k``'s program its outputs need."""
+        u = self.programs[k]
+        groups, j = [], 0
+        for f in self.functions.values():
+            groups.append(u.outputs[j:j + len(f.outputs)])
+            j += len(f.outputs)
+        rows = self._ops.of(u.assignments)
+        out = {}
+        for (n, f), outs, keep in zip(self.functions.items(), groups, needed_many(u.assignments, groups, masks=True)):
+            part = replace(f, outputs=outs, assignments=[a for a, x in zip(u.assignments, keep) if x])
+            part.memo["ops"] = self._ops.total(rows, keep, outs)
+            out[n] = part
+        self._counts[k] = {n: part.memo["ops"] for n, part in out.items()}
+        return out
+
+    def counts(self, k: int) -> dict[str, OpCount]:
+        if k not in self._counts:
+            self.parts(k)
+        return self._counts[k]
 
 
 @dataclass
@@ -316,27 +428,26 @@ class Simplified:
     """A function after all stages, with the operation count after each stage."""
 
     function: Function
-    stages: list[tuple[str, OpCount]] = field(default_factory=list)
+    stages: Sequence[tuple[str, OpCount]] = field(default_factory=list)
 
 
 STAGES = ("integral constants", "sin^2 + cos^2 = 1", "factored sums", "common subexpressions",
           "copies propagated, like terms merged, factored again")
 
 
-def _stages(fn: Function, trig: bool, do_cse: bool):
+def _stages(fn: Function, trig: bool, do_cse: bool, progress=None):
     """(label, function) after each stage."""
-    fn = clean(fn)
-    yield STAGES[0], fn
+    say = progress or (lambda label: None)
+    steps = [(STAGES[0], clean)]
     if trig:
-        fn = trig_identities(fn)
-        yield STAGES[1], fn
+        steps.append((STAGES[1], trig_identities))
     if do_cse:
-        fn = factor_sums(fn)
-        yield STAGES[2], fn
-        fn = cse(fn)
-        yield STAGES[3], fn
-        fn = factor_sums(propagate_copies(fn))
-        yield STAGES[4], fn
+        steps += [(STAGES[2], factor_sums), (STAGES[3], cse),
+                  (STAGES[4], lambda f: clean(factor_sums(propagate_copies(f))))]
+    for label, step in steps:
+        say(label)
+        fn = step(fn)
+        yield label, fn
 
 
 def simplify(fn: Function, *, trig: bool = True, do_cse: bool = True) -> Simplified:
@@ -346,33 +457,20 @@ def simplify(fn: Function, *, trig: bool = True, do_cse: bool = True) -> Simplif
     return Simplified(fn, stages)
 
 
-def simplify_all(functions: dict[str, Function], *, trig: bool = True, do_cse: bool = True) -> dict[str, Simplified]:
+def simplify_all(functions: dict[str, Function], *, trig: bool = True, do_cse: bool = True,
+                 progress=None) -> dict[str, Simplified]:
     """Simplify several functions of one expansion together.
 
     The stages run once on the union of their assignments, so common
     subexpressions are found once; each function then keeps only the
-    assignments its outputs need, and its counts are taken on that slice.
+    assignments its outputs need, and its counts are taken on that slice
+    (those of the intermediate stages when they are read: :class:`StageCounts`).
+    ``progress`` is told the name of each stage as it starts.
     """
-    names = list(functions)
-    result = {n: Simplified(f, [("expanded node by node", count_ops(f))]) for n, f in functions.items()}
-    for label, u in _stages(union([functions[n] for n in names]), trig, do_cse):
-        groups, k = [], 0
-        for n in names:
-            groups.append(u.outputs[k:k + len(functions[n].outputs)])
-            k += len(functions[n].outputs)
-        ops = {}
-        for lhs, rhs in u.assignments:
-            acc = [0, 0, 0, 0, 0]
-            _ops(rhs, acc)
-            ops[lhs] = acc
-        for n, outs, assigns in zip(names, groups, needed_many(u.assignments, groups)):
-            part = replace(functions[n], outputs=outs, assignments=assigns)
-            total = [0, 0, 0, 0, 0]
-            for lhs, _ in assigns:
-                total = [x + y for x, y in zip(total, ops[lhs])]
-            for a in outs:
-                for e in a.symbols:
-                    _ops(se.sympify(e), total)
-            result[n].function = part
-            result[n].stages.append((label, OpCount(*total)))
-    return result
+    table = _StageTable(dict(functions))
+    u = union(list(functions.values()))
+    table.add("expanded node by node", u)
+    for label, u in _stages(u, trig, do_cse, progress):
+        table.add(label, u)
+    final = table.parts(len(table.labels) - 1)
+    return {n: Simplified(final[n], StageCounts(table, n)) for n in functions}

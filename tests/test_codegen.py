@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import sympy as sp
+import symengine as se
 
 from conftest import generated
 from generator import build, pin_bridge, reference
@@ -81,7 +81,7 @@ def test_c_agrees_with_pinocchio(gen, cmodel):
 
 
 def test_three_paths_agree(gen, cmodel):
-    """The expanded sympy program (before simplification), the C and the reference."""
+    """The expanded program (before simplification), the C and the reference."""
     model = gen.model
     f = lambdify_function(gen.expansion.functions["trunk_acc"])
     for st in states(model, 3, 25):
@@ -139,15 +139,15 @@ def test_same_axis_joints_share_one_angle():
     sum of their angles: three sin/cos pairs for five revolute coordinates."""
     gen = generated(str(ROOT / "tests" / "data" / "same_axis.toml"))
     assert gen.model.nq == 7
-    trig = {rhs for fn in gen.functions.values() for _, rhs in fn.assignments if isinstance(rhs, (sp.sin, sp.cos))}
+    trig = {rhs for fn in gen.functions.values() for _, rhs in fn.assignments if isinstance(rhs, (se.sin, se.cos))}
     assert len(trig) == 6
-    expanded = {rhs for _, rhs in gen.expansion.program.assignments if isinstance(rhs, sp.sin)}
-    assert sp.sin(sp.Symbol("q[0]") + sp.Symbol("q[1]")) in expanded
+    expanded = {rhs for _, rhs in gen.expansion.program.assignments if isinstance(rhs, se.sin)}
+    assert se.sin(se.Symbol("q[0]") + se.Symbol("q[1]")) in expanded
 
 
 def test_refuses_free_symbols():
     from generator.model import load_model
-    x = sp.Symbol("x")
+    x = se.Symbol("x")
     q = input_array("q", 1)
     fn = Function("bad", (q,), (Array("out", (q.symbols[0] * x,)),), [])
     with pytest.raises(SpacegenError, match="not inputs: x"):
@@ -194,8 +194,8 @@ def test_depth_first_order_is_a_valid_schedule():
     each placed after the previous output's values (the point of the order)."""
     from generator.program import depth_first
 
-    x = sp.symbols("x0:4")
-    a = sp.symbols("a0:7")
+    x = se.symbols("x0:4")
+    a = se.symbols("a0:7")
     assigns = [(a[0], x[0] * x[1]), (a[1], x[2] + x[3]), (a[2], a[0] * a[1]),
                (a[3], x[0] - 1), (a[4], a[3] * a[3]), (a[5], a[2] + a[4]), (a[6], x[1] ** 2)]
     outs = [Array("y", (a[4], a[5]))]

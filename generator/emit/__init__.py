@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import jinja2
@@ -9,8 +10,10 @@ import jinja2
 TEMPLATE_DIR = Path(__file__).resolve().parents[2] / "templates"
 
 
+@functools.lru_cache(maxsize=None)
 def environment() -> jinja2.Environment:
-    """The jinja environment of every target: StrictUndefined, no autoescape."""
+    """The jinja environment of every target: StrictUndefined, no autoescape (one, so
+    that each template is compiled once)."""
     if not TEMPLATE_DIR.is_dir():
         raise RuntimeError(f"templates not found at {TEMPLATE_DIR}; install spacegen with 'pip install -e .'")
     return jinja2.Environment(

@@ -18,9 +18,8 @@ __all__ = ["SpacegenCPrinter", "CConfig", "CFunction", "float_literal", "render"
 
 
 class SpacegenCPrinter(printer.Printer):
-    """C99 (``<math.h>``): squares as products, shortest round-trip float literals."""
-
-    functions = {**printer.math_functions(""), se.Abs: "fabs"}
+    """C99 (``<math.h>``): squares as products, shortest round-trip float literals; the
+    printer's own text."""
 
 
 @dataclass(frozen=True)
@@ -45,7 +44,7 @@ class CFunction:
     outputs: list[dict]
 
 
-def _c_function(model: Model, fn: Function, pr: SpacegenCPrinter,
+def _c_function(model: Model, fn: Function, pr: printer.Printer,
                 config: CConfig = CConfig()) -> CFunction:
     free = fn.free_symbols()
     if free:
@@ -81,10 +80,17 @@ def _c_function(model: Model, fn: Function, pr: SpacegenCPrinter,
 
 
 def render(model: Model, functions: dict[str, Function], config: CConfig = CConfig(),
-           extra_docs: dict | None = None) -> dict[str, str]:
-    """``{filename: text}`` for the header and the source of ``model``."""
-    pr = SpacegenCPrinter()
-    cfuncs = [_c_function(model, fn, pr, config) for fn in functions.values()]
+           extra_docs: dict | None = None, *, pr: printer.Printer | None = None,
+           progress=None) -> dict[str, str]:
+    """``{filename: text}`` for the header and the source of ``model`` (``pr``: a printer
+    to share with other targets; ``progress`` is told each function's name)."""
+    pr = pr or SpacegenCPrinter()
+    say = progress or (lambda step: None)
+    cfuncs = []
+    for fn in functions.values():
+        say(fn.name)
+        cfuncs.append(_c_function(model, fn, pr, config))
+    say("files")
     env = environment()
     ctx = {
         "model": model,

@@ -2,7 +2,8 @@
 
 The Python module is printed from the same simplified functions as the C
 (:mod:`generator.emit.c`): every assignment becomes one line of ``casadi.SX``
-arithmetic, through :class:`CasadiPrinter`.  The module needs only casadi; it
+arithmetic, the printer's text with casadi's function names (:data:`NAMES`).
+The module needs only casadi; it
 builds ``casadi.Function`` objects with named inputs and outputs, among them
 the integrators of :mod:`generator.integrators` (``taylor2_step``,
 ``rk4_step``, and the optimal-control forms ``ode`` = f and ``ode_rk4`` = F).
@@ -42,23 +43,17 @@ EXPRESSION_FUNCTIONS = ("trunk_acc", "trunk_system", "composite", "momentum", "c
 INTEGRATOR_FUNCTIONS = ("taylor2_step", "rk4_step", "ode", "ode_rk4")
 
 
-class CasadiPrinter(printer.Printer):
-    """Python source of casadi SX arithmetic: ``ca.sin``, ``ca.cos``, ``ca.sqrt``;
-    integer powers as products (as the C printer writes them), float literals
-    that round-trip."""
-
-    functions = {**printer.math_functions("ca."), se.Abs: "ca.fabs"}
-    sqrt = "ca.sqrt"
-    pow = "ca.power"
+#: The printer's text as Python source of casadi SX arithmetic.
+NAMES = printer.function_names("ca.", pow="ca.power")
 
 
-def _casadi_function(model: Model, fn: Function, pr: CasadiPrinter) -> dict:
+def _casadi_function(model: Model, fn: Function, pr: printer.Printer) -> dict:
     free = fn.free_symbols()
     if free:
         names = ", ".join(sorted(s.name for s in free))
         raise SpacegenError(f"{model.source}: function {fn.name} uses symbols that are not inputs: {names}")
     assignments, names = emission_order(fn)
-    rename = printer.renamer(names)
+    rename = printer.renamer({**NAMES, **names})
     body = [{"lhs": names[lhs.name], "rhs": rename(pr(rhs))} for lhs, rhs in assignments]
     outputs = []
     for a in fn.outputs:
@@ -76,9 +71,9 @@ def _order(functions: dict[str, Function]) -> list[str]:
     return [*EXPRESSION_FUNCTIONS, *(k for k in functions if k not in EXPRESSION_FUNCTIONS)]
 
 
-def render_module(model: Model, functions: dict[str, Function], pr: CasadiPrinter | None = None) -> str:
+def render_module(model: Model, functions: dict[str, Function], pr: printer.Printer | None = None) -> str:
     """The text of ``<name>_casadi.py``."""
-    pr = pr or CasadiPrinter()
+    pr = pr or printer.Printer()
     return _module_text(model, [_casadi_function(model, functions[n], pr) for n in _order(functions)])
 
 
@@ -130,14 +125,15 @@ def casadi_file_name(model: Model, name: str) -> str:
 
 class SXBuilder:
     """casadi SX scalars of program-form expressions, each operation the one that
-    Python performs on the text :class:`CasadiPrinter` writes (``a*b*c`` is
+    Python performs on the text the module holds (``a*b*c`` is
     ``(a*b)*c``, ``-x*y`` is ``(-x)*y``), through ``SX.binary``/``SX.unary``."""
 
     _UNARY = {se.sin: ca.OP_SIN, se.cos: ca.OP_COS, se.tan: ca.OP_TAN, se.asin: ca.OP_ASIN,
               se.acos: ca.OP_ACOS, se.atan: ca.OP_ATAN, se.exp: ca.OP_EXP, se.log: ca.OP_LOG,
               se.Abs: ca.OP_FABS}
 
-    def __init__(self, pr: CasadiPrinter, values: dict[str, ca.SX]):
+    def __init__(self, pr: printer.Printer, values: dict[str, ca.SX]):
+        """``values``: the SX of every symbol by name (inputs, then each assignment)."""
         self.pr = pr
         self.values = values
         self._memo: dict = {}
@@ -180,7 +176,7 @@ class SXBuilder:
             return acc
         if e.is_Pow:
             b, x = e.args
-            if x.is_Integer and x > 0:
+            if x.is_Integer and x.is_positive:
                 chain = self._factors(e)
                 if neg:
                     chain[0] = U(ca.OP_NEG, chain[0])
@@ -199,7 +195,7 @@ class SXBuilder:
 
     def _factors(self, f: se.Basic) -> list:
         """A positive integer power as the factors it is written with."""
-        if f.is_Pow and f.args[1].is_Integer and f.args[1] > 0:
+        if f.is_Pow and f.args[1].is_Integer and f.args[1].is_positive:
             return [self(f.args[0])] * int(f.args[1])
         return [self(f)]
 
@@ -214,7 +210,7 @@ def _product(chain: list) -> ca.SX:
     return acc
 
 
-def build_sx(functions: dict[str, Function], pr: CasadiPrinter | None = None) -> dict[str, tuple[list, list]]:
+def build_sx(functions: dict[str, Function], pr: printer.Printer | None = None) -> dict[str, tuple[list, list]]:
     """``{name: (input SX, output SX)}`` of the functions, from the program form; the
     functions share their input symbols, and each assignment is built once."""
     values: dict[str, ca.SX] = {}
@@ -224,7 +220,7 @@ def build_sx(functions: dict[str, Function], pr: CasadiPrinter | None = None) ->
             if a.name not in symbols:
                 symbols[a.name] = v = ca.SX.sym(a.name, a.size)
                 values.update(zip((s.name for s in a.symbols), ca.vertsplit(v) if a.size else ()))
-    sx = SXBuilder(pr or CasadiPrinter(), values)
+    sx = SXBuilder(pr or printer.Printer(), values)
     out = {}
     for name, fn in functions.items():
         for lhs, rhs in fn.assignments:
@@ -241,18 +237,25 @@ def _function(model: Model, fn: Function, sx: tuple[list, list], opts=None) -> c
                        [a.name for a in fn.outputs], opts or {})
 
 
-def render(model: Model, functions: dict[str, Function]) -> dict[str, str | bytes]:
-    """``{filename: text or bytes}``: the module and one ``.casadi`` file per function."""
-    pr = CasadiPrinter()
+def render(model: Model, functions: dict[str, Function], *,
+           pr: printer.Printer | None = None, progress=None) -> dict[str, str | bytes]:
+    """``{filename: text or bytes}``: the module and one ``.casadi`` file per function
+    (``pr``: a printer to share with other targets; ``progress`` is told each step)."""
+    pr = pr or printer.Printer()
+    say = progress or (lambda step: None)
     names = _order(functions)
+    say("module")
     text = render_module(model, functions, pr)
+    say("SX of " + ", ".join(names))
     sx = build_sx({n: functions[n] for n in names}, pr)
     built = {n: _function(model, functions[n], sx[n]) for n in names}
     integrators = load_module(_module_text(model, []), f"{model.name}_casadi")
     acc = _function(model, functions["trunk_acc"], sx["trunk_acc"], {"never_inline": True})
     for name in INTEGRATOR_FUNCTIONS:
+        say(name)
         built[name] = getattr(integrators, name)(acc)
     files: dict[str, str | bytes] = {f"{model.name}_casadi.py": text}
     for name, f in built.items():
+        say(f"saving {casadi_file_name(model, name)}")
         files[casadi_file_name(model, name)] = serialize(f)
     return files

@@ -1,5 +1,10 @@
-"""Math text of the program form: symengine expressions printed by one small printer
-per target (C, the CasADi module, Python's math for the tests).
+"""Math text of the program form: symengine expressions written in the syntax that C
+and Python share (``+ - * /``, parentheses, ``sin(x)``, float literals).
+
+One :class:`Printer` writes each distinct expression once, with C's names of the
+functions; a target is that text with its own names (:func:`renamer`: ``ca.sin``
+for the CasADi module, ``math.sin`` in Python), and the temporaries numbered in
+the order of each function's body.
 
 What is printed is what :func:`generator.simplify.count_ops` counts: a sum's terms
 joined by ``+`` and ``-``; a product as ``c*n1*n2/(d1*d2)`` (a coefficient of -1
@@ -33,9 +38,10 @@ def float_literal(x: float) -> str:
 
 
 class Printer:
-    """The shared walk; a target sets its function names and literals."""
+    """The text of expressions (C's function names), each printed once."""
 
-    functions: dict[type, str] = {}
+    functions: dict[type, str] = {se.sin: "sin", se.cos: "cos", se.tan: "tan", se.asin: "asin", se.acos: "acos",
+                                  se.atan: "atan", se.atan2: "atan2", se.exp: "exp", se.log: "log", se.Abs: "fabs"}
     sqrt = "sqrt"
     pow = "pow"
 
@@ -62,7 +68,7 @@ class Printer:
         if e.is_Symbol:
             return e.name, ATOM
         if e.is_Number:
-            if e < 0:
+            if e.is_negative:
                 return "-" + self.number(-e), ADD
             return self.number(e), ATOM
         if e.is_Add:
@@ -86,7 +92,7 @@ class Printer:
         ``a - (b + c)``), written in parentheses."""
         terms = []
         for t in e.args:
-            neg = bool(t < 0) if t.is_Number else t.is_Mul and t.args[0].is_Number and bool(t.args[0] < 0)
+            neg = t.is_negative if t.is_Number else t.is_Mul and t.args[0].is_Number and t.args[0].is_negative
             m = -t if neg else t
             terms.append((neg, self._paren(m, ADD), m))
         terms.sort(key=lambda x: x[:2])
@@ -103,8 +109,8 @@ class Printer:
         for f in factors:
             if f.is_Pow:
                 b, x = f.args
-                if x.is_Number and x < 0:
-                    d = b if x == -1 else se.Pow(b, -x)
+                if x.is_Number and x.is_negative:
+                    d = b if float(x) == -1.0 else se.Pow(b, -x)
                     den.append((self.text(d)[0] if d.is_Pow else self._paren(d, MUL), d))
                     continue
                 if x.is_Integer:
@@ -113,10 +119,10 @@ class Printer:
             num.append((self._paren(f, MUL), f))
         num.sort(key=lambda x: x[0])
         den.sort(key=lambda x: x[0])
-        neg = c is not None and bool(c < 0)
+        neg = c is not None and c.is_negative
         if neg:
             c = -c
-        return neg, (c if c is not None and c != 1 else None), num, den
+        return neg, (c if c is not None and float(c) != 1.0 else None), num, den
 
     def _add(self, e: se.Basic) -> str:
         terms = self.add_terms(e)
@@ -153,11 +159,12 @@ class Printer:
         return f"{self.pow}({self.text(b)[0]}, {self.text(x)[0]})", ATOM
 
 
-def math_functions(prefix: str) -> dict[type, str]:
-    """The names of the elementary functions, as ``<prefix>sin``..."""
-    return {se.sin: prefix + "sin", se.cos: prefix + "cos", se.tan: prefix + "tan", se.asin: prefix + "asin",
-            se.acos: prefix + "acos", se.atan: prefix + "atan", se.atan2: prefix + "atan2",
-            se.exp: prefix + "exp", se.log: prefix + "log"}
+def function_names(prefix: str, **special: str) -> dict[str, str]:
+    """The printer's function names with ``prefix`` (``{"sin": "ca.sin", ...}``), the
+    ``special`` ones as given: a target's part of a :func:`renamer` map."""
+    out = {n: prefix + n for n in [*Printer.functions.values(), Printer.sqrt, Printer.pow]}
+    out.update(special)
+    return out
 
 
 def renamer(names: dict[str, str]):
