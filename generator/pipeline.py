@@ -1,7 +1,13 @@
-"""The whole pipeline: model -> expand -> simplify -> emit, with timings."""
+"""The whole pipeline: model -> expand -> simplify -> emit, with timings.
+
+The C and the CasADi files are independent: with two processors or more, the
+CasADi files are made in a forked process while this one writes the C.
+"""
 
 from __future__ import annotations
 
+import multiprocessing
+import os
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -40,9 +46,11 @@ class Generated:
 
 
 def generate(model: Model, progress: Callable[[str], None] | None = None, *,
-             casadi: bool = True) -> Generated:
+             casadi: bool = True, parallel: bool | None = None) -> Generated:
     """Expand, simplify and emit every function of ``model`` (C, and CasADi unless
-    ``casadi=False``).  ``progress`` is told each step as ``"<stage>: <step>"``."""
+    ``casadi=False``).  ``progress`` is told each step as ``"<stage>: <step>"``.
+    ``parallel``: the CasADi files in a second process (default: when there are two
+    processors and processes can be forked)."""
     say = progress or (lambda msg: None)
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -58,13 +66,71 @@ def generate(model: Model, progress: Callable[[str], None] | None = None, *,
     timings["simplify"] = time.perf_counter() - t1
     t2 = time.perf_counter()
     pr = Printer()
+    casadi_files = None
+    if casadi and (can_fork() if parallel is None else parallel):
+        casadi_files = in_process(lambda tell: emit_casadi.render(model, functions, progress=tell))
     files: dict[str, str | bytes] = dict(emit_c.render(model, functions, pr=pr,
                                                        progress=lambda step: say(f"C: {step}")))
     files.update(integrators.render_c(model))
     timings["emit"] = time.perf_counter() - t2
     if casadi:
         t3 = time.perf_counter()
-        files.update(emit_casadi.render(model, functions, pr=pr, progress=lambda step: say(f"CasADi: {step}")))
-        timings["emit_casadi"] = time.perf_counter() - t3
+        if casadi_files is None:
+            files.update(emit_casadi.render(model, functions, pr=pr, progress=lambda step: say(f"CasADi: {step}")))
+        else:
+            files.update(casadi_files(lambda step: say(f"CasADi: {step}")))
+        timings["emit_casadi"] = time.perf_counter() - t3   # with the C, the wait only
     timings["total"] = time.perf_counter() - t0
     return Generated(model, exp, functions, stages, files, timings)
+
+
+def can_fork() -> bool:
+    """Two processors or more for this process, and ``fork`` to share the functions."""
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:
+        cpus = os.cpu_count() or 1
+    return cpus >= 2 and "fork" in multiprocessing.get_all_start_methods()
+
+
+def in_process(job: Callable[[Callable[[str], None]], object]):
+    """Start ``job(tell)`` in a forked process; returns ``wait(progress)``, which passes on
+    what the job tells and returns its result (or raises its exception)."""
+    recv, send = multiprocessing.get_context("fork").Pipe(duplex=False)
+
+    def run():
+        recv.close()
+        try:
+            result = ("done", job(lambda msg: send.send(("progress", msg))))
+        except BaseException as e:   # noqa: BLE001 -- raised again in the parent
+            result = ("error", e)
+        try:
+            send.send(result)
+        except Exception as e:   # an exception that does not pickle
+            send.send(("error", RuntimeError(f"{type(result[1]).__name__}: {result[1]} ({e})")))
+        send.close()
+
+    proc = multiprocessing.get_context("fork").Process(target=run, daemon=True)
+    proc.start()
+    send.close()
+
+    def wait(progress: Callable[[str], None]):
+        try:
+            while True:
+                try:
+                    kind, value = recv.recv()
+                except EOFError:
+                    raise RuntimeError(f"the CasADi process ended without a result (exit code {proc.exitcode})") from None
+                if kind == "progress":
+                    progress(value)
+                elif kind == "error":
+                    raise value
+                else:
+                    return value
+        finally:
+            recv.close()
+            proc.join(timeout=10)
+            if proc.is_alive():
+                proc.kill()
+
+    return wait

@@ -66,11 +66,11 @@ class Program:
 
     assignments: list[tuple[se.Symbol, se.Basic]] = field(default_factory=list)
     _count: dict[str, int] = field(default_factory=dict)
-    _distributed: dict = field(default_factory=dict, repr=False)
+    _canonical: dict = field(default_factory=dict, repr=False)
 
     def let(self, expr, hint: str = "x"):
         """A symbol bound to ``expr``; atoms and negated atoms are returned as they are."""
-        expr = distribute(se.sympify(expr), self._distributed)
+        expr = canonical(se.sympify(expr), self._canonical)
         if is_copy(expr):
             return expr
         n = self._count.get(hint, 0)
@@ -107,12 +107,22 @@ def needed_assignments(assignments, outputs: Sequence[Array]) -> list:
     return keep
 
 
-def needed_many(assignments, groups: Sequence[Sequence[Array]], masks: bool = False) -> list:
+def operands(assignments) -> dict:
+    """``{symbol: its operands that are assigned too, in program order}`` of a program."""
+    pos = {lhs: k for k, (lhs, _) in enumerate(assignments)}
+    return {lhs: tuple(assignments[k][0] for k in sorted(pos[s] for s in rhs.free_symbols if s in pos))
+            for lhs, rhs in assignments}
+
+
+def needed_many(assignments, groups: Sequence[Sequence[Array]], masks: bool = False, ops: dict | None = None) -> list:
     """:func:`needed_assignments` for several groups of outputs of one program, each
     assignment's operands found once (``masks``: a bytearray per group, 1 where an
-    assignment is needed, instead of the lists)."""
+    assignment is needed, instead of the lists; ``ops``: :func:`operands`, if known)."""
     pos = {lhs: k for k, (lhs, _) in enumerate(assignments)}
-    deps = [[pos[s] for s in rhs.free_symbols if s in pos] for _, rhs in assignments]
+    if ops is None:
+        deps = [[pos[s] for s in rhs.free_symbols if s in pos] for _, rhs in assignments]
+    else:
+        deps = [[pos[s] for s in ops[lhs]] for lhs, _ in assignments]
     out = []
     for outputs in groups:
         keep = bytearray(len(assignments))
@@ -126,33 +136,37 @@ def needed_many(assignments, groups: Sequence[Sequence[Array]], masks: bool = Fa
     return out
 
 
-def depth_first(assignments, outputs: Sequence[Array]) -> list:
+def depth_first(assignments, outputs: Sequence[Array], ops: dict | None = None) -> list:
     """The assignments ``outputs`` need, each placed just before its first use:
-    a post-order walk from the outputs, operands in program order.
+    a post-order walk from the outputs, operands in program order (``ops``:
+    :func:`operands` of these assignments or of a program they are a slice of).
 
     Same values, shorter live ranges: a compiler given straight-line code keeps
     fewer temporaries alive at once (fewer register spills) than in expansion
     order, where each node's values wait for the whole pass.
     """
     pos = {lhs: k for k, (lhs, _) in enumerate(assignments)}
-    deps = [sorted((pos[s] for s in rhs.free_symbols if s in pos)) for _, rhs in assignments]
-    done, out = set(), []
+    if ops is None:
+        deps = [sorted(pos[s] for s in rhs.free_symbols if s in pos) for _, rhs in assignments]
+    else:
+        deps = [[pos[s] for s in ops[lhs]] for lhs, _ in assignments]
+    done = bytearray(len(assignments))
+    out = []
     for a in outputs:
         for e in a.symbols:
-            roots = sorted(pos[s] for s in se.sympify(e).free_symbols if s in pos)
-            for r in roots:
+            for r in sorted(pos[s] for s in se.sympify(e).free_symbols if s in pos):
                 stack = [(r, 0)]
                 while stack:
                     k, i = stack.pop()
-                    if k in done:
+                    if done[k]:
                         continue
-                    if i < len(deps[k]):
+                    dk = deps[k]
+                    if i < len(dk):
                         stack.append((k, i + 1))
-                        d = deps[k][i]
-                        if d not in done:
-                            stack.append((d, 0))
+                        if not done[dk[i]]:
+                            stack.append((dk[i], 0))
                     else:
-                        done.add(k)
+                        done[k] = 1
                         out.append(assignments[k])
     return out
 
@@ -163,7 +177,10 @@ def emission_order(fn: Function, schedule: str = "depth-first", prefix: str = "t
     with: ``{symbol name: prefix + k}``, numbered in that order."""
     key = ("order", schedule, prefix)
     if key not in fn.memo:
-        assigns = depth_first(fn.assignments, fn.outputs) if schedule == "depth-first" else list(fn.assignments)
+        if schedule == "depth-first":
+            assigns = depth_first(fn.assignments, fn.outputs, fn.memo.get("operands"))
+        else:
+            assigns = list(fn.assignments)
         fn.memo[key] = assigns, {lhs.name: f"{prefix}{k}" for k, (lhs, _) in enumerate(assigns)}
     return fn.memo[key]
 
@@ -211,17 +228,20 @@ def program_order(assigns):
     return out
 
 
-def distribute(e: se.Basic, memo: dict | None = None) -> se.Basic:
+def canonical(e: se.Basic, memo: dict | None = None) -> se.Basic:
     """Numbers multiplied into the sums they scale, ``c*(x + y) -> c*x + c*y``, so that
-    the terms of a sum meet their like terms (symengine keeps ``c*(x + y)`` whole).
-    ``memo`` keeps the subexpressions done, for the next call."""
+    the terms of a sum meet their like terms (symengine keeps ``c*(x + y)`` whole),
+    and integral floats as integers (no ``1.0*x``).  ``memo`` keeps the
+    subexpressions done, for the next call."""
     memo = {} if memo is None else memo
-    return _distribute(e, memo)[0]
+    return _canonical(e, memo)[0]
 
 
-def _distribute(e: se.Basic, memo: dict) -> tuple[se.Basic, bool]:
+def _canonical(e: se.Basic, memo: dict) -> tuple[se.Basic, bool]:
     """(the result, whether it differs from ``e``)."""
     if e.is_Atom:
+        if isinstance(e, se.RealDouble) and float(e).is_integer():
+            return se.Integer(int(float(e))), True
         return e, False
     r = memo.get(e)
     if r is not None:
@@ -229,7 +249,7 @@ def _distribute(e: se.Basic, memo: dict) -> tuple[se.Basic, bool]:
     if e.is_Add:
         terms, changed = [], False
         for t in e.args:
-            t, c = _distribute(t, memo)
+            t, c = _canonical(t, memo)
             changed |= c
             if c and t.is_Add:
                 terms.extend(t.args)
@@ -239,7 +259,7 @@ def _distribute(e: se.Basic, memo: dict) -> tuple[se.Basic, bool]:
     elif e.is_Mul:
         args, changed = [], False
         for a in e.args:
-            a, c = _distribute(a, memo)
+            a, c = _canonical(a, memo)
             changed |= c
             args.append(a)
         if len(args) == 2 and args[0].is_Number and args[1].is_Add:
@@ -250,7 +270,7 @@ def _distribute(e: se.Basic, memo: dict) -> tuple[se.Basic, bool]:
     else:
         args, changed = [], False
         for a in e.args:
-            a, c = _distribute(a, memo)
+            a, c = _canonical(a, memo)
             changed |= c
             args.append(a)
         r = (e.func(*args), True) if changed else (e, False)

@@ -2,14 +2,14 @@
 
 Stages, each measured by its effect on :func:`count_ops`:
 
-1. ``clean``: integral floats become integers (no ``1.0*x`` products);
-2. ``trig``: sin(q)^2 + cos(q)^2 = 1 wherever both squares meet with one
+1. ``trig``: sin(q)^2 + cos(q)^2 = 1 wherever both squares meet with one
    coefficient in a sum;
-3. ``factor``: greedy factoring of sums (shared coefficients and symbols);
-4. ``cse``: common-subexpression elimination over the whole function (symengine's);
-5. ``propagate``: temporaries that are a copy or a negation of a symbol or a number
+2. ``factor``: greedy factoring of sums (shared coefficients and symbols);
+3. ``cse``: common-subexpression elimination over the whole function (symengine's);
+4. ``propagate``: temporaries that are a copy or a negation of a symbol or a number
    are substituted away; symengine rebuilds each expression they occur in, which
-   merges like terms and cancels ``a - a``; then the factoring once more.
+   merges like terms and cancels ``a - a``; then the factoring once more, and
+   integral floats made integers (``clean``; the expansion binds every node so).
 
 Everything runs on symengine expressions (C++ arithmetic, no assumptions).
 The structural identities (zero patterns, skew from X - X^T, block W^2,
@@ -26,10 +26,10 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import symengine as se
 
-from .program import Function, is_copy, needed_many, program_order, union
+from .program import Function, is_copy, needed_many, operands, program_order, union
 
 _TRIG = (se.sin, se.cos, se.tan, se.asin, se.acos, se.atan, se.atan2)
-_ONE, _HALF, _MHALF = se.Integer(1), se.Rational(1, 2), se.Rational(-1, 2)
+_ONE, _MONE, _HALF, _MHALF = se.Integer(1), se.Integer(-1), se.Rational(1, 2), se.Rational(-1, 2)
 
 
 @dataclass(frozen=True)
@@ -237,19 +237,15 @@ def trig_identities(fn: Function) -> Function:
     return _map(fn, lambda e: _pythagoras(e, pairs, squares))
 
 
-def cse(fn: Function, prefix: str = "t") -> Function:
-    """Common-subexpression elimination over the whole function (symengine's);
-    every assigned symbol renamed ``t0, t1, ...`` in dependency order."""
+def cse(fn: Function) -> Function:
+    """Common-subexpression elimination over the whole function (symengine's: its
+    temporaries are ``x0, x1, ...``), in dependency order."""
     exprs = [rhs for _, rhs in fn.assignments]
     outs = [se.sympify(e) for a in fn.outputs for e in a.symbols]
     reps, reduced = se.cse(exprs + outs)
-    assigns = list(reps) + list(zip((lhs for lhs, _ in fn.assignments), reduced[:len(exprs)]))
-    assigns = program_order(assigns)
-    rename = {lhs: se.Symbol(f"{prefix}{k}") for k, (lhs, _) in enumerate(assigns)}
-    assigns = [(rename[lhs], substitute(rhs, rename)) for lhs, rhs in assigns]
+    assigns = program_order(list(reps) + list(zip((lhs for lhs, _ in fn.assignments), reduced[:len(exprs)])))
     it = iter(reduced[len(exprs):])
-    outputs = tuple(replace(a, symbols=tuple(substitute(next(it), rename) for _ in a.symbols))
-                    for a in fn.outputs)
+    outputs = tuple(replace(a, symbols=tuple(next(it) for _ in a.symbols)) for a in fn.outputs)
     return replace(fn, assignments=assigns, outputs=outputs)
 
 
@@ -280,55 +276,69 @@ def propagate_copies(fn: Function) -> Function:
     return replace(fn, assignments=assigns, outputs=outs)
 
 
-def _coeff_rest(t: se.Basic):
-    """(numeric coefficient, the rest) of a term."""
+def _split(t: se.Basic) -> tuple[se.Basic, tuple]:
+    """(numeric coefficient, the other factors) of a term."""
     if t.is_Mul:
         a = t.args
-        if a[0].is_Number:
-            return a[0], se.Mul(*a[1:])
-        return _ONE, t
+        return (a[0], a[1:]) if a[0].is_Number else (_ONE, a)
     if t.is_Number:
-        return t, _ONE
-    return _ONE, t
+        return t, ()
+    return _ONE, (t,)
 
 
-def _factor_add(terms: list) -> se.Basic:
-    # 1. a numeric coefficient shared by several terms
+def _term(c: se.Basic, factors: tuple) -> se.Basic:
+    return se.Mul(c, *factors) if factors else c
+
+
+def _factor_add(terms: list) -> se.Basic | None:
+    """The factored sum of ``terms``, or None when nothing is shared."""
+    items = [_split(t) for t in terms]
     groups: dict = {}
-    for t in terms:
-        c, rest = _coeff_rest(t)
-        groups.setdefault(abs(c), []).append((c, rest))
+    for c, fs in items:
+        groups.setdefault(abs(c), []).append((c, fs))
+    if len(groups) == len(items) and not _shared_symbol(items):
+        return None
     out = []
-    for c, items in groups.items():
-        if len(items) > 1 and float(c) != 1.0:
-            inner = [rest if ci.is_positive else -rest for ci, rest in items]
-            out.append(se.Mul(c, _factor_syms(inner)))
+    for c, group in groups.items():
+        if len(group) > 1 and float(c) != 1.0:   # 1. a numeric coefficient shared by several terms
+            out.append((c, (_factor_syms([(_ONE if ci.is_positive else _MONE, fs) for ci, fs in group]),)))
         else:
-            out.extend(ci * rest for ci, rest in items)
-    return _factor_syms(out) if len(out) > 1 else out[0]
+            out.extend(group)
+    return _factor_syms(out)
 
 
-def _factor_syms(terms: list) -> se.Basic:
-    """Greedy: factor out the symbol shared by most product terms (>= 2)."""
-    if len(terms) < 2:
-        return terms[0] if terms else se.Integer(0)
+def _shared_symbol(items) -> bool:
+    seen = set()
+    for _, fs in items:
+        for f in fs:
+            if f.is_Symbol:
+                if f in seen:
+                    return True
+                seen.add(f)
+    return False
+
+
+def _factor_syms(items: list) -> se.Basic:
+    """Greedy: factor out the symbol shared by most product terms (>= 2); terms as
+    (coefficient, factors)."""
+    if len(items) < 2:
+        return _term(*items[0]) if items else se.Integer(0)
     cnt: dict = {}
-    for t in terms:
-        for f in t.args if t.is_Mul else (t,):
+    for _, fs in items:
+        for f in fs:
             if f.is_Symbol:
                 cnt[f] = cnt.get(f, 0) + 1
     best = max(cnt.values(), default=0)
     if best < 2:
-        return se.Add(*terms)
+        return se.Add(*[_term(c, fs) for c, fs in items])
     s = min((f for f, k in cnt.items() if k == best), key=lambda f: f.name)
     with_s, without = [], []
-    for t in terms:
-        if t == s:
-            with_s.append(_ONE)
-        elif t.is_Mul and s in t.args:
-            with_s.append(t / s)
+    for c, fs in items:
+        if s in fs:
+            i = fs.index(s)
+            with_s.append((c, fs[:i] + fs[i + 1:]))
         else:
-            without.append(t)
+            without.append((c, fs))
     head = se.Mul(s, _factor_syms(with_s))
     if not without:
         return head
@@ -355,7 +365,8 @@ def _factor(e: se.Basic, memo: dict) -> tuple[se.Basic, bool]:
             changed |= c
             args.append(a)
         if e.is_Add:
-            r = _factor_add(args), True
+            f = _factor_add(args)
+            r = (f, True) if f is not None else (se.Add(*args), True) if changed else (e, False)
         else:
             r = (e.func(*args), True) if changed else (e, False)
         memo[e] = r
@@ -409,10 +420,13 @@ class _StageTable:
             groups.append(u.outputs[j:j + len(f.outputs)])
             j += len(f.outputs)
         rows = self._ops.of(u.assignments)
+        ops = operands(u.assignments)
         out = {}
-        for (n, f), outs, keep in zip(self.functions.items(), groups, needed_many(u.assignments, groups, masks=True)):
+        for (n, f), outs, keep in zip(self.functions.items(), groups,
+                                      needed_many(u.assignments, groups, masks=True, ops=ops)):
             part = replace(f, outputs=outs, assignments=[a for a, x in zip(u.assignments, keep) if x])
             part.memo["ops"] = self._ops.total(rows, keep, outs)
+            part.memo["operands"] = ops
             out[n] = part
         self._counts[k] = {n: part.memo["ops"] for n, part in out.items()}
         return out
@@ -431,19 +445,19 @@ class Simplified:
     stages: Sequence[tuple[str, OpCount]] = field(default_factory=list)
 
 
-STAGES = ("integral constants", "sin^2 + cos^2 = 1", "factored sums", "common subexpressions",
+STAGES = ("sin^2 + cos^2 = 1", "factored sums", "common subexpressions",
           "copies propagated, like terms merged, factored again")
 
 
 def _stages(fn: Function, trig: bool, do_cse: bool, progress=None):
     """(label, function) after each stage."""
     say = progress or (lambda label: None)
-    steps = [(STAGES[0], clean)]
-    if trig:
-        steps.append((STAGES[1], trig_identities))
+    steps = [(STAGES[0], trig_identities)] if trig else []
     if do_cse:
-        steps += [(STAGES[2], factor_sums), (STAGES[3], cse),
-                  (STAGES[4], lambda f: clean(factor_sums(propagate_copies(f))))]
+        steps += [(STAGES[1], factor_sums), (STAGES[2], cse),
+                  (STAGES[3], lambda f: clean(factor_sums(propagate_copies(f))))]
+    else:
+        steps.append(("integral constants", clean))
     for label, step in steps:
         say(label)
         fn = step(fn)

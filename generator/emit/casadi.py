@@ -137,6 +137,14 @@ class SXBuilder:
         self.pr = pr
         self.values = values
         self._memo: dict = {}
+        self._constants: dict[float, ca.SX] = {}
+
+    def constant(self, x: float) -> ca.SX:
+        """One SX constant per value."""
+        c = self._constants.get(x)
+        if c is None:
+            c = self._constants[x] = ca.SX(x)
+        return c
 
     def __call__(self, e) -> ca.SX:
         e = se.sympify(e)
@@ -152,7 +160,7 @@ class SXBuilder:
         """``e``, or ``-e`` written as ``"-" + text(e)`` when ``neg``."""
         B, U = ca.SX.binary, ca.SX.unary
         if e.is_Number:
-            return ca.SX(-float(e) if neg else float(e))
+            return self.constant(-float(e) if neg else float(e))
         if e.is_Add:
             terms = self.pr.add_terms(e)
             first_neg, _, m = terms[0]
@@ -163,11 +171,11 @@ class SXBuilder:
         if e.is_Mul:
             own, c, num, den = self.pr.mul_parts(e.args)
             neg = neg != own
-            chain = [] if c is None else [ca.SX(-float(c) if neg else float(c))]
+            chain = [] if c is None else [self.constant(-float(c) if neg else float(c))]
             for _, f in num:
                 chain.extend(self._factors(f))
             if not chain:
-                chain = [ca.SX(-1.0 if neg else 1.0)]
+                chain = [self.constant(-1.0 if neg else 1.0)]
             elif neg and c is None:
                 chain[0] = U(ca.OP_NEG, chain[0])
             acc = _product(chain)
@@ -183,7 +191,7 @@ class SXBuilder:
                 return _product(chain)
             if x.is_Integer or x == _MHALF:
                 d = _product([self(b)] * -int(x)) if x.is_Integer else U(ca.OP_SQRT, self(b))
-                return B(ca.OP_DIV, ca.SX(-1.0 if neg else 1.0), d)
+                return B(ca.OP_DIV, self.constant(-1.0 if neg else 1.0), d)
             v = U(ca.OP_SQRT, self(b)) if x == _HALF else ca.power(self(b), self(x))
         elif e.is_Symbol:
             v = self.values[e.name]

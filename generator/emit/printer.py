@@ -1,10 +1,11 @@
 """Math text of the program form: symengine expressions written in the syntax that C
 and Python share (``+ - * /``, parentheses, ``sin(x)``, float literals).
 
-One :class:`Printer` writes each distinct expression once, with C's names of the
-functions; a target is that text with its own names (:func:`renamer`: ``ca.sin``
-for the CasADi module, ``math.sin`` in Python), and the temporaries numbered in
-the order of each function's body.
+One :class:`Printer` writes each distinct expression once, as a template: the
+assigned symbols and the functions are ``{name}`` fields, the inputs (``q[3]``)
+are as they are.  A target fills the fields (:func:`renamer`): the temporaries
+numbered in the order of each function's body, and its names of the functions
+(``sin`` in C, ``ca.sin`` in the CasADi module, ``math.sin`` in Python).
 
 What is printed is what :func:`generator.simplify.count_ops` counts: a sum's terms
 joined by ``+`` and ``-``; a product as ``c*n1*n2/(d1*d2)`` (a coefficient of -1
@@ -16,15 +17,12 @@ subexpression is printed once per printer.
 
 from __future__ import annotations
 
-import re
-
 import symengine as se
 
 from ..errors import SpacegenError
 
 ADD, MUL, ATOM = 1, 2, 3
 _HALF, _MHALF = se.Rational(1, 2), se.Rational(-1, 2)
-_IDENT = re.compile(r"[A-Za-z_]\w*")
 
 
 def float_literal(x: float) -> str:
@@ -38,7 +36,7 @@ def float_literal(x: float) -> str:
 
 
 class Printer:
-    """The text of expressions (C's function names), each printed once."""
+    """The template text of expressions, each printed once."""
 
     functions: dict[type, str] = {se.sin: "sin", se.cos: "cos", se.tan: "tan", se.asin: "asin", se.acos: "acos",
                                   se.atan: "atan", se.atan2: "atan2", se.exp: "exp", se.log: "log", se.Abs: "fabs"}
@@ -66,7 +64,8 @@ class Printer:
 
     def _print(self, e: se.Basic) -> tuple[str, int]:
         if e.is_Symbol:
-            return e.name, ATOM
+            name = e.name
+            return (name if "[" in name else "{" + name + "}"), ATOM
         if e.is_Number:
             if e.is_negative:
                 return "-" + self.number(-e), ADD
@@ -80,7 +79,7 @@ class Printer:
         name = self.functions.get(type(e))
         if name is None:
             raise SpacegenError(f"no {type(self).__name__} translation for {type(e).__name__}()")
-        return f"{name}({', '.join(self.text(a)[0] for a in e.args)})", ATOM
+        return "{" + name + "}(" + ", ".join(self.text(a)[0] for a in e.args) + ")", ATOM
 
     def _paren(self, e: se.Basic, prec: int) -> str:
         t, p = self.text(e)
@@ -153,10 +152,10 @@ class Printer:
                 return "*".join([base] * k), MUL
             return "1.0/" + (base if k == -1 else "(" + "*".join([base] * -k) + ")"), MUL
         if x == _HALF:
-            return f"{self.sqrt}({self.text(b)[0]})", ATOM
+            return "{" + self.sqrt + "}(" + self.text(b)[0] + ")", ATOM
         if x == _MHALF:
-            return f"1.0/{self.sqrt}({self.text(b)[0]})", MUL
-        return f"{self.pow}({self.text(b)[0]}, {self.text(x)[0]})", ATOM
+            return "1.0/{" + self.sqrt + "}(" + self.text(b)[0] + ")", MUL
+        return "{" + self.pow + "}(" + self.text(b)[0] + ", " + self.text(x)[0] + ")", ATOM
 
 
 def function_names(prefix: str, **special: str) -> dict[str, str]:
@@ -167,12 +166,16 @@ def function_names(prefix: str, **special: str) -> dict[str, str]:
     return out
 
 
+class _Fields(dict):
+    def __missing__(self, key):
+        return key
+
+
 def renamer(names: dict[str, str]):
-    """Text -> text with every identifier in ``names`` replaced."""
-    if not names:
-        return lambda text: text
-    get = names.get
-    return lambda text: _IDENT.sub(lambda m: get(m.group(), m.group()), text)
+    """Template text -> text, each ``{field}`` filled from ``names`` (a field not in
+    ``names`` is its own name)."""
+    fields = _Fields(names)
+    return lambda text: text.format_map(fields)
 
 
 def wrap(head: str, text: str, tail: str = ";", width: int = 120, indent: str = "        ") -> str:
