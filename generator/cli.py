@@ -105,13 +105,23 @@ def cmd_generate(args) -> int:
     outdir = Path(args.output) if args.output else Path("generated") / model.name
     t0 = time.perf_counter()
     out = _console()
-    with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
+    # on a terminal: the model, the stage, its current step (the function...) and the time so far
+    with Progress(SpinnerColumn(), TextColumn(f"{model.name}"), TextColumn("[bold]{task.fields[stage]}"),
+                  TextColumn("{task.description}"), TimeElapsedColumn(),
                   console=out, transient=True, disable=not sys.stdout.isatty()) as prog:
-        task = prog.add_task(f"{model.name}: starting", total=None)
-        gen = generate(model, progress=lambda msg: prog.update(task, description=f"{model.name}: {msg}"))
+        task = prog.add_task("", total=None, stage="starting")
+
+        def show(msg: str) -> None:
+            stage, _, step = msg.partition(": ")
+            prog.update(task, stage=stage, description=step)
+
+        gen = generate(model, progress=show)
     written = write_atomically(gen.files, outdir, inputs=[args.model or DEFAULT_MODEL])
     elapsed = time.perf_counter() - t0
     out.print(f"generated {model.name} in {elapsed:.1f} s into {outdir}/")
+    stages = {"expand": "expansion", "simplify": "simplification", "emit": "C", "emit_casadi": "CasADi"}
+    out.print("  " + ", ".join(f"{label} {gen.timings[k]:.1f} s" for k, label in stages.items() if k in gen.timings)
+              + (" (CasADi alongside the C: its time is the wait after the C)" if gen.casadi_alongside else ""))
     for p in written:
         out.print(f"  {p.name} ({p.stat().st_size} bytes)")
     out.print("operation counts:")

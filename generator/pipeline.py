@@ -39,6 +39,10 @@ class Generated:
     (<name>_integrators.h/.c), the CasADi module <name>_casadi.py and one
     <name>_<function>.casadi file per CasADi function."""
     timings: dict[str, float] = field(default_factory=dict)
+    """Seconds per stage (``expand``, ``simplify``, ``emit`` for the C, ``emit_casadi``) and ``total``."""
+    casadi_alongside: bool = False
+    """The CasADi files were made in a second process while the C was written (then
+    ``emit_casadi`` is the wait after the C)."""
 
     @property
     def ops(self) -> dict[str, OpCount]:
@@ -79,9 +83,9 @@ def generate(model: Model, progress: Callable[[str], None] | None = None, *,
             files.update(emit_casadi.render(model, functions, pr=pr, progress=lambda step: say(f"CasADi: {step}")))
         else:
             files.update(casadi_files(lambda step: say(f"CasADi: {step}")))
-        timings["emit_casadi"] = time.perf_counter() - t3   # with the C, the wait only
+        timings["emit_casadi"] = time.perf_counter() - t3
     timings["total"] = time.perf_counter() - t0
-    return Generated(model, exp, functions, stages, files, timings)
+    return Generated(model, exp, functions, stages, files, timings, casadi_files is not None)
 
 
 def can_fork() -> bool:

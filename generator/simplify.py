@@ -26,7 +26,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import symengine as se
 
-from .program import Function, is_copy, needed_many, operands, program_order, union
+from .program import Function, canonical, is_copy, needed_many, operands, program_order, union
 
 _TRIG = (se.sin, se.cos, se.tan, se.asin, se.acos, se.atan, se.atan2)
 _ONE, _MONE, _HALF, _MHALF = se.Integer(1), se.Integer(-1), se.Rational(1, 2), se.Rational(-1, 2)
@@ -99,13 +99,15 @@ def _ops(e: se.Basic, acc: list[int]) -> None:
 
 
 def _power(b: se.Basic, x: se.Basic, acc: list[int]) -> None:
+    """``b^x``: an integer power is written as the product of ``|x|`` copies of ``b``."""
     if x.is_Integer:
         k = int(x)
-        if k > 0:
-            acc[1] += k - 1
-        else:
+        if k < 0:
             acc[2] += 1
-            acc[1] += -k - 1
+            k = -k
+        acc[1] += k - 1
+        for _ in range(k - 1):
+            _ops(b, acc)
     elif x == _HALF:
         acc[3] += 1
     elif x == _MHALF:
@@ -260,20 +262,72 @@ def substitute(e: se.Basic, reps: dict) -> se.Basic:
 
 def propagate_copies(fn: Function) -> Function:
     """Substitute away every temporary that is a copy or a negation of a symbol or a
-    number.  The expressions that used one are rebuilt by symengine, which merges
-    their like terms and cancels ``a - a`` (which may make more copies: one pass in
-    dependency order finds them all)."""
+    number, or that repeats an earlier one's expression.  The expressions that used
+    one are rebuilt by symengine, which merges their like terms and cancels ``a - a``
+    (which may make more copies: one pass in dependency order finds them all)."""
     subst: dict = {}
+    seen: dict = {}
     assigns = []
     for lhs, rhs in fn.assignments:
         rhs = substitute(rhs, subst)
         if is_copy(rhs):
             subst[lhs] = rhs
+        elif rhs in seen:
+            subst[lhs] = seen[rhs]
         else:
+            seen[rhs] = lhs
             assigns.append((lhs, rhs))
     outs = tuple(replace(a, symbols=tuple(substitute(se.sympify(e), subst) for e in a.symbols))
                  for a in fn.outputs)
     return replace(fn, assignments=assigns, outputs=outs)
+
+
+def merge_like_terms(fn: Function) -> Function:
+    """Like terms that factoring left apart, across a factored coefficient
+    (``-a - (a + b)``), merged: such a sum is written out and factored again, when
+    that costs no more operations."""
+    memo: dict = {}
+    return _map(fn, lambda e: _merge(e, memo)[0])
+
+
+def _merge(e: se.Basic, memo: dict) -> tuple[se.Basic, bool]:
+    """(the result, whether it differs from ``e``)."""
+    if e.is_Atom:
+        return e, False
+    r = memo.get(e)
+    if r is None:
+        args, changed = [], False
+        for a in e.args:
+            a, c = _merge(a, memo)
+            changed |= c
+            args.append(a)
+        e2 = e.func(*args) if changed else e
+        r = e2, changed
+        if e2.is_Add and _has_like_terms(e2):
+            m = factor(canonical(e2))
+            if count_expr(m).flops <= count_expr(e2).flops:
+                r = m, True
+        memo[e] = r
+    return r
+
+
+def _has_like_terms(s: se.Basic) -> bool:
+    seen = set()
+    for t in _linear_terms(s):
+        c, fs = _split(t)
+        if fs in seen:
+            return True
+        seen.add(fs)
+    return False
+
+
+def _linear_terms(s: se.Basic):
+    """The terms of a sum, those of a scaled sum in it (``c*(a + b)``) taken apart."""
+    for t in s.args:
+        if t.is_Mul and len(t.args) == 2 and t.args[0].is_Number and t.args[1].is_Add:
+            yield from _linear_terms(t.args[1])
+        else:
+            yield t
 
 
 def _split(t: se.Basic) -> tuple[se.Basic, tuple]:
@@ -455,7 +509,7 @@ def _stages(fn: Function, trig: bool, do_cse: bool, progress=None):
     steps = [(STAGES[0], trig_identities)] if trig else []
     if do_cse:
         steps += [(STAGES[1], factor_sums), (STAGES[2], cse),
-                  (STAGES[3], lambda f: clean(factor_sums(propagate_copies(f))))]
+                  (STAGES[3], lambda f: propagate_copies(clean(merge_like_terms(factor_sums(propagate_copies(f))))))]
     else:
         steps.append(("integral constants", clean))
     for label, step in steps:

@@ -200,14 +200,25 @@ def test_serialization_is_deterministic(name, tmp_path):
 
 
 def test_printer():
-    import sympy as sp
-    x, y = sp.symbols("x y")
-    pr = emit_casadi.CasadiPrinter()
-    assert pr.doprint(x ** 2) == "x*x"
-    assert pr.doprint(sp.sqrt(x)) == "ca.sqrt(x)"
-    assert pr.doprint(1 / x) == "1.0/x"
-    assert pr.doprint(sp.sin(x) * sp.cos(y)) in ("ca.sin(x)*ca.cos(y)", "ca.cos(y)*ca.sin(x)")
-    env = {"ca": ca, "x": ca.SX.sym("x"), "y": ca.SX.sym("y")}
-    for e in [x / 3 - 2 * y, x ** -2 + sp.Rational(1, 3) * y, -x * y / 7, sp.sqrt(x * x + 1) * sp.sin(y)]:
-        f = ca.Function("f", [env["x"], env["y"]], [eval(pr.doprint(e), env)])
-        assert abs(float(f(0.7, -1.3)) - float(e.subs({x: 0.7, y: -1.3}))) < 1e-15
+    """The module's text of an expression computes it (printed with casadi's names), and
+    the SX built from the program form is the same SX, operation for operation."""
+    import symengine as se
+
+    from generator.emit import printer
+
+    x, y = se.symbols("x y")
+    pr = printer.Printer()
+    text = lambda e: printer.renamer(emit_casadi.NAMES)(pr(e))  # noqa: E731
+    assert text(x ** 2) == "x*x"
+    assert text(se.sqrt(x)) == "ca.sqrt(x)"
+    assert text(1 / x) == "1.0/x"
+    assert text(se.sin(x) * se.cos(y)) in ("ca.sin(x)*ca.cos(y)", "ca.cos(y)*ca.sin(x)")
+    sx = {"x": ca.SX.sym("x"), "y": ca.SX.sym("y")}
+    env = {"ca": ca, **sx}
+    for e in [x / 3 - 2 * y, x ** -2 + se.Rational(1, 3) * y, -x * y / 7, se.sqrt(x * x + 1) * se.sin(y),
+              -(x + y) * (x - 2 * y) ** 2 / (1 + x * x), -x - se.cos(x * y) ** 3]:
+        want = float(e.xreplace({x: se.RealDouble(0.7), y: se.RealDouble(-1.3)}))
+        f = ca.Function("f", [sx["x"], sx["y"]], [eval(text(e), env)])
+        assert abs(float(f(0.7, -1.3)) - want) < 1e-14 * max(1.0, abs(want))
+        g = ca.Function("f", [sx["x"], sx["y"]], [emit_casadi.SXBuilder(pr, dict(sx))(e)])
+        assert emit_casadi.serialize(g) == emit_casadi.serialize(f)

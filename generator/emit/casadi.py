@@ -136,7 +136,6 @@ class SXBuilder:
         """``values``: the SX of every symbol by name (inputs, then each assignment)."""
         self.pr = pr
         self.values = values
-        self._memo: dict = {}
         self._constants: dict[float, ca.SX] = {}
 
     def constant(self, x: float) -> ca.SX:
@@ -147,11 +146,8 @@ class SXBuilder:
         return c
 
     def __call__(self, e) -> ca.SX:
-        e = se.sympify(e)
-        r = self._memo.get(e)
-        if r is None:
-            r = self._memo[e] = self._build(e, False)
-        return r
+        """The SX of ``e``; a subexpression written twice is computed twice, as in Python."""
+        return self._build(se.sympify(e), False)
 
     def assign(self, name: str, e) -> None:
         self.values[name] = self(e)
@@ -180,7 +176,7 @@ class SXBuilder:
                 chain[0] = U(ca.OP_NEG, chain[0])
             acc = _product(chain)
             if den:
-                acc = B(ca.OP_DIV, acc, _product([x for _, f in den for x in self._factors(f)]))
+                acc = B(ca.OP_DIV, acc, _product([self(f) for _, f in den]))
             return acc
         if e.is_Pow:
             b, x = e.args
@@ -190,7 +186,7 @@ class SXBuilder:
                     chain[0] = U(ca.OP_NEG, chain[0])
                 return _product(chain)
             if x.is_Integer or x == _MHALF:
-                d = _product([self(b)] * -int(x)) if x.is_Integer else U(ca.OP_SQRT, self(b))
+                d = _product([self(b) for _ in range(-int(x))]) if x.is_Integer else U(ca.OP_SQRT, self(b))
                 return B(ca.OP_DIV, self.constant(-1.0 if neg else 1.0), d)
             v = U(ca.OP_SQRT, self(b)) if x == _HALF else ca.power(self(b), self(x))
         elif e.is_Symbol:
@@ -202,9 +198,10 @@ class SXBuilder:
         return U(ca.OP_NEG, v) if neg else v
 
     def _factors(self, f: se.Basic) -> list:
-        """A positive integer power as the factors it is written with."""
+        """A positive integer power as the factors it is written with (the base
+        computed each time, as Python does)."""
         if f.is_Pow and f.args[1].is_Integer and f.args[1].is_positive:
-            return [self(f.args[0])] * int(f.args[1])
+            return [self(f.args[0]) for _ in range(int(f.args[1]))]
         return [self(f)]
 
 

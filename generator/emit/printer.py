@@ -100,8 +100,9 @@ class Printer:
     def mul_parts(self, args) -> tuple[bool, se.Basic | None, list, list]:
         """A product as written, ``[-]c*n1*n2/(d1*d2)``: (negative, the coefficient's
         magnitude or None, numerator factors, denominator factors), factors as
-        (text, expression) by text; an integer power is written as a product of its
-        base (``x*x``), spliced into the numerator's."""
+        (text, expression) by text.  An integer power is written as a product of its
+        base: spliced into the numerator's (``c*x*x``), in parentheses in the
+        denominator (``1.0/(x*x)``)."""
         c = args[0] if args[0].is_Number else None
         factors = args[1:] if c is not None else args
         num, den = [], []
@@ -110,7 +111,7 @@ class Printer:
                 b, x = f.args
                 if x.is_Number and x.is_negative:
                     d = b if float(x) == -1.0 else se.Pow(b, -x)
-                    den.append((self.text(d)[0] if d.is_Pow else self._paren(d, MUL), d))
+                    den.append((self._paren(d, MUL), d))
                     continue
                 if x.is_Integer:
                     num.append((self.text(f)[0], f))
@@ -140,7 +141,7 @@ class Printer:
         text = "*".join(num) if num else "1.0"
         if den:
             d = [t for t, _ in den]
-            text += "/" + (d[0] if len(d) == 1 and "*" not in d[0] else "(" + "*".join(d) + ")")
+            text += "/" + (d[0] if len(d) == 1 else "(" + "*".join(d) + ")")
         return ("-" if neg else "") + text, MUL
 
     def _pow(self, e: se.Basic) -> tuple[str, int]:
