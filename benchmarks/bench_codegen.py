@@ -85,7 +85,7 @@ def main() -> int:
     lines = []
     info = machine()
     lines.append(f"Run on {time.strftime('%Y-%m-%d')}: {info['cpu']}, {info['cores']} cores, {info['os']}; "
-                 f"Python {info['python']}, {info['gcc']}, sympy {info['sympy']}, symengine {info['symengine']}, "
+                 f"Python {info['python']}, {info['gcc']}, symengine {info['symengine']}, "
                  f"numpy {info['numpy']}. Medians of {reps} generation runs; the machine is shared.")
     lines.append("")
 

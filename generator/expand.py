@@ -1,6 +1,6 @@
 """Symbolic expansion of the chain in 4x4 form, node by node.
 
-The recursion is MATH.md's, carried out with :mod:`generator.algebra` on sympy
+The recursion is MATH.md's, carried out with :mod:`generator.algebra` on symengine
 expressions.  Every node's matrices are bound to fresh symbols
 (:meth:`Program.let`), so the program grows linearly with the number of
 bodies.  The structure of the method is exploited while expanding:

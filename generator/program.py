@@ -45,19 +45,23 @@ class Function:
     """What has been derived from the function, kept for the next caller (its
     operation count, statement order...); a changed function is a new one."""
 
-    def free_symbols(self) -> set[se.Symbol]:
-        """Symbols used but neither assigned nor an input: must be empty to emit."""
-        if "free" not in self.memo:
-            known = {s for a in self.inputs for s in a.symbols if isinstance(s, se.Symbol)}
+    def used_symbols(self) -> frozenset:
+        """Every symbol the assignments and the outputs read."""
+        if "used" not in self.memo:
             used: set[se.Symbol] = set()
-            for lhs, rhs in self.assignments:
+            for _, rhs in self.assignments:
                 used |= rhs.free_symbols
-                known.add(lhs)
             for a in self.outputs:
                 for e in a.symbols:
                     used |= se.sympify(e).free_symbols
-            self.memo["free"] = frozenset(used - known)
-        return set(self.memo["free"])
+            self.memo["used"] = frozenset(used)
+        return self.memo["used"]
+
+    def free_symbols(self) -> set[se.Symbol]:
+        """Symbols used but neither assigned nor an input: must be empty to emit."""
+        known = {s for a in self.inputs for s in a.symbols if isinstance(s, se.Symbol)}
+        known.update(lhs for lhs, _ in self.assignments)
+        return set(self.used_symbols() - known)
 
 
 @dataclass

@@ -250,7 +250,7 @@ def _check_header(header: list[str], model: Model, src: str, lineno: int) -> Non
 
 #: The generator's files the generated C depends on (the cache key of :func:`c_sources`).
 GENERATOR_FILES = ("__init__.py", "algebra.py", "chain.py", "model.py", "program.py", "expand.py",
-                   "simplify.py", "pipeline.py", "integrators.py", "emit/__init__.py", "emit/c.py")
+                   "simplify.py", "pipeline.py", "integrators.py", "emit/__init__.py", "emit/c.py", "emit/printer.py")
 
 
 def _generator_digest() -> str:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import symengine as se
 
@@ -14,7 +15,7 @@ from ..simplify import OpCount, count_ops
 from . import environment, printer
 from .printer import float_literal
 
-__all__ = ["SpacegenCPrinter", "CConfig", "CFunction", "float_literal", "render"]
+__all__ = ["SpacegenCPrinter", "CConfig", "CFunction", "Statement", "float_literal", "render"]
 
 
 class SpacegenCPrinter(printer.Printer):
@@ -33,12 +34,19 @@ class CConfig:
     register spills) or ``program`` (the order of expansion)."""
 
 
+class Statement(NamedTuple):
+    """One line of a function body: ``const double lhs = rhs;`` (``rhs`` may hold line breaks)."""
+
+    lhs: str
+    rhs: str
+
+
 @dataclass
 class CFunction:
     name: str
     doc: str
     params: list[dict]
-    body: list[dict]
+    body: list[Statement]
     unused: list[str]
     ops: OpCount
     outputs: list[dict]
@@ -53,12 +61,7 @@ def _c_function(model: Model, fn: Function, pr: printer.Printer,
     if config.schedule not in ("depth-first", "program"):
         raise SpacegenError(f"unknown C statement schedule {config.schedule!r}")
     assignments, names = emission_order(fn, config.schedule)
-    used = set()
-    for _, rhs in assignments:
-        used |= rhs.free_symbols
-    for a in fn.outputs:
-        for e in a.symbols:
-            used |= se.sympify(e).free_symbols
+    used = fn.used_symbols()
     params, unused = [], []
     for a in fn.inputs:
         fixed = a.name in ("M01", "W01")
@@ -69,11 +72,11 @@ def _c_function(model: Model, fn: Function, pr: printer.Printer,
     for a in fn.outputs:
         params.append({"name": a.name, "const": False, "size": a.size, "fixed": True, "doc": a.doc})
         outputs.append({"name": a.name, "size": a.size})
-    rename = printer.renamer(names)
+    rename, wrap = printer.renamer(names), printer.wrap
     body = []
     for lhs, rhs in assignments:
         name = names[lhs.name]
-        body.append({"lhs": name, "rhs": printer.wrap(f"    const double {name} = ", rename(pr(rhs)))})
+        body.append(Statement(name, wrap("    const double " + name + " = ", rename(pr(rhs)))))
     for o, a in zip(outputs, fn.outputs):
         o["values"] = [printer.wrap(f"    {a.name}[{k}] = ", rename(pr(e))) for k, e in enumerate(a.symbols)]
     return CFunction(fn.name, fn.doc, params, body, unused, count_ops(fn), outputs)

@@ -158,17 +158,17 @@ class SXBuilder:
         if e.is_Number:
             return self.constant(-float(e) if neg else float(e))
         if e.is_Add:
-            terms = self.pr.add_terms(e)
-            first_neg, _, m = terms[0]
+            terms = self.pr.layout(e)
+            first_neg, m = terms[0]
             acc = self._build(m, True) if first_neg else self(m)
-            for n, _, m in terms[1:]:
+            for n, m in terms[1:]:
                 acc = B(ca.OP_SUB if n else ca.OP_ADD, acc, self(m))
             return U(ca.OP_NEG, acc) if neg else acc
         if e.is_Mul:
-            own, c, num, den = self.pr.mul_parts(e.args)
+            own, c, num, den = self.pr.layout(e)
             neg = neg != own
             chain = [] if c is None else [self.constant(-float(c) if neg else float(c))]
-            for _, f in num:
+            for f in num:
                 chain.extend(self._factors(f))
             if not chain:
                 chain = [self.constant(-1.0 if neg else 1.0)]
@@ -176,7 +176,7 @@ class SXBuilder:
                 chain[0] = U(ca.OP_NEG, chain[0])
             acc = _product(chain)
             if den:
-                acc = B(ca.OP_DIV, acc, _product([self(f) for _, f in den]))
+                acc = B(ca.OP_DIV, acc, _product([self(f) for f in den]))
             return acc
         if e.is_Pow:
             b, x = e.args

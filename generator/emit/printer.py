@@ -45,9 +45,22 @@ class Printer:
 
     def __init__(self):
         self._memo: dict = {}
+        self._layout: dict = {}
 
     def __call__(self, e) -> str:
         return self.text(se.sympify(e))[0]
+
+    def layout(self, e: se.Basic):
+        """How a sum or a product is written, for those that compute what the text does:
+        a sum's terms ``[(negative, magnitude), ...]`` in order (:meth:`add_terms`), a
+        product's ``(negative, coefficient or None, numerator, denominator)`` with the
+        factors in order (:meth:`mul_parts`)."""
+        r = self._layout.get(e)
+        if r is None:
+            self._memo.pop(e, None)
+            self.text(e)
+            r = self._layout[e]
+        return r
 
     def text(self, e: se.Basic) -> tuple[str, int]:
         """(text, precedence) of ``e``."""
@@ -73,7 +86,7 @@ class Printer:
         if e.is_Add:
             return self._add(e), ADD
         if e.is_Mul:
-            return self._mul(e.args)
+            return self._mul(e)
         if e.is_Pow:
             return self._pow(e)
         name = self.functions.get(type(e))
@@ -126,6 +139,7 @@ class Printer:
 
     def _add(self, e: se.Basic) -> str:
         terms = self.add_terms(e)
+        self._layout[e] = [(neg, m) for neg, _, m in terms]
         neg, first, _ = terms[0]
         out = ["-" + first if neg else first]
         for neg, t, _ in terms[1:]:
@@ -133,8 +147,9 @@ class Printer:
             out.append(t)
         return "".join(out)
 
-    def _mul(self, args) -> tuple[str, int]:
-        neg, c, num, den = self.mul_parts(args)
+    def _mul(self, e: se.Basic) -> tuple[str, int]:
+        neg, c, num, den = self.mul_parts(e.args)
+        self._layout[e] = neg, c, [f for _, f in num], [f for _, f in den]
         num = [t for t, _ in num]
         if c is not None:
             num.insert(0, self.number(c))
