@@ -1,13 +1,14 @@
 """The whole pipeline: model -> expand -> simplify -> emit, with timings.
 
-The C and the CasADi files are independent: with two processors or more, the
-CasADi files are made in a forked process while this one writes the C.
+The C and the CasADi files are independent: with two processors or more (on
+Linux), the CasADi files are made in a forked process while this one writes the C.
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import os
+import sys
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -89,12 +90,11 @@ def generate(model: Model, progress: Callable[[str], None] | None = None, *,
 
 
 def can_fork() -> bool:
-    """Two processors or more for this process, and ``fork`` to share the functions."""
-    try:
-        cpus = len(os.sched_getaffinity(0))
-    except AttributeError:
-        cpus = os.cpu_count() or 1
-    return cpus >= 2 and "fork" in multiprocessing.get_all_start_methods()
+    """Two processors or more for this process, on Linux (where ``fork`` shares the
+    functions with the second process safely)."""
+    if not sys.platform.startswith("linux"):
+        return False
+    return len(os.sched_getaffinity(0)) >= 2
 
 
 def in_process(job: Callable[[Callable[[str], None]], object]):
