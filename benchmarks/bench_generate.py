@@ -44,7 +44,11 @@ import json, sys, time
 t0 = time.perf_counter()
 from generator.pipeline import generate
 case = sys.argv[1]
-if case == "talos":
+kw = {} if len(sys.argv) < 3 else {"parallel": sys.argv[2] == "parallel"}
+if case == "gymnast":
+    from generator.model import load_model
+    model = load_model("gymnast")
+elif case == "talos":
     from generator.interop.pin_urdf import example_robot
     from generator.interop.urdf import import_urdf
     model = import_urdf(example_robot("talos")).model
@@ -53,7 +57,7 @@ else:
     n = int(case)
     model = random_model(100 + n, n)
 t1 = time.perf_counter()
-g = generate(model)
+g = generate(model, **kw)
 t2 = time.perf_counter()
 print(json.dumps({"generate": t2 - t1, "imports_and_model": t1 - t0, "nq": model.nq, "bodies": len(model.bodies),
                   "flops": g.ops["trunk_acc"].flops, "trig": g.ops["trunk_acc"].trig,
@@ -82,8 +86,8 @@ def gymnast(tree: Path, out: Path, seed: str) -> tuple[float, dict]:
     return wall, {"flops": flops, "files": {p.name: p.read_bytes() for p in sorted(out.iterdir())}}
 
 
-def case(tree: Path, name: str) -> tuple[float, dict]:
-    wall, stdout = run(tree, ["-c", DRIVER, name])
+def case(tree: Path, name: str, *extra: str) -> tuple[float, dict]:
+    wall, stdout = run(tree, ["-c", DRIVER, name, *extra])
     return wall, json.loads(stdout.strip().splitlines()[-1])
 
 
@@ -146,6 +150,14 @@ def main() -> int:
                 say(f"gymnast {label}: {wall:.2f} s")
     gym = {k: statistics.median(v) for k, v in times.items()}
 
+    # one lever: the CasADi files in a second process, or after the C (new code, the gymnast, 100 bodies)
+    lever: dict[tuple[str, str], list[float]] = {}
+    for r in range(args.repeats):
+        for name in ("gymnast", "100"):
+            for mode in ("parallel", "sequential"):
+                lever.setdefault((name, mode), []).append(case(new, name, mode)[1]["generate"])
+                say(f"{name} {mode}: {lever[name, mode][-1]:.2f} s")
+
     # random trees and talos
     names = [s.strip() for s in args.sizes.split(",") if s.strip()] + ([] if args.no_talos else ["talos"])
     rows = []
@@ -195,6 +207,12 @@ def main() -> int:
         lines += ["", f"New generation time against coordinates (random trees): log-log slope {slope:.2f} "
                   f"(1 = linear); linear fit {a:.3f} s per coordinate + {b:.2f} s, largest relative residual "
                   f"{resid:.0%}."]
+    lines += ["", "### The CasADi files in a second process (new code, `generate(model)`)", "",
+              "| model | CasADi alongside the C (s) | CasADi after the C (s) |", "|---|---|---|"]
+    for name in ("gymnast", "100"):
+        label = "gymnast" if name == "gymnast" else f"random, {name} bodies"
+        lines.append(f"| {label} | {statistics.median(lever[name, 'parallel']):.2f} | "
+                     f"{statistics.median(lever[name, 'sequential']):.2f} |")
     text = "\n".join(lines) + "\n"
     print(text)
     if not args.no_write:

@@ -6,10 +6,12 @@ Stages, each measured by its effect on :func:`count_ops`:
    coefficient in a sum;
 2. ``factor``: greedy factoring of sums (shared coefficients and symbols);
 3. ``cse``: common-subexpression elimination over the whole function (symengine's);
-4. ``propagate``: temporaries that are a copy or a negation of a symbol or a number
-   are substituted away; symengine rebuilds each expression they occur in, which
-   merges like terms and cancels ``a - a``; then the factoring once more, and
-   integral floats made integers (``clean``; the expansion binds every node so).
+4. ``propagate``: temporaries that are a copy or a negation of a symbol or a number,
+   or that repeat an earlier one's expression, are substituted away; symengine
+   rebuilds each expression they occur in, which merges like terms and cancels
+   ``a - a``; then the factoring once more, like terms that it left apart merged
+   (``merge_like_terms``), and integral floats made integers (``clean``; the
+   expansion binds every node so already).
 
 Everything runs on symengine expressions (C++ arithmetic, no assumptions).
 The structural identities (zero patterns, skew from X - X^T, block W^2,
@@ -62,7 +64,7 @@ class OpCount:
 
 def _ops(e: se.Basic, acc: list[int]) -> None:
     """Count as :mod:`generator.emit.printer` prints: a Mul is ``c*n1*n2/(d1*d2)``
-    (a coefficient of -1 is a sign), a power 2..4 is repeated products."""
+    (a coefficient of -1 is a sign), an integer power is repeated products."""
     if e.is_Atom:
         return
     if e.is_Add:

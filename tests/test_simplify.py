@@ -6,7 +6,6 @@ import math
 import re
 from pathlib import Path
 
-import numpy as np
 import pytest
 import symengine as se
 from hypothesis import given, settings
@@ -15,8 +14,6 @@ from hypothesis import strategies as st
 from conftest import generated
 from generator.emit import printer
 from generator.lambdify import NAMES as MATH_NAMES
-from generator.model import load_model
-from generator.pipeline import generate
 from generator.program import Array, Function, input_array, is_copy
 from generator.simplify import STAGES, count_expr, propagate_copies, pythagoras
 
