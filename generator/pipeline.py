@@ -1,7 +1,14 @@
-"""The whole pipeline: model -> expand -> simplify -> emit, with timings."""
+"""The whole pipeline: model -> expand -> simplify -> emit, with timings.
+
+The C and the CasADi files are independent: with two processors or more (on
+Linux), the CasADi files are made in a forked process while this one writes the C.
+"""
 
 from __future__ import annotations
 
+import multiprocessing
+import os
+import sys
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -10,6 +17,7 @@ from generator import registry
 from generator.emit import c as emit_c
 from generator.emit import casadi as emit_casadi
 from generator.emit import integrators as emit_integrators
+from generator.emit.printer import Printer
 from generator.model import Model
 from generator.symbolic.expand import Expansion, expand
 from generator.symbolic.program import Function
@@ -31,6 +39,10 @@ class Generated:
     (<name>_integrators.h/.c), the CasADi module <name>_casadi.py and one
     <name>_<function>.casadi file per CasADi function."""
     timings: dict[str, float] = field(default_factory=dict)
+    """Seconds per stage (``expand``, ``simplify``, ``emit`` for the C, ``emit_casadi``) and ``total``."""
+    casadi_alongside: bool = False
+    """The CasADi files were made in a second process while the C was written (then
+    ``emit_casadi`` is the wait after the C)."""
 
     @property
     def ops(self) -> dict[str, OpCount]:
@@ -38,34 +50,93 @@ class Generated:
 
 
 def generate(model: Model, progress: Callable[[str], None] | None = None, *,
-             casadi: bool = True) -> Generated:
+             casadi: bool = True, parallel: bool | None = None) -> Generated:
     """Expand, simplify and emit every function of ``model`` (C, and CasADi unless
-    ``casadi=False``)."""
+    ``casadi=False``).  ``progress`` is told each step as ``"<stage>: <step>"``.
+    ``parallel``: the CasADi files in a second process (default: when there are two
+    processors and processes can be forked)."""
     say = progress or (lambda msg: None)
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    say("expanding the chain")
-    exp = expand(model)
+    exp = expand(model, progress=lambda step: say(f"expanding: {step}"))
     timings["expand"] = time.perf_counter() - t0
     functions, stages = {}, {}
     t1 = time.perf_counter()
-    say("simplifying (identities, common subexpressions)")
     for entry in registry.entries("expression"):
         fn = exp.functions[entry.name]
         registry.check_function(entry, fn.inputs, fn.outputs, model)
-    for name, s in simplify_all({n: exp.functions[n] for n in registry.expression_names()}).items():
+    simplified = simplify_all({n: exp.functions[n] for n in registry.expression_names()},
+                              progress=lambda step: say(f"simplifying: {step}"))
+    for name, s in simplified.items():
         functions[name] = s.function
         stages[name] = s.stages
     timings["simplify"] = time.perf_counter() - t1
     t2 = time.perf_counter()
-    say("emitting C")
-    files: dict[str, str | bytes] = dict(emit_c.render(model, functions))
+    pr = Printer()
+    casadi_files = None
+    if casadi and (can_fork() if parallel is None else parallel):
+        casadi_files = in_process(lambda tell: emit_casadi.render(model, functions, progress=tell))
+    files: dict[str, str | bytes] = dict(emit_c.render(model, functions, pr=pr,
+                                                       progress=lambda step: say(f"C: {step}")))
     files.update(emit_integrators.render_c(model))
     timings["emit"] = time.perf_counter() - t2
     if casadi:
         t3 = time.perf_counter()
-        say("emitting CasADi")
-        files.update(emit_casadi.render(model, functions))
+        if casadi_files is None:
+            files.update(emit_casadi.render(model, functions, pr=pr, progress=lambda step: say(f"CasADi: {step}")))
+        else:
+            files.update(casadi_files(lambda step: say(f"CasADi: {step}")))
         timings["emit_casadi"] = time.perf_counter() - t3
     timings["total"] = time.perf_counter() - t0
-    return Generated(model, exp, functions, stages, files, timings)
+    return Generated(model, exp, functions, stages, files, timings, casadi_files is not None)
+
+
+def can_fork() -> bool:
+    """Two processors or more for this process, on Linux (where ``fork`` shares the
+    functions with the second process safely)."""
+    if not sys.platform.startswith("linux"):
+        return False
+    return len(os.sched_getaffinity(0)) >= 2
+
+
+def in_process(job: Callable[[Callable[[str], None]], object]):
+    """Start ``job(tell)`` in a forked process; returns ``wait(progress)``, which passes on
+    what the job tells and returns its result (or raises its exception)."""
+    recv, send = multiprocessing.get_context("fork").Pipe(duplex=False)
+
+    def run():
+        recv.close()
+        try:
+            result = ("done", job(lambda msg: send.send(("progress", msg))))
+        except BaseException as e:   # noqa: BLE001 -- raised again in the parent
+            result = ("error", e)
+        try:
+            send.send(result)
+        except Exception as e:   # an exception that does not pickle
+            send.send(("error", RuntimeError(f"{type(result[1]).__name__}: {result[1]} ({e})")))
+        send.close()
+
+    proc = multiprocessing.get_context("fork").Process(target=run, daemon=True)
+    proc.start()
+    send.close()
+
+    def wait(progress: Callable[[str], None]):
+        try:
+            while True:
+                try:
+                    kind, value = recv.recv()
+                except EOFError:
+                    raise RuntimeError(f"the CasADi process ended without a result (exit code {proc.exitcode})") from None
+                if kind == "progress":
+                    progress(value)
+                elif kind == "error":
+                    raise value
+                else:
+                    return value
+        finally:
+            recv.close()
+            proc.join(timeout=10)
+            if proc.is_alive():
+                proc.kill()
+
+    return wait

@@ -1,6 +1,7 @@
 """Emission: printers produce the math text, jinja2 templates lay out the files.
 
 - :mod:`~generator.emit.base`: the template environment;
+- :mod:`~generator.emit.printer`: one small printer per target, straight from the program form;
 - :mod:`~generator.emit.c`: ``<name>.h`` and ``<name>.c``;
 - :mod:`~generator.emit.integrators`: ``<name>_integrators.h`` and ``.c``;
 - :mod:`~generator.emit.casadi`: ``<name>_casadi.py`` and the ``.casadi`` files;

@@ -7,6 +7,7 @@ they are found there first, then beside the package in a source checkout.
 
 from __future__ import annotations
 
+import functools
 from importlib import resources
 from pathlib import Path
 
@@ -24,8 +25,10 @@ def template_root():
     raise RuntimeError(f"spacegen's templates are missing (looked in {inside} and {beside}); reinstall spacegen")
 
 
+@functools.lru_cache(maxsize=None)
 def environment() -> jinja2.Environment:
-    """The jinja environment of every target: StrictUndefined, no autoescape."""
+    """The jinja environment of every target: StrictUndefined, no autoescape (one, so
+    that each template is compiled once)."""
     return jinja2.Environment(
         loader=jinja2.FileSystemLoader(str(template_root())),
         undefined=jinja2.StrictUndefined,

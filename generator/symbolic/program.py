@@ -1,9 +1,13 @@
-"""Straight-line programs of sympy expressions: the typed result of expansion.
+"""Straight-line programs of symengine expressions: the typed result of expansion.
 
 A :class:`Program` is a list of assignments ``symbol = expression`` in
 dependency order, built node by node so that the size grows linearly with the
 chain.  A :class:`Function` names some input arrays and output arrays of a
 program; :meth:`Program.slice` keeps only the assignments a function needs.
+
+Expressions are symengine's (its arithmetic is C++: expansion, simplification
+and common subexpressions run on them end to end); symbols carry no
+assumptions.
 """
 
 from __future__ import annotations
@@ -12,7 +16,7 @@ from dataclasses import dataclass, field
 from typing import Iterable, Sequence
 
 import numpy as np
-import sympy as sp
+import symengine as se
 
 
 @dataclass(frozen=True)
@@ -20,7 +24,7 @@ class Array:
     """A named flat array of a generated function: C ``double name[n]``."""
 
     name: str
-    symbols: tuple[sp.Expr, ...]
+    symbols: tuple[se.Basic, ...]
     doc: str = ""
 
     @property
@@ -35,37 +39,47 @@ class Function:
     name: str
     inputs: tuple[Array, ...]
     outputs: tuple[Array, ...]
-    assignments: list[tuple[sp.Symbol, sp.Expr]]
+    assignments: list[tuple[se.Symbol, se.Basic]]
     doc: str = ""
+    memo: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    """What has been derived from the function, kept for the next caller (its
+    operation count, statement order...); a changed function is a new one."""
 
-    def free_symbols(self) -> set[sp.Symbol]:
+    def used_symbols(self) -> frozenset:
+        """Every symbol the assignments and the outputs read."""
+        if "used" not in self.memo:
+            used: set[se.Symbol] = set()
+            for _, rhs in self.assignments:
+                used |= rhs.free_symbols
+            for a in self.outputs:
+                for e in a.symbols:
+                    used |= se.sympify(e).free_symbols
+            self.memo["used"] = frozenset(used)
+        return self.memo["used"]
+
+    def free_symbols(self) -> set[se.Symbol]:
         """Symbols used but neither assigned nor an input: must be empty to emit."""
-        known = {s for a in self.inputs for s in a.symbols if isinstance(s, sp.Symbol)}
-        used: set[sp.Symbol] = set()
-        for lhs, rhs in self.assignments:
-            used |= rhs.free_symbols
-            known.add(lhs)
-        for a in self.outputs:
-            for e in a.symbols:
-                used |= sp.sympify(e).free_symbols
-        return used - known
+        known = {s for a in self.inputs for s in a.symbols if isinstance(s, se.Symbol)}
+        known.update(lhs for lhs, _ in self.assignments)
+        return set(self.used_symbols() - known)
 
 
 @dataclass
 class Program:
     """Assignments built while expanding the chain; ``let`` names one node."""
 
-    assignments: list[tuple[sp.Symbol, sp.Expr]] = field(default_factory=list)
+    assignments: list[tuple[se.Symbol, se.Basic]] = field(default_factory=list)
     _count: dict[str, int] = field(default_factory=dict)
+    _canonical: dict = field(default_factory=dict, repr=False)
 
     def let(self, expr, hint: str = "x"):
         """A symbol bound to ``expr``; atoms and negated atoms are returned as they are."""
-        expr = sp.sympify(expr)
-        if _trivial(expr):
+        expr = canonical(se.sympify(expr), self._canonical)
+        if is_copy(expr):
             return expr
         n = self._count.get(hint, 0)
         self._count[hint] = n + 1
-        s = sp.Symbol(f"{hint}_{n}")
+        s = se.Symbol(f"{hint}_{n}")
         self.assignments.append((s, expr))
         return s
 
@@ -84,10 +98,10 @@ class Program:
 
 def needed_assignments(assignments, outputs: Sequence[Array]) -> list:
     """The assignments that ``outputs`` depend on, in their original order."""
-    needed: set[sp.Symbol] = set()
+    needed: set[se.Symbol] = set()
     for a in outputs:
         for e in a.symbols:
-            needed |= sp.sympify(e).free_symbols
+            needed |= se.sympify(e).free_symbols
     keep = []
     for lhs, rhs in reversed(assignments):
         if lhs in needed:
@@ -97,35 +111,82 @@ def needed_assignments(assignments, outputs: Sequence[Array]) -> list:
     return keep
 
 
-def depth_first(assignments, outputs: Sequence[Array]) -> list:
+def operands(assignments) -> dict:
+    """``{symbol: its operands that are assigned too, in program order}`` of a program."""
+    pos = {lhs: k for k, (lhs, _) in enumerate(assignments)}
+    return {lhs: tuple(assignments[k][0] for k in sorted(pos[s] for s in rhs.free_symbols if s in pos))
+            for lhs, rhs in assignments}
+
+
+def needed_many(assignments, groups: Sequence[Sequence[Array]], masks: bool = False, ops: dict | None = None) -> list:
+    """:func:`needed_assignments` for several groups of outputs of one program, each
+    assignment's operands found once (``masks``: a bytearray per group, 1 where an
+    assignment is needed, instead of the lists; ``ops``: :func:`operands`, if known)."""
+    pos = {lhs: k for k, (lhs, _) in enumerate(assignments)}
+    if ops is None:
+        deps = [[pos[s] for s in rhs.free_symbols if s in pos] for _, rhs in assignments]
+    else:
+        deps = [[pos[s] for s in ops[lhs]] for lhs, _ in assignments]
+    out = []
+    for outputs in groups:
+        keep = bytearray(len(assignments))
+        stack = [pos[s] for a in outputs for e in a.symbols for s in se.sympify(e).free_symbols if s in pos]
+        while stack:
+            k = stack.pop()
+            if not keep[k]:
+                keep[k] = 1
+                stack.extend(d for d in deps[k] if not keep[d])
+        out.append(keep if masks else [a for a, k in zip(assignments, keep) if k])
+    return out
+
+
+def depth_first(assignments, outputs: Sequence[Array], ops: dict | None = None) -> list:
     """The assignments ``outputs`` need, each placed just before its first use:
-    a post-order walk from the outputs, operands in program order.
+    a post-order walk from the outputs, operands in program order (``ops``:
+    :func:`operands` of these assignments or of a program they are a slice of).
 
     Same values, shorter live ranges: a compiler given straight-line code keeps
     fewer temporaries alive at once (fewer register spills) than in expansion
     order, where each node's values wait for the whole pass.
     """
     pos = {lhs: k for k, (lhs, _) in enumerate(assignments)}
-    deps = [sorted((pos[s] for s in rhs.free_symbols if s in pos)) for _, rhs in assignments]
-    done, out = set(), []
+    if ops is None:
+        deps = [sorted(pos[s] for s in rhs.free_symbols if s in pos) for _, rhs in assignments]
+    else:
+        deps = [[pos[s] for s in ops[lhs]] for lhs, _ in assignments]
+    done = bytearray(len(assignments))
+    out = []
     for a in outputs:
         for e in a.symbols:
-            roots = sorted(pos[s] for s in sp.sympify(e).free_symbols if s in pos)
-            for r in roots:
+            for r in sorted(pos[s] for s in se.sympify(e).free_symbols if s in pos):
                 stack = [(r, 0)]
                 while stack:
                     k, i = stack.pop()
-                    if k in done:
+                    if done[k]:
                         continue
-                    if i < len(deps[k]):
+                    dk = deps[k]
+                    if i < len(dk):
                         stack.append((k, i + 1))
-                        d = deps[k][i]
-                        if d not in done:
-                            stack.append((d, 0))
+                        if not done[dk[i]]:
+                            stack.append((dk[i], 0))
                     else:
-                        done.add(k)
+                        done[k] = 1
                         out.append(assignments[k])
     return out
+
+
+def emission_order(fn: Function, schedule: str = "depth-first", prefix: str = "t"):
+    """The assignments of ``fn`` in the order they are written (``depth-first``: see
+    :func:`depth_first`; ``program``: as they are), and the names they are written
+    with: ``{symbol name: prefix + k}``, numbered in that order."""
+    key = ("order", schedule, prefix)
+    if key not in fn.memo:
+        if schedule == "depth-first":
+            assigns = depth_first(fn.assignments, fn.outputs, fn.memo.get("operands"))
+        else:
+            assigns = list(fn.assignments)
+        fn.memo[key] = assigns, {lhs.name: f"{prefix}{k}" for k, (lhs, _) in enumerate(assigns)}
+    return fn.memo[key]
 
 
 def union(functions: Sequence[Function]) -> Function:
@@ -144,41 +205,92 @@ def union(functions: Sequence[Function]) -> Function:
                 names.add(a.name)
                 inputs.append(a)
     outputs = tuple(a for f in functions for a in f.outputs)
-    return Function("all", tuple(inputs), outputs, _program_order(order), "")
+    return Function("all", tuple(inputs), outputs, program_order(order), "")
 
 
-def _program_order(assigns):
-    """Stable topological order (the merged lists are each in dependency order)."""
+def program_order(assigns):
+    """Stable topological order: each assignment after those it reads, otherwise in
+    the order given."""
     pos = {lhs: k for k, (lhs, _) in enumerate(assigns)}
-    done, out = set(), []
-
-    def visit(k):
+    deps = [sorted({pos[s] for s in rhs.free_symbols if s in pos}, reverse=True) for _, rhs in assigns]
+    done = bytearray(len(assigns))
+    out = []
+    for k in range(len(assigns)):
         stack = [k]
         while stack:
             j = stack[-1]
-            if j in done:
+            if done[j]:
                 stack.pop()
                 continue
-            deps = [pos[s] for s in assigns[j][1].free_symbols if s in pos and pos[s] not in done]
-            if deps:
-                stack.extend(sorted(deps, reverse=True))
+            pending = [d for d in deps[j] if not done[d]]
+            if pending:
+                stack.extend(pending)
             else:
-                done.add(j)
+                done[j] = 1
                 out.append(assigns[j])
                 stack.pop()
-
-    for k in range(len(assigns)):
-        visit(k)
     return out
 
 
-def _trivial(e: sp.Expr) -> bool:
+def canonical(e: se.Basic, memo: dict | None = None) -> se.Basic:
+    """Numbers multiplied into the sums they scale, ``c*(x + y) -> c*x + c*y``, so that
+    the terms of a sum meet their like terms (symengine keeps ``c*(x + y)`` whole),
+    and integral floats as integers (no ``1.0*x``).  ``memo`` keeps the
+    subexpressions done, for the next call."""
+    memo = {} if memo is None else memo
+    return _canonical(e, memo)[0]
+
+
+def _canonical(e: se.Basic, memo: dict) -> tuple[se.Basic, bool]:
+    """(the result, whether it differs from ``e``)."""
+    if e.is_Atom:
+        if isinstance(e, se.RealDouble) and float(e).is_integer():
+            return se.Integer(int(float(e))), True
+        return e, False
+    r = memo.get(e)
+    if r is not None:
+        return r
+    if e.is_Add:
+        terms, changed = [], False
+        for t in e.args:
+            t, c = _canonical(t, memo)
+            changed |= c
+            if c and t.is_Add:
+                terms.extend(t.args)
+            else:
+                terms.append(t)
+        r = (se.Add(*terms), True) if changed else (e, False)
+    elif e.is_Mul:
+        args, changed = [], False
+        for a in e.args:
+            a, c = _canonical(a, memo)
+            changed |= c
+            args.append(a)
+        if len(args) == 2 and args[0].is_Number and args[1].is_Add:
+            c = args[0]
+            r = se.Add(*(c * t for t in args[1].args)), True
+        else:
+            r = (se.Mul(*args), True) if changed else (e, False)
+    else:
+        args, changed = [], False
+        for a in e.args:
+            a, c = _canonical(a, memo)
+            changed |= c
+            args.append(a)
+        r = (e.func(*args), True) if changed else (e, False)
+    memo[e] = r
+    return r
+
+
+def is_copy(e: se.Basic) -> bool:
+    """A symbol, a number or a negated symbol: nothing to compute."""
     if e.is_Atom:
         return True
-    if e.is_Mul and len(e.args) == 2 and e.args[0] == -1 and e.args[1].is_Atom:
-        return True
+    if e.is_Mul:
+        a = e.args
+        return len(a) == 2 and a[0].is_Number and float(a[0]) == -1.0 and a[1].is_Atom
     return False
 
 
 def input_array(name: str, n: int, doc: str = "") -> Array:
-    return Array(name, tuple(sp.Symbol(f"{name}[{k}]") for k in range(n)), doc)
+    return Array(name, tuple(se.Symbol(f"{name}[{k}]") for k in range(n)), doc)

@@ -2,32 +2,41 @@
 
 Stages, each measured by its effect on :func:`count_ops`:
 
-1. ``clean``: integral floats become integers (no ``1.0*x`` products);
-2. ``trig``: sin(q)^2 + cos(q)^2 = 1 wherever both squares meet with one
+1. ``trig``: sin(q)^2 + cos(q)^2 = 1 wherever both squares meet with one
    coefficient in a sum;
-3. ``factor``: greedy factoring of sums (shared coefficients and symbols);
-4. ``cse``: common-subexpression elimination over the whole function (symengine's),
-   then the factoring once more on its output.
+2. ``factor``: greedy factoring of sums (shared coefficients and symbols);
+3. ``cse``: common-subexpression elimination over the whole function (symengine's);
+4. ``propagate``: temporaries that are a copy or a negation of a symbol or a number,
+   or that repeat an earlier one's expression, are substituted away; symengine
+   rebuilds each expression they occur in, which merges like terms and cancels
+   ``a - a``; then the factoring once more, like terms that it left apart merged
+   (``merge_like_terms``), and integral floats made integers (``clean``; the
+   expansion binds every node so already).
 
+Everything runs on symengine expressions (C++ arithmetic, no assumptions).
 The structural identities (zero patterns, skew from X - X^T, block W^2,
 subtree folding, merging of fixed bodies, the solve through the centre of
 mass, division-free inverses) are applied while expanding, in
-:mod:`generator.expand`.
+:mod:`generator.symbolic.expand`.
 """
 
 from __future__ import annotations
 
-from collections import Counter
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
-import sympy as sp
+import numpy as np
+import symengine as se
 
-from generator.symbolic.program import Function
+from generator.symbolic.program import Function, canonical, is_copy, needed_many, operands, program_order, union
+
+_TRIG = (se.sin, se.cos, se.tan, se.asin, se.acos, se.atan, se.atan2)
+_ONE, _MONE, _HALF, _MHALF = se.Integer(1), se.Integer(-1), se.Rational(1, 2), se.Rational(-1, 2)
 
 
 @dataclass(frozen=True)
 class OpCount:
-    """Floating-point operations of a function, as the C printer writes them."""
+    """Floating-point operations of a function, as the printers write them."""
 
     add: int = 0
     mul: int = 0
@@ -53,258 +62,435 @@ class OpCount:
                 f"sqrt {self.sqrt}), trig {self.trig}")
 
 
-def _ops(e: sp.Basic, acc: list[int]) -> None:
+def _ops(e: se.Basic, acc: list[int]) -> None:
+    """Count as :mod:`generator.emit.printer` prints: a Mul is ``c*n1*n2/(d1*d2)``
+    (a coefficient of -1 is a sign), an integer power is repeated products."""
     if e.is_Atom:
         return
     if e.is_Add:
-        acc[0] += len(e.args) - 1
+        args = e.args
+        acc[0] += len(args) - 1
+        for a in args:
+            if not a.is_Atom:
+                _ops(a, acc)
     elif e.is_Mul:
-        num, den = [], []
+        num = den = 0
         for a in e.args:
-            if a.is_Pow and a.exp.is_Number and a.exp < 0:
-                den.append(a)
-            elif a == -1:
-                continue
+            if a.is_Atom:
+                if not (a.is_Number and float(a) == -1.0):
+                    num += 1
+            elif a.is_Pow and a.args[1].is_Number and a.args[1].is_negative:
+                den += 1
+                b, x = a.args
+                _power(b, -x, acc)
             else:
-                num.append(a)
-        acc[1] += max(len(num) - 1, 0)
+                num += 1
+                _ops(a, acc)
+        acc[1] += max(num - 1, 0)
         if den:
             acc[2] += 1
-            acc[1] += len(den) - 1
-            for d in den:
-                if d.exp != -1:
-                    _ops(sp.Pow(d.base, -d.exp, evaluate=False), acc)
-                else:
-                    _ops(d.base, acc)
-            for a in num:
-                _ops(a, acc)
-            return
+            acc[1] += den - 1
     elif e.is_Pow:
-        x = e.exp
-        if x == sp.Rational(1, 2):
-            acc[3] += 1
-        elif x == -1:
-            acc[2] += 1
-        elif x.is_Integer and x > 0:
-            acc[1] += int(x) - 1
-        elif x.is_Integer and x < 0:
-            acc[2] += 1
-            acc[1] += int(-x) - 1
-        elif x == sp.Rational(-1, 2):
-            acc[2] += 1
-            acc[3] += 1
-        else:
+        b, x = e.args
+        _power(b, x, acc)
+    else:
+        if isinstance(e, _TRIG):
             acc[4] += 1
-    elif isinstance(e, (sp.sin, sp.cos, sp.tan, sp.atan2, sp.asin, sp.acos, sp.atan)):
+        for a in e.args:
+            _ops(a, acc)
+
+
+def _power(b: se.Basic, x: se.Basic, acc: list[int]) -> None:
+    """``b^x``: an integer power is written as the product of ``|x|`` copies of ``b``."""
+    if x.is_Integer:
+        k = int(x)
+        if k < 0:
+            acc[2] += 1
+            k = -k
+        acc[1] += k - 1
+        for _ in range(k - 1):
+            _ops(b, acc)
+    elif x == _HALF:
+        acc[3] += 1
+    elif x == _MHALF:
+        acc[2] += 1
+        acc[3] += 1
+    else:
         acc[4] += 1
-    for a in e.args:
-        _ops(a, acc)
+    _ops(b, acc)
 
 
 def count_expr(e) -> OpCount:
     acc = [0, 0, 0, 0, 0]
-    _ops(sp.sympify(e), acc)
+    _ops(se.sympify(e), acc)
     return OpCount(*acc)
 
 
 def count_ops(fn: Function) -> OpCount:
-    """Operations of all assignments and outputs of ``fn``."""
-    total = OpCount()
-    for _, rhs in fn.assignments:
-        total = total + count_expr(rhs)
-    for a in fn.outputs:
-        for e in a.symbols:
-            total = total + count_expr(e)
-    return total
+    """Operations of all assignments and outputs of ``fn`` (kept in ``fn.memo``)."""
+    if "ops" not in fn.memo:
+        acc = [0, 0, 0, 0, 0]
+        for _, rhs in fn.assignments:
+            _ops(rhs, acc)
+        for a in fn.outputs:
+            for e in a.symbols:
+                _ops(se.sympify(e), acc)
+        fn.memo["ops"] = OpCount(*acc)
+    return fn.memo["ops"]
 
 
-def _clean_floats(e: sp.Basic) -> sp.Basic:
-    reps = {f: sp.Integer(int(f)) for f in e.atoms(sp.Float) if float(f).is_integer()}
-    return e.xreplace(reps) if reps else e
+class _Counts:
+    """The operation counts of the assignments of one program as it goes through the
+    stages: an assignment is counted again only when its expression changed."""
+
+    def __init__(self):
+        self.by_lhs: dict = {}
+
+    def of(self, assignments) -> np.ndarray:
+        """One row of counts per assignment."""
+        rows = np.zeros((len(assignments), 5), dtype=np.int64)
+        by_lhs = self.by_lhs
+        for k, (lhs, rhs) in enumerate(assignments):
+            old = by_lhs.get(lhs)
+            if old is None or old[0] is not rhs:
+                acc = [0, 0, 0, 0, 0]
+                _ops(rhs, acc)
+                old = by_lhs[lhs] = (rhs, acc)
+            rows[k] = old[1]
+        return rows
+
+    @staticmethod
+    def total(rows: np.ndarray, keep, outputs) -> OpCount:
+        acc = [int(x) for x in rows[np.frombuffer(keep, dtype=bool)].sum(axis=0)] if len(rows) else [0] * 5
+        for a in outputs:
+            for e in a.symbols:
+                _ops(se.sympify(e), acc)
+        return OpCount(*acc)
 
 
 def _map(fn: Function, f) -> Function:
-    assigns = [(lhs, f(rhs)) for lhs, rhs in fn.assignments]
-    outs = tuple(replace(a, symbols=tuple(f(sp.sympify(e)) for e in a.symbols)) for a in fn.outputs)
+    """``f`` applied to every right-hand side and output, each distinct one once."""
+    memo: dict = {}
+
+    def g(e):
+        e = se.sympify(e)
+        r = memo.get(e)
+        if r is None:
+            r = memo[e] = f(e)
+        return r
+
+    assigns = [(lhs, g(rhs)) for lhs, rhs in fn.assignments]
+    outs = tuple(replace(a, symbols=tuple(g(e) for e in a.symbols)) for a in fn.outputs)
     return replace(fn, assignments=assigns, outputs=outs)
 
 
 def clean(fn: Function) -> Function:
-    return _map(fn, _clean_floats)
+    """Integral floats (``2.0`` from products of constants) as integers."""
+    def f(e):
+        if e.is_Atom:
+            return se.Integer(int(float(e))) if isinstance(e, se.RealDouble) and float(e).is_integer() else e
+        reps = {x: se.Integer(int(float(x))) for x in e.atoms(se.RealDouble) if float(x).is_integer()}
+        return e.xreplace(reps) if reps else e
+    return _map(fn, f)
 
 
-def pythagoras(e: sp.Basic, pairs: dict[sp.Symbol, sp.Symbol]) -> sp.Basic:
+def pythagoras(e: se.Basic, pairs: dict[se.Symbol, se.Symbol]) -> se.Basic:
     """Replace ``k s^2 + k c^2`` by ``k`` in every sum, for the (s, c) pairs given."""
-    if e.is_Atom:
+    squares = {x ** 2 for sc in pairs.items() for x in sc}
+    return _pythagoras(e, pairs, squares)
+
+
+def _pythagoras(e, pairs, squares):
+    if e.is_Atom or not (e.atoms(se.Pow) & squares):
         return e
-    args = [pythagoras(a, pairs) for a in e.args]
-    e = e.func(*args) if any(a is not b for a, b in zip(args, e.args)) else e
+    e = e.func(*(_pythagoras(a, pairs, squares) for a in e.args))
     if not e.is_Add:
         return e
-    squares = {a.base for a in e.atoms(sp.Pow) if a.exp == 2}
-    if not any(s in squares and c in squares for s, c in pairs.items()):
-        return e
     terms = list(e.args)
-    changed = True
-    while changed:
-        changed = False
-        for s, c in pairs.items():
-            s2, c2 = s ** 2, c ** 2
-            by_rest = {}
-            for t in terms:
-                coeff = t.as_coefficient(s2)
-                if coeff is not None and not coeff.has(s):
-                    by_rest.setdefault(("s", coeff), t)
-            for t in terms:
-                coeff = t.as_coefficient(c2)
-                if coeff is not None and not coeff.has(c) and ("s", coeff) in by_rest:
-                    other = by_rest[("s", coeff)]
-                    terms = [u for u in terms if u is not t and u is not other] + [coeff]
-                    changed = True
-                    break
-            if changed:
-                break
-    return sp.Add(*terms)
+    by_base: dict = {}
+    for k, t in enumerate(terms):
+        for f in t.args if t.is_Mul else (t,):
+            if f in squares:
+                by_base.setdefault(f.args[0], {}).setdefault(t / f, k)
+    drop, keep = set(), []
+    for s, c in pairs.items():
+        if s in by_base and c in by_base:
+            with_c = by_base[c]
+            for coeff, k in by_base[s].items():
+                j = with_c.get(coeff)
+                if j is not None and not coeff.has(s) and not coeff.has(c) and not drop & {k, j}:
+                    drop |= {k, j}
+                    keep.append(coeff)
+    if not drop:
+        return e
+    return se.Add(*[t for k, t in enumerate(terms) if k not in drop], *keep)
 
 
 def trig_identities(fn: Function) -> Function:
     """Apply sin^2 + cos^2 = 1 to the sin/cos symbols bound in ``fn``."""
     sin_of, cos_of = {}, {}
     for lhs, rhs in fn.assignments:
-        if isinstance(rhs, sp.sin):
+        if isinstance(rhs, se.sin):
             sin_of[rhs.args[0]] = lhs
-        elif isinstance(rhs, sp.cos):
+        elif isinstance(rhs, se.cos):
             cos_of[rhs.args[0]] = lhs
     pairs = {sin_of[a]: cos_of[a] for a in sin_of if a in cos_of}
     if not pairs:
         return fn
-    return _map(fn, lambda e: pythagoras(e, pairs))
+    squares = {x ** 2 for sc in pairs.items() for x in sc}
+    return _map(fn, lambda e: _pythagoras(e, pairs, squares))
 
 
-def _cse_backend(exprs, backend: str):
-    if backend == "symengine":
-        import symengine as se
-        reps, reduced = se.cse([se.sympify(e) for e in exprs])
-        names = sp.numbered_symbols("_cse")
-        ren = {}
-        out_reps = []
-        for lhs, rhs in reps:
-            new = next(names)
-            ren[sp.Symbol(str(lhs))] = new
-            out_reps.append((new, sp.sympify(rhs).xreplace(ren)))
-        return out_reps, [sp.sympify(e).xreplace(ren) for e in reduced]
-    return sp.cse(exprs, symbols=sp.numbered_symbols("_cse"),
-                  optimizations="basic", order="none")
-
-
-def cse(fn: Function, prefix: str = "t", backend: str = "symengine") -> Function:
-    """Common-subexpression elimination over the whole function; temporaries renamed
-    ``t0, t1, ...`` in order of first use (deterministic)."""
+def cse(fn: Function) -> Function:
+    """Common-subexpression elimination over the whole function (symengine's: its
+    temporaries are ``x0, x1, ...``), in dependency order."""
     exprs = [rhs for _, rhs in fn.assignments]
-    outs = [sp.sympify(e) for a in fn.outputs for e in a.symbols]
-    reps, reduced = _cse_backend(exprs + outs, backend)
-    assigns = list(reps)
-    for (lhs, _), rhs in zip(fn.assignments, reduced[:len(exprs)]):
-        assigns.append((lhs, rhs))
-    # reps come before every original assignment in cse's output; restore dependency order
-    assigns = _toposort(assigns)
-    out_exprs = reduced[len(exprs):]
-    rename = {}
-    for k, (lhs, _) in enumerate(assigns):
-        rename[lhs] = sp.Symbol(f"{prefix}{k}")
-    assigns = [(rename[lhs], rhs.xreplace(rename)) for lhs, rhs in assigns]
-    it = iter(out_exprs)
-    outputs = tuple(replace(a, symbols=tuple(next(it).xreplace(rename) for _ in a.symbols))
-                    for a in fn.outputs)
+    outs = [se.sympify(e) for a in fn.outputs for e in a.symbols]
+    reps, reduced = se.cse(exprs + outs)
+    assigns = program_order(list(reps) + list(zip((lhs for lhs, _ in fn.assignments), reduced[:len(exprs)])))
+    it = iter(reduced[len(exprs):])
+    outputs = tuple(replace(a, symbols=tuple(next(it) for _ in a.symbols)) for a in fn.outputs)
     return replace(fn, assignments=assigns, outputs=outputs)
 
 
-def _toposort(assigns):
-    """Order assignments so each comes after the symbols it uses (stable)."""
-    defined_by = {lhs: k for k, (lhs, _) in enumerate(assigns)}
-    deps = [[defined_by[s] for s in rhs.free_symbols if s in defined_by] for _, rhs in assigns]
-    order, state = [], [0] * len(assigns)
-    for root in range(len(assigns)):
-        if state[root]:
-            continue
-        stack = [(root, 0)]
-        while stack:
-            node, k = stack.pop()
-            if k == 0:
-                if state[node]:
-                    continue
-                state[node] = 1
-            d = sorted(deps[node])
-            if k < len(d):
-                stack.append((node, k + 1))
-                if not state[d[k]]:
-                    stack.append((d[k], 0))
-            else:
-                state[node] = 2
-                order.append(node)
-    return [assigns[k] for k in order]
+def substitute(e: se.Basic, reps: dict) -> se.Basic:
+    """``e.xreplace(reps)`` for symbols, passing symengine only the entries ``e`` uses
+    (it copies the whole dictionary on every call)."""
+    if e.is_Atom:
+        return reps.get(e, e)
+    own = {s: reps[s] for s in e.free_symbols if s in reps}
+    return e.xreplace(own) if own else e
 
 
+def propagate_copies(fn: Function) -> Function:
+    """Substitute away every temporary that is a copy or a negation of a symbol or a
+    number, or that repeats an earlier one's expression.  The expressions that used
+    one are rebuilt by symengine, which merges their like terms and cancels ``a - a``
+    (which may make more copies: one pass in dependency order finds them all)."""
+    subst: dict = {}
+    seen: dict = {}
+    assigns = []
+    for lhs, rhs in fn.assignments:
+        rhs = substitute(rhs, subst)
+        if is_copy(rhs):
+            subst[lhs] = rhs
+        elif rhs in seen:
+            subst[lhs] = seen[rhs]
+        else:
+            seen[rhs] = lhs
+            assigns.append((lhs, rhs))
+    outs = tuple(replace(a, symbols=tuple(substitute(se.sympify(e), subst) for e in a.symbols))
+                 for a in fn.outputs)
+    return replace(fn, assignments=assigns, outputs=outs)
 
-def _factor_add(e: sp.Basic) -> sp.Basic:
-    terms = list(e.args)
-    # 1. a numeric coefficient shared by several terms
-    groups = {}
-    for t in terms:
-        c, rest = t.as_coeff_Mul()
-        groups.setdefault(abs(c), []).append((1 if c > 0 else -1, rest))
+
+def merge_like_terms(fn: Function) -> Function:
+    """Like terms that factoring left apart, across a factored coefficient
+    (``-a - (a + b)``), merged: such a sum is written out and factored again, when
+    that costs no more operations."""
+    memo: dict = {}
+    return _map(fn, lambda e: _merge(e, memo)[0])
+
+
+def _merge(e: se.Basic, memo: dict) -> tuple[se.Basic, bool]:
+    """(the result, whether it differs from ``e``)."""
+    if e.is_Atom:
+        return e, False
+    r = memo.get(e)
+    if r is None:
+        args, changed = [], False
+        for a in e.args:
+            a, c = _merge(a, memo)
+            changed |= c
+            args.append(a)
+        e2 = e.func(*args) if changed else e
+        r = e2, changed
+        if e2.is_Add and _has_like_terms(e2):
+            m = factor(canonical(e2))
+            if count_expr(m).flops <= count_expr(e2).flops:
+                r = m, True
+        memo[e] = r
+    return r
+
+
+def _has_like_terms(s: se.Basic) -> bool:
+    seen = set()
+    for t in _linear_terms(s):
+        c, fs = _split(t)
+        if fs in seen:
+            return True
+        seen.add(fs)
+    return False
+
+
+def _linear_terms(s: se.Basic):
+    """The terms of a sum, those of a scaled sum in it (``c*(a + b)``) taken apart."""
+    for t in s.args:
+        if t.is_Mul and len(t.args) == 2 and t.args[0].is_Number and t.args[1].is_Add:
+            yield from _linear_terms(t.args[1])
+        else:
+            yield t
+
+
+def _split(t: se.Basic) -> tuple[se.Basic, tuple]:
+    """(numeric coefficient, the other factors) of a term."""
+    if t.is_Mul:
+        a = t.args
+        return (a[0], a[1:]) if a[0].is_Number else (_ONE, a)
+    if t.is_Number:
+        return t, ()
+    return _ONE, (t,)
+
+
+def _term(c: se.Basic, factors: tuple) -> se.Basic:
+    return se.Mul(c, *factors) if factors else c
+
+
+def _factor_add(terms: list) -> se.Basic | None:
+    """The factored sum of ``terms``, or None when nothing is shared."""
+    items = [_split(t) for t in terms]
+    groups: dict = {}
+    for c, fs in items:
+        groups.setdefault(abs(c), []).append((c, fs))
+    if len(groups) == len(items) and not _shared_symbol(items):
+        return None
     out = []
-    for c, items in groups.items():
-        inner = [s * r for s, r in items]
-        if len(items) > 1 and c != 1:
-            out.append(sp.Mul(c, _factor_syms(inner), evaluate=False))
+    for c, group in groups.items():
+        if len(group) > 1 and float(c) != 1.0:   # 1. a numeric coefficient shared by several terms
+            out.append((c, (_factor_syms([(_ONE if ci.is_positive else _MONE, fs) for ci, fs in group]),)))
         else:
-            out.extend(sp.Mul(c, x) if c != 1 else x for x in inner)
-    return _factor_syms(out) if len(out) > 1 else out[0]
+            out.extend(group)
+    return _factor_syms(out)
 
-def _factor_syms(terms):
-    """Greedy: factor out the symbol shared by most product terms (>= 2)."""
-    if len(terms) < 2:
-        return terms[0] if terms else sp.Integer(0)
-    cnt = Counter()
-    for t in terms:
-        for f in set(sp.Mul.make_args(t)):
+
+def _shared_symbol(items) -> bool:
+    seen = set()
+    for _, fs in items:
+        for f in fs:
             if f.is_Symbol:
-                cnt[f] += 1
-    if not cnt:
-        return sp.Add(*terms, evaluate=False)
-    s, k = max(sorted(cnt.items(), key=lambda kv: kv[0].name), key=lambda kv: kv[1])
-    if k < 2:
-        return sp.Add(*terms, evaluate=False)
+                if f in seen:
+                    return True
+                seen.add(f)
+    return False
+
+
+def _factor_syms(items: list) -> se.Basic:
+    """Greedy: factor out the symbol shared by most product terms (>= 2); terms as
+    (coefficient, factors)."""
+    if len(items) < 2:
+        return _term(*items[0]) if items else se.Integer(0)
+    cnt: dict = {}
+    for _, fs in items:
+        for f in fs:
+            if f.is_Symbol:
+                cnt[f] = cnt.get(f, 0) + 1
+    best = max(cnt.values(), default=0)
+    if best < 2:
+        return se.Add(*[_term(c, fs) for c, fs in items])
+    s = min((f for f, k in cnt.items() if k == best), key=lambda f: f.name)
     with_s, without = [], []
-    for t in terms:
-        args = list(sp.Mul.make_args(t))
-        if s in args:
-            args.remove(s)
-            with_s.append(sp.Mul(*args))
+    for c, fs in items:
+        if s in fs:
+            i = fs.index(s)
+            with_s.append((c, fs[:i] + fs[i + 1:]))
         else:
-            without.append(t)
-    inner = _factor_syms(with_s)
-    head = sp.Mul(s, inner, evaluate=False)
+            without.append((c, fs))
+    head = se.Mul(s, _factor_syms(with_s))
     if not without:
         return head
-    rest = _factor_syms(without)
-    return sp.Add(head, rest, evaluate=False)
+    return se.Add(head, _factor_syms(without))
 
-def factor(e: sp.Basic) -> sp.Basic:
+
+def factor(e: se.Basic, memo: dict | None = None) -> se.Basic:
     """Greedy factoring of every sum: shared numeric coefficients, then the symbol
-    shared by most terms, recursively (``a*x + a*y -> a*(x + y)``).  Unevaluated,
-    so that the saved multiplications reach the printers."""
+    shared by most terms, recursively (``a*x + a*y -> a*(x + y)``).  symengine keeps
+    a product with a sum as it is, so the saved multiplications reach the printers.
+    ``memo`` keeps the subexpressions done, for the next call."""
+    return _factor(e, {} if memo is None else memo)[0]
+
+
+def _factor(e: se.Basic, memo: dict) -> tuple[se.Basic, bool]:
+    """(the result, whether it differs from ``e``)."""
     if e.is_Atom:
-        return e
-    args = [factor(a) for a in e.args]
-    if e.is_Add:
-        return _factor_add(sp.Add(*args, evaluate=False))
-    return e.func(*args, evaluate=False) if e.is_Mul or e.is_Pow else e.func(*args)
+        return e, False
+    r = memo.get(e)
+    if r is None:
+        args, changed = [], False
+        for a in e.args:
+            a, c = _factor(a, memo)
+            changed |= c
+            args.append(a)
+        if e.is_Add:
+            f = _factor_add(args)
+            r = (f, True) if f is not None else (se.Add(*args), True) if changed else (e, False)
+        else:
+            r = (e.func(*args), True) if changed else (e, False)
+        memo[e] = r
+    return r
 
 
 def factor_sums(fn: Function) -> Function:
-    return _map(fn, factor)
+    memo: dict = {}
+    return _map(fn, lambda e: factor(e, memo))
+
+
+class StageCounts(Sequence):
+    """``(label, OpCount)`` of one function after each stage, in order; the count of a
+    stage is taken when it is first read (the program of every stage is kept)."""
+
+    def __init__(self, table: "_StageTable", name: str):
+        self._table, self._name = table, name
+
+    def __len__(self) -> int:
+        return len(self._table.labels)
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            return [self[j] for j in range(len(self))[k]]
+        k = range(len(self))[k]
+        return self._table.labels[k], self._table.counts(k)[self._name]
+
+    def __repr__(self) -> str:
+        return repr(list(self))
+
+
+class _StageTable:
+    """The union program after each stage, sliced into the functions on demand."""
+
+    def __init__(self, functions: dict[str, Function]):
+        self.functions = functions
+        self.labels: list[str] = []
+        self.programs: list[Function] = []
+        self._counts: dict[int, dict[str, OpCount]] = {}
+        self._ops = _Counts()
+
+    def add(self, label: str, u: Function) -> None:
+        self.labels.append(label)
+        self.programs.append(u)
+
+    def parts(self, k: int) -> dict[str, Function]:
+        """Each function as the slice of stage ``k``'s program its outputs need."""
+        u = self.programs[k]
+        groups, j = [], 0
+        for f in self.functions.values():
+            groups.append(u.outputs[j:j + len(f.outputs)])
+            j += len(f.outputs)
+        rows = self._ops.of(u.assignments)
+        ops = operands(u.assignments)
+        out = {}
+        for (n, f), outs, keep in zip(self.functions.items(), groups,
+                                      needed_many(u.assignments, groups, masks=True, ops=ops)):
+            part = replace(f, outputs=outs, assignments=[a for a, x in zip(u.assignments, keep) if x])
+            part.memo["ops"] = self._ops.total(rows, keep, outs)
+            part.memo["operands"] = ops
+            out[n] = part
+        self._counts[k] = {n: part.memo["ops"] for n, part in out.items()}
+        return out
+
+    def counts(self, k: int) -> dict[str, OpCount]:
+        if k not in self._counts:
+            self.parts(k)
+        return self._counts[k]
 
 
 @dataclass
@@ -312,62 +498,49 @@ class Simplified:
     """A function after all stages, with the operation count after each stage."""
 
     function: Function
-    stages: list[tuple[str, OpCount]] = field(default_factory=list)
+    stages: Sequence[tuple[str, OpCount]] = field(default_factory=list)
+
+
+STAGES = ("sin^2 + cos^2 = 1", "factored sums", "common subexpressions",
+          "copies propagated, like terms merged, factored again")
+
+
+def _stages(fn: Function, trig: bool, do_cse: bool, progress=None):
+    """(label, function) after each stage."""
+    say = progress or (lambda label: None)
+    steps = [(STAGES[0], trig_identities)] if trig else []
+    if do_cse:
+        steps += [(STAGES[1], factor_sums), (STAGES[2], cse),
+                  (STAGES[3], lambda f: propagate_copies(clean(merge_like_terms(factor_sums(propagate_copies(f))))))]
+    else:
+        steps.append(("integral constants", clean))
+    for label, step in steps:
+        say(label)
+        fn = step(fn)
+        yield label, fn
 
 
 def simplify(fn: Function, *, trig: bool = True, do_cse: bool = True) -> Simplified:
     stages = [("expanded node by node", count_ops(fn))]
-    fn = clean(fn)
-    stages.append(("integral constants", count_ops(fn)))
-    if trig:
-        fn = trig_identities(fn)
-        stages.append(("sin^2 + cos^2 = 1", count_ops(fn)))
-    if do_cse:
-        fn = factor_sums(fn)
-        stages.append(("factored sums", count_ops(fn)))
-        fn = factor_sums(cse(fn))
-        stages.append(("common subexpressions, factored again", count_ops(fn)))
+    for label, fn in _stages(fn, trig, do_cse):
+        stages.append((label, count_ops(fn)))
     return Simplified(fn, stages)
 
 
-def simplify_all(functions: dict[str, Function], *, trig: bool = True, do_cse: bool = True) -> dict[str, Simplified]:
+def simplify_all(functions: dict[str, Function], *, trig: bool = True, do_cse: bool = True,
+                 progress=None) -> dict[str, Simplified]:
     """Simplify several functions of one expansion together.
 
     The stages run once on the union of their assignments, so common
     subexpressions are found once; each function then keeps only the
-    assignments its outputs need, and its counts are taken on that slice.
+    assignments its outputs need, and its counts are taken on that slice
+    (those of the intermediate stages when they are read: :class:`StageCounts`).
+    ``progress`` is told the name of each stage as it starts.
     """
-    from generator.symbolic.program import needed_assignments, union
-
-    names = list(functions)
-    u = union([functions[n] for n in names])
-
-    def split(fn_u: Function) -> dict[str, Function]:
-        out, k = {}, 0
-        for n in names:
-            f = functions[n]
-            outs = fn_u.outputs[k:k + len(f.outputs)]
-            k += len(f.outputs)
-            out[n] = replace(f, outputs=outs, assignments=needed_assignments(fn_u.assignments, outs))
-        return out
-
-    result = {n: Simplified(f, [("expanded node by node", count_ops(f))]) for n, f in functions.items()}
-
-    def record(label: str, fn_u: Function) -> dict[str, Function]:
-        parts = split(fn_u)
-        for n, f in parts.items():
-            result[n].function = f
-            result[n].stages.append((label, count_ops(f)))
-        return parts
-
-    u = clean(u)
-    record("integral constants", u)
-    if trig:
-        u = trig_identities(u)
-        record("sin^2 + cos^2 = 1", u)
-    if do_cse:
-        u = factor_sums(u)
-        record("factored sums", u)
-        u = factor_sums(cse(u))
-        record("common subexpressions, factored again", u)
-    return result
+    table = _StageTable(dict(functions))
+    u = union(list(functions.values()))
+    table.add("expanded node by node", u)
+    for label, u in _stages(u, trig, do_cse, progress):
+        table.add(label, u)
+    final = table.parts(len(table.labels) - 1)
+    return {n: Simplified(final[n], StageCounts(table, n)) for n in functions}

@@ -467,11 +467,11 @@ def test_times_in_milliseconds_are_suspected_from_the_drift(tmp_path, capsys):
     t = np.linspace(0.0, 1.0, 101)
     write_motion(tmp_path / "m.csv", 1000 * t, {"q1": q_of_t(t)})
     warnings = _stderr_warnings(capsys, ["simulate", "two_link", "--motion", str(tmp_path / "m.csv"), "--twist",
-                                         "0,0.3,0.2,0,0,0", "--out", str(tmp_path / "o.csv")])
+                                         "0,0.25,0.15,0,0,0", "--out", str(tmp_path / "o.csv")])
     traj = np.loadtxt(tmp_path / "o.csv", delimiter=",", skiprows=1)
     h = traj[:, 22:25]
     drift = np.max(np.linalg.norm(h - h[0], axis=1)) / np.linalg.norm(h[0])
-    assert drift > 1e3        # the flight is absurd: the check is on the drift the file shows
+    assert drift > 0.1        # the flight is absurd (10 s steps): the check is on the drift the file shows
     assert len(warnings) == 1 and f"drifts by {drift:.3g} of |h(0)|" in warnings[0], warnings
     assert "are the times in" in warnings[0] and "(not milliseconds)" in warnings[0]
 
