@@ -6,10 +6,11 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable
 
-from generator import registry
+from generator import registry, vectors
 from generator.emit import c as emit_c
 from generator.emit import casadi as emit_casadi
 from generator.emit import integrators as emit_integrators
+from generator.emit import selftest as emit_selftest
 from generator.model import Model
 from generator.symbolic.expand import Expansion, expand
 from generator.symbolic.program import Function
@@ -28,7 +29,8 @@ class Generated:
     """Operation count after each simplification stage, per function."""
     files: dict[str, str | bytes] = field(default_factory=dict)
     """``{filename: content}``: the C (<name>.h/.c), its integrators
-    (<name>_integrators.h/.c), the CasADi module <name>_casadi.py and one
+    (<name>_integrators.h/.c), the self-test <name>_selftest.c and its vectors
+    <name>_vectors.json, the CasADi module <name>_casadi.py and one
     <name>_<function>.casadi file per CasADi function."""
     timings: dict[str, float] = field(default_factory=dict)
 
@@ -38,9 +40,11 @@ class Generated:
 
 
 def generate(model: Model, progress: Callable[[str], None] | None = None, *,
-             casadi: bool = True) -> Generated:
-    """Expand, simplify and emit every function of ``model`` (C, and CasADi unless
-    ``casadi=False``)."""
+             casadi: bool = True, real: str = "double", selftest: bool = True) -> Generated:
+    """Expand, simplify and emit every function of ``model``: the C in ``real`` (double or
+    float), its self-test and test vectors unless ``selftest=False``, and CasADi unless
+    ``casadi=False`` (always double)."""
+    config = emit_c.CConfig(real=real)
     say = progress or (lambda msg: None)
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -59,9 +63,16 @@ def generate(model: Model, progress: Callable[[str], None] | None = None, *,
     timings["simplify"] = time.perf_counter() - t1
     t2 = time.perf_counter()
     say("emitting C")
-    files: dict[str, str | bytes] = dict(emit_c.render(model, functions))
-    files.update(emit_integrators.render_c(model))
+    files: dict[str, str | bytes] = dict(emit_c.render(model, functions, config))
+    files.update(emit_integrators.render_c(model, config))
     timings["emit"] = time.perf_counter() - t2
+    if selftest:
+        t4 = time.perf_counter()
+        say("computing the test vectors")
+        vec = vectors.make(model)
+        files.update(emit_selftest.render(model, vec, config))
+        files[f"{model.name}_vectors.json"] = vectors.to_json(vec)
+        timings["vectors"] = time.perf_counter() - t4
     if casadi:
         t3 = time.perf_counter()
         say("emitting CasADi")

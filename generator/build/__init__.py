@@ -10,11 +10,11 @@ from generator.build.binding import (
 )
 from generator.build.cache import c_sources, compiled, generator_digest
 from generator.build.compile import (
-    STRICT_FLAGS, cache_dir, compile_driver, compile_shared, find_compiler, publish_folder,
+    STRICT_FLAGS, cache_dir, compile_driver, compile_selftest, compile_shared, find_compiler, publish_folder,
 )
 
 __all__ = [
     "CIntegrators", "CModel", "STRICT_FLAGS", "c_index", "c_sources", "cache_dir", "check_files_are_for",
-    "compile_driver", "compile_shared", "compiled", "find_compiler", "generator_digest", "load",
+    "compile_driver", "compile_selftest", "compile_shared", "compiled", "find_compiler", "generator_digest", "load",
     "load_with_integrators", "publish_folder", "values",
 ]

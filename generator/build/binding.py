@@ -5,6 +5,9 @@ one per ``integrator`` entry.  A method takes the entry's inputs in C order, exc
 optional arguments (``p``, scalars with defaults) come last as keywords; it checks every
 array against the model's sizes before the C reads it, and returns the outputs (one array,
 or a tuple; an ``int`` status first where the C returns one).
+
+A library generated with ``--real float`` (its header's ``<NAME>_REAL`` is ``float``) is called
+with float32 arrays: the inputs are converted to float32 and the outputs are float32.
 """
 
 from __future__ import annotations
@@ -23,11 +26,12 @@ from generator.errors import SpacegenError
 from generator.model import Model
 from generator.rotations import check_pose
 
-_DP = ctypes.POINTER(ctypes.c_double)
+REALS = {"double": (ctypes.c_double, np.float64), "float": (ctypes.c_float, np.float32)}
+"""The C real types a library may have, with their ctypes and numpy types."""
 
 
-def values(x, n: int, what: str) -> np.ndarray | None:
-    """``x`` as a contiguous float64 vector of exactly ``n`` real numbers, for a C pointer
+def values(x, n: int, what: str, dtype=np.float64) -> np.ndarray | None:
+    """``x`` as a contiguous vector of ``dtype`` of exactly ``n`` real numbers, for a C pointer
     argument; None (a NULL pointer) for ``n == 0`` when x is None or empty.  Anything
     else (another length, complex, text, None where values are needed) is a SpacegenError
     naming ``what``: the C reads exactly n values and cannot tell."""
@@ -44,7 +48,7 @@ def values(x, n: int, what: str) -> np.ndarray | None:
         raw = raw.astype(np.float64)            # Fraction, Decimal...
     if raw.dtype.kind not in "iuf":
         raise SpacegenError(f"{what}: expected {n} real numbers, got an array of {raw.dtype}")
-    a = np.ascontiguousarray(raw, dtype=np.float64).ravel()
+    a = np.ascontiguousarray(raw, dtype=dtype).ravel()
     if a.size != n:
         raise SpacegenError(f"{what}: expected {n} values, got {a.size}")
     return a if n else None
@@ -86,7 +90,17 @@ def check_files_are_for(model: Model, files: dict) -> None:
                                 f" has {list(want)}; generate them again for it")
 
 
-_CTYPES = {"real": ctypes.c_double, "int": ctypes.c_int, "long": ctypes.c_long}
+def real_type(model: Model, files: dict) -> str:
+    """The real type of the generated C in ``files``: its header's ``<NAME>_REAL``
+    (``double`` when the header predates the macro)."""
+    m = re.search(rf"#define {model.name.upper()}_REAL (\w+)", files.get(f"{model.name}.h", ""))
+    real = m.group(1) if m else "double"
+    if real not in REALS:
+        raise SpacegenError(f"{model.name}.h: unknown real type {real!r} (expected {' or '.join(REALS)})")
+    return real
+
+
+_CTYPES = {"int": ctypes.c_int, "long": ctypes.c_long}
 _RESTYPES = {"void": None, "int": ctypes.c_int}
 
 
@@ -102,8 +116,10 @@ class _Library:
 
     family: tuple[str, ...] = ()
 
-    def __init__(self, model: Model, lib: ctypes.CDLL, path: Path | None = None):
-        self.model, self.lib, self.path = model, lib, path
+    def __init__(self, model: Model, lib: ctypes.CDLL, path: Path | None = None, real: str = "double"):
+        self.model, self.lib, self.path, self.real = model, lib, path, real
+        c_real, self.dtype = REALS[real]
+        self._pointer = pointer = ctypes.POINTER(c_real)
         self._fns = {}
         for entry in registry.ENTRIES:
             if entry.family not in self.family:
@@ -113,7 +129,7 @@ class _Library:
                 raise SpacegenError(f"the library of {model.name} has no {cname} (generated without it?)")
             f = getattr(lib, cname)
             f.restype = _RESTYPES[entry.returns]
-            f.argtypes = [_DP if a.is_array else _CTYPES[a.kind] for a in entry.args]
+            f.argtypes = [pointer if a.is_array else _CTYPES.get(a.kind, c_real) for a in entry.args]
             self._fns[entry.name] = f
 
     def _p(self, p):
@@ -150,21 +166,21 @@ class _Library:
                     raise TypeError(f"{name}() needs {a.name}")
                 c_args.append(float(v))
             elif a.kind == "out":
-                o = np.zeros(a.length(self.model, **scalars))
+                o = np.zeros(a.length(self.model, **scalars), dtype=self.dtype)
                 outs.append((a, o))
-                c_args.append(o.ctypes.data_as(_DP))
+                c_args.append(o.ctypes.data_as(self._pointer))
             else:
                 if a.name not in given and not a.optional:
                     raise TypeError(f"{name}() needs {a.name}")
                 x = self._p(given.get("p")) if a.name == "p" else given[a.name]
-                v = values(x, a.length(self.model, **scalars), a.name)
+                v = values(x, a.length(self.model, **scalars), a.name, self.dtype)
                 if v is not None and a.name == "M01" and entry.family == "integrator":
                     check_pose(v, "M01")
                 if v is not None and a.kind == "inout":
                     v = v.copy()
                     outs.append((a, v))
                 keep.append(v)
-                c_args.append(None if v is None or v.size == 0 else v.ctypes.data_as(_DP))
+                c_args.append(None if v is None or v.size == 0 else v.ctypes.data_as(self._pointer))
         rc = self._fns[name](*c_args)
         res = [o.reshape(a.dims_of(self.model, **scalars)) for a, o in outs]
         if entry.returns != "void":
@@ -221,11 +237,13 @@ def load(model: Model, files: dict, **kw) -> CModel:
     """Compile (or reuse from the cache) and load the generated C of ``model``; the files
     must have been generated from ``model`` (:func:`check_files_are_for`)."""
     check_files_are_for(model, files)
-    path = compile_shared({k: v for k, v in files.items() if isinstance(v, str) and k.endswith((".c", ".h"))}, **kw)
-    return CModel(model, ctypes.CDLL(str(path)), path)
+    sources = {k: v for k, v in files.items() if isinstance(v, str) and k.endswith((".c", ".h"))
+               and not k.endswith("_selftest.c")}
+    path = compile_shared(sources, **kw)
+    return CModel(model, ctypes.CDLL(str(path)), path, real_type(model, files))
 
 
 def load_with_integrators(model: Model, files: dict, **kw) -> tuple[CModel, CIntegrators]:
     """Compile (cached) the C of ``model`` with its integrators; (CModel, CIntegrators)."""
     cm = load(model, files, **kw)
-    return cm, CIntegrators(model, cm.lib, cm.path)
+    return cm, CIntegrators(model, cm.lib, cm.path, cm.real)

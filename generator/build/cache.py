@@ -56,7 +56,7 @@ def c_sources(model: Model, progress: Callable[[str], None] | None = None) -> di
         return {n: (folder / n).read_text() for n in names}
     if progress:
         progress(f"generating the C of {model.name} (first use; cached in {folder.parent})")
-    gen = generate(model, casadi=False)
+    gen = generate(model, casadi=False, selftest=False)
     files = {n: gen.files[n] for n in names}
     publish_folder(files, folder)
     return files

@@ -96,3 +96,23 @@ def compile_driver(model: Model, files: dict[str, str], outdir: Path, *, cc: str
     if res.returncode != 0:
         raise SpacegenError(f"driver compilation failed ({cc}):\n{res.stderr.strip()}")
     return exe
+
+
+def compile_selftest(model: Model, files: dict, outdir: Path, *, cc: str | None = None, opt: str = "-O1",
+                     extra: Sequence[str] = ()) -> Path:
+    """Build ``<name>_selftest.c`` with the C of ``files`` in ``outdir``, under the strict
+    flags, as docs/verification.md tells users to; the program's path."""
+    cc = find_compiler(cc)
+    name = model.name
+    sources = [f"{name}.c", f"{name}_integrators.c", f"{name}_selftest.c"]
+    outdir.mkdir(parents=True, exist_ok=True)
+    for fname in [*sources, f"{name}.h", f"{name}_integrators.h"]:
+        if not isinstance(files.get(fname), str):
+            raise SpacegenError(f"no {fname}: the self-test needs the C of {name} and its integrators")
+        (outdir / fname).write_text(files[fname])
+    exe = outdir / f"{name}_selftest"
+    res = subprocess.run([cc, *STRICT_FLAGS, opt, *extra, *(str(outdir / s) for s in sources), "-o", str(exe), "-lm"],
+                         capture_output=True, text=True)
+    if res.returncode != 0:
+        raise SpacegenError(f"{name}_selftest.c did not compile ({cc}):\n{res.stderr.strip()}")
+    return exe

@@ -1,4 +1,4 @@
-"""The ``spacegen`` command line: check, generate, lock, simulate, analyze, import, export.
+"""The ``spacegen`` command line: check, generate, lock, simulate, verify, analyze, import, export.
 
 One module per subcommand, each with ``register(subparsers)`` and ``run(args)``;
 :mod:`~generator.cli.parser` holds what they share.  Bad input is reported as
@@ -12,18 +12,18 @@ import os
 import sys
 
 from generator import __version__
-from generator.cli import analyze, check, generate, interop, lock, simulate
+from generator.cli import analyze, check, generate, interop, lock, simulate, verify
 from generator.cli.parser import EXIT_BAD_INPUT, OneLineParser
 from generator.errors import SpacegenError
 
-SUBCOMMANDS = (check, generate, lock, simulate, interop)
+SUBCOMMANDS = (check, generate, lock, simulate, verify, interop)
 
 
 def build_parser() -> OneLineParser:
     ap = OneLineParser(prog="spacegen", description=__doc__.splitlines()[0])
     ap.add_argument("--version", action="version", version=f"spacegen {__version__}")
     sub = ap.add_subparsers(dest="command", required=True)
-    for module in SUBCOMMANDS[:4]:
+    for module in SUBCOMMANDS[:5]:
         module.register(sub)
     sub.add_parser("analyze", help="kinematic analysis of measured poses (see 'spacegen analyze -h')",
                    add_help=False)

@@ -9,6 +9,7 @@ from pathlib import Path
 from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
 from generator.cli.parser import MODEL_HELP, console, warn_unused
+from generator.emit.c import REAL_TYPES
 from generator.fileio import write_files
 from generator.model import DEFAULT_MODEL, load_model
 from generator.pipeline import generate
@@ -17,20 +18,26 @@ from generator.pipeline import generate
 def register(sub) -> None:
     g = sub.add_parser("generate", help="generate C and CasADi for a model")
     g.add_argument("model", nargs="?", default=None, help=MODEL_HELP)
-    g.add_argument("-o", "--output", help="output folder (default generated/<name>/)")
+    g.add_argument("-o", "--output", help="output folder (default generated/<name>/, generated/<name>_float/"
+                                          " with --real float)")
+    g.add_argument("--real", choices=REAL_TYPES, default="double",
+                   help="the C's real type: double (default), or float for single-precision FPUs (the"
+                        " CasADi files stay double; see docs/verification.md)")
     g.set_defaults(func=run)
 
 
 def run(args) -> int:
     model = load_model(args.model)
     warn_unused(model)
-    outdir = Path(args.output) if args.output else Path("generated") / model.name
+    default = model.name if args.real == "double" else f"{model.name}_{args.real}"
+    outdir = Path(args.output) if args.output else Path("generated") / default
     t0 = time.perf_counter()
     out = console()
     with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
                   console=out, transient=True, disable=not sys.stdout.isatty()) as prog:
         task = prog.add_task(f"{model.name}: starting", total=None)
-        gen = generate(model, progress=lambda msg: prog.update(task, description=f"{model.name}: {msg}"))
+        gen = generate(model, progress=lambda msg: prog.update(task, description=f"{model.name}: {msg}"),
+                       real=args.real)
     written = write_files(gen.files, outdir, inputs=[args.model or DEFAULT_MODEL])
     elapsed = time.perf_counter() - t0
     out.print(f"generated {model.name} in {elapsed:.1f} s into {outdir}/")

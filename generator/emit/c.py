@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import sympy as sp
+from sympy.codegen.ast import float32, float64, real
 from sympy.printing.c import C99CodePrinter
 from sympy.printing.precedence import PRECEDENCE
 
@@ -39,16 +40,22 @@ class PowerDenominators:
 
 
 class SpacegenCPrinter(PowerDenominators, C99CodePrinter):
-    """C99 printer: squares as products, shortest round-trip float literals."""
+    """C99 printer: squares as products, shortest round-trip float literals.
+
+    The real type follows sympy's ``type_aliases`` setting (``{real: float32}`` for
+    float): literals get its suffix (lower case), math functions their ``f`` names."""
 
     def _print_Symbol(self, expr):
         return expr.name
 
+    def _literal(self, x: float) -> str:
+        return float_literal(x, self._get_literal_suffix(real).lower())
+
     def _print_Float(self, expr):
-        return float_literal(float(expr))
+        return self._literal(float(expr))
 
     def _print_Rational(self, expr):
-        return float_literal(float(expr))
+        return self._literal(float(expr))
 
     def _print_Integer(self, expr):
         return str(int(expr))
@@ -59,20 +66,25 @@ class SpacegenCPrinter(PowerDenominators, C99CodePrinter):
             base = self.parenthesize(b, 60)
             return "*".join([base] * int(e))
         if e == -1:
-            return "1.0/" + self.parenthesize(b, 60)
+            return self._literal(1.0) + "/" + self.parenthesize(b, 60)
         if e.is_Integer and -4 <= int(e) < -1:
             base = self.parenthesize(b, 60)
-            return "1.0/(" + "*".join([base] * int(-e)) + ")"
+            return self._literal(1.0) + "/(" + "*".join([base] * int(-e)) + ")"
         return super()._print_Pow(expr)
 
 
-def float_literal(x: float) -> str:
+def float_literal(x: float, suffix: str = "") -> str:
+    """The shortest literal that reads back as ``x`` (in double), with ``suffix``."""
     s = repr(x)
     if s in ("inf", "-inf", "nan"):
         raise SpacegenError(f"non-finite constant {s} in generated code")
     if "e" not in s and "." not in s:
         s += ".0"
-    return s
+    return s + suffix
+
+
+REAL_TYPES = {"double": float64, "float": float32}
+"""The C real types of the target, as sympy's codegen types."""
 
 
 @dataclass(frozen=True)
@@ -81,9 +93,26 @@ class CConfig:
 
     restrict: bool = True
     real: str = "double"
+    """The C type of every real: ``double``, or ``float`` (single precision, float
+    literals and math functions) for FPUs without double."""
     schedule: str = "depth-first"
     """Statement order: ``depth-first`` (each value just before its first use, fewer
     register spills) or ``program`` (the order of expansion)."""
+
+
+def printer(config: CConfig) -> SpacegenCPrinter:
+    """The expression printer of ``config``'s real type."""
+    if config.real not in REAL_TYPES:
+        raise SpacegenError(f"unknown C real type {config.real!r} (expected {' or '.join(REAL_TYPES)})")
+    return SpacegenCPrinter({"type_aliases": {real: REAL_TYPES[config.real]}})
+
+
+def real_context(config: CConfig) -> dict[str, str]:
+    """What the C templates need of the real type: its name, the literal and math function
+    suffixes, and its largest finite value."""
+    p = printer(config)
+    return {"real": config.real, "lsuf": p._get_literal_suffix(real).lower(), "fsuf": p._get_func_suffix(real),
+            "real_max": "FLT_MAX" if config.real == "float" else "DBL_MAX"}
 
 
 @dataclass
@@ -150,8 +179,8 @@ def array_sizes(model: Model) -> list[dict]:
 def render(model: Model, functions: dict[str, Function], config: CConfig = CConfig(),
            extra_docs: dict | None = None) -> dict[str, str]:
     """``{filename: text}`` for the header and the source of ``model``."""
-    printer = SpacegenCPrinter()
-    cfuncs = [_c_function(model, fn, printer, config) for fn in functions.values()]
+    pr = printer(config)
+    cfuncs = [_c_function(model, fn, pr, config) for fn in functions.values()]
     env = environment()
     ctx = {
         "model": model,
@@ -161,11 +190,12 @@ def render(model: Model, functions: dict[str, Function], config: CConfig = CConf
         "sympy_version": sp.__version__,
         "functions": cfuncs,
         "coordinates": list(model.coordinates),
-        "parameters": [{"name": n, "default": float_literal(v)} for n, v in model.parameters],
+        "parameters": [{"name": n, "default": pr._literal(v)} for n, v in model.parameters],
         "bodies": [b.name for b in model.bodies],
         "restrict": "restrict " if config.restrict else "",
         "docs": extra_docs or {},
         "sizes": array_sizes(model),
+        **real_context(config),
     }
     return {
         f"{model.name}.h": env.get_template("c/header.h.jinja").render(ctx),

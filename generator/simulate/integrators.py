@@ -1,5 +1,6 @@
-"""Integrators of the free-flying trunk: the limb samples a step needs, and a plain
-numpy version of both methods to check the generated C and CasADi against.
+"""Integrators of the free-flying trunk: the limb samples a step needs; the plain numpy
+version of both methods, to check the generated C and CasADi against, is
+:mod:`generator.reference_integrators` (re-exported here).
 
 Two methods (docs/simulate.md, shared/MATH.md "Integration"):
 
@@ -27,12 +28,13 @@ beside ``<name>.c`` whose ``<name>_trunk_acc`` it calls, bound by
 
 from __future__ import annotations
 
-from typing import Callable, Sequence
+from typing import Callable
 
 import numpy as np
-from scipy.linalg import expm
 
-from generator import algebra as A
+from generator.reference_integrators import Acc, rk4_step_numpy, taylor2_step_numpy
+
+__all__ = ["Acc", "rk4_step_numpy", "step_samples", "taylor2_step_numpy"]
 
 
 def step_samples(limb: Callable, n: int, dt: float, t0: float = 0.0) -> np.ndarray:
@@ -44,52 +46,3 @@ def step_samples(limb: Callable, n: int, dt: float, t0: float = 0.0) -> np.ndarr
     mid = limb(t0 + dt * (k + 0.5), "right")
     end = limb(t0 + dt * (k + 1), "left")
     return np.stack([start, mid, end], axis=1)
-
-
-# ---------------------------------------------------------------- numpy version
-# The same two methods written plainly with scipy's expm and numpy's SVD, for
-# checking the C and CasADi versions step by step.
-
-Acc = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
-
-
-def taylor2_step_numpy(acc: Acc, M: np.ndarray, W: np.ndarray, limb: Sequence, dt: float):
-    """SPACELIB's step with W and H in frame 0 and the SVD projection (U V^T)."""
-    q, qd, qdd = limb
-    a = acc(M, W, q, qd, qdd)
-    Minv = np.linalg.inv(M)
-    W0 = M @ A.twist_matrix(W) @ Minv
-    dW0 = M @ A.twist_matrix(a) @ Minv
-    H0 = dW0 + W0 @ W0
-    dm = np.eye(4) + W0 * dt + 0.5 * H0 * dt * dt
-    U, _, Vt = np.linalg.svd(dm[:3, :3])
-    dm[:3, :3] = U @ Vt
-    M1 = dm @ M
-    W0n = W0 + dW0 * dt
-    return M1, A.twist_vector(np.linalg.inv(M1) @ W0n @ M1)
-
-
-def rk4_step_numpy(acc: Acc, M: np.ndarray, W: np.ndarray, limbs: Sequence, dt: float):
-    """RKMK4 with scipy's matrix exponential and the commutators as 4x4 products."""
-    def dexpinv(th, w):
-        T, X = A.twist_matrix(th), A.twist_matrix(w)
-        c1 = T @ X - X @ T
-        c2 = T @ c1 - c1 @ T
-        return w + 0.5 * A.twist_vector(c1) + A.twist_vector(c2) / 12
-
-    A1 = acc(M, W, *limbs[0])
-    K1 = W
-    th2 = 0.5 * dt * K1
-    W2 = W + 0.5 * dt * A1
-    A2 = acc(M @ expm(A.twist_matrix(th2)), W2, *limbs[1])
-    K2 = dexpinv(th2, W2)
-    th3 = 0.5 * dt * K2
-    W3 = W + 0.5 * dt * A2
-    A3 = acc(M @ expm(A.twist_matrix(th3)), W3, *limbs[1])
-    K3 = dexpinv(th3, W3)
-    th4 = dt * K3
-    W4 = W + dt * A3
-    A4 = acc(M @ expm(A.twist_matrix(th4)), W4, *limbs[2])
-    K4 = dexpinv(th4, W4)
-    M1 = M @ expm(A.twist_matrix(dt / 6 * (K1 + 2 * K2 + 2 * K3 + K4)))
-    return M1, W + dt / 6 * (A1 + 2 * A2 + 2 * A3 + A4)

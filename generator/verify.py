@@ -1,0 +1,285 @@
+"""``spacegen verify``: every implementation of the generated functions against the numeric
+reference, on seeded states.
+
+Implementations (columns): the generated C (compiled, called through
+:mod:`generator.build.binding`), the CasADi functions of ``<name>_casadi.py``, and, where
+installed and asked for, Pinocchio (``trunk_acc``, ``com``, ``momentum``, ``body_poses``) and
+biorbd (``trunk_acc`` through ForwardDynamicsFreeFloatingBase on the exported bioMod).  The
+states are :func:`generator.vectors.seeded_cases`; each cell is the worst relative error
+(:func:`generator.vectors.errors`) of one function in one implementation, and fails above
+the function's tolerance (:data:`generator.vectors.TOLERANCE`; :data:`EXTERNAL_TOL` for the
+libraries, whose algorithms differ).  The self-test program ``<name>_selftest.c``, where
+present, is compiled and run as well.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import subprocess
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+from generator import registry, vectors
+from generator.build import compile_selftest, load_with_integrators
+from generator.emit.casadi import load_module
+from generator.errors import SpacegenError
+from generator.model import Model
+from generator.reference import State
+
+EXTERNAL_TOL = 1e-9
+"""Tolerance of Pinocchio and biorbd against the reference (other algorithms, and for biorbd
+Euler-angle root coordinates)."""
+LIBRARIES = ("pinocchio", "biorbd")
+_MODULES = {"pinocchio": "pinocchio", "biorbd": "biorbd_casadi"}
+
+Outputs = dict[str, np.ndarray]
+Call = Callable[[registry.Entry, dict], "tuple[dict, int | None, Outputs] | None"]
+"""An implementation: (entry, inputs) -> (the inputs it used, status, outputs), or None
+where it has no such function (or cannot take this state)."""
+
+
+@dataclass
+class Cell:
+    """The worst case of one function in one implementation."""
+
+    tol: float
+    rel: float = 0.0
+    n: int = 0
+    state: int = -1
+    scale: str = ""
+    output: str = ""
+    index: int = 0
+    status: str = ""
+    """A returned status that differs from the reference's, as text."""
+
+    @property
+    def failed(self) -> bool:
+        return bool(self.status) or not self.rel <= self.tol
+
+
+@dataclass
+class Report:
+    model: Model
+    real: str
+    states: int
+    seed: int
+    columns: list[str]
+    cells: dict[tuple[str, str], Cell] = field(default_factory=dict)
+    skipped: dict[str, str] = field(default_factory=dict)
+    selftest: tuple[int, str] | None = None
+    """(exit status, output) of the self-test program, when there was one."""
+
+    def failures(self) -> list[str]:
+        lines = []
+        for (fn, col), c in self.cells.items():
+            if c.status:
+                lines.append(f"{fn} ({col}): state {c.state} ({c.scale}) {c.status}")
+            elif c.failed:
+                lines.append(f"{fn} ({col}): relative error {c.rel:.3g} > {c.tol:g} at state {c.state}"
+                             f" ({c.scale}, seed {self.seed}), {c.output}[{c.index}]")
+        if self.selftest is not None and self.selftest[0] != 0:
+            bad = [ln.split()[0] for ln in self.selftest[1].splitlines() if ln.rstrip().endswith("FAIL")]
+            lines.append(f"self-test program: exit status {self.selftest[0]}"
+                         + (f" ({', '.join(bad)} failed)" if bad else ""))
+        return lines
+
+    @property
+    def ok(self) -> bool:
+        return not self.failures()
+
+
+def _c(model: Model, files: dict) -> tuple[Call, str]:
+    cm, ci = load_with_integrators(model, files)
+
+    def call(entry, ins):
+        lib = ci if entry.family == "integrator" else cm
+        kw = {a.name: ins[a.name] for a in entry.inputs}
+        if model.n_params == 0:
+            kw["p"] = None
+        res = lib.call(entry.name, **kw)
+        res = res if isinstance(res, tuple) else (res,)
+        status = None
+        if entry.returns != "void":
+            status, res = res[0], res[1:]
+        return ins, status, {a.name: np.asarray(r, float) for a, r in zip(vectors.checked_outputs(entry), res)}
+    return call, cm.real
+
+
+def _casadi(model: Model, text: str) -> Call:
+    mod = load_module(text, f"{model.name}_casadi_verify")
+    fns = mod.functions()
+
+    def call(entry, ins):
+        arr = lambda name: np.asarray(ins[name], float)  # noqa: E731
+        if entry.name == "isa":
+            r = mod.isa(ins["a"], ins["b"], ins["omega_min"], ins["v_min"])(arr("q"), arr("qd"), arr("p"))
+            out = np.concatenate([np.ravel(np.array(x, float)) for x in r[1:]])
+            return ins, int(float(r[0])), {"out": out}
+        if entry.name == "acc_centre":
+            r = mod.acc_centre(ins["a"], ins["b"], ins["cond_max"])(arr("q"), arr("qd"), arr("qdd"), arr("p"))
+            out = np.concatenate([np.ravel(np.array(x, float)) for x in r[1:]])
+            return ins, int(float(r[0])), {"out": out}
+        if entry.name not in fns:
+            return None
+        res = fns[entry.name](**{a.name: arr(a.name) for a in entry.inputs})
+        return ins, None, {a.name: np.ravel(np.array(res[a.name], float)) for a in entry.outputs}
+    return call
+
+
+def _pinocchio(model: Model) -> Call:
+    import pinocchio as pin
+
+    from generator.interop import pinocchio as bridge
+    built: dict[bytes, Any] = {}
+
+    def call(entry, ins):
+        if entry.name not in ("trunk_acc", "com", "momentum", "body_poses"):
+            return None
+        p = np.asarray(ins["p"], float)
+        key = p.tobytes()
+        if key not in built:
+            built[key] = bridge.build(model, p if len(p) else None)
+        pm, frame_of = built[key]
+        z = np.zeros(model.nq)
+        st = State(np.reshape(ins["M01"], (4, 4)), ins.get("W01", np.zeros(6)), ins["q"], ins.get("qd", z),
+                   ins.get("qdd", z), p)
+        if entry.name == "trunk_acc":
+            return ins, None, {"dW01": bridge.trunk_acc(model, st, built[key])}
+        data = pm.createData()
+        q, v, _ = bridge.configuration(pm, model, st)
+        if entry.name == "body_poses":
+            pin.forwardKinematics(pm, data, q)
+            return ins, None, {"M0i": np.concatenate([(data.oMi[j] * pl).homogeneous.ravel() for j, pl in frame_of])}
+        pin.centerOfMass(pm, data, q, v)
+        com, vcom = np.array(data.com[0]), np.array(data.vcom[0])
+        if entry.name == "com":
+            return ins, None, {"com": com, "vcom": vcom}
+        pin.computeCentroidalMomentum(pm, data, q, v)
+        lin, ang = np.array(data.hg.linear), np.array(data.hg.angular)
+        return ins, None, {"Gamma": np.concatenate([ang + np.cross(com, lin), lin])}
+    return call
+
+
+def _biorbd(model: Model, folder: Path) -> tuple[Call | None, str]:
+    from generator.interop import biomod as bio
+
+    text, _ = bio.export_biomod(model)
+    path = folder / f"{model.name}.bioMod"
+    path.write_text(text)
+    fd, bm = bio.biorbd_forward_dynamics(path)
+    if bm.nbQ() != 6 + model.nq:
+        return None, f"the exported bioMod has {bm.nbQ()} coordinates, not 6 + {model.nq}"
+    defaults = model.default_parameters()
+
+    def call(entry, ins):
+        if entry.name != "trunk_acc":
+            return None
+        q6, qd6 = bio.root_state(np.reshape(ins["M01"], (4, 4)), ins["W01"])
+        if abs(math.cos(q6[4])) < 0.2:      # Euler angles near gimbal lock: ill-conditioned rates
+            return None
+        qdd6 = np.array(fd(np.concatenate([q6, ins["q"]]), np.concatenate([qd6, ins["qd"]]), ins["qdd"])).ravel()
+        return dict(ins, p=defaults), None, {"dW01": bio.trunk_acc_from_root(q6, qd6, qdd6)}
+    return call, ""
+
+
+def run_selftest(model: Model, files: dict, folder: Path) -> tuple[int, str]:
+    """Compile ``<name>_selftest.c`` with the C in ``files`` (strict flags) and run it."""
+    exe = compile_selftest(model, files, folder)
+    res = subprocess.run([str(exe)], capture_output=True, text=True, timeout=600)
+    return res.returncode, res.stdout + res.stderr
+
+
+def verify(model: Model, files: dict, *, states: int = 10, seed: int = 1, libraries: tuple[str, ...] = (),
+           selftest: bool = True, progress: Callable[[str], None] | None = None) -> Report:
+    """Run every implementation on ``states`` seeded states of every registry function."""
+    say = progress or (lambda msg: None)
+    if states < 1:
+        raise SpacegenError(f"--states: at least 1 state, got {states}")
+    unknown = [lib for lib in libraries if lib not in LIBRARIES]
+    if unknown:
+        raise SpacegenError(f"--with: unknown library {', '.join(unknown)} (expected {', '.join(LIBRARIES)})")
+    say("compiling the C")
+    c_call, real = _c(model, files)
+    impls: dict[str, tuple[Call, float | None]] = {"C": (c_call, None)}
+    report = Report(model, real, states, seed, [])
+    casadi_text = files.get(f"{model.name}_casadi.py")
+    if isinstance(casadi_text, str):
+        say("building the CasADi functions")
+        impls["CasADi"] = (_casadi(model, casadi_text), None)
+    else:
+        report.skipped["CasADi"] = f"no {model.name}_casadi.py"
+    with tempfile.TemporaryDirectory(prefix="spacegen-verify-") as tmp:
+        for lib in libraries:
+            name = "Pinocchio" if lib == "pinocchio" else "biorbd"
+            if importlib.util.find_spec(_MODULES[lib]) is None:
+                report.skipped[name] = f"{_MODULES[lib]} is not installed"
+                continue
+            if lib == "pinocchio":
+                impls[name] = (_pinocchio(model), EXTERNAL_TOL)
+            else:
+                call, why = _biorbd(model, Path(tmp))
+                if call is None:
+                    report.skipped[name] = why
+                else:
+                    impls[name] = (call, EXTERNAL_TOL)
+        report.columns = list(impls)
+        say(f"running {', '.join(impls)} and the reference on {states} states of {len(registry.ENTRIES)} functions")
+        with threadpool_limits(1):
+            for entry in registry.ENTRIES:
+                _check_entry(report, entry, model, impls, states, seed)
+        if selftest and isinstance(files.get(f"{model.name}_selftest.c"), str):
+            say("compiling and running the self-test program")
+            report.selftest = run_selftest(model, files, Path(tmp))
+    return report
+
+
+def _check_entry(report: Report, entry, model: Model, impls, states: int, seed: int) -> None:
+    cases = vectors.seeded_cases(entry, model, states, seed)
+    for col, (call, tol) in impls.items():
+        cell = Cell(vectors.TOLERANCE[report.real if col == "C" else "double"][entry.name] if tol is None else tol)
+        for k, case in enumerate(cases):
+            got = call(entry, case.inputs)
+            if got is None:
+                continue
+            used, status, outs = got
+            want_status, want = (case.returns, case.outputs) if used is case.inputs else \
+                vectors.expected(entry, model, used)
+            cell.n += 1
+            if status != want_status and not cell.status:
+                cell.state, cell.scale, cell.status = k, case.scale, f"returned {status}, expected {want_status}"
+            for name, value in outs.items():
+                parts = vectors.part_ids(entry, name, model, **({"nsteps": used["nsteps"]} if "nsteps" in used else {}))
+                rel, _, i = vectors.errors(value, want[name], parts)
+                if not cell.status and (rel > cell.rel or cell.state < 0):
+                    cell.rel = max(rel, cell.rel)
+                    cell.state, cell.scale, cell.output, cell.index = k, case.scale, name, i
+        if cell.n:
+            report.cells[(entry.name, col)] = cell
+
+
+def read_generated(model: Model, folder: Path) -> dict[str, str]:
+    """The generated files of ``model`` in ``folder``: its C and integrators (needed), its
+    CasADi module and self-test (when there)."""
+    name = model.name
+    if not folder.is_dir():
+        raise SpacegenError(f"{folder}: --generated must be a folder of generated files")
+    files = {}
+    for fname, needed in ((f"{name}.h", True), (f"{name}.c", True), (f"{name}_integrators.h", True),
+                          (f"{name}_integrators.c", True), (f"{name}_casadi.py", False), (f"{name}_selftest.c", False)):
+        path = folder / fname
+        if not path.is_file():
+            if needed:
+                raise SpacegenError(f"{folder}: no {fname}; generate the model into it first"
+                                    f" (spacegen generate MODEL -o {folder})")
+            continue
+        try:
+            files[fname] = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as err:
+            raise SpacegenError(f"{path}: cannot read it ({err})") from None
+    return files
