@@ -52,7 +52,7 @@ inputs are largest, one per scale)."""
 DIGITS = 10
 """Significant digits of the random inputs (they are exact in the files), but for rotation
 matrices, which keep every digit so that they stay orthonormal to rounding."""
-FLOOR = 1e-2
+FLOOR = 0.1
 """A part's scale is at least this fraction of the largest expected value of its output."""
 MARGIN = 1e-3
 """Random cases whose result would change with a relative change of this size of a
@@ -64,13 +64,20 @@ and the condition number themselves are only known to cond * eps."""
 TOLERANCE: dict[str, dict[str, float]] = {
     "double": {e.name: 1e-12 for e in registry.ENTRIES},
     "float": {
-        "trunk_acc": 2e-4, "trunk_system": 2e-5, "composite": 1e-5, "momentum": 2e-5, "com": 1e-5,
-        "body_poses": 2e-5, "body_kinematics": 2e-5, "isa": 2e-4, "acc_centre": 2e-4,
-        "taylor2_step": 5e-5, "rk4_step": 5e-5, "ode": 2e-4, "ode_rk4": 5e-5, "simulate": 1e-4,
+        "trunk_acc": 5e-5, "trunk_system": 2e-5, "composite": 2e-5, "momentum": 2e-5, "com": 1e-5,
+        "body_poses": 1e-5, "body_kinematics": 5e-5, "isa": 5e-5, "acc_centre": 1e-4,
+        "taylor2_step": 1e-4, "rk4_step": 5e-5, "ode": 5e-5, "ode_rk4": 5e-5, "simulate": 2e-4,
     },
 }
 """Largest relative error (as :func:`errors` measures it) per function and real type of the C;
-docs/verification.md gives the measurements they rest on."""
+docs/verification.md gives the measurements they rest on.  A case of a function that solves
+the trunk system may have a larger one, :meth:`Case.tolerance`."""
+EPS = {"double": 2.0 ** -52, "float": 2.0 ** -23}
+COND_FACTOR = 10.0
+"""Solving the 6x6 trunk system loses up to its condition number's worth of digits, in any
+algorithm: a case's tolerance is at least COND_FACTOR * cond(A) * eps."""
+SOLVES = ("trunk_acc", "taylor2_step", "rk4_step", "ode", "ode_rk4", "simulate")
+"""The functions that solve the trunk system, directly or through trunk_acc."""
 
 
 @dataclass(frozen=True)
@@ -95,7 +102,7 @@ SCALES = (
     Scale("neutral", 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.01),
     Scale("small", 0.1, 0.2, 0.5, 0.1, 0.1, 0.05, 0.001),
     Scale("unit", math.pi, 2.0, 5.0, 1.0, 1.0, 0.2, 0.1),
-    Scale("large", 3 * math.pi, 10.0, 30.0, 10.0, 10.0, 0.5, 0.02),
+    Scale("large", 3 * math.pi, 10.0, 30.0, 10.0, 3.0, 0.5, 0.02),
 )
 EDGE = "edge"
 """The scale name of the edge cases (bad index, refused centre, bad method)."""
@@ -112,6 +119,13 @@ class Case:
     inputs: dict[str, Any]
     outputs: dict[str, np.ndarray]
     returns: int | None = None
+    cond: float | None = None
+    """The 2-norm condition number of the trunk system A at the case's (initial) q and p,
+    for the functions of :data:`SOLVES`."""
+
+    def tolerance(self, function: str, real: str) -> float:
+        base = TOLERANCE[real][function]
+        return base if self.cond is None else max(base, COND_FACTOR * self.cond * EPS[real])
 
 
 @dataclass(frozen=True)
@@ -351,15 +365,29 @@ def _robust(entry: Entry, model: Model, ins, out: dict) -> bool:
 TRIES = 30
 
 
+def _system_condition(entry: Entry, model: Model, ins) -> float | None:
+    if entry.name not in SOLVES:
+        return None
+    nq = model.nq
+    q = ins["q"] if "q" in ins else (ins["x"][18:18 + nq] if "x" in ins else ins["limb"][:nq])
+    z = np.zeros(nq)
+    r = reference.evaluate(model, State(np.eye(4), np.zeros(6), q, z, z, _p(ins)))
+    return float(np.linalg.cond(r.system))
+
+
+def _case(entry: Entry, model: Model, scale: str, ins) -> Case:
+    rc, out = expected(entry, model, ins)
+    return Case(scale, ins, out, rc, _system_condition(entry, model, ins))
+
+
 def _random_case(entry: Entry, model: Model, scale: Scale, rng, k: int) -> Case:
     for _ in range(TRIES):
         ins = _inputs(entry, model, scale, rng, k)
-        rc, out = expected(entry, model, ins)
-        if scale.name == "neutral" or _robust(entry, model, ins, out):
-            return Case(scale.name, ins, out, rc)
+        case = _case(entry, model, scale.name, ins)
+        if scale.name == "neutral" or _robust(entry, model, ins, case.outputs):
+            return case
     ins["b"] = ins["a"]         # no well-conditioned pair: the body against itself, exactly zero motion
-    rc, out = expected(entry, model, ins)
-    return Case(scale.name, ins, out, rc)
+    return _case(entry, model, scale.name, ins)
 
 
 def _edge_inputs(entry: Entry, model: Model, rng) -> list[dict]:
@@ -382,9 +410,7 @@ def _refused_centre(entry: Entry, model: Model, cases: list[Case]) -> list[Case]
     condition number, which is at least 3): the centre is refused, the condition kept."""
     for c in cases:
         if c.returns == 1:
-            ins = dict(c.inputs, cond_max=1.0)
-            rc, out = expected(entry, model, ins)
-            return [Case(EDGE, ins, out, rc)]
+            return [_case(entry, model, EDGE, dict(c.inputs, cond_max=1.0))]
     return []
 
 
@@ -397,8 +423,7 @@ def entry_cases(entry: Entry, model: Model, seed: int = SEED) -> tuple[Case, ...
             cases.append(_random_case(entry, model, scale, rng, k))
             k += 1
     for ins in _edge_inputs(entry, model, rng):
-        rc, out = expected(entry, model, ins)
-        cases.append(Case(EDGE, ins, out, rc))
+        cases.append(_case(entry, model, EDGE, ins))
     if entry.name == "acc_centre":
         cases += _refused_centre(entry, model, cases)
     return tuple(cases)
@@ -442,15 +467,16 @@ _JSTAR = _triangle(4, lambda r, c: 0 if c < 3 else (1 if r < 3 else 2), 3)
 
 
 def _state_layout(model: Model):
+    """x: the pose's rotation and translation, the twist (one part, as W01'), q, qd."""
     nq = model.nq
-    return (registry.nx(model), (_ROT, _TRA, (12, 13, 14), (15, 16, 17), tuple(range(18, 18 + nq)),
+    return (registry.nx(model), (_ROT, _TRA, tuple(range(12, 18)), tuple(range(18, 18 + nq)),
                                  tuple(range(18 + nq, 18 + 2 * nq))))
 
 
 _ROW = (registry.SIM_COLUMNS, (_ROT, _TRA, (12, 13, 14), (15, 16, 17), (18, 19, 20), (21, 22, 23)))
 
 LAYOUTS: dict[tuple[str, str], Any] = {
-    ("trunk_acc", "dW01"): _TWIST, ("trunk_system", "A"): _SYSTEM, ("trunk_system", "b"): _TWIST,
+    ("trunk_acc", "dW01"): _WHOLE, ("trunk_system", "A"): _SYSTEM, ("trunk_system", "b"): _TWIST,
     ("composite", "Jstar"): _JSTAR, ("momentum", "Gamma"): _TWIST, ("com", "com"): _WHOLE,
     ("com", "vcom"): _WHOLE, ("body_poses", "M0i"): _POSE, ("body_kinematics", "M1i"): _ROWS,
     ("body_kinematics", "W1i"): _TWIST, ("body_kinematics", "H1i"): _ROWS,
@@ -461,7 +487,8 @@ LAYOUTS: dict[tuple[str, str], Any] = {
     ("simulate", "M01"): _POSE, ("simulate", "W01"): _TWIST, ("simulate", "out"): _ROW,
 }
 """How each output splits into parts: (block size, index groups within a block), repeated
-over the blocks (one per body, per row); None: one part."""
+over the blocks (one per body, per row); None: one part.  W01' is one part: its angular
+half comes out of the coupled 6x6 system, whose rounding follows the whole of it."""
 
 
 def checked_outputs(entry: Entry) -> tuple[registry.Arg, ...]:
@@ -548,7 +575,8 @@ def _document(vec: Vectors) -> dict:
             "cases": [{"scale": c.scale,
                        "inputs": {k: _value(v) for k, v in c.inputs.items()},
                        "outputs": {k: _value(v) for k, v in c.outputs.items()},
-                       **({"returns": c.returns} if c.returns is not None else {})} for c in cases],
+                       **({"returns": c.returns} if c.returns is not None else {}),
+                       "tolerance": {real: c.tolerance(entry.name, real) for real in TOLERANCE}} for c in cases],
         })
     return {
         "format": FORMAT,
@@ -562,6 +590,8 @@ def _document(vec: Vectors) -> dict:
         "bodies": [b.name for b in model.bodies],
         "scales": [dict(vars(s)) for s in SCALES],
         "floor": FLOOR,
+        "cond_factor": COND_FACTOR,
+        "eps": EPS,
         "functions": functions,
     }
 

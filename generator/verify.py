@@ -46,9 +46,10 @@ where it has no such function (or cannot take this state)."""
 
 @dataclass
 class Cell:
-    """The worst case of one function in one implementation."""
+    """The worst case of one function in one implementation: the one of the largest
+    error relative to its tolerance."""
 
-    tol: float
+    tol: float = 0.0
     rel: float = 0.0
     n: int = 0
     state: int = -1
@@ -61,6 +62,11 @@ class Cell:
     @property
     def failed(self) -> bool:
         return bool(self.status) or not self.rel <= self.tol
+
+    def add(self, rel: float, tol: float, state: int, scale: str, output: str, index: int) -> None:
+        ratio = rel / tol
+        if self.state < 0 or not ratio <= self.rel / self.tol:
+            self.rel, self.tol, self.state, self.scale, self.output, self.index = rel, tol, state, scale, output, index
 
 
 @dataclass
@@ -242,8 +248,9 @@ def verify(model: Model, files: dict, *, states: int = 10, seed: int = 1, librar
 def _check_entry(report: Report, entry, model: Model, impls, states: int, seed: int) -> None:
     cases = vectors.seeded_cases(entry, model, states, seed)
     for col, (call, tol) in impls.items():
-        cell = Cell(vectors.TOLERANCE[report.real if col == "C" else "double"][entry.name] if tol is None else tol)
+        cell = Cell()
         for k, case in enumerate(cases):
+            case_tol = case.tolerance(entry.name, report.real if col == "C" else "double") if tol is None else tol
             got = call(entry, case.inputs)
             if got is None:
                 continue
@@ -253,12 +260,12 @@ def _check_entry(report: Report, entry, model: Model, impls, states: int, seed: 
             cell.n += 1
             if status != want_status and not cell.status:
                 cell.state, cell.scale, cell.status = k, case.scale, f"returned {status}, expected {want_status}"
+            if cell.status:
+                continue
             for name, value in outs.items():
                 parts = vectors.part_ids(entry, name, model, **({"nsteps": used["nsteps"]} if "nsteps" in used else {}))
                 rel, _, i = vectors.errors(value, want[name], parts)
-                if not cell.status and (rel > cell.rel or cell.state < 0):
-                    cell.rel = max(rel, cell.rel)
-                    cell.state, cell.scale, cell.output, cell.index = k, case.scale, name, i
+                cell.add(rel, case_tol, k, case.scale, name, i)
         if cell.n:
             report.cells[(entry.name, col)] = cell
 

@@ -14,8 +14,8 @@ def update_golden(request):
 
 
 @functools.lru_cache(maxsize=None)
-def generated(name: str):
-    """The pipeline's output for a bundled or test model, computed once per session."""
+def generated(name: str, real: str = "double"):
+    """The pipeline's output for a bundled or test model (C in ``real``), computed once per session."""
     from generator.model import load_model
     from generator.model.random_tree import random_model
     from generator.pipeline import generate
@@ -25,4 +25,4 @@ def generated(name: str):
         model = random_model(int(seed), int(n), parametric="p" in flags, gravity="g" in flags)
     else:
         model = load_model(name)
-    return generate(model)
+    return generate(model, real=real, casadi=real == "double")

@@ -2,6 +2,7 @@
 
 import difflib
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -168,6 +169,26 @@ def test_deterministic_across_hash_seeds(tmp_path):
     assert outs[0] == outs[1]
 
 
+NUMBER = re.compile(r"-?(?:\d+\.\d*(?:e[-+]?\d+)?|\d+e[-+]?\d+)")
+NUMERIC_GOLDEN = ("_selftest.c", "_vectors.json")
+"""Files whose numbers are the numeric reference's: numpy's BLAS kernels differ between CPUs in
+their last bits, so these are compared to 1e-13 relative (same text otherwise)."""
+
+
+def same_up_to_rounding(old: str, new: str, rtol: float = 1e-13) -> bool:
+    if NUMBER.split(old) != NUMBER.split(new):
+        return False
+    a = np.array([float(x) for x in NUMBER.findall(old)])
+    b = np.array([float(x) for x in NUMBER.findall(new)])
+    return a.shape == b.shape and bool(np.all(np.abs(a - b) <= rtol * np.maximum(np.abs(a), np.abs(b))))
+
+
+def test_same_up_to_rounding():
+    assert same_up_to_rounding('{"a": [1.0, -2.5e-3]}', '{"a": [1.0000000000000002, -2.5e-3]}')
+    assert not same_up_to_rounding('{"a": [1.0, -2.5e-3]}', '{"a": [1.0000001, -2.5e-3]}')
+    assert not same_up_to_rounding("x = 1.0;", "y = 1.0;")
+
+
 @pytest.mark.parametrize("name", ["two_link", "gymnast"])
 def test_checked_in_files_are_up_to_date(name, update_golden):
     """Regenerate into memory and diff against generated/<name>/ (pytest --update-golden rewrites)."""
@@ -183,7 +204,7 @@ def test_checked_in_files_are_up_to_date(name, update_golden):
             problems.append(f"{path} is missing")
             continue
         old = path.read_text()
-        if old != text:
+        if old != text and not (fname.endswith(NUMERIC_GOLDEN) and same_up_to_rounding(old, text)):
             diff = "".join(difflib.unified_diff(old.splitlines(True), text.splitlines(True),
                                                 str(path), "regenerated", n=1))
             problems.append(diff[:4000])

@@ -30,6 +30,8 @@ extern "C" {
 #define GYMNAST_NQ 29
 #define GYMNAST_NP 0
 #define GYMNAST_NBODIES 14
+/* The type of every real array and scalar of the functions. */
+#define GYMNAST_REAL double
 
 /* Joint coordinates: index in q, qd and qdd. */
 #define GYMNAST_Q_NECK_FLEX 0

@@ -32,7 +32,7 @@
  *   u          qdd[NQ], held constant over a step.
  * The pose is a position and a rotation matrix (not a quaternion): it is what
  * gymnast_trunk_acc reads, its rate M' = M W is polynomial, there is no
- * double cover (q and -q) and no unit-norm constraint to keep; the rk4 step moves
+ * sign ambiguity (q and -q) and no unit-norm constraint to keep; the rk4 step moves
  * it with the SE(3) exponential, so R stays orthonormal.
  */
 #ifndef GYMNAST_INTEGRATORS_H

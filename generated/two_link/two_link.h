@@ -30,6 +30,8 @@ extern "C" {
 #define TWO_LINK_NQ 1
 #define TWO_LINK_NP 0
 #define TWO_LINK_NBODIES 2
+/* The type of every real array and scalar of the functions. */
+#define TWO_LINK_REAL double
 
 /* Joint coordinates: index in q, qd and qdd. */
 #define TWO_LINK_Q_Q1 0

@@ -13,7 +13,7 @@ from generator import __version__, registry
 from generator.emit.base import environment
 from generator.emit.c import CConfig, float_literal, real_context
 from generator.model import Model
-from generator.vectors import FLOOR, NSTEPS, SCALE_NAMES, TOLERANCE, Vectors, checked_outputs, part_ids
+from generator.vectors import COND_FACTOR, FLOOR, NSTEPS, SCALE_NAMES, Vectors, checked_outputs, part_ids
 
 _SCALAR_TYPES = {"int": "int", "long": "long"}
 
@@ -64,7 +64,7 @@ def _function(entry: registry.Entry, model: Model, vec: Vectors, reals: dict) ->
     return {
         "name": entry.name, "ncases": len(cases), "returns": entry.returns != "void",
         "statuses": [str(c.returns) for c in cases], "scales": [str(SCALE_NAMES.index(c.scale)) for c in cases],
-        "tol": float_literal(TOLERANCE[reals["real"]][entry.name], reals["lsuf"]),
+        "tols": [float_literal(c.tolerance(entry.name, reals["real"]), reals["lsuf"]) for c in cases],
         "data": data, "args": args, "outs": outs,
     }
 
@@ -76,7 +76,7 @@ def render(model: Model, vec: Vectors, config: CConfig = CConfig()) -> dict[str,
     ctx = {
         "model": model, "prefix": model.name, "version": __version__, "seed": vec.seed,
         "ncases": sum(f["ncases"] for f in functions), "scale_names": SCALE_NAMES,
-        "floor": float_literal(FLOOR, reals["lsuf"]), "functions": functions,
+        "floor": float_literal(FLOOR, reals["lsuf"]), "cond_factor": f"{COND_FACTOR:g}", "functions": functions,
         "max_parts": max(o["nparts"] for f in functions for o in f["outs"]), **reals,
     }
     return {f"{model.name}_selftest.c": environment().get_template("c/selftest.c.jinja").render(ctx)}
