@@ -42,6 +42,7 @@ from generator.simulate.integrators import step_samples  # noqa: E402
 BEGIN, END = "<!-- verification:begin -->", "<!-- verification:end -->"
 CHAIN = str(ROOT / "tests" / "data" / "chain20.toml")
 LITERAL = re.compile(r"(?<![\w.])(\d+\.\d+(?:e-?\d+)?)(f?)(?![\w.])")
+FUNCTION = re.compile(r"^(?:static )?(?:void|int) (\w+)\(", re.M)
 
 
 def model_of(name: str):
@@ -180,7 +181,8 @@ def tamper_scan(name: str, real: str, factor: float, sample: int, work: Path) ->
         if rc == 1:
             caught += 1
         else:
-            missed.append(m.group(0))
+            fn = FUNCTION.findall(text, 0, m.start())
+            missed.append(f"{m.group(0)} in {fn[-1] if fn else '?'}")
     return caught, len(picks), missed
 
 
@@ -196,13 +198,15 @@ def main() -> int:
     fl = float_flight()
     scans = []
     with tempfile.TemporaryDirectory() as tmp:
-        for name, real, factor, sample in (("two_link", "double", 1 + 1e-10, 1000), ("gymnast", "double", 1 + 1e-10, 12 if args.quick else 60),
-                                           ("gymnast", "float", 1 + 1e-3, 12 if args.quick else 60)):
-            work = Path(tmp) / f"{name}-{real}"
+        n = 12 if args.quick else 40
+        for name, real, factor, sample in (("two_link", "double", 1 + 1e-10, 1000), ("two_link", "double", 1 + 1e-6, 1000),
+                                           ("gymnast", "double", 1 + 1e-10, n), ("gymnast", "double", 1 + 1e-6, n),
+                                           ("gymnast", "float", 1 + 1e-3, n), ("gymnast", "float", 1 + 1e-2, n)):
+            work = Path(tmp) / f"{name}-{real}-{factor - 1:.0e}"
             work.mkdir()
             caught, tried, missed = tamper_scan(name, real, factor, sample, work)
             scans.append(f"| {name} | {real} | {factor - 1:.0e} | {caught} of {tried} |"
-                         f" {', '.join(missed[:8]) or '-'} |")
+                         f" {'; '.join(missed[:6]) + ('; ...' if len(missed) > 6 else '') or '-'} |")
     body = f"""## Verification kit: accuracy of the generated C, float flight, tampered constants
 
 Command: `.venv/bin/python benchmarks/bench_verification.py{' --quick' if args.quick else ''}`
@@ -227,8 +231,9 @@ is |h(T) - h(0)| / |h(0)| of the angular momentum about the centre of mass.
 
 ### Constants changed in the generated C, caught by the self-test
 
-A float literal of `<name>.c` (spread evenly over the file) times 1 + the change; caught means the
-self-test program exits with 1.
+A float literal of `<name>.c` (spread evenly over the file's function bodies) times 1 + the change;
+caught means the self-test program exits with 1.  (Each function carries its own copies of the
+model's constants, so a literal changed in `trunk_acc` is seen by `trunk_acc` and the integrators.)
 
 | model | C | change | caught | missed (literal) |
 |---|---|---|---|---|

@@ -505,10 +505,11 @@ def part_ids(entry: Entry, arg_name: str, model: Model, **scalars: int) -> np.nd
     if layout is None:
         return np.zeros(n, dtype=int)
     block, groups = layout
+    groups = [g for g in groups if g]           # q and qd of a model without joints
     ids = np.full(block, -1)
     for g, idx in enumerate(groups):
         ids[list(idx)] = g
-    if block and (ids < 0).any() or n % max(block, 1):
+    if (ids < 0).any() or n % block:
         raise ValueError(f"vectors: the parts of {entry.name}.{arg_name} do not tile its {n} values")
     return np.concatenate([ids + k * len(groups) for k in range(n // block)] + [np.zeros(0, int)]).astype(int)
 

@@ -125,6 +125,14 @@ def test_selftest_catches_a_wrong_status(tmp_path):
     assert res.returncode == 1 and "returned -2, expected -1" in res.stdout, res.stdout
 
 
+def test_float_literals_of_the_vectors():
+    from generator.emit.selftest import real_literal
+    assert real_literal(1e-50, "float", "f") == "0.0f" and real_literal(-2e-39, "float", "f") == "0.0f"
+    assert real_literal(1e-50, "double", "") == "1e-50" and real_literal(0.1, "float", "f") == "0.1f"
+    assert real_literal(float("nan"), "float", "f") == "(float)NAN"
+    assert real_literal(float("-inf"), "double", "") == "-(double)INFINITY"
+
+
 def test_float_c_has_no_double_and_is_clean(tmp_path):
     gen = generated("random:3:8:pg", "float")
     name = gen.model.name
@@ -306,3 +314,22 @@ def test_generate_real_float_writes_float_c(tmp_path, capsys):
     assert "float *" in (out / "two_link_integrators.h").read_text()
     # the vectors are the double ones whatever the C's type
     assert (out / "two_link_vectors.json").read_text() == generated("two_link").files["two_link_vectors.json"]
+
+
+def test_float_selftest_runs_on_a_cortex_m4_in_qemu(tmp_path):
+    """The cross-compile example of docs/verification.md, where its tools are installed."""
+    for tool in ("arm-none-eabi-gcc", "qemu-system-arm"):
+        if not shutil.which(tool):
+            pytest.skip(f"{tool} is not installed (apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi"
+                        " qemu-system-arm)")
+    gen = generated("two_link", "float")
+    write(gen.files, tmp_path)
+    script = ROOT / "examples" / "cortex_m4" / "run_selftest.sh"
+    res = subprocess.run([str(script), str(tmp_path), "two_link"], capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert "two_link self-test (float)" in res.stdout and "all 14 functions within tolerance" in res.stdout
+    files = dict(gen.files)
+    files["two_link.c"], old, new = tamper(files["two_link.c"], 1.02)
+    write(files, tmp_path)
+    res = subprocess.run([str(script), str(tmp_path), "two_link"], capture_output=True, text=True, timeout=600)
+    assert res.returncode == 1 and "FAILED" in res.stdout, (old, new, res.stdout)

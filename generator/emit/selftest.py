@@ -18,12 +18,19 @@ from generator.vectors import COND_FACTOR, FLOOR, NSTEPS, SCALE_NAMES, Vectors, 
 _SCALAR_TYPES = {"int": "int", "long": "long"}
 
 
+FLT_MIN = float(np.finfo(np.float32).tiny)
+
+
 def real_literal(x: float, real: str, suffix: str) -> str:
-    """A C literal of type ``real`` for ``x``, NaN and infinities included."""
+    """A C literal of type ``real`` for ``x``, NaN and infinities included.  In float, values
+    below the smallest normal float (rounding noise of a zero, 1e-50 say) are 0: the
+    compiler would refuse them, or make them subnormals that some FPUs flush to zero."""
     if math.isnan(x):
         return f"({real})NAN"
     if math.isinf(x):
         return f"({real})INFINITY" if x > 0 else f"-({real})INFINITY"
+    if real == "float" and abs(x) < FLT_MIN:
+        x = 0.0
     return float_literal(float(x), suffix)
 
 
