@@ -13,10 +13,11 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable
 
-from generator import registry
+from generator import registry, vectors
 from generator.emit import c as emit_c
 from generator.emit import casadi as emit_casadi
 from generator.emit import integrators as emit_integrators
+from generator.emit import selftest as emit_selftest
 from generator.emit.printer import Printer
 from generator.model import Model
 from generator.symbolic.expand import Expansion, expand
@@ -36,7 +37,8 @@ class Generated:
     """Operation count after each simplification stage, per function."""
     files: dict[str, str | bytes] = field(default_factory=dict)
     """``{filename: content}``: the C (<name>.h/.c), its integrators
-    (<name>_integrators.h/.c), the CasADi module <name>_casadi.py and one
+    (<name>_integrators.h/.c), the self-test <name>_selftest.c and its vectors
+    <name>_vectors.json, the CasADi module <name>_casadi.py and one
     <name>_<function>.casadi file per CasADi function."""
     timings: dict[str, float] = field(default_factory=dict)
     """Seconds per stage (``expand``, ``simplify``, ``emit`` for the C, ``emit_casadi``) and ``total``."""
@@ -50,11 +52,14 @@ class Generated:
 
 
 def generate(model: Model, progress: Callable[[str], None] | None = None, *,
-             casadi: bool = True, parallel: bool | None = None) -> Generated:
-    """Expand, simplify and emit every function of ``model`` (C, and CasADi unless
-    ``casadi=False``).  ``progress`` is told each step as ``"<stage>: <step>"``.
+             casadi: bool = True, parallel: bool | None = None, real: str = "double",
+             selftest: bool = True) -> Generated:
+    """Expand, simplify and emit every function of ``model``: the C in ``real`` (double or
+    float), its self-test and test vectors unless ``selftest=False``, and CasADi unless
+    ``casadi=False`` (always double).  ``progress`` is told each step as ``"<stage>: <step>"``.
     ``parallel``: the CasADi files in a second process (default: when there are two
     processors and processes can be forked)."""
+    config = emit_c.CConfig(real=real)
     say = progress or (lambda msg: None)
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -76,10 +81,17 @@ def generate(model: Model, progress: Callable[[str], None] | None = None, *,
     casadi_files = None
     if casadi and (can_fork() if parallel is None else parallel):
         casadi_files = in_process(lambda tell: emit_casadi.render(model, functions, progress=tell))
-    files: dict[str, str | bytes] = dict(emit_c.render(model, functions, pr=pr,
+    files: dict[str, str | bytes] = dict(emit_c.render(model, functions, config, pr=pr,
                                                        progress=lambda step: say(f"C: {step}")))
-    files.update(emit_integrators.render_c(model))
+    files.update(emit_integrators.render_c(model, config))
     timings["emit"] = time.perf_counter() - t2
+    if selftest:
+        t4 = time.perf_counter()
+        say("computing the test vectors")
+        vec = vectors.make(model)
+        files.update(emit_selftest.render(model, vec, config))
+        files[f"{model.name}_vectors.json"] = vectors.to_json(vec)
+        timings["vectors"] = time.perf_counter() - t4
     if casadi:
         t3 = time.perf_counter()
         if casadi_files is None:

@@ -29,8 +29,8 @@ def update_golden(request):
 
 
 @functools.lru_cache(maxsize=None)
-def generated(name: str):
-    """The pipeline's output for a bundled or test model, computed once per session.
+def generated(name: str, real: str = "double"):
+    """The pipeline's output (C in ``real``) for a bundled or test model, computed once per session.
 
     ``name``: a bundled model, a path, or ``random:SEED:BODIES:FLAGS`` (flags ``p``
     parametric, ``g`` gravity) for :func:`generator.model.random_tree.random_model`.
@@ -44,7 +44,7 @@ def generated(name: str):
         model = random_model(int(seed), int(n), parametric="p" in flags, gravity="g" in flags)
     else:
         model = load_model(name)
-    return generate(model)
+    return generate(model, real=real, casadi=real == "double")
 
 
 def rel(a, b) -> float:

@@ -19,6 +19,7 @@ from generator.build.compile import (
     STRICT_FLAGS,
     cache_dir,
     compile_driver,
+    compile_selftest,
     compile_shared,
     find_compiler,
     publish_folder,
@@ -26,6 +27,6 @@ from generator.build.compile import (
 
 __all__ = [
     "CIntegrators", "CModel", "STRICT_FLAGS", "c_index", "c_sources", "cache_dir", "check_files_are_for",
-    "compile_driver", "compile_shared", "compiled", "find_compiler", "generator_digest", "load",
+    "compile_driver", "compile_selftest", "compile_shared", "compiled", "find_compiler", "generator_digest", "load",
     "load_with_integrators", "publish_folder", "values",
 ]

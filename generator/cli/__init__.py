@@ -1,4 +1,5 @@
-"""The ``spacegen`` command line: check, generate, lock, simulate, analyze, import, export, sweep, animate.
+"""The ``spacegen`` command line: check, generate, lock, simulate, verify, analyze, import, export, sweep,
+animate.
 
 One module per subcommand, each with ``register(subparsers)`` and ``run(args)``;
 :mod:`~generator.cli.parser` holds what they share.  Bad input is reported as
@@ -12,7 +13,7 @@ import os
 import sys
 
 from generator import __version__
-from generator.cli import analyze, check, generate, interop, lock, simulate, studies
+from generator.cli import analyze, check, generate, interop, lock, simulate, studies, verify
 from generator.cli.parser import EXIT_BAD_INPUT, OneLineParser
 from generator.errors import SpacegenError
 
@@ -21,7 +22,7 @@ def build_parser() -> OneLineParser:
     ap = OneLineParser(prog="spacegen", description=__doc__.splitlines()[0])
     ap.add_argument("--version", action="version", version=f"spacegen {__version__}")
     sub = ap.add_subparsers(dest="command", required=True)
-    for module in (check, generate, lock, simulate):
+    for module in (check, generate, lock, simulate, verify):
         module.register(sub)
     sub.add_parser("analyze", help="kinematic analysis of measured poses (see 'spacegen analyze -h')",
                    add_help=False)

@@ -19,9 +19,34 @@ from generator.symbolic.simplify import OpCount, count_ops
 __all__ = ["SpacegenCPrinter", "CConfig", "CFunction", "Statement", "float_literal", "render"]
 
 
+REAL_TYPES = ("double", "float")
+"""The C real types of the target: ``float`` gives single-precision code (``f`` literals,
+``sinf``...) for FPUs without double."""
+
+
 class SpacegenCPrinter(printer.Printer):
     """C99 (``<math.h>``): squares as products, shortest round-trip float literals; the
-    printer's own text."""
+    printer's own text.  ``real``: the C type of the literals (``1.0f`` for float)."""
+
+    def __init__(self, real: str = "double"):
+        super().__init__()
+        self.suffix = real_context(real)["lsuf"]
+
+
+def real_context(real) -> dict[str, str]:
+    """What the C needs of its real type (a name, or a :class:`CConfig`): the name, the
+    literal and math-function suffixes, and the largest finite value."""
+    real = getattr(real, "real", real)
+    if real not in REAL_TYPES:
+        raise SpacegenError(f"unknown C real type {real!r} (expected {' or '.join(REAL_TYPES)})")
+    single = real == "float"
+    return {"real": real, "lsuf": "f" if single else "", "fsuf": "f" if single else "",
+            "real_max": "FLT_MAX" if single else "DBL_MAX"}
+
+
+def math_names(real: str) -> dict[str, str]:
+    """The C math functions of ``real`` (``sinf`` for float) as :func:`printer.renamer` fields."""
+    return printer.function_names("", **{n: n + real_context(real)["fsuf"] for n in printer.function_names("")})
 
 
 @dataclass(frozen=True)
@@ -30,6 +55,7 @@ class CConfig:
 
     restrict: bool = True
     real: str = "double"
+    """The C type of every real (:data:`REAL_TYPES`)."""
     schedule: str = "depth-first"
     """Statement order: ``depth-first`` (each value just before its first use, fewer
     register spills) or ``program`` (the order of expansion)."""
@@ -73,11 +99,11 @@ def _c_function(model: Model, fn: Function, pr: printer.Printer,
     for a in fn.outputs:
         params.append({"name": a.name, "const": False, "size": a.size, "fixed": True, "doc": a.doc})
         outputs.append({"name": a.name, "size": a.size})
-    rename, wrap = printer.renamer(names), printer.wrap
+    rename, wrap = printer.renamer({**math_names(config.real), **names}), printer.wrap
     body = []
     for lhs, rhs in assignments:
         name = names[lhs.name]
-        body.append(Statement(name, wrap("    const double " + name + " = ", rename(pr(rhs)))))
+        body.append(Statement(name, wrap(f"    const {config.real} " + name + " = ", rename(pr(rhs)))))
     for o, a in zip(outputs, fn.outputs):
         o["values"] = [printer.wrap(f"    {a.name}[{k}] = ", rename(pr(e))) for k, e in enumerate(a.symbols)]
     return CFunction(fn.name, fn.doc, params, body, unused, count_ops(fn), outputs)
@@ -95,7 +121,8 @@ def render(model: Model, functions: dict[str, Function], config: CConfig = CConf
            progress=None) -> dict[str, str]:
     """``{filename: text}`` for the header and the source of ``model`` (``pr``: a printer
     to share with other targets; ``progress`` is told each function's name)."""
-    pr = pr or SpacegenCPrinter()
+    if pr is None or pr.suffix != real_context(config.real)["lsuf"]:
+        pr = SpacegenCPrinter(config.real)
     say = progress or (lambda step: None)
     cfuncs = []
     for fn in functions.values():
@@ -111,11 +138,12 @@ def render(model: Model, functions: dict[str, Function], config: CConfig = CConf
         "symengine_version": se.__version__,
         "functions": cfuncs,
         "coordinates": list(model.coordinates),
-        "parameters": [{"name": n, "default": float_literal(v)} for n, v in model.parameters],
+        "parameters": [{"name": n, "default": float_literal(v) + pr.suffix} for n, v in model.parameters],
         "bodies": [b.name for b in model.bodies],
         "restrict": "restrict " if config.restrict else "",
         "docs": extra_docs or {},
         "sizes": array_sizes(model),
+        **real_context(config),
     }
     return {
         f"{model.name}.h": env.get_template("c/header.h.jinja").render(ctx),

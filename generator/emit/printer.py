@@ -25,14 +25,14 @@ ADD, MUL, ATOM = 1, 2, 3
 _HALF, _MHALF = se.Rational(1, 2), se.Rational(-1, 2)
 
 
-def float_literal(x: float) -> str:
-    """The shortest text that reads back as ``x`` (``1.0``, not ``1``)."""
+def float_literal(x: float, suffix: str = "") -> str:
+    """The shortest text that reads back as ``x`` in double (``1.0``, not ``1``), with ``suffix``."""
     s = repr(x)
     if s in ("inf", "-inf", "nan"):
         raise SpacegenError(f"non-finite constant {s} in generated code")
     if "e" not in s and "." not in s:
         s += ".0"
-    return s
+    return s + suffix
 
 
 class Printer:
@@ -42,6 +42,8 @@ class Printer:
                                   se.atan: "atan", se.atan2: "atan2", se.exp: "exp", se.log: "log", se.Abs: "fabs"}
     sqrt = "sqrt"
     pow = "pow"
+    suffix = ""
+    """The suffix of every floating literal (``f`` for single precision C)."""
 
     def __init__(self):
         self._memo: dict = {}
@@ -73,7 +75,7 @@ class Printer:
         """A non-negative number."""
         if x.is_Integer:
             return str(int(x))
-        return float_literal(float(x))
+        return float_literal(float(x)) + self.suffix
 
     def _print(self, e: se.Basic) -> tuple[str, int]:
         if e.is_Symbol:
@@ -153,7 +155,7 @@ class Printer:
         num = [t for t, _ in num]
         if c is not None:
             num.insert(0, self.number(c))
-        text = "*".join(num) if num else "1.0"
+        text = "*".join(num) if num else "1.0" + self.suffix
         if den:
             d = [t for t, _ in den]
             text += "/" + (d[0] if len(d) == 1 else "(" + "*".join(d) + ")")
@@ -166,11 +168,11 @@ class Printer:
             base = self._paren(b, MUL)
             if k > 0:
                 return "*".join([base] * k), MUL
-            return "1.0/" + (base if k == -1 else "(" + "*".join([base] * -k) + ")"), MUL
+            return "1.0" + self.suffix + "/" + (base if k == -1 else "(" + "*".join([base] * -k) + ")"), MUL
         if x == _HALF:
             return "{" + self.sqrt + "}(" + self.text(b)[0] + ")", ATOM
         if x == _MHALF:
-            return "1.0/{" + self.sqrt + "}(" + self.text(b)[0] + ")", MUL
+            return "1.0" + self.suffix + "/{" + self.sqrt + "}(" + self.text(b)[0] + ")", MUL
         return "{" + self.pow + "}(" + self.text(b)[0] + ", " + self.text(x)[0] + ")", ATOM
 
 
