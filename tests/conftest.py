@@ -28,6 +28,16 @@ def update_golden(request):
     return request.config.getoption("--update-golden")
 
 
+SLOW_MODELS = ("gymnast", "random:21:12:g")
+"""The models whose generation takes most of a run of the tests: the tests that generate them
+are in the slow tier (``pytest -m "not slow"`` leaves them out)."""
+
+
+def model_params(*names: str) -> list:
+    """``names`` for ``pytest.mark.parametrize``, those of :data:`SLOW_MODELS` marked slow."""
+    return [pytest.param(n, marks=pytest.mark.slow) if n in SLOW_MODELS else n for n in names]
+
+
 @functools.lru_cache(maxsize=None)
 def generated(name: str):
     """The pipeline's output for a bundled or test model, computed once per session.

@@ -6,7 +6,7 @@ import pytest
 
 from generator import algebra as A
 from generator import analysis, build, reference
-from tests.conftest import generated
+from tests.conftest import generated, model_params
 
 H_STEP = 1e-4
 
@@ -28,7 +28,7 @@ def numeric_WH(model, qfun, a, b):
     return (Mp - Mm) / (2 * H_STEP) @ Minv, (Mp - 2 * M0 + Mm) / H_STEP ** 2 @ Minv
 
 
-@pytest.fixture(scope="module", params=["gymnast", pytest.param("random:21:12:g", marks=pytest.mark.slow)])
+@pytest.fixture(scope="module", params=model_params("gymnast", "random:21:12:g"))
 def cm(request):
     gen = generated(request.param)
     return gen.model, build.load(gen.model, gen.files)
@@ -99,7 +99,7 @@ def test_pure_translation_and_bad_index():
     assert ok == 0 and np.isinf(out[3])
 
 
-@pytest.mark.parametrize("name", ["gymnast", "random:3:8:pg"])
+@pytest.mark.parametrize("name", model_params("gymnast", "random:3:8:pg"))
 def test_casadi_pair_functions_equal_the_c(name):
     from generator.emit.casadi import load_module
     gen = generated(name)

@@ -85,6 +85,7 @@ def test_argument_errors_are_one_line(capsys, args, expected):
     assert ex.value.code == 2 and err.startswith(expected) and len(err.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_piped_output_is_not_wrapped_and_a_closed_pipe_is_quiet(tmp_path):
     import subprocess
     import sys

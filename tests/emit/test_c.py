@@ -18,15 +18,15 @@ from generator.interop import pinocchio as pin_bridge
 from generator.symbolic.expand import SYM_MASK
 from generator.symbolic.program import Array, Function, input_array
 from tests import cbuild
-from tests.conftest import DATA, ROOT, generated, rel
+from tests.conftest import DATA, ROOT, generated, model_params, rel
 from tests.conftest import states as random_states
 
 SLOW = pytest.mark.slow
-MODELS = ["two_link", "gymnast", "random:3:8:pg", pytest.param("random:21:12:g", marks=SLOW),
-          str(DATA / "same_axis.toml"), str(DATA / "param_axes.toml")]
+MODELS = model_params("two_link", "gymnast", "random:3:8:pg", "random:21:12:g", str(DATA / "same_axis.toml"),
+                      str(DATA / "param_axes.toml"))
 # the strict builds of the large models are in the slow tier (the small ones, param_axes with
 # parameters, use the same templates)
-COMPILED = [pytest.param(m, marks=SLOW) if m in ("gymnast", "random:3:8:pg") else m for m in MODELS]
+COMPILED = [pytest.param(m, marks=SLOW) if m == "random:3:8:pg" else m for m in MODELS]
 N_STATES = 200
 
 
@@ -157,7 +157,7 @@ def test_deterministic_across_hash_seeds(tmp_path):
     assert outs[0] == outs[1]
 
 
-@pytest.mark.parametrize("name", ["two_link", "gymnast"])
+@pytest.mark.parametrize("name", model_params("two_link", "gymnast"))
 def test_checked_in_files_are_up_to_date(name, update_golden):
     """Regenerate into memory and diff against generated/<name>/ (pytest --update-golden rewrites)."""
     gen = generated(name)

@@ -13,11 +13,11 @@ import pytest
 from generator import build, reference, registry
 from generator.emit import casadi as emit_casadi
 from generator.symbolic.expand import SYM_MASK
-from tests.conftest import DATA, ROOT, generated, rel
+from tests.conftest import DATA, ROOT, generated, model_params, rel
 
 ca = pytest.importorskip("casadi")
 
-MODELS = ["two_link", "gymnast", "random:3:8:pg", str(DATA / "param_axes.toml")]
+MODELS = model_params("two_link", "gymnast", "random:3:8:pg", str(DATA / "param_axes.toml"))
 N_STATES = 25
 # the registry's CasADi functions; the reference values below are written out per function,
 # so a registry entry without a check here fails test_casadi_matches_c_and_reference
@@ -133,6 +133,7 @@ def _isolated_python(code: str, cwd: Path) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=120)
 
 
+@pytest.mark.slow
 def test_loads_without_spacegen(tmp_path):
     gen = generated("gymnast")
     name = "gymnast_trunk_acc.casadi"

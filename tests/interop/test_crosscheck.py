@@ -55,6 +55,7 @@ def test_c_trunk_acc_equals_pinocchio_on_the_original_urdf(name):
     assert worst < TOL, worst
 
 
+@pytest.mark.slow
 def test_c_trunk_acc_equals_biorbd_free_floating_base_on_the_gymnast(tmp_path):
     gen = generated("gymnast")
     model = gen.model

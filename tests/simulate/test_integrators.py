@@ -11,9 +11,9 @@ from generator import build, reference, registry
 from generator.emit import casadi as emit_casadi
 from generator.simulate import integrators as I
 from tests import cbuild
-from tests.conftest import DATA, generated
+from tests.conftest import DATA, generated, model_params
 
-MODELS = ["two_link", "gymnast", "random:3:8:pg"]
+MODELS = model_params("two_link", "gymnast", "random:3:8:pg")
 
 
 @pytest.fixture(scope="module", params=MODELS)
@@ -110,6 +110,7 @@ def test_casadi_integrators_agree_with_c(gen, lib, cas):
     assert cas["ode_rk4"].size1_in(0) == 18 + 2 * model.nq == registry.nx(model)
 
 
+@pytest.mark.slow
 def test_taylor2_c_and_casadi_same_trajectory():
     """The same limb motion, taylor2 through C (the loop in C) and through CasADi step by step."""
     gen = generated("gymnast")
@@ -143,6 +144,7 @@ def free_flight(model, method, T, dt, seed=1):
     return m, M0, W0, L, rows
 
 
+@pytest.mark.slow
 def test_free_flight_gymnast_rk4():
     """All 29 joints moving: the centre of mass on its parabola, the angular momentum about it
     constant (relative drift per second of flight below 1e-9)."""
@@ -163,6 +165,7 @@ def test_free_flight_gymnast_rk4():
     assert np.abs(rows[:, 12:15] - rows[0, 12:15]).max() > 0.5
 
 
+@pytest.mark.slow
 def test_taylor2_does_not_keep_momentum():
     """Seed's scheme: the momentum drifts at O(dt) (docs/math.md: it does not keep momentum exactly)."""
     m, M0, W0, L, rows = free_flight("gymnast", "taylor2", 0.3, 1e-3)
@@ -182,7 +185,7 @@ def _errors(ci, model, method, T, ns, ref_n, seed=3):
     return np.array([np.abs(final(n) - ref).max() for n in ns])
 
 
-@pytest.mark.parametrize("name", ["two_link", "gymnast"])
+@pytest.mark.parametrize("name", model_params("two_link", "gymnast"))
 def test_convergence_orders(name):
     """Slope of log error against log dt, against a fine rk4 reference: rk4 four; taylor2 one
     (its W <- W + W' dt is an Euler step, so the scheme is first order globally)."""
@@ -199,6 +202,7 @@ def test_convergence_orders(name):
     assert 0.85 < slope2 < 1.15, (slope2, e2)
 
 
+@pytest.mark.slow
 def test_taylor2_local_orders():
     """One step from exact data: the pose update (1 + W dt + H dt^2/2) is second order (local
     error dt^3), the twist update first order (local error dt^2); rk4's local error is dt^5."""

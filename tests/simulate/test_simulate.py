@@ -50,6 +50,7 @@ def run_cli(args, cwd):
                           capture_output=True, text=True, timeout=300)
 
 
+@pytest.mark.slow
 def test_cli_end_to_end(tmp_path, cache):
     t = np.linspace(0.0, 1.0, 101)
     write_motion(tmp_path / "m.csv", t, {"q1": q_of_t(t)})
