@@ -1,6 +1,6 @@
 """The whole pipeline: model -> expand -> simplify -> emit, with timings.
 
-The C and the CasADi files are independent: with two processors or more (on
+The C and the CasADi files are independent: when a second processor is free (on
 Linux), the CasADi files are made in a forked process while this one writes the C.
 """
 
@@ -54,8 +54,8 @@ def generate(model: Model, progress: Callable[[str], None] | None = None, *,
              casadi: bool = True, parallel: bool | None = None) -> Generated:
     """Expand, simplify and emit every function of ``model`` (C, and CasADi unless
     ``casadi=False``).  ``progress`` is told each step as ``"<stage>: <step>"``.
-    ``parallel``: the CasADi files in a second process (default: when there are two
-    processors and processes can be forked)."""
+    ``parallel``: the CasADi files in a second process (default: when a second
+    processor is free, on Linux; see :func:`second_processor`)."""
     say = progress or (lambda msg: None)
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -72,8 +72,10 @@ def generate(model: Model, progress: Callable[[str], None] | None = None, *,
     t2 = time.perf_counter()
     pr = Printer()
     casadi_files = None
-    if casadi and (can_fork() if parallel is None else parallel):
-        casadi_files = in_process(lambda tell: emit_casadi.render(model, functions, progress=tell))
+    if casadi and (second_processor() if parallel is None else parallel):
+        say("printing: the expressions")
+        pr.print_all(functions.values())   # once, here: the second process inherits the text
+        casadi_files = in_process(lambda tell: emit_casadi.render(model, functions, pr=pr, progress=tell))
     files: dict[str, str | bytes] = dict(emit_c.render(model, functions, pr=pr,
                                                        progress=lambda step: say(f"C: {step}")))
     files.update(integrators.render_c(model))
@@ -89,12 +91,15 @@ def generate(model: Model, progress: Callable[[str], None] | None = None, *,
     return Generated(model, exp, functions, stages, files, timings, casadi_files is not None)
 
 
-def can_fork() -> bool:
-    """Two processors or more for this process, on Linux (where ``fork`` shares the
-    functions with the second process safely)."""
+def second_processor() -> bool:
+    """Whether a second process would run beside this one: two processors or more for
+    this process, not all busy (the load of the last minute), on Linux (where
+    ``fork`` shares the functions and the printed text with it).  On a machine with
+    no processor to spare the second process only adds its own work."""
     if not sys.platform.startswith("linux"):
         return False
-    return len(os.sched_getaffinity(0)) >= 2
+    cpus = len(os.sched_getaffinity(0))
+    return cpus >= 2 and os.getloadavg()[0] <= cpus - 1
 
 
 def in_process(job: Callable[[Callable[[str], None]], object]):

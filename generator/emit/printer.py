@@ -50,6 +50,15 @@ class Printer:
     def __call__(self, e) -> str:
         return self.text(se.sympify(e))[0]
 
+    def print_all(self, functions) -> None:
+        """Print every expression of some functions (:class:`~generator.program.Function`)."""
+        for fn in functions:
+            for _, rhs in fn.assignments:
+                self.text(rhs)
+            for a in fn.outputs:
+                for e in a.symbols:
+                    self.text(se.sympify(e))
+
     def layout(self, e: se.Basic):
         """How a sum or a product is written, for those that compute what the text does:
         a sum's terms ``[(negative, magnitude), ...]`` in order (:meth:`add_terms`), a
