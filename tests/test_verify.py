@@ -16,11 +16,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tests.conftest import generated
 
 from generator import build, cli, registry
 from generator import vectors as V
 from generator.model import load_model
+from tests.conftest import generated
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ["two_link", "random:3:8:pg"]
