@@ -9,8 +9,8 @@ generated code's:
 
 - expression functions: :func:`generator.reference.evaluate`;
 - ``isa`` and ``acc_centre``: the relative motion of the two bodies from
-  :func:`generator.reference.kinematics` (shared/MATH.md, "Composition along a chain")
-  and the formulas of MATH.md's kinematic analysis, in numpy;
+  :func:`generator.reference.kinematics` (docs/math.md, "Composition along a chain")
+  and the formulas of docs/math.md's kinematic analysis, in numpy;
 - integrators: :mod:`generator.reference_integrators` over the reference's ``trunk_acc``.
 
 They feed ``<name>_selftest.c`` (:mod:`generator.emit.selftest`), ``<name>_vectors.json``
@@ -236,7 +236,7 @@ def _pair_motion(model: Model, a: int, b: int, q, qd, qdd, p):
 
 
 def _isa(W: np.ndarray, omega_min: float, v_min: float) -> tuple[int, np.ndarray]:
-    """MATH.md's ISA of W: U = w/|w|, B = v/|w|, P = U x B, pitch U.B (or the direction of v)."""
+    """docs/math.md's ISA of W: U = w/|w|, B = v/|w|, P = U x B, pitch U.B (or the direction of v)."""
     w, v = A.unskew3(W[:3, :3]), W[:3, 3]
     wn, vn = float(np.linalg.norm(w)), float(np.linalg.norm(v))
     out = np.full(8, np.nan)
@@ -259,7 +259,7 @@ def _condition(G: np.ndarray) -> float:
 
 
 def _acc_centre(H: np.ndarray, cond_max: float) -> tuple[int, np.ndarray]:
-    """MATH.md's acceleration centre P* = -G^-1 a of H = [[G, a], [0, 0]]."""
+    """docs/math.md's acceleration centre P* = -G^-1 a of H = [[G, a], [0, 0]]."""
     G, a = H[:3, :3], H[:3, 3]
     cond = _condition(G)
     out = np.full(4, np.nan)

@@ -1,6 +1,6 @@
 """Symbolic expansion of the chain in 4x4 form, node by node.
 
-The recursion is MATH.md's, carried out with :mod:`generator.algebra` on symengine
+The recursion is docs/math.md's, carried out with :mod:`generator.algebra` on symengine
 expressions.  Every node's matrices are bound to fresh symbols
 (:meth:`Program.let`), so the program grows linearly with the number of
 bodies.  The structure of the method is exploited while expanding:
@@ -18,7 +18,7 @@ bodies.  The structure of the method is exploited while expanding:
   J through its 10; ``W^2`` uses its block structure;
 * the 6x6 trunk system is solved through the centre of mass.
 
-Frames follow MATH.md: 0 inertial, 1 trunk, the result ``dW01`` is in frame 1.
+Frames follow docs/math.md: 0 inertial, 1 trunk, the result ``dW01`` is in frame 1.
 """
 
 from __future__ import annotations
