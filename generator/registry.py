@@ -34,6 +34,13 @@ x[18:18+nq]      q
 x[18+nq:18+2nq]  qd
 u[0:nq]          qdd, held constant over a step"""
 
+BATCH_LAYOUT = """\
+<name>_<function>_batch(int n, ...) takes the scalar function's arguments for n states at once,
+component-major ("structure of arrays"): component i of state s of every array argument, input
+or output, is at X[i*n + s] (an argument of size m holds m*n values; p too, which stays NULL when
+the model has no parameters).  Scalar arguments (dt, method, nsteps) are shared by all states.
+n <= 0 does nothing."""
+
 LIMB_SAMPLES = {"taylor2": 1, "rk4": 3}
 """(q, qd, qdd) samples per step: at t (taylor2); at t, t + dt/2, t + dt (rk4)."""
 
@@ -103,6 +110,9 @@ class Entry:
     """The C return type: ``void``, or ``int`` (a status)."""
     casadi: bool = True
     """Built as a ``casadi.Function`` in ``<name>_casadi.py`` and saved as ``<name>_<function>.casadi``."""
+    batch: bool = False
+    """Also generated as ``<name>_<function>_batch(int n, ...)``: the same arguments for n states at
+    once, component-major (:data:`BATCH_LAYOUT`); bound as ``call_batch``."""
 
     @property
     def inputs(self) -> tuple[Arg, ...]:
@@ -126,24 +136,24 @@ P = Arg("p", "np", doc="model parameters ([parameters] order); NULL when the mod
 ENTRIES: tuple[Entry, ...] = (
     Entry("trunk_acc", (M01, W01, Q, QD, QDD, P,
                         Arg("dW01", "6", "out", "trunk acceleration W01' (dwx dwy dwz ax ay az), trunk frame")),
-          "The trunk acceleration W01' from prescribed joint motion, free flight.", "expression"),
+          "The trunk acceleration W01' from prescribed joint motion, free flight.", "expression", batch=True),
     Entry("trunk_system", (M01, W01, Q, QD, QDD, P,
                            Arg("A", "21", "out", "upper triangle, row-major, of the symmetric 6x6 matrix"),
                            Arg("b", "6", "out", "right-hand side (tau*, f*)")),
-          "The 6x6 trunk system A (dw, a) = b, trunk frame.", "expression"),
+          "The 6x6 trunk system A (dw, a) = b, trunk frame.", "expression", batch=True),
     Entry("composite", (Q, P, Arg("Jstar", "10", "out", "J* upper triangle: J00 J01 J02 J03 J11 J12 J13 J22 J23 J33")),
           "The composite pseudo-inertia J* in the trunk frame.", "expression"),
     Entry("momentum", (M01, W01, Q, QD, P,
                        Arg("Gamma", "6", "out", "(hx hy hz px py pz): angular momentum about the inertial origin,"
                                                 " linear momentum")),
-          "The whole-body momentum Gamma in the inertial frame.", "expression"),
+          "The whole-body momentum Gamma in the inertial frame.", "expression", batch=True),
     Entry("com", (M01, W01, Q, QD, P,
                   Arg("com", "3", "out", "centre of mass, inertial frame, m"),
                   Arg("vcom", "3", "out", "its velocity, inertial frame, m/s")),
-          "The whole-body centre of mass and its velocity.", "expression"),
+          "The whole-body centre of mass and its velocity.", "expression", batch=True),
     Entry("body_poses", (M01, Q, P, Arg("M0i", "16*nb", "out", "row-major 4x4 pose M_0i of each body, model order",
                                         shape=("nb", "4", "4"))),
-          "Every body's pose M_0i in the inertial frame.", "expression"),
+          "Every body's pose M_0i in the inertial frame.", "expression", batch=True),
     Entry("body_kinematics", (Q, QD, QDD, P,
                               Arg("M1i", "12*nb", "out", "per body, the top 3 rows of M_1i, row-major (12 each)"),
                               Arg("W1i", "6*nb", "out", "per body, the twist of W_1i (wx wy wz vx vy vz) (6 each)"),
@@ -167,18 +177,19 @@ ENTRIES: tuple[Entry, ...] = (
                            Arg("dt", kind="real", doc="step, s"),
                            Arg("M01_next", "16", "out", "the pose after the step", shape=("4", "4")),
                            Arg("W01_next", "6", "out", "the twist after the step")),
-          "One step of SPACELIB's second-order Taylor scheme over prescribed limb motion.", "integrator"),
+          "One step of SPACELIB's second-order Taylor scheme over prescribed limb motion.", "integrator",
+          batch=True),
     Entry("rk4_step", (M01, W01, Arg("limb", "9*nq", doc="(q, qd, qdd) at t, t + dt/2, t + dt"), P,
                        Arg("dt", kind="real", doc="step, s"),
                        Arg("M01_next", "16", "out", "the pose after the step", shape=("4", "4")),
                        Arg("W01_next", "6", "out", "the twist after the step")),
-          "One Munthe-Kaas RK4 step on SE(3) x R^6 over prescribed limb motion.", "integrator"),
+          "One Munthe-Kaas RK4 step on SE(3) x R^6 over prescribed limb motion.", "integrator", batch=True),
     Entry("ode", (Arg("x", "nx", doc="state (STATE_LAYOUT)"), Arg("u", "nq", doc="qdd"), P,
                   Arg("xdot", "nx", "out", "its time derivative")),
-          "f(x, u, p) -> xdot for optimal control.", "integrator"),
+          "f(x, u, p) -> xdot for optimal control.", "integrator", batch=True),
     Entry("ode_rk4", (Arg("x", "nx", doc="state (STATE_LAYOUT)"), Arg("u", "nq", doc="qdd, held over the step"), P,
                       Arg("dt", kind="real", doc="step, s"), Arg("x_next", "nx", "out", "the state after the step")),
-          "F(x, u, p, dt) -> x_next: one RK4 step of f for multiple shooting.", "integrator"),
+          "F(x, u, p, dt) -> x_next: one RK4 step of f for multiple shooting.", "integrator", batch=True),
     Entry("simulate", (Arg("method", kind="int", doc="0 taylor2, 1 rk4 (METHODS)"),
                        Arg("nsteps", kind="long", doc="number of steps"), Arg("dt", kind="real", doc="step, s"),
                        Arg("limb", "nsteps*9*nq", doc="per step (q, qd, qdd) at t, t + dt/2, t + dt"), P,
@@ -186,15 +197,16 @@ ENTRIES: tuple[Entry, ...] = (
                        Arg("W01", "6", "inout", "trunk twist: the initial one in, the final one out"),
                        Arg("out", "(nsteps+1)*24", "out", "one row of SIM_COLUMNS values per step")),
           "A whole flight over prescribed limb motion: 0, or -1 for a bad method or step.", "integrator",
-          returns="int", casadi=False),
+          returns="int", casadi=False, batch=True),
 )
 
 BY_NAME = {e.name: e for e in ENTRIES}
 
 
-def entries(family: str | None = None, *, casadi: bool | None = None) -> tuple[Entry, ...]:
+def entries(family: str | None = None, *, casadi: bool | None = None,
+            batch: bool | None = None) -> tuple[Entry, ...]:
     return tuple(e for e in ENTRIES if (family is None or e.family == family)
-                 and (casadi is None or e.casadi == casadi))
+                 and (casadi is None or e.casadi == casadi) and (batch is None or e.batch == batch))
 
 
 def get(name: str) -> Entry:

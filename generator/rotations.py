@@ -36,6 +36,24 @@ def check_pose(M, what: str = "pose") -> np.ndarray:
     return M
 
 
+def check_poses(M, what: str = "pose") -> np.ndarray:
+    """:func:`check_pose` for a stack (n, 4, 4); the first bad pose is named by its index."""
+    M = np.array(M, dtype=float).reshape(-1, 4, 4)
+    if not M.size:
+        return M
+    R = M[:, :3, :3]
+    err = np.abs(np.einsum("nki,nkj->nij", R, R) - np.eye(3)).max(axis=(1, 2))
+    bad = (~np.isfinite(M).all(axis=(1, 2))) | (np.abs(M[:, 3] - [0, 0, 0, 1]).max(axis=1) > 1e-9) \
+        | (np.abs(M[:, :3, 3]).max(axis=1) > MAX_POSITION) | ~(err <= ROT_TOL) | ~(np.linalg.det(R) > 0)
+    if bad.any():
+        k = int(np.argmax(bad))
+        check_pose(M[k], f"{what}[{k}]")
+    U, _, Vt = np.linalg.svd(R)
+    M[:, :3, :3] = U @ Vt
+    M[:, 3] = [0, 0, 0, 1]
+    return M
+
+
 def trunk_angles(M01) -> np.ndarray:
     """(n, 3) somersault, tilt and twist (rad) of the trunk: ``R = Ry(somersault)
     Rx(tilt) Rz(twist)`` (the model's axes: x forward, y left, z up), somersault

@@ -21,7 +21,7 @@ from generator import registry
 from generator.build.compile import compile_shared
 from generator.errors import SpacegenError
 from generator.model import Model
-from generator.rotations import check_pose
+from generator.rotations import check_pose, check_poses
 
 _DP = ctypes.POINTER(ctypes.c_double)
 
@@ -48,6 +48,25 @@ def values(x, n: int, what: str) -> np.ndarray | None:
     if a.size != n:
         raise SpacegenError(f"{what}: expected {n} values, got {a.size}")
     return a if n else None
+
+
+def stack(x, n: int, size: int, what: str, shared: bool = False) -> np.ndarray | None:
+    """``x`` as an (n, size) float64 array of real numbers: a stack of n states (n * size
+    values, first axis n), or with ``shared`` also one state's values (a vector of ``size``)
+    for all of them; None when ``size == 0`` (a NULL pointer).  Anything else is a
+    SpacegenError naming ``what``."""
+    if x is None and size == 0:
+        return None
+    flat = values(x, int(np.size(x)) if x is not None else n * size, what)
+    if size == 0:
+        return None
+    got = 0 if flat is None else flat.size
+    if shared and got == size and np.ndim(x) <= 1:
+        return np.broadcast_to(flat, (n, size))
+    if got != n * size or np.ndim(x) < 2 or np.shape(x)[0] != n:
+        raise SpacegenError(f"{what}: expected a stack of {n} states of {size} values, shape ({n}, {size}),"
+                            f" got shape {np.shape(x)}")
+    return flat.reshape(n, size)
 
 
 def c_index(i, what: str) -> int:
@@ -102,19 +121,27 @@ class _Library:
 
     family: tuple[str, ...] = ()
 
-    def __init__(self, model: Model, lib: ctypes.CDLL, path: Path | None = None):
+    def __init__(self, model: Model, lib: ctypes.CDLL, path: Path | None = None, flags: tuple[str, ...] = ()):
         self.model, self.lib, self.path = model, lib, path
-        self._fns = {}
+        self.flags = tuple(flags)
+        """The compiler flags the library was built with (``compile_shared``)."""
+        self._fns, self._batch = {}, {}
         for entry in registry.ENTRIES:
             if entry.family not in self.family:
                 continue
-            cname = f"{model.name}_{entry.name}"
-            if not hasattr(lib, cname):
-                raise SpacegenError(f"the library of {model.name} has no {cname} (generated without it?)")
-            f = getattr(lib, cname)
-            f.restype = _RESTYPES[entry.returns]
-            f.argtypes = [_DP if a.is_array else _CTYPES[a.kind] for a in entry.args]
-            self._fns[entry.name] = f
+            argtypes = [_DP if a.is_array else _CTYPES[a.kind] for a in entry.args]
+            self._fns[entry.name] = self._bind(f"{model.name}_{entry.name}", entry, argtypes)
+            if entry.batch:
+                self._batch[entry.name] = self._bind(f"{model.name}_{entry.name}_batch", entry,
+                                                     [ctypes.c_int, *argtypes])
+
+    def _bind(self, cname: str, entry: registry.Entry, argtypes):
+        if not hasattr(self.lib, cname):
+            raise SpacegenError(f"the library of {self.model.name} has no {cname} (generated without it?)")
+        f = getattr(self.lib, cname)
+        f.restype = _RESTYPES[entry.returns]
+        f.argtypes = argtypes
+        return f
 
     def _p(self, p):
         if self.model.n_params == 0:
@@ -123,10 +150,10 @@ class _Library:
             return None
         return self.model.default_parameters() if p is None else p
 
-    def call(self, name: str, *args, **kwargs):
-        """Call the entry ``name`` with its inputs (see the module doc) and return its outputs."""
-        entry = registry.get(name)
-        order = _signature(entry)
+    @staticmethod
+    def _given(entry: registry.Entry, args, kwargs) -> tuple[dict, dict]:
+        """The arguments by name (see the module doc), and the integer ones checked."""
+        name, order = entry.name, _signature(entry)
         if len(args) > len(order):
             raise TypeError(f"{name}() takes {len(order)} arguments, got {len(args)}")
         given = dict(zip((a.name for a in order), args))
@@ -140,15 +167,25 @@ class _Library:
                 if a.name not in given:
                     raise TypeError(f"{name}() needs {a.name}")
                 scalars[a.name] = c_index(given[a.name], a.name)
+        return given, scalars
+
+    @staticmethod
+    def _real(entry: registry.Entry, a: registry.Arg, given: dict) -> float:
+        v = given.get(a.name, a.default)
+        if v is None:
+            raise TypeError(f"{entry.name}() needs {a.name}")
+        return float(v)
+
+    def call(self, name: str, *args, **kwargs):
+        """Call the entry ``name`` with its inputs (see the module doc) and return its outputs."""
+        entry = registry.get(name)
+        given, scalars = self._given(entry, args, kwargs)
         c_args, keep, outs = [], [], []
         for a in entry.args:
             if a.kind in ("int", "long"):
                 c_args.append(scalars[a.name])
             elif a.kind == "real":
-                v = given.get(a.name, a.default)
-                if v is None:
-                    raise TypeError(f"{name}() needs {a.name}")
-                c_args.append(float(v))
+                c_args.append(self._real(entry, a, given))
             elif a.kind == "out":
                 o = np.zeros(a.length(self.model, **scalars))
                 outs.append((a, o))
@@ -171,10 +208,69 @@ class _Library:
             res.insert(0, int(rc))
         return res[0] if len(res) == 1 else tuple(res)
 
+    def call_batch(self, name: str, *args, **kwargs):
+        """Call ``<model>_<name>_batch`` for n states at once.  The arguments are those of
+        :meth:`call`, each array a stack of n states: shape (n, size), or (n, *shape) of the
+        output it matches (M01 as (n, 4, 4)); ``p`` may also be one vector for all states,
+        and scalars (dt, method, nsteps) are shared.  Returns the outputs as stacks
+        (n, *shape), an ``int`` status first where the C returns one.  The arrays are
+        transposed to the C's component-major layout (:data:`registry.BATCH_LAYOUT`) and back."""
+        entry = registry.get(name)
+        if name not in self._batch:
+            raise SpacegenError(f"{name} has no batch form (see registry.entries(batch=True))")
+        given, scalars = self._given(entry, args, kwargs)
+        n = self._count(entry, given, scalars)
+        c_args, keep, outs = [n], [], []
+        for a in entry.args:
+            if a.kind in ("int", "long"):
+                c_args.append(scalars[a.name])
+            elif a.kind == "real":
+                c_args.append(self._real(entry, a, given))
+            elif a.kind == "out":
+                o = np.zeros((a.length(self.model, **scalars), n))
+                outs.append((a, o))
+                c_args.append(None if o.size == 0 else o.ctypes.data_as(_DP))
+            else:
+                if a.name not in given and not a.optional:
+                    raise TypeError(f"{name}() needs {a.name}")
+                x = self._p(given.get("p")) if a.name == "p" else given[a.name]
+                v = stack(x, n, a.length(self.model, **scalars), a.name, shared=a.name == "p")
+                if a.name == "M01" and entry.family == "integrator" and v is not None:
+                    check_poses(v, "M01")
+                soa = None if v is None else np.ascontiguousarray(v.T)
+                if soa is not None and a.kind == "inout":
+                    outs.append((a, soa))
+                keep.append(soa)
+                c_args.append(None if soa is None or soa.size == 0 else soa.ctypes.data_as(_DP))
+        rc = self._batch[name](*c_args)
+        res = [np.ascontiguousarray(o.T).reshape((n, *a.dims_of(self.model, **scalars))) for a, o in outs]
+        if entry.returns != "void":
+            res.insert(0, int(rc))
+        return res[0] if len(res) == 1 else tuple(res)
+
+    def _count(self, entry: registry.Entry, given: dict, scalars: dict) -> int:
+        """n: the length of the first array input with values per state (p aside)."""
+        for a in entry.inputs:
+            if a.is_array and a.name != "p" and a.length(self.model, **scalars) > 0:
+                if a.name not in given:
+                    raise TypeError(f"{entry.name}() needs {a.name}")
+                shape = np.shape(given[a.name])
+                if not shape:
+                    raise SpacegenError(f"{a.name}: expected a stack of states, shape (n, "
+                                        f"{a.length(self.model, **scalars)}), got a scalar")
+                if not 0 <= shape[0] < 2**31:
+                    raise SpacegenError(f"{a.name}: {shape[0]} states are too many for one call")
+                return int(shape[0])
+        raise SpacegenError(f"{entry.name}: no array input tells the number of states")
+
     def __getattr__(self, name: str):
-        entry = registry.BY_NAME.get(name)
-        if entry is None or entry.family not in self.family or name.startswith("_"):
+        base = name[:-len("_batch")] if name.endswith("_batch") else name
+        entry = registry.BY_NAME.get(base)
+        if entry is None or entry.family not in self.family or name.startswith("_") \
+                or (base != name and not entry.batch):
             raise AttributeError(name)
+        if base != name:
+            return lambda *args, **kwargs: self.call_batch(base, *args, **kwargs)
         return lambda *args, **kwargs: self.call(name, *args, **kwargs)
 
 
@@ -221,11 +317,11 @@ def load(model: Model, files: dict, **kw) -> CModel:
     """Compile (or reuse from the cache) and load the generated C of ``model``; the files
     must have been generated from ``model`` (:func:`check_files_are_for`)."""
     check_files_are_for(model, files)
-    path = compile_shared({k: v for k, v in files.items() if isinstance(v, str) and k.endswith((".c", ".h"))}, **kw)
-    return CModel(model, ctypes.CDLL(str(path)), path)
+    built = compile_shared({k: v for k, v in files.items() if isinstance(v, str) and k.endswith((".c", ".h"))}, **kw)
+    return CModel(model, ctypes.CDLL(str(built.path)), built.path, built.flags)
 
 
 def load_with_integrators(model: Model, files: dict, **kw) -> tuple[CModel, CIntegrators]:
     """Compile (cached) the C of ``model`` with its integrators; (CModel, CIntegrators)."""
     cm = load(model, files, **kw)
-    return cm, CIntegrators(model, cm.lib, cm.path)
+    return cm, CIntegrators(model, cm.lib, cm.path, cm.flags)

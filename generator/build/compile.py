@@ -3,15 +3,24 @@
 The cache lives in ``$SPACEGEN_CACHE`` or ``~/.cache/spacegen``; each build is
 written to a temporary folder and renamed into place, so a failed or
 concurrent build never leaves a half-written library.
+
+Libraries are built with the fastest flags the host supports (:func:`fast_flags`):
+``-march=native`` where the compiler accepts it, and glibc's vector sin/cos
+(``-fopenmp-simd -DSPACEGEN_LIBMVEC``, linked with ``-lmvec``) where they build
+and run; probed once per compiler and CPU and remembered in the cache.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
+import json
 import os
+import platform
 import shutil
 import subprocess
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
@@ -34,29 +43,151 @@ def find_compiler(preferred: str | None = None) -> str:
     raise SpacegenError("no C compiler found (install gcc or clang, or set CC)")
 
 
-def compile_shared(files: dict[str, str], *, cc: str | None = None, opt: str = "-O2",
-                   extra: Sequence[str] = ()) -> Path:
-    """Build ``files`` ({name: text}) into a shared library and return its path."""
+@dataclass(frozen=True)
+class Flags:
+    """What a build adds to the strict flags: compile flags and link flags (before ``-lm``)."""
+
+    cflags: tuple[str, ...] = ()
+    ldflags: tuple[str, ...] = ()
+
+
+NATIVE = Flags(("-march=native",))
+LIBMVEC = Flags(("-fopenmp-simd", "-DSPACEGEN_LIBMVEC"), ("-lmvec",))
+
+
+@functools.lru_cache(maxsize=None)
+def host_id() -> str:
+    """The CPU that ``-march=native`` compiles for: machine, model name and feature flags."""
+    parts = [platform.machine()]
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as fh:
+            seen = set()
+            for line in fh:
+                key = line.split(":", 1)[0].strip()
+                if key in ("model name", "flags", "Features", "CPU part") and key not in seen:
+                    seen.add(key)
+                    parts.append(line.strip())
+    except OSError:
+        parts.append(platform.processor())
+    return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:16]
+
+
+@functools.lru_cache(maxsize=None)
+def _compiler_id(cc: str) -> str:
+    try:
+        res = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=60)
+        version = res.stdout
+    except (OSError, subprocess.SubprocessError):
+        version = ""
+    return f"{shutil.which(cc) or cc}\n{version}"
+
+
+_PROBE_MAIN = """
+#include <stdio.h>
+int main(void)
+{
+    double x[7] = {0.0, 0.5, 1.0, 2.0, -3.0, 10.0, 100.0}, s[7], c[7];
+    int k;
+    SPACEGEN_SINCOS(7, x, s, c);
+    for (k = 0; k < 7; k++) {
+        if (fabs(s[k] - sin(x[k])) > 1e-14 || fabs(c[k] - cos(x[k])) > 1e-14) {
+            return 1;
+        }
+    }
+    printf("ok\\n");
+    return 0;
+}
+"""
+
+
+def _probe(cc: str, work: Path, flags: Flags) -> bool:
+    """Whether the generated C's trig block builds cleanly with ``flags`` and runs right."""
+    src = work / "probe.c"
+    src.write_text("#include <math.h>\n#include <stddef.h>\n"
+                   + environment().get_template("c/trig.c.jinja").render(prefix="probe") + _PROBE_MAIN)
+    exe = work / "probe"
+    try:
+        res = subprocess.run([cc, *STRICT_FLAGS, "-O2", *flags.cflags, str(src), "-o", str(exe),
+                              *flags.ldflags, "-lm"], capture_output=True, text=True, timeout=120)
+        if res.returncode != 0 or res.stderr.strip():
+            return False
+        run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=60)
+        return run.returncode == 0 and run.stdout.strip() == "ok"
+    except (OSError, subprocess.SubprocessError):
+        return False
+
+
+def fast_flags(cc: str | None = None) -> Flags:
+    """The fastest flags that ``cc`` builds the generated C with on this host: -march=native
+    where accepted, and libmvec (vector sin/cos) where it builds and runs; none else.
+    Probed once per compiler and CPU; the answer is kept in ``cache_dir()/probe``."""
     cc = find_compiler(cc)
-    flags = [*STRICT_FLAGS, opt, "-fPIC", "-shared", *extra]
+    key = hashlib.sha256(f"{_compiler_id(cc)}\n{host_id()}\n{__version__}".encode()).hexdigest()[:20]
+    record = cache_dir() / "probe" / f"{key}.json"
+    try:
+        got = json.loads(record.read_text())
+        return Flags(tuple(got["cflags"]), tuple(got["ldflags"]))
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    record.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix=".probe-", dir=record.parent) as tmp:
+        work = Path(tmp)
+        base = NATIVE if _probe(cc, work, NATIVE) else Flags()
+        both = Flags(base.cflags + LIBMVEC.cflags, base.ldflags + LIBMVEC.ldflags)
+        best = both if _probe(cc, work, both) else base
+    fd, tmp_name = tempfile.mkstemp(prefix=".probe-", suffix=".json", dir=record.parent)
+    with os.fdopen(fd, "w") as fh:
+        json.dump({"cflags": list(best.cflags), "ldflags": list(best.ldflags)}, fh)
+    os.replace(tmp_name, record)
+    return best
+
+
+@dataclass(frozen=True)
+class Library:
+    """A compiled shared library and how it was built."""
+
+    path: Path
+    cc: str
+    flags: tuple[str, ...]
+    """The whole command line's flags, compile and link."""
+
+
+def compile_shared(files: dict[str, str], *, cc: str | None = None, opt: str = "-O2",
+                   extra: Sequence[str] = (), fast: bool = True) -> Library:
+    """Build ``files`` ({name: text}) into a shared library; with ``fast``, with the host's
+    :func:`fast_flags` (and without them if that build fails).  The cache key holds the
+    sources, the compiler and every flag (and the CPU when they include -march=native)."""
+    cc = find_compiler(cc)
+    if fast:
+        host = fast_flags(cc)
+        if host != Flags():
+            try:
+                return _shared(files, cc, [*STRICT_FLAGS, opt, *host.cflags, "-fPIC", "-shared", *extra],
+                               [*host.ldflags, "-lm"])
+            except SpacegenError:
+                pass
+    return _shared(files, cc, [*STRICT_FLAGS, opt, "-fPIC", "-shared", *extra], ["-lm"])
+
+
+def _shared(files: dict[str, str], cc: str, flags: list[str], libs: list[str]) -> Library:
     key = hashlib.sha256()
     for name in sorted(files):
         key.update(name.encode() + b"\0" + files[name].encode() + b"\0")
-    key.update(" ".join([cc, *flags]).encode())
-    digest = key.hexdigest()[:24]
-    target_dir = cache_dir() / digest
+    key.update(" ".join([_compiler_id(cc), *flags, *libs]).encode())
+    if NATIVE.cflags[0] in flags:
+        key.update(host_id().encode())
+    target_dir = cache_dir() / key.hexdigest()[:24]
     lib = target_dir / "lib.so"
-    if lib.exists():
-        return lib
-    def build(tmp: Path) -> None:
-        sources = [str(tmp / n) for n in sorted(files) if n.endswith(".c")]
-        res = subprocess.run([cc, *flags, *sources, "-o", str(tmp / "lib.so"), "-lm"],
-                             capture_output=True, text=True)
-        if res.returncode != 0:
-            raise SpacegenError(f"C compilation failed ({cc}):\n{res.stderr.strip()}")
+    if not lib.exists():
+        def build(tmp: Path) -> None:
+            sources = [str(tmp / n) for n in sorted(files) if n.endswith(".c")]
+            res = subprocess.run([cc, *flags, *sources, "-o", str(tmp / "lib.so"), *libs],
+                                 capture_output=True, text=True)
+            if res.returncode != 0:
+                raise SpacegenError(f"C compilation failed ({cc}):\n{res.stderr.strip()}")
 
-    publish_folder(files, target_dir, build)
-    return lib
+        publish_folder(files, target_dir, build)
+    return Library(lib, cc, (*flags, *libs))
 
 
 def publish_folder(files: dict[str, str], folder: Path, finish=None) -> None:

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import re
+from dataclasses import dataclass, field
 
 import sympy as sp
 from sympy.printing.c import C99CodePrinter
@@ -12,7 +13,7 @@ from generator import __version__, registry
 from generator.emit.base import environment
 from generator.errors import SpacegenError
 from generator.model import Model
-from generator.symbolic.program import Function, depth_first
+from generator.symbolic.program import Array, Function, depth_first
 from generator.symbolic.simplify import OpCount, count_ops
 
 
@@ -75,6 +76,11 @@ def float_literal(x: float) -> str:
     return s
 
 
+BATCH_BLOCK = 16
+"""States per block of the batch functions (``<NAME>_BATCH_BLOCK``, which a build may set):
+their stack holds the block's trig arrays, 3 x (number of sin/cos arguments) x block doubles."""
+
+
 @dataclass(frozen=True)
 class CConfig:
     """Options of the C target."""
@@ -95,6 +101,12 @@ class CFunction:
     unused: list[str]
     ops: OpCount
     outputs: list[dict]
+    pre: list[dict] = field(default_factory=list)
+    """Assignments the trig arguments read, computed before the trig block."""
+    trig: list[str] = field(default_factory=list)
+    """The printed arguments of the trig block, ``sg_x[k]``: ``sg_s[k]``, ``sg_c[k]`` are their sin, cos."""
+    pre_in_body: list[dict] = field(default_factory=list)
+    """The ``pre`` assignments that the body reads too (the batch form computes them in both loops)."""
 
 
 def _print_cached(printer: SpacegenCPrinter, expr) -> str:
@@ -134,10 +146,121 @@ def _c_function(model: Model, fn: Function, printer: SpacegenCPrinter,
         assignments = fn.assignments
     else:
         raise SpacegenError(f"unknown C statement schedule {config.schedule!r}")
-    body = [{"lhs": lhs.name, "rhs": _print_cached(printer, rhs)} for lhs, rhs in assignments]
-    for o in outputs:
-        o["values"] = [printer.doprint(sp.sympify(e)) for e in next(a for a in fn.outputs if a.name == o["name"]).symbols]
-    return CFunction(fn.name, fn.doc, params, body, unused, count_ops(fn), outputs)
+    trig = hoist_trig(assignments, fn.outputs)
+
+    def printed(pairs):
+        return [{"lhs": lhs.name, "rhs": _print_cached(printer, rhs)} for lhs, rhs in pairs]
+
+    body = printed(trig.assignments)
+    for o, a in zip(outputs, trig.outputs):
+        o["values"] = [printer.doprint(sp.sympify(e)) for e in a.symbols]
+    pre = printed(trig.pre)
+    in_body = trig.pre_read_by_body()
+    return CFunction(fn.name, fn.doc, params, body, unused, count_ops(fn), outputs, pre,
+                     [printer.doprint(x) for x in trig.args], [a for a in pre if a["lhs"] in in_body])
+
+
+TRIG_ARGS, TRIG_SIN, TRIG_COS = "sg_x", "sg_s", "sg_c"
+
+
+@dataclass
+class HoistedTrig:
+    """A function's assignments with every sin and cos taken out into one block."""
+
+    args: tuple[sp.Expr, ...]
+    """The distinct arguments of sin and cos, in order of first use."""
+    pre: list[tuple[sp.Symbol, sp.Expr]]
+    """The assignments the arguments read (``q[0] + q[1]`` of two joints about one axis)."""
+    assignments: list[tuple[sp.Symbol, sp.Expr]]
+    """The others, with ``sin(args[k])`` read from ``sg_s[k]`` and ``cos(args[k])`` from ``sg_c[k]``."""
+    outputs: tuple[Array, ...]
+
+    def pre_read_by_body(self) -> set[str]:
+        """Names of the ``pre`` assignments that the other assignments or the outputs read."""
+        used = set()
+        for _, rhs in self.assignments:
+            used |= rhs.free_symbols
+        for a in self.outputs:
+            for e in a.symbols:
+                used |= sp.sympify(e).free_symbols
+        names = set()
+        for lhs, rhs in reversed(self.pre):
+            if lhs in used:
+                names.add(lhs.name)
+                used |= rhs.free_symbols
+        return names
+
+
+def hoist_trig(assignments, outputs) -> HoistedTrig:
+    """The trig-hoisting pass: sin and cos of every argument computed first, in one
+    ``SPACEGEN_SINCOS`` call over an array (vectorisable, or the user's own sincos),
+    and the algebra reading their values from arrays."""
+    args: dict[sp.Expr, int] = {}
+    exprs = [rhs for _, rhs in assignments] + [sp.sympify(e) for a in outputs for e in a.symbols]
+    for e in exprs:
+        for f in sorted(e.atoms(sp.sin, sp.cos), key=sp.default_sort_key):
+            args.setdefault(f.args[0], len(args))
+    if not args:
+        return HoistedTrig((), [], list(assignments), tuple(outputs))
+    reps = {}
+    for x, k in args.items():
+        reps[sp.sin(x)] = sp.Symbol(f"{TRIG_SIN}[{k}]")
+        reps[sp.cos(x)] = sp.Symbol(f"{TRIG_COS}[{k}]")
+    need = set().union(*(x.free_symbols for x in args))
+    pre_lhs = set()
+    for lhs, rhs in reversed(assignments):
+        if lhs in need:
+            pre_lhs.add(lhs)
+            need |= rhs.free_symbols
+    pre = [(lhs, rhs) for lhs, rhs in assignments if lhs in pre_lhs]
+    if any(rhs.atoms(sp.sin, sp.cos) for _, rhs in pre):
+        raise SpacegenError("a sin or cos argument depends on another sin or cos: not supported by the C target")
+    rest = [(lhs, rhs.xreplace(reps)) for lhs, rhs in assignments if lhs not in pre_lhs]
+    outs = tuple(Array(a.name, tuple(sp.sympify(e).xreplace(reps) for e in a.symbols), a.doc) for a in outputs)
+    return HoistedTrig(tuple(args), pre, rest, outs)
+
+
+def soa_index(name: str, i: int, stride: str, lane: str) -> str:
+    """``name[i*stride + lane]``: component i of one state in a component-major array."""
+    if i == 0:
+        return f"{name}[{lane}]"
+    return f"{name}[{stride} + {lane}]" if i == 1 else f"{name}[{i}*{stride} + {lane}]"
+
+
+def _soa_rewriter(arrays: list[str]):
+    """Rewrite printed math text for the batch loops: the scalar function's ``q[3]`` becomes
+    component 3 of state ``s`` (``q[3*N + s]``), its ``sg_c[2]`` lane ``j`` of the block's
+    trig array (``sg_c[2*nb + j]``)."""
+    state = re.compile(r"\b(" + "|".join(map(re.escape, arrays)) + r")\[(\d+)\]") if arrays else None
+    trig = re.compile(rf"\b({TRIG_SIN}|{TRIG_COS})\[(\d+)\]")
+
+    def rewrite(text: str) -> str:
+        if state is not None:
+            text = state.sub(lambda m: soa_index(m.group(1), int(m.group(2)), "N", "s"), text)
+        return trig.sub(lambda m: soa_index(m.group(1), int(m.group(2)), "nb", "j"), text)
+    return rewrite
+
+
+def batch_function(cf: CFunction, entry: registry.Entry) -> dict:
+    """The batch form of a printed function: its statements with every array access
+    rewritten for the component-major layout (:data:`registry.BATCH_LAYOUT`), in two
+    loops over a block of states: the trig arguments, then the algebra."""
+    rewrite = _soa_rewriter([p["name"] for p in cf.params if p["const"]])
+
+    def lines(assigns):
+        return [{"lhs": a["lhs"], "rhs": rewrite(a["rhs"])} for a in assigns]
+
+    return {
+        "name": cf.name,
+        "entry": entry,
+        "unused": cf.unused,
+        "pre": lines(cf.pre),
+        "trig": [{"lhs": soa_index(TRIG_ARGS, k, "nb", "j"), "rhs": rewrite(x)} for k, x in enumerate(cf.trig)],
+        "pre_in_body": lines(cf.pre_in_body),
+        "body": lines(cf.body),
+        "outputs": [{"lhs": soa_index(o["name"], i, "N", "s"), "rhs": rewrite(v)}
+                    for o in cf.outputs for i, v in enumerate(o["values"])],
+    }
 
 
 def array_sizes(model: Model) -> list[dict]:
@@ -152,6 +275,9 @@ def render(model: Model, functions: dict[str, Function], config: CConfig = CConf
     """``{filename: text}`` for the header and the source of ``model``."""
     printer = SpacegenCPrinter()
     cfuncs = [_c_function(model, fn, printer, config) for fn in functions.values()]
+    by_name = {f.name: f for f in cfuncs}
+    batch = [batch_function(by_name[e.name], e) for e in registry.entries("expression", batch=True)
+             if e.name in by_name]
     env = environment()
     ctx = {
         "model": model,
@@ -166,6 +292,9 @@ def render(model: Model, functions: dict[str, Function], config: CConfig = CConf
         "restrict": "restrict " if config.restrict else "",
         "docs": extra_docs or {},
         "sizes": array_sizes(model),
+        "batch": batch,
+        "batch_block": BATCH_BLOCK,
+        "dims": registry.dims(model),
     }
     return {
         f"{model.name}.h": env.get_template("c/header.h.jinja").render(ctx),

@@ -15,7 +15,7 @@ def render_c(model: Model) -> dict[str, str]:
     """``{filename: text}`` of ``<name>_integrators.h`` and ``<name>_integrators.c``."""
     env = environment()
     ctx = {"model": model, "prefix": model.name, "PREFIX": model.name.upper(), "version": __version__,
-           "methods": registry.METHODS}
+           "methods": registry.METHODS, "batch": registry.entries("integrator", batch=True)}
     return {
         f"{model.name}_integrators.h": env.get_template("c/integrators.h.jinja").render(ctx),
         f"{model.name}_integrators.c": env.get_template("c/integrators.c.jinja").render(ctx),

@@ -8,9 +8,10 @@
 
 from generator.simulate.flight import (
     COLUMNS, Trajectory, momentum_drift, parse_pose, parse_twist, same_model, simulate,
+    simulate_many,
 )
 from generator.simulate.motion import Motion, motion_from_arrays, read_motion
 from generator.simulate.output import plot, write_csv
 
 __all__ = ["COLUMNS", "Motion", "Trajectory", "momentum_drift", "motion_from_arrays", "parse_pose", "parse_twist",
-           "plot", "read_motion", "same_model", "simulate", "write_csv"]
+           "plot", "read_motion", "same_model", "simulate", "simulate_many", "write_csv"]

@@ -17,8 +17,8 @@ import numpy as np
 from generator.build import CIntegrators, compiled
 from generator.errors import SpacegenError
 from generator.model import Model
-from generator.registry import DEFAULT_METHOD, METHODS, SIM_COLUMNS
-from generator.rotations import ROT_TOL, check_pose
+from generator.registry import DEFAULT_METHOD, METHOD_CODE, METHODS, SIM_COLUMNS
+from generator.rotations import ROT_TOL, check_pose, check_poses
 from generator.simulate.integrators import step_samples
 from generator.simulate.motion import Motion
 
@@ -112,43 +112,112 @@ def simulate(model: Model, motion: Motion, *, dt: float | None = None, method: s
              progress=None) -> Trajectory:
     """Integrate the trunk over ``motion`` from t[0] to t[-1] (whole steps of ``dt``;
     default: the motion's median sample step)."""
-    if method not in METHODS:
-        raise SpacegenError(f"unknown method {method!r} (expected {' or '.join(METHODS)})")
-    if tuple(motion.coordinates) != tuple(model.coordinates):
-        raise SpacegenError(f"{motion.source}: the motion is not for model {model.name!r}")
-    dt = motion.median_step if dt is None else float(dt)
-    if not (math.isfinite(dt) and dt > 0):
-        raise SpacegenError(f"--dt must be a positive number of seconds, got {dt!r}")
-    nsteps = int(math.floor(motion.duration / dt + 1e-9))
-    if nsteps < 1:
-        raise SpacegenError(f"--dt {dt:g} s is longer than the motion ({motion.duration:g} s in "
-                            f"{motion.source})")
-    need = 8.0 * (nsteps + 1) * (9 * max(model.nq, 1) + 2 * (1 + SIM_COLUMNS))
-    if need > MAX_BYTES:
-        raise SpacegenError(f"--dt {dt:g} s gives {nsteps} steps over {motion.duration:g} s, about"
-                            f" {need / 1e9:.3g} GB of samples and results (the limit is"
-                            f" {MAX_BYTES / 1e9:g} GB): use a larger --dt")
+    dt, nsteps = _steps(model, [motion], dt, method, 1)
     M01 = np.eye(4) if M01 is None else check_pose(M01)
     W01 = np.zeros(6) if W01 is None else np.asarray(W01, dtype=float).reshape(6)
+    integrators = _integrators(model, files, integrators, progress)
+    limb = step_samples(motion, nsteps, dt, motion.t[0])
+    out, _, _ = integrators.simulate(method, M01, W01, limb, dt, p)
+    return _trajectory(model, method, dt, motion.t[0] + dt * np.arange(nsteps + 1), out)
+
+
+def simulate_many(model: Model, motions, *, dt: float | None = None, method: str = DEFAULT_METHOD,
+                  M01=None, W01=None, p=None, files: dict | None = None, integrators: CIntegrators | None = None,
+                  progress=None) -> list[Trajectory]:
+    """N flights at once, in lockstep through ``<name>_simulate_batch`` (the batch step):
+    Monte Carlo take-offs, parameter sweeps, several motions.
+
+    ``motions``: one Motion for every flight, or a sequence of N; ``M01``: one pose (4, 4)
+    or N (N, 4, 4), identity by default; ``W01``: (6,) or (N, 6), zero by default; ``p``:
+    (np,) or (N, np), the defaults when None.  N is the number that the per-flight
+    arguments give (they must agree).  Every flight takes the same steps: ``dt`` (default:
+    the first motion's median sample step) over the whole steps of the shortest motion,
+    each from its own motion's t[0].  Returns one :class:`Trajectory` per flight."""
+    motion_list = [motions] if isinstance(motions, Motion) else list(motions)
+    if not motion_list or not all(isinstance(m, Motion) for m in motion_list):
+        raise SpacegenError("motions: expected a Motion or a non-empty sequence of them")
+    M = None if M01 is None else np.asarray(M01, dtype=float)
+    W = None if W01 is None else np.asarray(W01, dtype=float)
+    P = None if p is None else np.asarray(p, dtype=float)
+    counts = {"motions": len(motion_list) if not isinstance(motions, Motion) else None,
+              "M01": len(M) if M is not None and M.ndim == 3 else None,
+              "W01": len(W) if W is not None and W.ndim == 2 else None,
+              "p": len(P) if P is not None and P.ndim == 2 else None}
+    given = {k: v for k, v in counts.items() if v is not None}
+    if len(set(given.values())) > 1:
+        raise SpacegenError("simulate_many: the per-flight arguments give different numbers of flights: "
+                            + ", ".join(f"{k} {v}" for k, v in given.items()))
+    n = next(iter(given.values()), 1)
+    if n < 1:
+        raise SpacegenError("simulate_many: no flights (the per-flight arguments are empty)")
+    dt, nsteps = _steps(model, motion_list, dt, method, n)
+    M = np.broadcast_to(np.eye(4) if M is None else M, (n, 4, 4))
+    M = check_poses(M, "M01")
+    W = np.broadcast_to(np.zeros(6) if W is None else W, (n, 6))
+    if not np.isfinite(W).all():
+        raise SpacegenError("W01: the values must be finite")
+    integrators = _integrators(model, files, integrators, progress)
+    if len(motion_list) == 1:
+        one = step_samples(motion_list[0], nsteps, dt, motion_list[0].t[0]).reshape(1, -1)
+        limb = np.broadcast_to(one, (n, one.shape[1]))
+    else:
+        limb = np.stack([step_samples(m, nsteps, dt, m.t[0]).reshape(-1) for m in motion_list])
+    rc, _, _, out = integrators.call_batch("simulate", METHOD_CODE[method], nsteps, dt, limb, M, W, p=P)
+    if rc != 0:
+        raise SpacegenError(f"{model.name}_simulate_batch refused the call ({rc}): dt must be positive"
+                            f" and finite, got {dt!r}")
+    out = out.reshape(n, nsteps + 1, SIM_COLUMNS)
+    starts = [motion_list[0 if len(motion_list) == 1 else k].t[0] for k in range(n)]
+    return [_trajectory(model, method, dt, t0 + dt * np.arange(nsteps + 1), out[k], f"flight {k}: ")
+            for k, t0 in enumerate(starts)]
+
+
+def _steps(model: Model, motions: list[Motion], dt, method: str, flights: int) -> tuple[float, int]:
+    """(dt, number of steps) for flights over ``motions``, after the checks of the command line."""
+    if method not in METHODS:
+        raise SpacegenError(f"unknown method {method!r} (expected {' or '.join(METHODS)})")
+    for motion in motions:
+        if tuple(motion.coordinates) != tuple(model.coordinates):
+            raise SpacegenError(f"{motion.source}: the motion is not for model {model.name!r}")
+    dt = motions[0].median_step if dt is None else float(dt)
+    if not (math.isfinite(dt) and dt > 0):
+        raise SpacegenError(f"--dt must be a positive number of seconds, got {dt!r}")
+    shortest = min(motions, key=lambda m: m.duration)
+    nsteps = int(math.floor(shortest.duration / dt + 1e-9))
+    if nsteps < 1:
+        raise SpacegenError(f"--dt {dt:g} s is longer than the motion ({shortest.duration:g} s in "
+                            f"{shortest.source})")
+    need = 8.0 * flights * (nsteps + 1) * (9 * max(model.nq, 1) + 2 * (1 + SIM_COLUMNS))
+    if need > MAX_BYTES:
+        raise SpacegenError(f"--dt {dt:g} s gives {nsteps} steps over {shortest.duration:g} s"
+                            f"{f' for {flights} flights' if flights > 1 else ''}, about"
+                            f" {need / 1e9:.3g} GB of samples and results (the limit is"
+                            f" {MAX_BYTES / 1e9:g} GB): use a larger --dt")
+    return dt, nsteps
+
+
+def _integrators(model: Model, files, integrators: CIntegrators | None, progress) -> CIntegrators:
     if integrators is None:
         _, integrators = compiled(model, files, progress)
     elif not same_model(integrators.model, model):
         raise SpacegenError(f"the integrators given are those of model '{integrators.model.name}'"
                             f" ({integrators.model.source}), not of '{model.name}' ({model.source})")
-    limb = step_samples(motion, nsteps, dt, motion.t[0])
-    out, _, _ = integrators.simulate(method, M01, W01, limb, dt, p)
-    t = motion.t[0] + dt * np.arange(nsteps + 1)
+    return integrators
+
+
+def _trajectory(model: Model, method: str, dt: float, t: np.ndarray, out: np.ndarray, who: str = "") -> Trajectory:
+    """The flight's rows, refused when they diverge or the pose stops being a rotation."""
     bad = ~np.all(np.isfinite(out), axis=1)
     if bad.any():
         k = int(np.argmax(bad))
-        raise SpacegenError(f"the simulation diverged: the state is not finite from step {k} (t = {t[k]:g} s)"
+        raise SpacegenError(f"{who}the simulation diverged: the state is not finite from step {k} (t = {t[k]:g} s)"
                             " on; check the take-off twist, the motion and --dt (nothing was written)")
     R = out[:, :12].reshape(-1, 3, 4)[:, :, :3]
     off = np.max(np.abs(np.einsum("nki,nkj->nij", R, R) - np.eye(3)), axis=(1, 2))
     if np.max(off) > ROT_TOL:
         k = int(np.argmax(off > ROT_TOL))
         turn = float(np.linalg.norm(out[max(k - 1, 0), 12:15])) * dt
-        raise SpacegenError(f"{method}: the trunk pose is no longer a rotation from step {k} (t = {t[k]:g} s)"
+        raise SpacegenError(f"{who}{method}: the trunk pose is no longer a rotation from step {k} (t = {t[k]:g} s)"
                             f" on (|R^T R - 1| = {off[k]:.2g}; the trunk turns {turn:.3g} rad per step):"
                             " use a smaller --dt (nothing was written)")
     rows = np.column_stack([t, out])
