@@ -85,9 +85,11 @@ def cmeel_prefix() -> Path:
     raise SystemExit("cannot find Pinocchio's C++ headers (the cmeel.prefix of the pin wheel)")
 
 
-def pinocchio_binary() -> Path:
-    """The Pinocchio harness, built once per source, flags and version (cached)."""
+def pinocchio_binary(flags: list[str] | None = None) -> Path:
+    """The Pinocchio harness, built once per source, flags (default: PIN_FLAGS) and version (cached)."""
     import pinocchio as pin
+
+    flags = PIN_FLAGS if flags is None else flags
 
     prefix = cmeel_prefix()
     if not (prefix / "include" / "eigen3" / "Eigen").is_dir():
@@ -96,7 +98,7 @@ def pinocchio_binary() -> Path:
     cxx = shutil.which("g++") or shutil.which("c++")
     if not cxx:
         raise SystemExit("no C++ compiler (g++) found")
-    key = hashlib.sha256(src.read_bytes() + " ".join(PIN_FLAGS + [cxx, pin.__version__, str(prefix)]).encode())
+    key = hashlib.sha256(src.read_bytes() + " ".join(flags + [cxx, pin.__version__, str(prefix)]).encode())
     target = build.cache_dir() / "bench" / key.hexdigest()[:20] / "bench_lib_pinocchio"
     if target.exists():
         return target
@@ -104,7 +106,7 @@ def pinocchio_binary() -> Path:
     tmp = Path(tempfile.mkdtemp(prefix=".build-", dir=target.parent.parent))
     say("building the Pinocchio harness (about a minute, cached afterwards) ...")
     try:
-        run([cxx, *PIN_FLAGS, f"-I{prefix / 'include'}", f"-I{prefix / 'include' / 'eigen3'}", src,
+        run([cxx, *flags, f"-I{prefix / 'include'}", f"-I{prefix / 'include' / 'eigen3'}", src,
              "-o", tmp / "bench_lib_pinocchio", f"-L{prefix / 'lib'}", f"-Wl,-rpath,{prefix / 'lib'}",
              "-lpinocchio_default"])
         try:

@@ -50,7 +50,7 @@ def values(x, n: int, what: str) -> np.ndarray | None:
     return a if n else None
 
 
-def stack(x, n: int, size: int, what: str, shared: bool = False) -> np.ndarray | None:
+def stack(x, n: int, size: int, what: str, shared: bool = False, n_from: str = "") -> np.ndarray | None:
     """``x`` as an (n, size) float64 array of real numbers: a stack of n states (n * size
     values, first axis n), or with ``shared`` also one state's values (a vector of ``size``)
     for all of them; None when ``size == 0`` (a NULL pointer).  Anything else is a
@@ -64,9 +64,10 @@ def stack(x, n: int, size: int, what: str, shared: bool = False) -> np.ndarray |
     if shared and got == size and np.ndim(x) <= 1:
         return np.broadcast_to(flat, (n, size))
     if got != n * size or np.ndim(x) < 2 or np.shape(x)[0] != n:
+        where = f" (n = {n}: the first axis of {n_from})" if n_from else ""
         raise SpacegenError(f"{what}: expected a stack of {n} states of {size} values, shape ({n}, {size}),"
-                            f" got shape {np.shape(x)}")
-    return flat.reshape(n, size)
+                            f" got shape {np.shape(x)}{where}")
+    return np.zeros((0, size)) if flat is None else flat.reshape(n, size)
 
 
 def c_index(i, what: str) -> int:
@@ -219,7 +220,7 @@ class _Library:
         if name not in self._batch:
             raise SpacegenError(f"{name} has no batch form (see registry.entries(batch=True))")
         given, scalars = self._given(entry, args, kwargs)
-        n = self._count(entry, given, scalars)
+        n, n_from = self._count(entry, given, scalars)
         c_args, keep, outs = [n], [], []
         for a in entry.args:
             if a.kind in ("int", "long"):
@@ -234,7 +235,7 @@ class _Library:
                 if a.name not in given and not a.optional:
                     raise TypeError(f"{name}() needs {a.name}")
                 x = self._p(given.get("p")) if a.name == "p" else given[a.name]
-                v = stack(x, n, a.length(self.model, **scalars), a.name, shared=a.name == "p")
+                v = stack(x, n, a.length(self.model, **scalars), a.name, shared=a.name == "p", n_from=n_from)
                 if a.name == "M01" and entry.family == "integrator" and v is not None:
                     check_poses(v, "M01")
                 soa = None if v is None else np.ascontiguousarray(v.T)
@@ -248,8 +249,8 @@ class _Library:
             res.insert(0, int(rc))
         return res[0] if len(res) == 1 else tuple(res)
 
-    def _count(self, entry: registry.Entry, given: dict, scalars: dict) -> int:
-        """n: the length of the first array input with values per state (p aside)."""
+    def _count(self, entry: registry.Entry, given: dict, scalars: dict) -> tuple[int, str]:
+        """n, the length of the first array input with values per state (p aside), and its name."""
         for a in entry.inputs:
             if a.is_array and a.name != "p" and a.length(self.model, **scalars) > 0:
                 if a.name not in given:
@@ -260,7 +261,7 @@ class _Library:
                                         f"{a.length(self.model, **scalars)}), got a scalar")
                 if not 0 <= shape[0] < 2**31:
                     raise SpacegenError(f"{a.name}: {shape[0]} states are too many for one call")
-                return int(shape[0])
+                return int(shape[0]), a.name
         raise SpacegenError(f"{entry.name}: no array input tells the number of states")
 
     def __getattr__(self, name: str):

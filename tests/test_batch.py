@@ -1,0 +1,335 @@
+"""The batch kernels (<name>_<function>_batch) and the trig block of the generated C:
+batch equals scalar state by state, on awkward numbers of states, with NULL arrays; strict
+builds with and without the macros; sanitizers; the SPACEGEN_SINCOS hook; simulate_many."""
+
+import ctypes
+import platform
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import generated
+
+from generator import build, reference, registry
+from generator import simulate as S
+from generator.errors import SpacegenError
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "tests" / "data"
+MODELS = ["two_link", "gymnast", "random:3:8:pg", str(DATA / "same_axis.toml")]
+COUNTS = (0, 1, 3, 7, 33)
+DT = 0.01
+NSTEPS = 3
+BATCH = [e.name for e in registry.ENTRIES if e.batch]
+MACROS = {
+    "plain": [],
+    "libmvec": ["-fopenmp-simd", "-DSPACEGEN_LIBMVEC"],
+    "libmvec-native": ["-march=native", "-fopenmp-simd", "-DSPACEGEN_LIBMVEC"],
+    "omp-simd": ["-fopenmp-simd", "-DSPACEGEN_OMP_SIMD"],
+    "hook": ['-DSPACEGEN_CONFIG="hook_sincos.h"'],
+}
+
+
+def test_the_batch_set_is_the_brief_s():
+    """Derived from the registry; the set the issue asks for (a change is deliberate)."""
+    assert set(BATCH) == {"trunk_acc", "trunk_system", "momentum", "com", "body_poses", "taylor2_step",
+                          "rk4_step", "ode", "ode_rk4", "simulate"}
+
+
+@pytest.fixture(scope="module", params=MODELS)
+def gen(request):
+    return generated(request.param)
+
+
+@pytest.fixture(scope="module", params=["plain", "fast"])
+def libs(gen, request):
+    cm, ci = build.load_with_integrators(gen.model, gen.files, fast=request.param == "fast")
+    return request.param, cm, ci
+
+
+def state_inputs(model, st, rng) -> dict:
+    """Every batch entry's inputs for one random state (limb samples near q, qd, qdd)."""
+    nq = model.nq
+
+    def sample():
+        return np.concatenate([st.q + 0.01 * rng.normal(size=nq), st.qd + 0.01 * rng.normal(size=nq),
+                               st.qdd + 0.01 * rng.normal(size=nq)])
+
+    x = np.concatenate([st.M01[:3].ravel(), st.W01, st.q, st.qd])
+    base = {"M01": st.M01, "W01": st.W01, "q": st.q, "qd": st.qd, "qdd": st.qdd, "x": x, "u": st.qdd,
+            "dt": DT, "nsteps": NSTEPS}
+    if model.n_params:
+        base["p"] = st.p
+    return {
+        "limb3": np.concatenate([st.q, st.qd, st.qdd]),
+        "limb9": np.concatenate([sample() for _ in range(3)]),
+        "limbsim": np.concatenate([sample() for _ in range(3 * NSTEPS)]),
+        **base,
+    }
+
+
+def args_for(entry, inputs: dict, method: int = 1) -> tuple[list, dict]:
+    """(positional, keyword) arguments of ``entry`` in the binding's order."""
+    pos, kw = [], {}
+    limb = {"taylor2_step": "limb3", "rk4_step": "limb9", "simulate": "limbsim"}.get(entry.name)
+    for a in entry.inputs:
+        if a.name == "method":
+            value = method
+        elif a.name == "limb":
+            value = inputs[limb]
+        elif a.name == "p":
+            if "p" in inputs:
+                kw["p"] = inputs["p"]
+            continue
+        else:
+            value = inputs[a.name]
+        pos.append(value)
+    return pos, kw
+
+
+def as_list(res):
+    return list(res) if isinstance(res, tuple) else [res]
+
+
+def rel(a, b) -> float:
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return float(np.max(np.abs(a - b), initial=0.0) / max(np.max(np.abs(b), initial=0.0), 1e-300))
+
+
+@pytest.mark.parametrize("name", BATCH)
+def test_batch_equals_scalar_state_by_state(gen, libs, name):
+    """Any n (0, 1, 3, 7, 33: around and across the vector width and the block), different
+    parameters per state: the batch results are the scalar ones, bit for bit with libm's
+    trig in both, to 1e-12 with the host's vector trig."""
+    kind, cm, ci = libs
+    model = gen.model
+    entry = registry.get(name)
+    lib = ci if entry.family == "integrator" else cm
+    tol = 0.0 if kind == "plain" else 1e-12
+    rng = np.random.default_rng(7)
+    methods = registry.METHOD_CODE.values() if name == "simulate" else [1]
+    for n in COUNTS:
+        states = [state_inputs(model, reference.random_state(model, rng, p_spread=0.2), rng) for _ in range(n)]
+        for method in methods:
+            per_state = [args_for(entry, s, method) for s in states]
+            if n:
+                pos = [np.stack(col) if np.ndim(col[0]) else col[0] for col in zip(*(a for a, _ in per_state))]
+                kw = {k: np.stack([k_[k] for _, k_ in per_state]) for k in per_state[0][1]}
+            else:
+                dummy, kw0 = args_for(entry, state_inputs(model, reference.random_state(model, rng), rng), method)
+                pos = [np.zeros((0, np.size(v))) if np.ndim(v) else v for v in dummy]
+                kw = {k: np.zeros((0, np.size(v))) for k, v in kw0.items()}
+            got = as_list(lib.call_batch(name, *pos, **kw))
+            for k, (a, kw_s) in enumerate(per_state):
+                want = as_list(lib.call(name, *a, **kw_s))
+                assert len(got) == len(want)
+                for g, w in zip(got, want):
+                    if np.ndim(w) == 0:
+                        assert g == w
+                    else:
+                        assert g.shape[1:] == np.shape(w) and rel(g[k], w) <= tol, (name, n, k)
+            for g in got:
+                assert np.ndim(g) == 0 or len(g) == n
+
+
+def test_shared_parameters_equal_the_same_parameters_per_state():
+    gen = generated("random:3:8:pg")
+    cm, _ = build.load_with_integrators(gen.model, gen.files)
+    rng = np.random.default_rng(3)
+    sts = [reference.random_state(gen.model, rng) for _ in range(5)]
+    stackof = {k: np.stack([getattr(s, k) for s in sts]) for k in ("M01", "W01", "q", "qd", "qdd")}
+    p = sts[0].p * 1.1
+    shared = cm.trunk_acc_batch(*stackof.values(), p=p)
+    each = cm.trunk_acc_batch(*stackof.values(), p=np.tile(p, (5, 1)))
+    assert np.array_equal(shared, each)
+    ref = np.array([reference.trunk_acc(gen.model, s.M01, s.W01, s.q, s.qd, s.qdd, p) for s in sts])
+    assert rel(shared, ref) < 1e-12
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda cm, nq: cm.trunk_acc_batch(np.eye(4), np.zeros(6), np.zeros(nq), np.zeros(nq), np.zeros(nq)),
+     r"M01: expected a stack of 4 states of 16 values, shape \(4, 16\), got shape \(4, 4\) \(n = 4: the first"
+     " axis of M01\\)"),
+    (lambda cm, nq: cm.trunk_acc_batch(np.zeros((3, 16)), np.zeros((2, 6)), np.zeros((3, nq)), np.zeros((3, nq)),
+                                       np.zeros((3, nq))), "W01: expected a stack of 3 states of 6 values"),
+    (lambda cm, nq: cm.com_batch(np.zeros((2, 16)), np.zeros((2, 6)), np.zeros((2, nq)), np.zeros((2, nq)),
+                                 p=np.zeros((3, 4))), "p: expected a stack of 2 states"),
+    (lambda cm, nq: cm.body_poses_batch(np.zeros((2, 16)), np.full((2, nq), "a")), "real numbers"),
+    (lambda cm, nq: cm.composite_batch(np.zeros((2, nq))), "composite_batch"),
+])
+def test_wrong_stacks_are_refused_before_the_c_reads_them(call, message):
+    gen = generated("random:3:8:pg")
+    cm, _ = build.load_with_integrators(gen.model, gen.files)
+    with pytest.raises((SpacegenError, AttributeError), match=message):
+        call(cm, gen.model.nq)
+
+
+def test_batch_poses_are_checked():
+    gen = generated("two_link")
+    _, ci = build.load_with_integrators(gen.model, gen.files)
+    M = np.stack([np.eye(4), np.diag([2.0, 1.0, 1.0, 1.0])])
+    with pytest.raises(SpacegenError, match=r"M01\[1\]: the rotation block is not a rotation"):
+        ci.rk4_step_batch(M, np.zeros((2, 6)), np.zeros((2, 9)), 0.01)
+
+
+@pytest.mark.parametrize("name", ["two_link", "random:3:8:pg"])
+def test_zero_states_with_null_arrays(name):
+    """n = 0 with every array NULL, straight through ctypes: nothing read, nothing written."""
+    gen = generated(name)
+    cm, _ = build.load_with_integrators(gen.model, gen.files)
+    types = {"int": ctypes.c_int, "long": ctypes.c_long, "real": ctypes.c_double}
+    for e in registry.entries(batch=True):
+        f = getattr(cm.lib, f"{gen.model.name}_{e.name}_batch")
+        f.restype = ctypes.c_int if e.returns == "int" else None
+        f.argtypes = [ctypes.c_int] + [ctypes.c_void_p if a.is_array else types[a.kind] for a in e.args]
+        rc = f(0, *[None if a.is_array else (1 if a.kind in ("int", "long") else 0.01) for a in e.args])
+        assert rc in (None, 0), e.name
+
+
+def _write(gen, folder: Path) -> None:
+    for name, text in gen.files.items():
+        if name.endswith((".c", ".h")):
+            (folder / name).write_text(text)
+    for name in ("hook_sincos.h", "hook_sincos.c"):
+        shutil.copy(DATA / name, folder / name)
+
+
+@pytest.mark.parametrize("cc", ["gcc", "clang"])
+@pytest.mark.parametrize("macros", list(MACROS))
+def test_strict_builds_with_and_without_the_macros(cc, macros, tmp_path):
+    """-std=c99 -Wall -Wextra -Werror -pedantic -Wunknown-pragmas: clean whatever the macros;
+    no bare #pragma anywhere (the vector loops' pragma is a _Pragma behind the macros)."""
+    assert shutil.which(cc), f"{cc} is not installed (the README's test set-up installs it)"
+    gen = generated("two_link")
+    _write(gen, tmp_path)
+    for name in gen.files:
+        if name.endswith((".c", ".h")):
+            assert not re.search(r"^\s*#\s*pragma", gen.files[name], re.MULTILINE), name
+    if macros.startswith("libmvec") and platform.machine() != "x86_64":
+        pytest.skip("glibc's libmvec is an x86-64 route")
+    for src in ("two_link.c", "two_link_integrators.c"):
+        res = subprocess.run([cc, *build.STRICT_FLAGS, "-Wunknown-pragmas", "-O2", *MACROS[macros], "-c",
+                              str(tmp_path / src), "-o", str(tmp_path / "x.o")], capture_output=True, text=True)
+        assert res.returncode == 0 and res.stderr == "", res.stderr
+
+
+def test_libmvec_is_used_when_asked_for(tmp_path):
+    """gcc on x86-64 with -DSPACEGEN_LIBMVEC -fopenmp-simd -march=native calls glibc's 4-wide
+    vector sin and cos from the scalar functions' trig block and the batch kernels; without
+    the macro, only libm's scalar sin and cos."""
+    if platform.machine() != "x86_64" or not shutil.which("gcc"):
+        pytest.skip("glibc's libmvec is an x86-64 route of gcc")
+    gen = generated("two_link")
+    _write(gen, tmp_path)
+
+    def symbols(flags):
+        res = subprocess.run(["gcc", *build.STRICT_FLAGS, "-O2", *flags, "-S", str(tmp_path / "two_link.c"),
+                              "-o", "-"], capture_output=True, text=True, check=True)
+        return res.stdout
+
+    vector = symbols(["-march=native", "-fopenmp-simd", "-DSPACEGEN_LIBMVEC"])
+    plain = symbols([])
+    if "avx2" not in Path("/proc/cpuinfo").read_text():
+        pytest.skip("no AVX2 here")
+    assert "_ZGVdN4v_sin" in vector and "_ZGVdN4v_cos" in vector
+    assert "_ZGV" not in plain and "sin" in plain
+
+
+def test_the_sincos_hook_is_used(tmp_path):
+    """A home-made sincos (tests/data/hook_sincos.h, sin = 0 and cos = 1, counting its values)
+    plugged in through SPACEGEN_CONFIG: each gymnast call asks for its 29 joint angles, the
+    batch for 29 per state, and the trunk acceleration is that of the gymnast at zero angles
+    (the reference's), whatever q is."""
+    gen = generated("gymnast")
+    model = gen.model
+    files = {k: v for k, v in gen.files.items() if k in (f"{model.name}.c", f"{model.name}.h")}
+    files.update({n: (DATA / n).read_text() for n in ("hook_sincos.h", "hook_sincos.c")})
+    lib = build.compile_shared(files, extra=['-DSPACEGEN_CONFIG="hook_sincos.h"'], fast=False)
+    cm = build.CModel(model, ctypes.CDLL(str(lib.path)), lib.path, lib.flags)
+    count = ctypes.c_long.in_dll(cm.lib, "hook_sincos_count")
+    rng = np.random.default_rng(11)
+    sts = [reference.random_state(model, rng) for _ in range(7)]
+    zero = [reference.State(s.M01, s.W01, np.zeros(model.nq), s.qd, s.qdd, s.p) for s in sts]
+    want = np.array([reference.evaluate(model, z).dW01 for z in zero])
+    before = count.value
+    one = cm.trunk_acc(sts[0].M01, sts[0].W01, sts[0].q, sts[0].qd, sts[0].qdd)
+    assert count.value - before == 29
+    assert rel(one, want[0]) < 1e-12
+    before = count.value
+    many = cm.trunk_acc_batch(*(np.stack([getattr(s, k) for s in sts]) for k in ("M01", "W01", "q", "qd", "qdd")))
+    assert count.value - before == 29 * len(sts)
+    assert rel(many, want) < 1e-12
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["two_link", "random:3:8:pg", str(DATA / "same_axis.toml")])
+@pytest.mark.parametrize("macros", ["plain", "libmvec"])
+def test_sanitizers(name, macros, tmp_path):
+    """Every batch function on n = 0 (NULL arrays), 1, 3, 7, 33 states against the scalar ones,
+    under ASan and UBSan (tests/data/batch_check.c)."""
+    if macros == "libmvec" and platform.machine() != "x86_64":
+        pytest.skip("glibc's libmvec is an x86-64 route")
+    gen = generated(name)
+    model = gen.model
+    _write(gen, tmp_path)
+    exe = tmp_path / "batch_check"
+    res = subprocess.run(["gcc", *build.STRICT_FLAGS, "-O1", "-fsanitize=address,undefined",
+                          "-fno-sanitize-recover=all", *MACROS[macros], f"-DMODEL={model.name}",
+                          f"-DMODEL_UP={model.name.upper()}", f'-DHEADER="{model.name}_integrators.h"',
+                          "-I", str(tmp_path), str(DATA / "batch_check.c"), str(tmp_path / f"{model.name}.c"),
+                          str(tmp_path / f"{model.name}_integrators.c"), "-o", str(exe),
+                          *(["-lmvec"] if macros != "plain" else []), "-lm"], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    run = subprocess.run([str(exe), "0" if macros == "plain" else "1e-12"], capture_output=True, text=True,
+                         env={"ASAN_OPTIONS": "detect_leaks=1", "UBSAN_OPTIONS": "halt_on_error=1"})
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "runtime error" not in run.stderr and "AddressSanitizer" not in run.stderr
+    assert run.stdout.strip() == "0 failures"
+
+
+def sinusoid_motion(model, seed, duration=0.4, dt=0.01):
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, duration + dt / 2, dt)
+    amp, w = rng.uniform(0.1, 0.5, model.nq), rng.uniform(2.0, 6.0, model.nq)
+    return S.motion_from_arrays(model, t, amp * np.sin(np.outer(t, w)))
+
+
+@pytest.mark.parametrize("fast", [False, True])
+def test_simulate_many_equals_one_flight_at_a_time(fast):
+    """Different take-off twists, poses, parameters and motions: each flight of simulate_many
+    is the flight simulate gives alone (bit for bit with libm's trig)."""
+    gen = generated("random:3:8:pg")
+    model = gen.model
+    _, ci = build.load_with_integrators(model, gen.files, fast=fast)
+    rng = np.random.default_rng(5)
+    n = 5
+    sts = [reference.random_state(model, rng, p_spread=0.2) for _ in range(n)]
+    motions = [sinusoid_motion(model, k) for k in range(n)]
+    M = np.stack([s.M01 for s in sts])
+    W = np.stack([0.2 * s.W01 for s in sts])
+    p = np.stack([s.p for s in sts])
+    for method in registry.METHODS:
+        many = S.simulate_many(model, motions, dt=0.02, method=method, M01=M, W01=W, p=p, integrators=ci)
+        assert len(many) == n
+        for k in range(n):
+            one = S.simulate(model, motions[k], dt=0.02, method=method, M01=M[k], W01=W[k], p=p[k],
+                             integrators=ci)
+            assert one.rows.shape == many[k].rows.shape
+            assert rel(many[k].rows, one.rows) <= (1e-12 if fast else 0.0)
+
+
+def test_simulate_many_shares_what_is_given_once():
+    gen = generated("two_link")
+    _, ci = build.load_with_integrators(gen.model, gen.files)
+    motion = sinusoid_motion(gen.model, 1)
+    W = np.array([[0.0, 1.0, 0.0, 0.0, 0.0, 1.0], [0.5, 2.0, 0.0, 0.1, 0.0, 3.0]])
+    many = S.simulate_many(gen.model, motion, dt=0.02, W01=W, integrators=ci)
+    for k in range(2):
+        assert rel(many[k].rows, S.simulate(gen.model, motion, dt=0.02, W01=W[k], integrators=ci).rows) < 1e-12
+    with pytest.raises(SpacegenError, match="different numbers of flights: motions 3, W01 2"):
+        S.simulate_many(gen.model, [motion] * 3, dt=0.02, W01=W, integrators=ci)
+    with pytest.raises(SpacegenError, match=r"M01\[1\]: the bottom row"):
+        S.simulate_many(gen.model, motion, dt=0.02, M01=np.stack([np.eye(4), np.ones((4, 4))]), integrators=ci)
