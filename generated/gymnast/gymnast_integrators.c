@@ -11,19 +11,90 @@
 
 #include "gymnast_integrators.h"
 
+/*
+ * Trig and vector loops (see gymnast.h, "Trig and batches"): every sin and cos is
+ * computed first, by SPACEGEN_SINCOS(n, x, s, c) (s[k] = sin(x[k]), c[k] = cos(x[k]) for
+ * 0 <= k < n); the default is libm, or glibc's vector libmvec with -DSPACEGEN_LIBMVEC.
+ */
+#ifdef SPACEGEN_CONFIG
+#include SPACEGEN_CONFIG
+#endif
+#if defined(SPACEGEN_LIBMVEC) || defined(SPACEGEN_OMP_SIMD) || defined(_OPENMP)
+#define SG_SIMD _Pragma("omp simd")
+#else
+#define SG_SIMD
+#endif
+#ifndef SPACEGEN_SINCOS
+#if defined(SPACEGEN_LIBMVEC) && defined(__GNUC__) && !defined(__clang__)
+__attribute__((simd("notinbranch"))) double sin(double);
+__attribute__((simd("notinbranch"))) double cos(double);
+#define SG_VECTOR_TRIG
+#endif
+#define SPACEGEN_SINCOS(n, x, s, c) sg_sincos((n), (x), (s), (c))
+static inline void sg_sincos(int n, const double *restrict x, double *restrict s, double *restrict c)
+{
+    int k;
+#ifdef SG_VECTOR_TRIG
+    SG_SIMD
+    for (k = 0; k < n; k++) {
+        s[k] = sin(x[k]);
+    }
+    SG_SIMD
+    for (k = 0; k < n; k++) {
+        c[k] = cos(x[k]);
+    }
+#else
+    for (k = 0; k < n; k++) {
+        s[k] = sin(x[k]);
+        c[k] = cos(x[k]);
+    }
+#endif
+}
+#endif
+
 #define NQ GYMNAST_NQ
 #define NQ1 (NQ > 0 ? NQ : 1)
+#define NP GYMNAST_NP
+#define NP1 (NP > 0 ? NP : 1)
+#define BLOCK GYMNAST_BATCH_BLOCK
 /* Below this squared rotation angle the SE(3) exponential uses its Taylor series. */
 #define EXP_SERIES_TH2 1e-2
 #define POLAR_MAX_ITERATIONS 8
 #define POLAR_TOL 1e-15
 
-/* The k-th block of NQ values of the limb samples l: l + k NQ.  With NQ = 0 the samples are
- * empty and l may be NULL, so no pointer arithmetic is done on it (even + 0 is undefined on
- * NULL); the blocks are then never read. */
-static const double *sg_limb(const double *l, size_t k)
+/* Component-major arrays (see gymnast.h, "Trig and batches"): component i of state s of
+ * an array of N states is at X[i*N + s].  The batch functions copy a block of states into
+ * local arrays of the same layout (stride nb, the block's size), call the batch forms of
+ * gymnast.c on it, and do the rest state by state.  Arrays of m = 0 components may be
+ * NULL: no pointer arithmetic is done on them (even + 0 is undefined on NULL). */
+
+/* B[i*nb + j] = X[(c0 + i)*N + s0 + j] for i < m, j < nb: the block's components c0 .. c0+m-1. */
+static void sg_block(const double *X, size_t N, size_t c0, size_t m, size_t s0, size_t nb, double *B)
 {
-    return NQ > 0 ? l + k * (size_t)NQ : l;
+    size_t i, j;
+    for (i = 0; i < m; i++) {
+        for (j = 0; j < nb; j++) {
+            B[i * nb + j] = X[(c0 + i) * N + s0 + j];
+        }
+    }
+}
+
+/* x[i] = X[i*N + s], i < m: one state of a component-major array. */
+static void sg_get(const double *X, size_t N, size_t s, size_t m, double *x)
+{
+    size_t i;
+    for (i = 0; i < m; i++) {
+        x[i] = X[i * N + s];
+    }
+}
+
+/* X[i*N + s] = x[i], i < m. */
+static void sg_put(const double *x, size_t m, double *X, size_t N, size_t s)
+{
+    size_t i;
+    for (i = 0; i < m; i++) {
+        X[i * N + s] = x[i];
+    }
 }
 
 static void sg_cross(const double *a, const double *b, double *c)
@@ -102,8 +173,10 @@ static void sg_exp(const double *xi, double *R, double *t)
         c = (1 - th2 / 20 * (1 - th2 / 42 * (1 - th2 / 72 * (1 - th2 / 110)))) / 6;
     } else {
         const double th = sqrt(th2), half = 0.5 * th;
-        const double sh = sin(half) / half;
-        a = sin(th) / th;
+        double sh, ch;
+        SPACEGEN_SINCOS(1, &half, &sh, &ch);
+        a = 2.0 * sh * ch / th;
+        sh /= half;
         b = 0.5 * sh * sh;
         c = (1 - a) / th2;
     }
@@ -171,15 +244,24 @@ static void sg_polar(double *X)
     }
 }
 
-void gymnast_taylor2_step(const double *restrict M01, const double *restrict W01,
-    const double *restrict limb, const double *restrict p, double dt,
-    double *restrict M01_next, double *restrict W01_next)
+/* M <- the top rows of x (12 values of a state of n = N), and the bottom row 0 0 0 1. */
+static void sg_pose_of(const double *x, size_t N, size_t s, double *M)
 {
-    double R[9], t[3], a[6], w0[3], v0[3], dw0[3], a0[3], tmp[3], O[9], O2[9], X[9], bvec[3];
+    sg_get(x, N, s, 12, M);
+    M[12] = 0.0;
+    M[13] = 0.0;
+    M[14] = 0.0;
+    M[15] = 1.0;
+}
+
+/* The taylor2 step from the trunk acceleration a at (M, W): M_next, W_next. */
+static void sg_taylor2_update(const double *M01, const double *W01, const double *a, double dt,
+    double *M01_next, double *W01_next)
+{
+    double R[9], t[3], w0[3], v0[3], dw0[3], a0[3], tmp[3], O[9], O2[9], X[9], bvec[3];
     double R1[9], t1[3], w0n[3], v0n[3];
     const double hdt2 = 0.5 * dt * dt;
     int k;
-    gymnast_trunk_acc(M01, W01, limb, sg_limb(limb, 1), sg_limb(limb, 2), p, a);
     sg_split(M01, R, t);
     /* twist and its rate in frame 0: w0 = R w, v0 = R v + t x w0 (likewise for W') */
     sg_mulv(R, W01, w0);
@@ -236,12 +318,45 @@ void gymnast_taylor2_step(const double *restrict M01, const double *restrict W01
     sg_mulTv(R1, tmp, W01_next + 3);
 }
 
-/* One rk4 stage at Theta: the pose M_n exp(Theta), its acceleration A and K = dexp^-1 W. */
-static void sg_stage(const double *Rn, const double *tn, const double *theta, const double *Ws,
-    const double *l, const double *p, double *A, double *K)
+void gymnast_taylor2_step_batch(int n, const double *restrict M01, const double *restrict W01,
+    const double *restrict limb, const double *restrict p, double dt,
+    double *restrict M01_next, double *restrict W01_next)
 {
-    double Re[9], te[3], R[9], t[3], M[16];
+    const size_t N = n > 0 ? (size_t)n : 0;
+    double Mb[16 * BLOCK], Wb[6 * BLOCK], lb[3 * NQ1 * BLOCK], pb[NP1 * BLOCK], ab[6 * BLOCK];
+    size_t s0, j;
+    for (s0 = 0; s0 < N; s0 += BLOCK) {
+        const size_t nb = N - s0 < BLOCK ? N - s0 : BLOCK;
+        sg_block(M01, N, 0, 16, s0, nb, Mb);
+        sg_block(W01, N, 0, 6, s0, nb, Wb);
+        sg_block(limb, N, 0, 3 * NQ, s0, nb, lb);
+        sg_block(p, N, 0, NP, s0, nb, pb);
+        gymnast_trunk_acc_batch((int)nb, Mb, Wb, lb, lb + NQ * nb, lb + 2 * NQ * nb, NP > 0 ? pb : NULL, ab);
+        for (j = 0; j < nb; j++) {
+            double M[16], W[6], a[6], Mn[16], Wn[6];
+            sg_get(Mb, nb, j, 16, M);
+            sg_get(Wb, nb, j, 6, W);
+            sg_get(ab, nb, j, 6, a);
+            sg_taylor2_update(M, W, a, dt, Mn, Wn);
+            sg_put(Mn, 16, M01_next, N, s0 + j);
+            sg_put(Wn, 6, W01_next, N, s0 + j);
+        }
+    }
+}
+
+void gymnast_taylor2_step(const double *restrict M01, const double *restrict W01,
+    const double *restrict limb, const double *restrict p, double dt,
+    double *restrict M01_next, double *restrict W01_next)
+{
+    gymnast_taylor2_step_batch(1, M01, W01, limb, p, dt, M01_next, W01_next);
+}
+
+/* The pose of an rk4 stage: M_n exp(theta). */
+static void sg_stage_pose(const double *Mn, const double *theta, double *M)
+{
+    double Rn[9], tn[3], Re[9], te[3], R[9], t[3];
     int k;
+    sg_split(Mn, Rn, tn);
     sg_exp(theta, Re, te);
     sg_mul3(Rn, Re, R);
     sg_mulv(Rn, te, t);
@@ -249,52 +364,24 @@ static void sg_stage(const double *Rn, const double *tn, const double *theta, co
         t[k] += tn[k];
     }
     sg_join(R, t, M);
-    gymnast_trunk_acc(M, Ws, l, sg_limb(l, 1), sg_limb(l, 2), p, A);
-    sg_dexpinv(theta, Ws, K);
 }
 
-void gymnast_rk4_step(const double *restrict M01, const double *restrict W01,
-    const double *restrict limb, const double *restrict p, double dt,
-    double *restrict M01_next, double *restrict W01_next)
+/* The rk4 step's result from its four stages: the pose M_n exp(theta), one Newton-Schulz step on R. */
+static void sg_rk4_finish(const double *Mn, const double *theta, double *M01_next)
 {
-    double Rn[9], tn[3], A1[6], A2[6], A3[6], A4[6], K2[6], K3[6], K4[6];
-    double theta[6], Ws[6], Re[9], te[3], R1[9], S[9], T[9], t1[3];
-    const double *l0 = limb, *l1 = sg_limb(limb, 3), *l2 = sg_limb(limb, 6);
-    int k;
-    sg_split(M01, Rn, tn);
-    gymnast_trunk_acc(M01, W01, l0, sg_limb(l0, 1), sg_limb(l0, 2), p, A1);
-    for (k = 0; k < 6; k++) {
-        theta[k] = 0.5 * dt * W01[k];
-        Ws[k] = W01[k] + 0.5 * dt * A1[k];
-    }
-    sg_stage(Rn, tn, theta, Ws, l1, p, A2, K2);
-    for (k = 0; k < 6; k++) {
-        theta[k] = 0.5 * dt * K2[k];
-        Ws[k] = W01[k] + 0.5 * dt * A2[k];
-    }
-    sg_stage(Rn, tn, theta, Ws, l1, p, A3, K3);
-    for (k = 0; k < 6; k++) {
-        theta[k] = dt * K3[k];
-        Ws[k] = W01[k] + dt * A3[k];
-    }
-    sg_stage(Rn, tn, theta, Ws, l2, p, A4, K4);
-    for (k = 0; k < 6; k++) {
-        theta[k] = dt / 6 * (W01[k] + 2 * K2[k] + 2 * K3[k] + K4[k]);
-        W01_next[k] = W01[k] + dt / 6 * (A1[k] + 2 * A2[k] + 2 * A3[k] + A4[k]);
-    }
+    double Rn[9], tn[3], Re[9], te[3], R1[9], S[9], T[9], t1[3];
+    int k, r, c;
+    sg_split(Mn, Rn, tn);
     sg_exp(theta, Re, te);
     sg_mul3(Rn, Re, R1);
     /* one Newton-Schulz step: R1 <- R1 (3 - R1^T R1)/2 */
     for (k = 0; k < 9; k++) {
         S[k] = R1[k];
     }
-    {
-        int r, c;
-        for (r = 0; r < 3; r++) {
-            for (c = 0; c < 3; c++) {
-                T[3 * r + c] = ((r == c) ? 3.0 : 0.0)
-                    - (S[r] * S[c] + S[3 + r] * S[3 + c] + S[6 + r] * S[6 + c]);
-            }
+    for (r = 0; r < 3; r++) {
+        for (c = 0; c < 3; c++) {
+            T[3 * r + c] = ((r == c) ? 3.0 : 0.0)
+                - (S[r] * S[c] + S[3 + r] * S[3 + c] + S[6 + r] * S[6 + c]);
         }
     }
     sg_mul3(S, T, R1);
@@ -308,128 +395,268 @@ void gymnast_rk4_step(const double *restrict M01, const double *restrict W01,
     sg_join(R1, t1, M01_next);
 }
 
+/* Stage k = 1, 2, 3 (the second, third, fourth) is at theta = c_k dt K_{k-1}, W + c_k dt A_{k-1},
+ * with the limb sample SAMPLE[k] (0: t, 1: t + dt/2, 2: t + dt); K_0 = W. */
+static const double RK4_C[4] = {0.0, 0.5, 0.5, 1.0};
+static const int RK4_SAMPLE[4] = {0, 1, 1, 2};
+
+void gymnast_rk4_step_batch(int n, const double *restrict M01, const double *restrict W01,
+    const double *restrict limb, const double *restrict p, double dt,
+    double *restrict M01_next, double *restrict W01_next)
+{
+    const size_t N = n > 0 ? (size_t)n : 0;
+    double Mb[16 * BLOCK], Ms[16 * BLOCK], Ws[6 * BLOCK], th[6 * BLOCK];
+    double A[4][6 * BLOCK], K[4][6 * BLOCK], lb[3 * NQ1 * BLOCK], pb[NP1 * BLOCK];
+    const double *P = NP > 0 ? pb : NULL;
+    size_t s0, j;
+    int k, i;
+    for (s0 = 0; s0 < N; s0 += BLOCK) {
+        const size_t nb = N - s0 < BLOCK ? N - s0 : BLOCK;
+        sg_block(M01, N, 0, 16, s0, nb, Mb);
+        sg_block(W01, N, 0, 6, s0, nb, K[0]);
+        sg_block(p, N, 0, NP, s0, nb, pb);
+        sg_block(limb, N, 0, 3 * NQ, s0, nb, lb);
+        gymnast_trunk_acc_batch((int)nb, Mb, K[0], lb, lb + NQ * nb, lb + 2 * NQ * nb, P, A[0]);
+        for (k = 1; k < 4; k++) {
+            const double h = RK4_C[k] * dt;
+            if (RK4_SAMPLE[k] != RK4_SAMPLE[k - 1]) {
+                sg_block(limb, N, 3 * NQ * (size_t)RK4_SAMPLE[k], 3 * NQ, s0, nb, lb);
+            }
+            for (j = 0; j < nb; j++) {
+                double M[16], W[6], Kp[6], Ap[6], theta[6], Wk[6], Mk[16];
+                sg_get(Mb, nb, j, 16, M);
+                sg_get(K[0], nb, j, 6, W);
+                sg_get(K[k - 1], nb, j, 6, Kp);
+                sg_get(A[k - 1], nb, j, 6, Ap);
+                for (i = 0; i < 6; i++) {
+                    theta[i] = h * Kp[i];
+                    Wk[i] = W[i] + h * Ap[i];
+                }
+                sg_stage_pose(M, theta, Mk);
+                sg_put(theta, 6, th, nb, j);
+                sg_put(Wk, 6, Ws, nb, j);
+                sg_put(Mk, 16, Ms, nb, j);
+            }
+            gymnast_trunk_acc_batch((int)nb, Ms, Ws, lb, lb + NQ * nb, lb + 2 * NQ * nb, P, A[k]);
+            for (j = 0; j < nb; j++) {
+                double theta[6], Wk[6], Kk[6];
+                sg_get(th, nb, j, 6, theta);
+                sg_get(Ws, nb, j, 6, Wk);
+                sg_dexpinv(theta, Wk, Kk);
+                sg_put(Kk, 6, K[k], nb, j);
+            }
+        }
+        for (j = 0; j < nb; j++) {
+            double M[16], W[6], a[4][6], kk[4][6], theta[6], Wn[6], Mn[16];
+            sg_get(Mb, nb, j, 16, M);
+            for (k = 0; k < 4; k++) {
+                sg_get(A[k], nb, j, 6, a[k]);
+                sg_get(K[k], nb, j, 6, kk[k]);
+            }
+            for (i = 0; i < 6; i++) {
+                W[i] = kk[0][i];
+                theta[i] = dt / 6 * (W[i] + 2 * kk[1][i] + 2 * kk[2][i] + kk[3][i]);
+                Wn[i] = W[i] + dt / 6 * (a[0][i] + 2 * a[1][i] + 2 * a[2][i] + a[3][i]);
+            }
+            sg_rk4_finish(M, theta, Mn);
+            sg_put(Mn, 16, M01_next, N, s0 + j);
+            sg_put(Wn, 6, W01_next, N, s0 + j);
+        }
+    }
+}
+
+void gymnast_rk4_step(const double *restrict M01, const double *restrict W01,
+    const double *restrict limb, const double *restrict p, double dt,
+    double *restrict M01_next, double *restrict W01_next)
+{
+    gymnast_rk4_step_batch(1, M01, W01, limb, p, dt, M01_next, W01_next);
+}
+
+void gymnast_ode_batch(int n, const double *restrict x, const double *restrict u, const double *restrict p,
+    double *restrict xdot)
+{
+    const size_t N = n > 0 ? (size_t)n : 0;
+    double Mb[16 * BLOCK], Wb[6 * BLOCK], lb[2 * NQ1 * BLOCK], ub[NQ1 * BLOCK], pb[NP1 * BLOCK], ab[6 * BLOCK];
+    size_t s0, j;
+    int r, k;
+    for (s0 = 0; s0 < N; s0 += BLOCK) {
+        const size_t nb = N - s0 < BLOCK ? N - s0 : BLOCK;
+        for (j = 0; j < nb; j++) {
+            double M[16];
+            sg_pose_of(x, N, s0 + j, M);
+            sg_put(M, 16, Mb, nb, j);
+        }
+        sg_block(x, N, 12, 6, s0, nb, Wb);
+        sg_block(x, N, 18, 2 * NQ, s0, nb, lb);
+        sg_block(u, N, 0, NQ, s0, nb, ub);
+        sg_block(p, N, 0, NP, s0, nb, pb);
+        gymnast_trunk_acc_batch((int)nb, Mb, Wb, lb, lb + NQ * nb, ub, NP > 0 ? pb : NULL, ab);
+        for (j = 0; j < nb; j++) {
+            const size_t s = s0 + j;
+            double M[16], w[6], d[12], a[6];
+            const double *v = w + 3;
+            sg_get(Mb, nb, j, 16, M);
+            sg_get(Wb, nb, j, 6, w);
+            sg_get(ab, nb, j, 6, a);
+            /* M' = M W: R' = R skew(w), t' = R v */
+            for (r = 0; r < 3; r++) {
+                const double *Rr = M + 4 * r;
+                d[4 * r] = Rr[1] * w[2] - Rr[2] * w[1];
+                d[4 * r + 1] = Rr[2] * w[0] - Rr[0] * w[2];
+                d[4 * r + 2] = Rr[0] * w[1] - Rr[1] * w[0];
+                d[4 * r + 3] = Rr[0] * v[0] + Rr[1] * v[1] + Rr[2] * v[2];
+            }
+            sg_put(d, 12, xdot, N, s);
+            for (k = 0; k < 6; k++) {
+                xdot[(12 + (size_t)k) * N + s] = a[k];
+            }
+            for (k = 0; k < NQ; k++) {
+                xdot[(18 + (size_t)k) * N + s] = lb[(NQ + (size_t)k) * nb + j];
+                xdot[(18 + (size_t)NQ + (size_t)k) * N + s] = ub[(size_t)k * nb + j];
+            }
+        }
+    }
+}
+
 void gymnast_ode(const double *restrict x, const double *restrict u, const double *restrict p,
     double *restrict xdot)
 {
-    double M[16];
-    const double *w = x + 12, *v = x + 15;
-    int r, k;
-    for (k = 0; k < 12; k++) {
-        M[k] = x[k];
-    }
-    M[12] = 0.0;
-    M[13] = 0.0;
-    M[14] = 0.0;
-    M[15] = 1.0;
-    /* M' = M W: R' = R skew(w), t' = R v */
-    for (r = 0; r < 3; r++) {
-        const double *Rr = x + 4 * r;
-        xdot[4 * r] = Rr[1] * w[2] - Rr[2] * w[1];
-        xdot[4 * r + 1] = Rr[2] * w[0] - Rr[0] * w[2];
-        xdot[4 * r + 2] = Rr[0] * w[1] - Rr[1] * w[0];
-        xdot[4 * r + 3] = Rr[0] * v[0] + Rr[1] * v[1] + Rr[2] * v[2];
-    }
-    gymnast_trunk_acc(M, w, x + 18, x + 18 + NQ, u, p, xdot + 12);
-    for (k = 0; k < NQ; k++) {
-        xdot[18 + k] = x[18 + NQ + k];
-        xdot[18 + NQ + k] = u[k];
+    gymnast_ode_batch(1, x, u, p, xdot);
+}
+
+void gymnast_ode_rk4_batch(int n, const double *restrict x, const double *restrict u,
+    const double *restrict p, double dt, double *restrict x_next)
+{
+    const size_t N = n > 0 ? (size_t)n : 0;
+    double Mb[16 * BLOCK], Wb[6 * BLOCK], Mn[16 * BLOCK], Wn[6 * BLOCK], lb[9 * NQ1 * BLOCK], pb[NP1 * BLOCK];
+    size_t s0, j;
+    int s, k;
+    for (s0 = 0; s0 < N; s0 += BLOCK) {
+        const size_t nb = N - s0 < BLOCK ? N - s0 : BLOCK;
+        for (j = 0; j < nb; j++) {
+            double M[16];
+            sg_pose_of(x, N, s0 + j, M);
+            sg_put(M, 16, Mb, nb, j);
+            for (k = 0; k < NQ; k++) {
+                const double q = x[(18 + (size_t)k) * N + s0 + j], qd = x[(18 + (size_t)NQ + (size_t)k) * N + s0 + j];
+                const double uk = u[(size_t)k * N + s0 + j];
+                for (s = 0; s < 3; s++) {
+                    const double h = 0.5 * dt * s;
+                    const size_t c = 3 * (size_t)NQ * (size_t)s + (size_t)k;
+                    lb[c * nb + j] = q + h * qd + 0.5 * h * h * uk;
+                    lb[(c + NQ) * nb + j] = qd + h * uk;
+                    lb[(c + 2 * NQ) * nb + j] = uk;
+                }
+            }
+        }
+        sg_block(x, N, 12, 6, s0, nb, Wb);
+        sg_block(p, N, 0, NP, s0, nb, pb);
+        gymnast_rk4_step_batch((int)nb, Mb, Wb, lb, NP > 0 ? pb : NULL, dt, Mn, Wn);
+        for (j = 0; j < nb; j++) {
+            const size_t st = s0 + j;
+            for (k = 0; k < 12; k++) {
+                x_next[(size_t)k * N + st] = Mn[(size_t)k * nb + j];
+            }
+            for (k = 0; k < 6; k++) {
+                x_next[(12 + (size_t)k) * N + st] = Wn[(size_t)k * nb + j];
+            }
+            for (k = 0; k < NQ; k++) {
+                const double q = x[(18 + (size_t)k) * N + st], qd = x[(18 + (size_t)NQ + (size_t)k) * N + st];
+                const double uk = u[(size_t)k * N + st];
+                x_next[(18 + (size_t)k) * N + st] = q + dt * qd + 0.5 * dt * dt * uk;
+                x_next[(18 + (size_t)NQ + (size_t)k) * N + st] = qd + dt * uk;
+            }
+        }
     }
 }
 
 void gymnast_ode_rk4(const double *restrict x, const double *restrict u, const double *restrict p,
     double dt, double *restrict x_next)
 {
-    double M[16], Mn[16], limb[9 * NQ1] = {0.0};
-    const double *q = x + 18, *qd = x + 18 + NQ;
-    int s, k;
-    for (k = 0; k < 12; k++) {
-        M[k] = x[k];
-    }
-    M[12] = 0.0;
-    M[13] = 0.0;
-    M[14] = 0.0;
-    M[15] = 1.0;
-    for (s = 0; s < 3; s++) {
-        const double h = 0.5 * dt * s;
-        double *l = limb + 3 * NQ * s;
-        for (k = 0; k < NQ; k++) {
-            l[k] = q[k] + h * qd[k] + 0.5 * h * h * u[k];
-            l[NQ + k] = qd[k] + h * u[k];
-            l[2 * NQ + k] = u[k];
+    gymnast_ode_rk4_batch(1, x, u, p, dt, x_next);
+}
+
+/* Row k of the output of a block of flights: M01 top rows, W01, centre of mass and angular
+ * momentum about it (frame 0); lb holds the block's limb sample of that time (q, then qd). */
+static void sg_record(size_t nb, const double *Mb, const double *Wb, const double *lb, const double *P,
+    size_t k, double *out, size_t N, size_t s0)
+{
+    double cb[3 * BLOCK], vb[3 * BLOCK], Gb[6 * BLOCK];
+    size_t j;
+    int c;
+    gymnast_com_batch((int)nb, Mb, Wb, lb, lb + NQ * nb, P, cb, vb);
+    gymnast_momentum_batch((int)nb, Mb, Wb, lb, lb + NQ * nb, P, Gb);
+    for (j = 0; j < nb; j++) {
+        double row[GYMNAST_SIM_COLUMNS], cm[3], G[6], cxp[3];
+        sg_get(Mb, nb, j, 12, row);
+        sg_get(Wb, nb, j, 6, row + 12);
+        sg_get(cb, nb, j, 3, cm);
+        sg_get(Gb, nb, j, 6, G);
+        sg_cross(cm, G + 3, cxp);
+        for (c = 0; c < 3; c++) {
+            row[18 + c] = cm[c];
+            row[21 + c] = G[c] - cxp[c];
         }
-    }
-    gymnast_rk4_step(M, x + 12, limb, p, dt, Mn, x_next + 12);
-    for (k = 0; k < 12; k++) {
-        x_next[k] = Mn[k];
-    }
-    for (k = 0; k < NQ; k++) {
-        x_next[18 + k] = q[k] + dt * qd[k] + 0.5 * dt * dt * u[k];
-        x_next[18 + NQ + k] = qd[k] + dt * u[k];
+        for (c = 0; c < GYMNAST_SIM_COLUMNS; c++) {
+            out[(k * GYMNAST_SIM_COLUMNS + (size_t)c) * N + s0 + j] = row[c];
+        }
     }
 }
 
-/* One output row: M01 top rows, W01, centre of mass and angular momentum about it (frame 0). */
-static void sg_record(const double *M, const double *W, const double *l, const double *p, double *row)
+int gymnast_simulate_batch(int n, int method, long nsteps, double dt, const double *restrict limb,
+    const double *restrict p, double *restrict M01, double *restrict W01, double *restrict out)
 {
-    double c[3], vc[3], G[6], cxp[3];
-    int k;
-    gymnast_com(M, W, l, sg_limb(l, 1), p, c, vc);
-    gymnast_momentum(M, W, l, sg_limb(l, 1), p, G);
-    sg_cross(c, G + 3, cxp);
-    for (k = 0; k < 12; k++) {
-        row[k] = M[k];
+    const size_t N = n > 0 ? (size_t)n : 0;
+    double Mb[16 * BLOCK], Wb[6 * BLOCK], Mn[16 * BLOCK], Wn[6 * BLOCK], lb[9 * NQ1 * BLOCK], pb[NP1 * BLOCK];
+    const double *P = NP > 0 ? pb : NULL;
+    size_t s0, j, k, steps;
+    if ((method != GYMNAST_METHOD_TAYLOR2 && method != GYMNAST_METHOD_RK4) || nsteps < 1
+        || !(dt > 0.0) || dt > DBL_MAX) {
+        return -1;
     }
-    for (k = 0; k < 6; k++) {
-        row[12 + k] = W[k];
+    steps = (size_t)nsteps;
+    for (s0 = 0; s0 < N; s0 += BLOCK) {
+        const size_t nb = N - s0 < BLOCK ? N - s0 : BLOCK;
+        sg_block(M01, N, 0, 12, s0, nb, Mb);
+        for (j = 0; j < nb; j++) {
+            Mb[12 * nb + j] = 0.0;
+            Mb[13 * nb + j] = 0.0;
+            Mb[14 * nb + j] = 0.0;
+            Mb[15 * nb + j] = 1.0;
+        }
+        sg_block(W01, N, 0, 6, s0, nb, Wb);
+        sg_block(p, N, 0, NP, s0, nb, pb);
+        for (k = 0; k < steps; k++) {
+            sg_block(limb, N, 9 * NQ * k, 9 * NQ, s0, nb, lb);
+            sg_record(nb, Mb, Wb, lb, P, k, out, N, s0);
+            if (method == GYMNAST_METHOD_RK4) {
+                gymnast_rk4_step_batch((int)nb, Mb, Wb, lb, P, dt, Mn, Wn);
+            } else {
+                gymnast_taylor2_step_batch((int)nb, Mb, Wb, lb, P, dt, Mn, Wn);
+            }
+            for (j = 0; j < 16 * nb; j++) {
+                Mb[j] = Mn[j];
+            }
+            for (j = 0; j < 6 * nb; j++) {
+                Wb[j] = Wn[j];
+            }
+        }
+        /* the last row: at the end of the last step, from its own sample there */
+        sg_block(limb, N, 9 * NQ * (steps - 1) + 6 * NQ, 2 * NQ, s0, nb, lb);
+        sg_record(nb, Mb, Wb, lb, P, steps, out, N, s0);
+        for (j = 0; j < nb; j++) {
+            double M[16], W[6];
+            sg_get(Mb, nb, j, 16, M);
+            sg_get(Wb, nb, j, 6, W);
+            sg_put(M, 16, M01, N, s0 + j);
+            sg_put(W, 6, W01, N, s0 + j);
+        }
     }
-    for (k = 0; k < 3; k++) {
-        row[18 + k] = c[k];
-        row[21 + k] = G[k] - cxp[k];
-    }
+    return 0;
 }
 
 int gymnast_simulate(int method, long nsteps, double dt, const double *limb, const double *p,
     double *M01, double *W01, double *out)
 {
-    double M[16], W[6], Mn[16], Wn[6];
-    long n;
-    int k;
-    if ((method != GYMNAST_METHOD_TAYLOR2 && method != GYMNAST_METHOD_RK4) || nsteps < 1
-        || !(dt > 0.0) || dt > DBL_MAX) {
-        return -1;
-    }
-    for (k = 0; k < 12; k++) {
-        M[k] = M01[k];
-    }
-    M[12] = 0.0;
-    M[13] = 0.0;
-    M[14] = 0.0;
-    M[15] = 1.0;
-    for (k = 0; k < 6; k++) {
-        W[k] = W01[k];
-    }
-    for (n = 0; n < nsteps; n++) {
-        const double *l = sg_limb(limb, (size_t)n * 9);
-        sg_record(M, W, l, p, out + (size_t)n * GYMNAST_SIM_COLUMNS);
-        if (method == GYMNAST_METHOD_RK4) {
-            gymnast_rk4_step(M, W, l, p, dt, Mn, Wn);
-        } else {
-            gymnast_taylor2_step(M, W, l, p, dt, Mn, Wn);
-        }
-        for (k = 0; k < 16; k++) {
-            M[k] = Mn[k];
-        }
-        for (k = 0; k < 6; k++) {
-            W[k] = Wn[k];
-        }
-    }
-    sg_record(M, W, sg_limb(limb, (size_t)(nsteps - 1) * 9 + 6), p,
-              out + (size_t)nsteps * GYMNAST_SIM_COLUMNS);
-    for (k = 0; k < 16; k++) {
-        M01[k] = M[k];
-    }
-    for (k = 0; k < 6; k++) {
-        W01[k] = W[k];
-    }
-    return 0;
+    return gymnast_simulate_batch(1, method, nsteps, dt, limb, p, M01, W01, out);
 }
