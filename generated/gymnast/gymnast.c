@@ -5838,7 +5838,15 @@ void gymnast_body_kinematics(
     H1i[167] = t798;
 }
 
-void gymnast_trunk_acc_batch(int n, const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict qdd, const double *restrict p, double *restrict dW01)
+void gymnast_trunk_acc_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict qdd,
+    const double *restrict p,
+    double *restrict dW01)
 {
     const size_t N = n > 0 ? (size_t)n : 0;
     size_t s0;
@@ -6517,8 +6525,8 @@ void gymnast_trunk_acc_batch(int n, const double *restrict M01, const double *re
             const double t629 = t462 + t460;
             const double t630 = 0.0007120400000000006*t629 + 0.0022362230999500004*t459 + 0.0350035*t470
                 - 0.0015362925000000013*t463;
-            const double t631 = 0.0015362925000000013*t424 + 0.0022362230999500004*(t473 - t406) - 0.007765030802756449*t472
-                - 0.0350035*t454 - 0.06389208857*t475;
+            const double t631 = 0.0015362925000000013*t424 + 0.0022362230999500004*(t473 - t406)
+                - 0.007765030802756449*t472 - 0.0350035*t454 - 0.06389208857*t475;
             const double t632 = t457 - t458;
             const double t633 = 0.007765030802756449*t459 + 0.06389208857*t470 - 0.0007120400000000006*t632
                 - 0.0022362230999500004*t463;
@@ -6536,7 +6544,8 @@ void gymnast_trunk_acc_batch(int n, const double *restrict M01, const double *re
             const double t643 = t631*t60 - t633*t72;
             const double t644 = 0.15284729044328088*t480 + 0.440047*(-t456 - t478) + t643 - 0.002423544999999999*t642
                 - 0.6113212209*t481;
-            const double t645 = 0.421957*(-t483 - t487) + 0.4874087155889152*t489 + t644 - 0.0204299*t641 - 1.7861163456*t490;
+            const double t645 = 0.421957*(-t483 - t487) + 0.4874087155889152*t489 + t644 - 0.0204299*t641
+                - 1.7861163456*t490;
             const double t646 = t640*t70 - t645*t71;
             const double t647 = t394*t400;
             const double t648 = t647 - t419;
@@ -6549,8 +6558,8 @@ void gymnast_trunk_acc_batch(int n, const double *restrict M01, const double *re
             const double t655 = t580 + t578;
             const double t656 = 0.0007120400000000006*t655 + 0.0022362230999500004*t577 + 0.0350035*t588
                 - 0.0015362925000000013*t581;
-            const double t657 = 0.0015362925000000013*t544 + 0.0022362230999500004*(t591 - t526) - 0.007765030802756449*t590
-                - 0.0350035*t572 - 0.06389208857*t593;
+            const double t657 = 0.0015362925000000013*t544 + 0.0022362230999500004*(t591 - t526)
+                - 0.007765030802756449*t590 - 0.0350035*t572 - 0.06389208857*t593;
             const double t658 = t575 - t576;
             const double t659 = 0.007765030802756449*t577 + 0.06389208857*t588 - 0.0007120400000000006*t658
                 - 0.0022362230999500004*t581;
@@ -6568,7 +6577,8 @@ void gymnast_trunk_acc_batch(int n, const double *restrict M01, const double *re
             const double t669 = t657*t84 - t659*t96;
             const double t670 = 0.15284729044328088*t598 + 0.440047*(-t574 - t596) + t669 - 0.002423544999999999*t668
                 - 0.6113212209*t599;
-            const double t671 = 0.421957*(-t601 - t605) + 0.4874087155889152*t607 + t670 - 0.0204299*t667 - 1.7861163456*t608;
+            const double t671 = 0.421957*(-t601 - t605) + 0.4874087155889152*t607 + t670 - 0.0204299*t667
+                - 1.7861163456*t608;
             const double t672 = t666*t94 - t671*t95;
             const double t673 = t514*t520;
             const double t674 = t673 - t539;
@@ -6592,8 +6602,8 @@ void gymnast_trunk_acc_batch(int n, const double *restrict M01, const double *re
             const double t692 = t686*t14 + t691*t4;
             const double t693 = 0.00037111499999999825*t682 + t692*t3 - 0.0008794049999999998*t681 - t684*t12;
             const double t694 = t171 + t238;
-            const double t695 = 0.0008794049999999998*t694 + 0.14536992240000002*t240 + 0.268746*t241 + t684*t3 + t692*t12
-                - 0.0234964173410976*t239;
+            const double t695 = 0.0008794049999999998*t694 + 0.14536992240000002*t240 + 0.268746*t241 + t684*t3
+                + t692*t12 - 0.0234964173410976*t239;
             const double t696 = t234 - t169;
             const double t697 = t686*t4 - t691*t14;
             const double t698 = 0.0234964173410976*t235 + 0.268746*(-t216 - t233) + t697 - 0.00037111499999999825*t696
@@ -6629,8 +6639,8 @@ void gymnast_trunk_acc_batch(int n, const double *restrict M01, const double *re
             const double t725 = t719*t41 + t724*t31;
             const double t726 = 0.00037111499999999825*t715 + t725*t30 - 0.0008794049999999998*t714 - t717*t39;
             const double t727 = t299 + t362;
-            const double t728 = 0.0008794049999999998*t727 + 0.14536992240000002*t364 + 0.268746*t365 + t725*t39 + t717*t30
-                - 0.0234964173410976*t363;
+            const double t728 = 0.0008794049999999998*t727 + 0.14536992240000002*t364 + 0.268746*t365 + t725*t39
+                + t717*t30 - 0.0234964173410976*t363;
             const double t729 = t358 - t297;
             const double t730 = t719*t31 - t724*t41;
             const double t731 = 0.0234964173410976*t359 + 0.268746*(-t340 - t357) + t730 - 0.00037111499999999825*t729
@@ -6707,9 +6717,9 @@ void gymnast_trunk_acc_batch(int n, const double *restrict M01, const double *re
             const double t799 = 0.6146921784*t761 + 5.0662*t774;
             const double t800 = t798*t746 + t799*t745;
             const double t801 = t800*t131 - t797*t103;
-            const double t802 = 0.085*(t502 + t625 - t508) + 0.19*(t259 + t388 - t265) + 0.515204*(-t744 - t711) + t737*t124
-                + t743*t125 + t785*t130 + t793*t137 + t646*t107 + t652*t110 + t672*t113 + t678*t114 + t704*t121 + t710*t118
-                - 0.602953*t801 - 3.477106222011869*t136 - 9.3006086248*t626;
+            const double t802 = 0.085*(t502 + t625 - t508) + 0.19*(t259 + t388 - t265) + 0.515204*(-t744 - t711)
+                + t737*t124 + t743*t125 + t785*t130 + t793*t137 + t646*t107 + t652*t110 + t672*t113 + t678*t114
+                + t704*t121 + t710*t118 - 0.602953*t801 - 3.477106222011869*t136 - 9.3006086248*t626;
             const double t803 = t506*t55 - t505*t56;
             const double t804 = t623*t79 - t622*t80;
             const double t805 = 31.7258*t626 + 9.3006086248*t136 + t744 + t801 + t803 + t804 + t711;
@@ -6717,8 +6727,8 @@ void gymnast_trunk_acc_batch(int n, const double *restrict M01, const double *re
             const double t807 = t797*t131 + t800*t103;
             const double t808 = -W01[s]*W01[s] - W01[N + s]*W01[N + s];
             const double t809 = W01[s]*W01[4*N + s] - W01[N + s]*W01[3*N + s];
-            const double t810 = 31.7258*t809 + 9.3006086248*t808 + t807*t130 + t265 + t388 + t508 + t625 - t806*t137 - t259
-                - t502;
+            const double t810 = 31.7258*t809 + 9.3006086248*t808 + t807*t130 + t265 + t388 + t508 + t625 - t806*t137
+                - t259 - t502;
             const double t811 = t810*t106 - t802 - t805*t135;
             const double t812 = t72*t72;
             const double t813 = -0.0008242525000000007*t812;
@@ -6921,7 +6931,8 @@ void gymnast_trunk_acc_batch(int n, const double *restrict M01, const double *re
             const double t1010 = t1008 - 0.09293058138962881;
             const double t1011 = t1010*t1009;
             const double t1012 = t1008 - t1011;
-            const double t1013 = 0.17*(t102 - t78) + 0.38*(t53 - t26) + 0.7150073500000002 + t953 + t1005 + t1012 + t856 + t901;
+            const double t1013 = 0.17*(t102 - t78) + 0.38*(t53 - t26) + 0.7150073500000002 + t953 + t1005 + t1012 + t856
+                + t901;
             const double t1014 = t1013 - t105*t106;
             const double t1015 = t851 + t855;
             const double t1016 = 1 - 2*t823;
@@ -6977,8 +6988,8 @@ void gymnast_trunk_acc_batch(int n, const double *restrict M01, const double *re
             const double t1066 = t130*t137;
             const double t1067 = 2*t1066;
             const double t1068 = t1062*t1067 + t1065*t1063;
-            const double t1069 = 1.030408*t129 + 1.205906*t133 + 7.478506046293943 + t1037 + t1048 + t1059 + t1015 + t1026
-                - t1036 - t1047 - t1058 - t1068 - t1025;
+            const double t1069 = 1.030408*t129 + 1.205906*t133 + 7.478506046293943 + t1037 + t1048 + t1059 + t1015
+                + t1026 - t1036 - t1047 - t1058 - t1068 - t1025;
             const double t1070 = t1069 - t134*t135;
             const double t1071 = t1014 + t1070;
             const double t1072 = 1.0/t1071;
@@ -7020,8 +7031,8 @@ void gymnast_trunk_acc_batch(int n, const double *restrict M01, const double *re
             const double t1106 = t1105 - t1081*t135;
             const double t1107 = -t1106*t1072;
             const double t1108 = 0.013698630136986304*t1081;
-            const double t1109 = 0.08427650000000053 + t1043 + t1054 + t1064 + t1021 + t1032 + t1036 + t1047 + t1058 + t1068
-                + t1025;
+            const double t1109 = 0.08427650000000053 + t1043 + t1054 + t1064 + t1021 + t1032 + t1036 + t1047 + t1058
+                + t1068 + t1025;
             const double t1110 = t1109 - t1081*t1108;
             const double t1111 = t1110 + t1098*t1099 + t1070;
             const double t1112 = 0.085*(t112 + t117 - t109) + 0.19*(t120 + t128 - t123) + 0.515204*t54 + 0.602953*t104
@@ -7040,8 +7051,8 @@ void gymnast_trunk_acc_batch(int n, const double *restrict M01, const double *re
             const double t1123 = t624*t114;
             const double t1124 = t501*t107 + t507*t110;
             const double t1125 = 0.085*(t1124 - t1122 - t1123) + 0.19*(t1121 - t1119 - t1120) + t743*t124 + t793*t130
-                + t652*t107 + t678*t113 + t710*t121 - 0.16086999999999962*t1118 - t737*t125 - t785*t137 - t646*t110 - t672*t114
-                - t704*t118;
+                + t652*t107 + t678*t113 + t710*t121 - 0.16086999999999962*t1118 - t737*t125 - t785*t137 - t646*t110
+                - t672*t114 - t704*t118;
             const double t1126 = W01[s]*W01[2*N + s];
             const double t1127 = t1119 + t1120 + t1121;
             const double t1128 = t806*t130 + t807*t137;
@@ -7053,8 +7064,8 @@ void gymnast_trunk_acc_batch(int n, const double *restrict M01, const double *re
             const double t1134 = t709*t0 - t708*t1;
             const double t1135 = t742*t27 - t741*t28;
             const double t1136 = t792*t131 - t791*t103;
-            const double t1137 = 0.515204*t1127 + 0.602953*t1128 + 3.6379762220118685*t1126 + 9.3006086248*t1129 + t1135 + t1136
-                + t1132 + t1133 + t1134;
+            const double t1137 = 0.515204*t1127 + 0.602953*t1128 + 3.6379762220118685*t1126 + 9.3006086248*t1129 + t1135
+                + t1136 + t1132 + t1133 + t1134;
             const double t1138 = t1130*t135 - t1137 - t810*t1108;
             const double t1139 = t1138 - t1099*t811;
             const double t1140 = t1131 - t1107*t811 - t1115*t1139;
@@ -7074,7 +7085,16 @@ void gymnast_trunk_acc_batch(int n, const double *restrict M01, const double *re
     }
 }
 
-void gymnast_trunk_system_batch(int n, const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict qdd, const double *restrict p, double *restrict A, double *restrict b)
+void gymnast_trunk_system_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict qdd,
+    const double *restrict p,
+    double *restrict A,
+    double *restrict b)
 {
     const size_t N = n > 0 ? (size_t)n : 0;
     size_t s0;
@@ -7426,7 +7446,8 @@ void gymnast_trunk_system_batch(int n, const double *restrict M01, const double 
             const double t302 = t299 - 0.09293058138962881;
             const double t303 = t302*t301;
             const double t304 = t299 - t303;
-            const double t305 = 0.17*(t101 - t77) + 0.38*(t53 - t26) + 0.7150073500000002 + t243 + t295 + t304 + t146 + t191;
+            const double t305 = 0.17*(t101 - t77) + 0.38*(t53 - t26) + 0.7150073500000002 + t243 + t295 + t304 + t146
+                + t191;
             const double t306 = sg_s[24*nb + j];
             const double t307 = t24*t19 - t21*t20;
             const double t308 = t307*t306;
@@ -7503,8 +7524,8 @@ void gymnast_trunk_system_batch(int n, const double *restrict M01, const double 
             const double t379 = t318*t375;
             const double t380 = 2*t379;
             const double t381 = t374*t380 + t378*t376;
-            const double t382 = 1.030408*t317 + 1.205906*t321 + 7.478506046293943 + t348 + t359 + t370 + t322 + t335 - t347
-                - t358 - t369 - t381 - t334;
+            const double t382 = 1.030408*t317 + 1.205906*t321 + 7.478506046293943 + t348 + t359 + t370 + t322 + t335
+                - t347 - t358 - t369 - t381 - t334;
             const double t383 = t75*t69 - t72*t70;
             const double t384 = t383*t331;
             const double t385 = t68*t54 + t76*t55;
@@ -7530,8 +7551,8 @@ void gymnast_trunk_system_batch(int n, const double *restrict M01, const double 
             const double t405 = t373*t319;
             const double t406 = t319*t300;
             const double t407 = t302*t406;
-            const double t408 = 0.085*(t389 - t384 - t386) + 0.19*(t392 - t390 - t391) + t399*t309 + t401*t306 + t402*t312
-                + t404*t313 + t405*t318 + t407*t375 + t393*t331 + t395*t327 + t396*t344 + t398*t340;
+            const double t408 = 0.085*(t389 - t384 - t386) + 0.19*(t392 - t390 - t391) + t399*t309 + t401*t306
+                + t402*t312 + t404*t313 + t405*t318 + t407*t375 + t393*t331 + t395*t327 + t396*t344 + t398*t340;
             const double t409 = t320*t375;
             const double t410 = t390 + t391 + t392;
             const double t411 = 1 - 2*t328;
@@ -7539,8 +7560,8 @@ void gymnast_trunk_system_batch(int n, const double *restrict M01, const double 
             const double t413 = 1 - 2*t353;
             const double t414 = 1 - 2*t364;
             const double t415 = 1 - 2*t376;
-            const double t416 = 0.515204*t410 + 0.602953*t409 + t352*t413 + t363*t414 + t374*t415 + t326*t411 + t339*t412
-                + t355*t356 + t366*t367 + t378*t379 + t330*t332 + t343*t345;
+            const double t416 = 0.515204*t410 + 0.602953*t409 + t352*t413 + t363*t414 + t374*t415 + t326*t411
+                + t339*t412 + t355*t356 + t366*t367 + t378*t379 + t330*t332 + t343*t345;
             const double t417 = t385*t331;
             const double t418 = t383*t327;
             const double t419 = t388*t344 - t387*t340;
@@ -7548,10 +7569,11 @@ void gymnast_trunk_system_batch(int n, const double *restrict M01, const double 
             const double t421 = t26 + t53;
             const double t422 = -0.6146921784*t300;
             const double t423 = t422 + t77 + t101 + t421;
-            const double t424 = 0.08427650000000053 + t354 + t365 + t377 + t329 + t342 + t347 + t358 + t369 + t381 + t334;
+            const double t424 = 0.08427650000000053 + t354 + t365 + t377 + t329 + t342 + t347 + t358 + t369 + t381
+                + t334;
             const double t425 = 0.085*(t418 + t419 - t417) + 0.19*(t308 + t316 - t311) + 0.515204*t421 + 0.602953*t422
-                + t401*t309 + t404*t312 + t407*t318 + t395*t331 + t398*t344 - t399*t306 - t402*t313 - t405*t375 - t393*t327
-                - t396*t340;
+                + t401*t309 + t404*t312 + t407*t318 + t395*t331 + t398*t344 - t399*t306 - t402*t313 - t405*t375
+                - t393*t327 - t396*t340;
             const double t426 = t384 + t386 + t389 + t409 + t410;
             const double t427 = W01[N + s]*W01[2*N + s];
             const double t428 = W01[s]*t306 + W01[2*N + s]*t309;
@@ -8048,8 +8070,8 @@ void gymnast_trunk_system_batch(int n, const double *restrict M01, const double 
             const double t919 = t752 + t750;
             const double t920 = 0.0007120400000000006*t919 + 0.0022362230999500004*t749 + 0.0350035*t760
                 - 0.0015362925000000013*t753;
-            const double t921 = 0.0015362925000000013*t714 + 0.0022362230999500004*(t763 - t696) - 0.007765030802756449*t762
-                - 0.0350035*t744 - 0.06389208857*t765;
+            const double t921 = 0.0015362925000000013*t714 + 0.0022362230999500004*(t763 - t696)
+                - 0.007765030802756449*t762 - 0.0350035*t744 - 0.06389208857*t765;
             const double t922 = t747 - t748;
             const double t923 = 0.007765030802756449*t749 + 0.06389208857*t760 - 0.0007120400000000006*t922
                 - 0.0022362230999500004*t753;
@@ -8067,7 +8089,8 @@ void gymnast_trunk_system_batch(int n, const double *restrict M01, const double 
             const double t933 = t921*t59 - t923*t71;
             const double t934 = 0.15284729044328088*t770 + 0.440047*(-t746 - t768) + t933 - 0.002423544999999999*t932
                 - 0.6113212209*t771;
-            const double t935 = 0.421957*(-t773 - t777) + 0.4874087155889152*t779 + t934 - 0.0204299*t931 - 1.7861163456*t780;
+            const double t935 = 0.421957*(-t773 - t777) + 0.4874087155889152*t779 + t934 - 0.0204299*t931
+                - 1.7861163456*t780;
             const double t936 = t930*t69 - t935*t70;
             const double t937 = t684*t690;
             const double t938 = t937 - t709;
@@ -8080,8 +8103,8 @@ void gymnast_trunk_system_batch(int n, const double *restrict M01, const double 
             const double t945 = t870 + t868;
             const double t946 = 0.0007120400000000006*t945 + 0.0022362230999500004*t867 + 0.0350035*t878
                 - 0.0015362925000000013*t871;
-            const double t947 = 0.0015362925000000013*t834 + 0.0022362230999500004*(t881 - t816) - 0.007765030802756449*t880
-                - 0.0350035*t862 - 0.06389208857*t883;
+            const double t947 = 0.0015362925000000013*t834 + 0.0022362230999500004*(t881 - t816)
+                - 0.007765030802756449*t880 - 0.0350035*t862 - 0.06389208857*t883;
             const double t948 = t865 - t866;
             const double t949 = 0.007765030802756449*t867 + 0.06389208857*t878 - 0.0007120400000000006*t948
                 - 0.0022362230999500004*t871;
@@ -8099,7 +8122,8 @@ void gymnast_trunk_system_batch(int n, const double *restrict M01, const double 
             const double t959 = t947*t83 - t949*t95;
             const double t960 = 0.15284729044328088*t888 + 0.440047*(-t864 - t886) + t959 - 0.002423544999999999*t958
                 - 0.6113212209*t889;
-            const double t961 = 0.421957*(-t891 - t895) + 0.4874087155889152*t897 + t960 - 0.0204299*t957 - 1.7861163456*t898;
+            const double t961 = 0.421957*(-t891 - t895) + 0.4874087155889152*t897 + t960 - 0.0204299*t957
+                - 1.7861163456*t898;
             const double t962 = t956*t93 - t961*t94;
             const double t963 = t804*t810;
             const double t964 = t963 - t829;
@@ -8123,8 +8147,8 @@ void gymnast_trunk_system_batch(int n, const double *restrict M01, const double 
             const double t982 = t976*t14 + t981*t4;
             const double t983 = 0.00037111499999999825*t972 + t982*t3 - 0.0008794049999999998*t971 - t974*t12;
             const double t984 = t461 + t528;
-            const double t985 = 0.0008794049999999998*t984 + 0.14536992240000002*t530 + 0.268746*t531 + t974*t3 + t982*t12
-                - 0.0234964173410976*t529;
+            const double t985 = 0.0008794049999999998*t984 + 0.14536992240000002*t530 + 0.268746*t531 + t974*t3
+                + t982*t12 - 0.0234964173410976*t529;
             const double t986 = t524 - t459;
             const double t987 = t976*t4 - t981*t14;
             const double t988 = 0.0234964173410976*t525 + 0.268746*(-t506 - t523) + t987 - 0.00037111499999999825*t986
@@ -8160,12 +8184,12 @@ void gymnast_trunk_system_batch(int n, const double *restrict M01, const double 
             const double t1015 = t1009*t41 + t1014*t31;
             const double t1016 = 0.00037111499999999825*t1005 + t1015*t30 - 0.0008794049999999998*t1004 - t1007*t39;
             const double t1017 = t589 + t652;
-            const double t1018 = 0.0008794049999999998*t1017 + 0.14536992240000002*t654 + 0.268746*t655 + t1015*t39 + t1007*t30
-                - 0.0234964173410976*t653;
+            const double t1018 = 0.0008794049999999998*t1017 + 0.14536992240000002*t654 + 0.268746*t655 + t1015*t39
+                + t1007*t30 - 0.0234964173410976*t653;
             const double t1019 = t648 - t587;
             const double t1020 = t1009*t31 - t1014*t41;
-            const double t1021 = 0.0234964173410976*t649 + 0.268746*(-t630 - t647) + t1020 - 0.00037111499999999825*t1019
-                - 0.14536992240000002*t650;
+            const double t1021 = 0.0234964173410976*t649 + 0.268746*(-t630 - t647) + t1020
+                - 0.00037111499999999825*t1019 - 0.14536992240000002*t650;
             const double t1022 = t1018*t37 - t1021*t38;
             const double t1023 = 0.0026522699999999982*t1002 + 0.281538*t670 + 0.3214816632*t669 + t1016*t36 + t1022*t29
                 - 0.0623264861966528*t668;
@@ -8236,9 +8260,9 @@ void gymnast_trunk_system_batch(int n, const double *restrict M01, const double 
             const double t1087 = 0.6146921784*t1049 + 5.0662*t1062;
             const double t1088 = t1086*t296 + t1087*t371;
             const double t1089 = t1088*t319 - t1085*t300;
-            const double t1090 = 0.085*(t792 + t915 - t798) + 0.19*(t549 + t678 - t555) + 0.515204*(-t1034 - t1001) + t1027*t312
-                + t1033*t313 + t1073*t318 + t1081*t375 + t936*t331 + t942*t327 + t962*t344 + t968*t340 + t994*t309 + t1000*t306
-                - 0.602953*t1089 - 3.477106222011869*t427 - 9.3006086248*t916;
+            const double t1090 = 0.085*(t792 + t915 - t798) + 0.19*(t549 + t678 - t555) + 0.515204*(-t1034 - t1001)
+                + t1027*t312 + t1033*t313 + t1073*t318 + t1081*t375 + t936*t331 + t942*t327 + t962*t344 + t968*t340
+                + t994*t309 + t1000*t306 - 0.602953*t1089 - 3.477106222011869*t427 - 9.3006086248*t916;
             const double t1091 = 9.81*(M01[9*N + s]*t420 - M01[10*N + s]*t423) - t1090;
             const double t1092 = W01[s]*W01[2*N + s];
             const double t1093 = t677*t313;
@@ -8254,8 +8278,8 @@ void gymnast_trunk_system_batch(int n, const double *restrict M01, const double 
             const double t1103 = t999*t0 - t998*t1;
             const double t1104 = t1032*t27 - t1031*t28;
             const double t1105 = t1080*t319 - t1079*t300;
-            const double t1106 = 0.515204*t1096 + 0.602953*t1099 + 3.6379762220118685*t1092 + 9.3006086248*t1100 + t1104 + t1105
-                + t1101 + t1102 + t1103;
+            const double t1106 = 0.515204*t1096 + 0.602953*t1099 + 3.6379762220118685*t1092 + 9.3006086248*t1100 + t1104
+                + t1105 + t1101 + t1102 + t1103;
             const double t1107 = 9.81*(M01[10*N + s]*t426 - M01[8*N + s]*t420) - t1106;
             const double t1108 = W01[s]*W01[N + s];
             const double t1109 = t909*t344;
@@ -8273,8 +8297,8 @@ void gymnast_trunk_system_batch(int n, const double *restrict M01, const double 
             const double t1119 = -716.1299999999999*M01[9*N + s] - t1118;
             const double t1120 = -W01[s]*W01[s] - W01[N + s]*W01[N + s];
             const double t1121 = W01[s]*W01[4*N + s] - W01[N + s]*W01[3*N + s];
-            const double t1122 = 31.7258*t1121 + 9.3006086248*t1120 + t1098*t318 + t555 + t678 + t798 + t915 - t1097*t375 - t549
-                - t792;
+            const double t1122 = 31.7258*t1121 + 9.3006086248*t1120 + t1098*t318 + t555 + t678 + t798 + t915
+                - t1097*t375 - t549 - t792;
             const double t1123 = -716.1299999999999*M01[10*N + s] - t1122;
             A[s] = t305 + t382;
             A[N + s] = -t408;
@@ -8307,7 +8331,14 @@ void gymnast_trunk_system_batch(int n, const double *restrict M01, const double 
     }
 }
 
-void gymnast_momentum_batch(int n, const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict p, double *restrict Gamma)
+void gymnast_momentum_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict p,
+    double *restrict Gamma)
 {
     const size_t N = n > 0 ? (size_t)n : 0;
     size_t s0;
@@ -8725,7 +8756,8 @@ void gymnast_momentum_batch(int n, const double *restrict M01, const double *res
             const double t368 = 0.0005314430000000004*t367;
             const double t369 = t366*t144 + t368*t143;
             const double t370 = 0.001250519999999998*t147 + t369*t142 - t365*t148;
-            const double t371 = 0.0243758223410976*t145 + 0.14536992240000002*t160 + 0.268746*t169 + t365*t142 + t369*t148;
+            const double t371 = 0.0243758223410976*t145 + 0.14536992240000002*t160 + 0.268746*t169 + t365*t142
+                + t369*t148;
             const double t372 = t366*t143 - t368*t144;
             const double t373 = 0.0238675323410976*t135 + 0.268746*(-t156 - t167) + t372 - 0.14536992240000002*t141;
             const double t374 = t371*t127 - t373*t128;
@@ -8762,21 +8794,24 @@ void gymnast_momentum_batch(int n, const double *restrict M01, const double *res
             const double t405 = t399*t3 + t400*t2;
             const double t406 = t404*t4 + t405*t5;
             const double t407 = 0.085*(t332 + t333 - t331) + 0.19*(t328 + t330 - t329) + 0.515204*(-t325 - t324)
-                + 3.9673992220118692*W01[s] + t395*t28 + t398*t33 + t401*t0 + t406*t1 + t347*t254 + t350*t255 + t361*t184
-                + t364*t189 + t378*t108 + t381*t109 - 0.602953*t326 - 9.3006086248*W01[4*N + s];
+                + 3.9673992220118692*W01[s] + t395*t28 + t398*t33 + t401*t0 + t406*t1 + t347*t254 + t350*t255
+                + t361*t184 + t364*t189 + t378*t108 + t381*t109 - 0.602953*t326 - 9.3006086248*W01[4*N + s];
             const double t408 = t349*t256 - t348*t257;
             const double t409 = t363*t187 - t362*t188;
             const double t410 = t380*t112 - t379*t113;
             const double t411 = t397*t31 - t396*t32;
             const double t412 = t405*t4 - t404*t5;
-            const double t413 = 0.515204*t183 + 0.602953*t27 + 3.8065292220118696*W01[N + s] + 9.3006086248*W01[3*N + s] + t411 + t412
-                + t408 + t409 + t410;
-            const double t414 = 0.085*(t320 - t249 - t253) + 0.19*(t182 - t103 - t107) + 0.3294230000000007*W01[2*N + s] + t398*t28
-                + t406*t0 + t350*t254 + t364*t184 + t381*t108 - t395*t33 - t401*t1 - t347*t255 - t361*t189 - t378*t109;
+            const double t413 = 0.515204*t183 + 0.602953*t27 + 3.8065292220118696*W01[N + s] + 9.3006086248*W01[3*N + s]
+                + t411 + t412 + t408 + t409 + t410;
+            const double t414 = 0.085*(t320 - t249 - t253) + 0.19*(t182 - t103 - t107) + 0.3294230000000007*W01[2*N + s]
+                + t398*t28 + t406*t0 + t350*t254 + t364*t184 + t381*t108 - t395*t33 - t401*t1 - t347*t255 - t361*t189
+                - t378*t109;
             const double t415 = M01[s]*t321 + M01[N + s]*t327 + M01[2*N + s]*t334;
             Gamma[s] = M01[s]*t407 + M01[N + s]*t413 + M01[2*N + s]*t414 + M01[7*N + s]*t336 - M01[11*N + s]*t335;
-            Gamma[N + s] = M01[11*N + s]*t415 + M01[4*N + s]*t407 + M01[5*N + s]*t413 + M01[6*N + s]*t414 - M01[3*N + s]*t336;
-            Gamma[2*N + s] = M01[10*N + s]*t414 + M01[3*N + s]*t335 + M01[8*N + s]*t407 + M01[9*N + s]*t413 - M01[7*N + s]*t415;
+            Gamma[N + s] = M01[11*N + s]*t415 + M01[4*N + s]*t407 + M01[5*N + s]*t413 + M01[6*N + s]*t414 - M01[3*N
+                + s]*t336;
+            Gamma[2*N + s] = M01[10*N + s]*t414 + M01[3*N + s]*t335 + M01[8*N + s]*t407 + M01[9*N + s]*t413 - M01[7*N
+                + s]*t415;
             Gamma[3*N + s] = t415;
             Gamma[4*N + s] = t335;
             Gamma[5*N + s] = t336;
@@ -8784,7 +8819,15 @@ void gymnast_momentum_batch(int n, const double *restrict M01, const double *res
     }
 }
 
-void gymnast_com_batch(int n, const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict p, double *restrict com, double *restrict vcom)
+void gymnast_com_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict p,
+    double *restrict com,
+    double *restrict vcom)
 {
     const size_t N = n > 0 ? (size_t)n : 0;
     size_t s0;
@@ -9270,7 +9313,12 @@ void gymnast_com_batch(int n, const double *restrict M01, const double *restrict
     }
 }
 
-void gymnast_body_poses_batch(int n, const double *restrict M01, const double *restrict q, const double *restrict p, double *restrict M0i)
+void gymnast_body_poses_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict q,
+    const double *restrict p,
+    double *restrict M0i)
 {
     const size_t N = n > 0 ? (size_t)n : 0;
     size_t s0;

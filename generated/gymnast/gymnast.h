@@ -271,7 +271,15 @@ void gymnast_body_kinematics(
  *   p[0 n], NULL when GYMNAST_NP is 0
  *   dW01[6 n] (out)
  */
-void gymnast_trunk_acc_batch(int n, const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict qdd, const double *restrict p, double *restrict dW01);
+void gymnast_trunk_acc_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict qdd,
+    const double *restrict p,
+    double *restrict dW01);
 
 /*
  * gymnast_trunk_system for n states, component-major (see "Trig and batches");
@@ -285,7 +293,16 @@ void gymnast_trunk_acc_batch(int n, const double *restrict M01, const double *re
  *   A[21 n] (out)
  *   b[6 n] (out)
  */
-void gymnast_trunk_system_batch(int n, const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict qdd, const double *restrict p, double *restrict A, double *restrict b);
+void gymnast_trunk_system_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict qdd,
+    const double *restrict p,
+    double *restrict A,
+    double *restrict b);
 
 /*
  * gymnast_momentum for n states, component-major (see "Trig and batches");
@@ -297,7 +314,14 @@ void gymnast_trunk_system_batch(int n, const double *restrict M01, const double 
  *   p[0 n], NULL when GYMNAST_NP is 0
  *   Gamma[6 n] (out)
  */
-void gymnast_momentum_batch(int n, const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict p, double *restrict Gamma);
+void gymnast_momentum_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict p,
+    double *restrict Gamma);
 
 /*
  * gymnast_com for n states, component-major (see "Trig and batches");
@@ -310,7 +334,15 @@ void gymnast_momentum_batch(int n, const double *restrict M01, const double *res
  *   com[3 n] (out)
  *   vcom[3 n] (out)
  */
-void gymnast_com_batch(int n, const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict p, double *restrict com, double *restrict vcom);
+void gymnast_com_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict p,
+    double *restrict com,
+    double *restrict vcom);
 
 /*
  * gymnast_body_poses for n states, component-major (see "Trig and batches");
@@ -320,7 +352,12 @@ void gymnast_com_batch(int n, const double *restrict M01, const double *restrict
  *   p[0 n], NULL when GYMNAST_NP is 0
  *   M0i[224 n] (out)
  */
-void gymnast_body_poses_batch(int n, const double *restrict M01, const double *restrict q, const double *restrict p, double *restrict M0i);
+void gymnast_body_poses_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict q,
+    const double *restrict p,
+    double *restrict M0i);
 
 /*
  * Instantaneous screw axis of the motion of body b relative to body a, in a's

@@ -117,11 +117,47 @@ int gymnast_simulate(int method, long nsteps, double dt, const double *limb, con
  *   gymnast_ode_rk4_batch: x[NX n], u[NQ n], p[NP n], x_next[NX n] (out)
  *   gymnast_simulate_batch: limb[nsteps 9 NQ n], p[NP n], M01[16 n] (in/out), W01[6 n] (in/out), out[(nsteps+1) 24 n] (out)
  */
-void gymnast_taylor2_step_batch(int n, const double *restrict M01, const double *restrict W01, const double *restrict limb, const double *restrict p, double dt, double *restrict M01_next, double *restrict W01_next);
-void gymnast_rk4_step_batch(int n, const double *restrict M01, const double *restrict W01, const double *restrict limb, const double *restrict p, double dt, double *restrict M01_next, double *restrict W01_next);
-void gymnast_ode_batch(int n, const double *restrict x, const double *restrict u, const double *restrict p, double *restrict xdot);
-void gymnast_ode_rk4_batch(int n, const double *restrict x, const double *restrict u, const double *restrict p, double dt, double *restrict x_next);
-int gymnast_simulate_batch(int n, int method, long nsteps, double dt, const double *restrict limb, const double *restrict p, double *restrict M01, double *restrict W01, double *restrict out);
+void gymnast_taylor2_step_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict limb,
+    const double *restrict p,
+    double dt,
+    double *restrict M01_next,
+    double *restrict W01_next);
+void gymnast_rk4_step_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict limb,
+    const double *restrict p,
+    double dt,
+    double *restrict M01_next,
+    double *restrict W01_next);
+void gymnast_ode_batch(
+    int n,
+    const double *restrict x,
+    const double *restrict u,
+    const double *restrict p,
+    double *restrict xdot);
+void gymnast_ode_rk4_batch(
+    int n,
+    const double *restrict x,
+    const double *restrict u,
+    const double *restrict p,
+    double dt,
+    double *restrict x_next);
+int gymnast_simulate_batch(
+    int n,
+    int method,
+    long nsteps,
+    double dt,
+    const double *restrict limb,
+    const double *restrict p,
+    double *restrict M01,
+    double *restrict W01,
+    double *restrict out);
 
 #ifdef __cplusplus
 }

@@ -493,7 +493,15 @@ void two_link_body_kinematics(
     H1i[23] = 0;
 }
 
-void two_link_trunk_acc_batch(int n, const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict qdd, const double *restrict p, double *restrict dW01)
+void two_link_trunk_acc_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict qdd,
+    const double *restrict p,
+    double *restrict dW01)
 {
     const size_t N = n > 0 ? (size_t)n : 0;
     size_t s0;
@@ -595,7 +603,16 @@ void two_link_trunk_acc_batch(int n, const double *restrict M01, const double *r
     }
 }
 
-void two_link_trunk_system_batch(int n, const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict qdd, const double *restrict p, double *restrict A, double *restrict b)
+void two_link_trunk_system_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict qdd,
+    const double *restrict p,
+    double *restrict A,
+    double *restrict b)
 {
     const size_t N = n > 0 ? (size_t)n : 0;
     size_t s0;
@@ -702,7 +719,14 @@ void two_link_trunk_system_batch(int n, const double *restrict M01, const double
     }
 }
 
-void two_link_momentum_batch(int n, const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict p, double *restrict Gamma)
+void two_link_momentum_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict p,
+    double *restrict Gamma)
 {
     const size_t N = n > 0 ? (size_t)n : 0;
     size_t s0;
@@ -744,8 +768,10 @@ void two_link_momentum_batch(int n, const double *restrict M01, const double *re
             const double t20 = 10*W01[4*N + s] + 11*W01[2*N + s] + t19;
             const double t21 = M01[s]*t7 + M01[N + s]*t8 + M01[2*N + s]*t11;
             Gamma[s] = M01[s]*t17 + M01[N + s]*t18 + M01[2*N + s]*t20 + M01[7*N + s]*t13 - M01[11*N + s]*t12;
-            Gamma[N + s] = M01[11*N + s]*t21 + M01[4*N + s]*t17 + M01[5*N + s]*t18 + M01[6*N + s]*t20 - M01[3*N + s]*t13;
-            Gamma[2*N + s] = M01[10*N + s]*t20 + M01[3*N + s]*t12 + M01[8*N + s]*t17 + M01[9*N + s]*t18 - M01[7*N + s]*t21;
+            Gamma[N + s] = M01[11*N + s]*t21 + M01[4*N + s]*t17 + M01[5*N + s]*t18 + M01[6*N + s]*t20 - M01[3*N
+                + s]*t13;
+            Gamma[2*N + s] = M01[10*N + s]*t20 + M01[3*N + s]*t12 + M01[8*N + s]*t17 + M01[9*N + s]*t18 - M01[7*N
+                + s]*t21;
             Gamma[3*N + s] = t21;
             Gamma[4*N + s] = t12;
             Gamma[5*N + s] = t13;
@@ -753,7 +779,15 @@ void two_link_momentum_batch(int n, const double *restrict M01, const double *re
     }
 }
 
-void two_link_com_batch(int n, const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict p, double *restrict com, double *restrict vcom)
+void two_link_com_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict p,
+    double *restrict com,
+    double *restrict vcom)
 {
     const size_t N = n > 0 ? (size_t)n : 0;
     size_t s0;
@@ -801,7 +835,12 @@ void two_link_com_batch(int n, const double *restrict M01, const double *restric
     }
 }
 
-void two_link_body_poses_batch(int n, const double *restrict M01, const double *restrict q, const double *restrict p, double *restrict M0i)
+void two_link_body_poses_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict q,
+    const double *restrict p,
+    double *restrict M0i)
 {
     const size_t N = n > 0 ? (size_t)n : 0;
     size_t s0;

@@ -226,7 +226,15 @@ void two_link_body_kinematics(
  *   p[0 n], NULL when TWO_LINK_NP is 0
  *   dW01[6 n] (out)
  */
-void two_link_trunk_acc_batch(int n, const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict qdd, const double *restrict p, double *restrict dW01);
+void two_link_trunk_acc_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict qdd,
+    const double *restrict p,
+    double *restrict dW01);
 
 /*
  * two_link_trunk_system for n states, component-major (see "Trig and batches");
@@ -240,7 +248,16 @@ void two_link_trunk_acc_batch(int n, const double *restrict M01, const double *r
  *   A[21 n] (out)
  *   b[6 n] (out)
  */
-void two_link_trunk_system_batch(int n, const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict qdd, const double *restrict p, double *restrict A, double *restrict b);
+void two_link_trunk_system_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict qdd,
+    const double *restrict p,
+    double *restrict A,
+    double *restrict b);
 
 /*
  * two_link_momentum for n states, component-major (see "Trig and batches");
@@ -252,7 +269,14 @@ void two_link_trunk_system_batch(int n, const double *restrict M01, const double
  *   p[0 n], NULL when TWO_LINK_NP is 0
  *   Gamma[6 n] (out)
  */
-void two_link_momentum_batch(int n, const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict p, double *restrict Gamma);
+void two_link_momentum_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict p,
+    double *restrict Gamma);
 
 /*
  * two_link_com for n states, component-major (see "Trig and batches");
@@ -265,7 +289,15 @@ void two_link_momentum_batch(int n, const double *restrict M01, const double *re
  *   com[3 n] (out)
  *   vcom[3 n] (out)
  */
-void two_link_com_batch(int n, const double *restrict M01, const double *restrict W01, const double *restrict q, const double *restrict qd, const double *restrict p, double *restrict com, double *restrict vcom);
+void two_link_com_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict p,
+    double *restrict com,
+    double *restrict vcom);
 
 /*
  * two_link_body_poses for n states, component-major (see "Trig and batches");
@@ -275,7 +307,12 @@ void two_link_com_batch(int n, const double *restrict M01, const double *restric
  *   p[0 n], NULL when TWO_LINK_NP is 0
  *   M0i[32 n] (out)
  */
-void two_link_body_poses_batch(int n, const double *restrict M01, const double *restrict q, const double *restrict p, double *restrict M0i);
+void two_link_body_poses_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict q,
+    const double *restrict p,
+    double *restrict M0i);
 
 /*
  * Instantaneous screw axis of the motion of body b relative to body a, in a's

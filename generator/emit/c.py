@@ -177,16 +177,22 @@ def soa_index(name: str, i: int, stride: str, lane: str) -> str:
 def _soa_rewriter(arrays: list[str]):
     """Rewrite printed math text for the batch loops: the scalar function's ``q[3]`` becomes
     component 3 of state ``s`` (``q[3*N + s]``), its ``sg_c[2]`` lane ``j`` of the block's
-    trig array (``sg_c[2*nb + j]``)."""
+    trig array (``sg_c[2*nb + j]``); the line breaks of :func:`printer.wrap` are made again
+    for the loops' indent."""
     state = re.compile(r"\b(" + "|".join(map(re.escape, arrays)) + r")\[(\d+)\]") if arrays else None
     trig = re.compile(rf"\b({TRIG_SIN}|{TRIG_COS})\[(\d+)\]")
 
-    def rewrite(text: str) -> str:
+    def rewrite(head: str, text: str) -> str:
+        text = text.replace("\n        ", " ")
         if state is not None:
             text = state.sub(lambda m: soa_index(m.group(1), int(m.group(2)), "N", "s"), text)
         text = trig.sub(lambda m: soa_index(m.group(1), int(m.group(2)), "nb", "j"), text)
-        return text.replace("\n        ", "\n                ")
+        return printer.wrap(BATCH_INDENT + head, text, indent=BATCH_INDENT + "    ")
     return rewrite
+
+
+BATCH_INDENT = " " * 12
+"""The indent of a statement in the batch loops."""
 
 
 def batch_function(cf: CFunction, entry: registry.Entry) -> dict:
@@ -195,18 +201,21 @@ def batch_function(cf: CFunction, entry: registry.Entry) -> dict:
     loops over a block of states: the trig arguments, then the algebra."""
     rewrite = _soa_rewriter([p["name"] for p in cf.params if p["const"]])
 
-    def lines(assigns):
-        return [Statement(a.lhs, rewrite(a.rhs)) for a in assigns]
+    def assigned(lhs: str, text: str) -> Statement:
+        return Statement(lhs, rewrite(f"const double {lhs} = ", text))
+
+    def stored(lhs: str, text: str) -> Statement:
+        return Statement(lhs, rewrite(f"{lhs} = ", text))
 
     return {
         "name": cf.name,
         "entry": entry,
         "unused": cf.unused,
-        "pre": lines(cf.pre),
-        "trig": [Statement(soa_index(TRIG_ARGS, k, "nb", "j"), rewrite(x)) for k, x in enumerate(cf.trig)],
-        "pre_in_body": lines(cf.pre_in_body),
-        "body": lines(cf.body),
-        "outputs": [Statement(soa_index(o["name"], i, "N", "s"), rewrite(v))
+        "pre": [assigned(*a) for a in cf.pre],
+        "trig": [stored(soa_index(TRIG_ARGS, k, "nb", "j"), x) for k, x in enumerate(cf.trig)],
+        "pre_in_body": [assigned(*a) for a in cf.pre_in_body],
+        "body": [assigned(*a) for a in cf.body],
+        "outputs": [stored(soa_index(o["name"], i, "N", "s"), v)
                     for o in cf.outputs for i, v in enumerate(o["values"])],
     }
 
