@@ -111,6 +111,35 @@ extern "C" {
 #define GYMNAST_ODE_RK4_X_NEXT_SIZE 76
 
 /*
+ * Trig and batches.
+ * Every function computes its sin and cos first, into arrays, with the macro
+ * SPACEGEN_SINCOS(n, x, s, c): s[k] = sin(x[k]) and c[k] = cos(x[k]) for 0 <= k < n
+ * (int n; const double *x; double *s, *c; no overlap); the algebra then reads the arrays.
+ * Building gymnast.c with
+ *   nothing:                            plain C99 on libm's sin and cos;
+ *   -DSPACEGEN_LIBMVEC -fopenmp-simd, linking -lmvec (gcc, glibc on x86-64): the block uses
+ *                                       glibc's vector sin and cos, and the loops over
+ *                                       states are OpenMP simd loops;
+ *   -DSPACEGEN_OMP_SIMD -fopenmp-simd:  the vector loops only (with libm or your sincos);
+ *   -DSPACEGEN_CONFIG='"my_trig.h"':    my_trig.h is included first; if it defines
+ *                                       SPACEGEN_SINCOS, that is used instead (CMSIS-DSP,
+ *                                       SLEEF, a table...), without editing this file, e.g.
+ *                                       #define SPACEGEN_SINCOS(n, x, s, c) my_sincos(n, x, s, c)
+ *
+ * <name>_batch(int n, ...) evaluates the function for n states at once; the other
+ * arguments are the scalar function's, component-major ("structure of arrays"): for
+ * every array argument, input or output, component i of state s is at X[i*n + s]
+ * (so each array holds n times the scalar size; p is NULL when GYMNAST_NP is 0).
+ * n <= 0 does nothing.  No allocation: blocks of GYMNAST_BATCH_BLOCK states, whose
+ * trig arrays (3 x the number of sin/cos arguments x the block, reals) are on the stack.
+ * The results equal the scalar function's state by state (bit for bit when both use
+ * the same sin and cos).
+ */
+#ifndef GYMNAST_BATCH_BLOCK
+#define GYMNAST_BATCH_BLOCK 16
+#endif
+
+/*
  * The trunk acceleration W01' from prescribed joint motion, free flight.
  *   M01[16]: trunk pose in the inertial frame, row-major 4x4
  *   W01[6]: trunk twist (wx wy wz vx vy vz), trunk frame, rad/s and m/s
@@ -232,6 +261,105 @@ void gymnast_body_kinematics(
     double *restrict M1i,
     double *restrict W1i,
     double *restrict H1i);
+
+/*
+ * gymnast_trunk_acc for n states, component-major (see "Trig and batches");
+ * sin/cos arguments per state: 29.
+ *   M01[16 n]
+ *   W01[6 n]
+ *   q[29 n]
+ *   qd[29 n]
+ *   qdd[29 n]
+ *   p[0 n], NULL when GYMNAST_NP is 0
+ *   dW01[6 n] (out)
+ */
+void gymnast_trunk_acc_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict qdd,
+    const double *restrict p,
+    double *restrict dW01);
+
+/*
+ * gymnast_trunk_system for n states, component-major (see "Trig and batches");
+ * sin/cos arguments per state: 29.
+ *   M01[16 n]
+ *   W01[6 n]
+ *   q[29 n]
+ *   qd[29 n]
+ *   qdd[29 n]
+ *   p[0 n], NULL when GYMNAST_NP is 0
+ *   A[21 n] (out)
+ *   b[6 n] (out)
+ */
+void gymnast_trunk_system_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict qdd,
+    const double *restrict p,
+    double *restrict A,
+    double *restrict b);
+
+/*
+ * gymnast_momentum for n states, component-major (see "Trig and batches");
+ * sin/cos arguments per state: 29.
+ *   M01[16 n]
+ *   W01[6 n]
+ *   q[29 n]
+ *   qd[29 n]
+ *   p[0 n], NULL when GYMNAST_NP is 0
+ *   Gamma[6 n] (out)
+ */
+void gymnast_momentum_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict p,
+    double *restrict Gamma);
+
+/*
+ * gymnast_com for n states, component-major (see "Trig and batches");
+ * sin/cos arguments per state: 29.
+ *   M01[16 n]
+ *   W01[6 n]
+ *   q[29 n]
+ *   qd[29 n]
+ *   p[0 n], NULL when GYMNAST_NP is 0
+ *   com[3 n] (out)
+ *   vcom[3 n] (out)
+ */
+void gymnast_com_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict p,
+    double *restrict com,
+    double *restrict vcom);
+
+/*
+ * gymnast_body_poses for n states, component-major (see "Trig and batches");
+ * sin/cos arguments per state: 29.
+ *   M01[16 n]
+ *   q[29 n]
+ *   p[0 n], NULL when GYMNAST_NP is 0
+ *   M0i[224 n] (out)
+ */
+void gymnast_body_poses_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict q,
+    const double *restrict p,
+    double *restrict M0i);
 
 /*
  * Instantaneous screw axis of the motion of body b relative to body a, in a's

@@ -18,6 +18,47 @@
 
 #include "two_link.h"
 
+/*
+ * Trig and vector loops (see two_link.h, "Trig and batches"): every sin and cos is
+ * computed first, by SPACEGEN_SINCOS(n, x, s, c) (s[k] = sin(x[k]), c[k] = cos(x[k]) for
+ * 0 <= k < n); the default is libm, or glibc's vector libmvec with -DSPACEGEN_LIBMVEC.
+ */
+#ifdef SPACEGEN_CONFIG
+#include SPACEGEN_CONFIG
+#endif
+#if defined(SPACEGEN_LIBMVEC) || defined(SPACEGEN_OMP_SIMD) || defined(_OPENMP)
+#define SG_SIMD _Pragma("omp simd")
+#else
+#define SG_SIMD
+#endif
+#ifndef SPACEGEN_SINCOS
+#if defined(SPACEGEN_LIBMVEC) && defined(__GNUC__) && !defined(__clang__)
+__attribute__((simd("notinbranch"))) double sin(double);
+__attribute__((simd("notinbranch"))) double cos(double);
+#define SG_VECTOR_TRIG
+#endif
+#define SPACEGEN_SINCOS(n, x, s, c) sg_sincos((n), (x), (s), (c))
+static inline void sg_sincos(int n, const double *restrict x, double *restrict s, double *restrict c)
+{
+    int k;
+#ifdef SG_VECTOR_TRIG
+    SG_SIMD
+    for (k = 0; k < n; k++) {
+        s[k] = sin(x[k]);
+    }
+    SG_SIMD
+    for (k = 0; k < n; k++) {
+        c[k] = cos(x[k]);
+    }
+#else
+    for (k = 0; k < n; k++) {
+        s[k] = sin(x[k]);
+        c[k] = cos(x[k]);
+    }
+#endif
+}
+#endif
+
 void two_link_trunk_acc(
     const double *restrict M01,
     const double *restrict W01,
@@ -28,10 +69,13 @@ void two_link_trunk_acc(
     double *restrict dW01)
 {
     (void)p;
-    const double t0 = sin(q[0]);
+    double sg_x[1], sg_s[1], sg_c[1];
+    sg_x[0] = q[0];
+    SPACEGEN_SINCOS(1, sg_x, sg_s, sg_c);
+    const double t0 = sg_s[0];
     const double t1 = 10*t0;
     const double t2 = 0.05*t1;
-    const double t3 = cos(q[0]);
+    const double t3 = sg_c[0];
     const double t4 = W01[1]*t3 - W01[0]*t0;
     const double t5 = W01[2] + qd[0];
     const double t6 = t5*t4;
@@ -120,11 +164,14 @@ void two_link_trunk_system(
     double *restrict b)
 {
     (void)p;
-    const double t0 = sin(q[0]);
+    double sg_x[1], sg_s[1], sg_c[1];
+    sg_x[0] = q[0];
+    SPACEGEN_SINCOS(1, sg_x, sg_s, sg_c);
+    const double t0 = sg_s[0];
     const double t1 = t0*t0;
     const double t2 = 10*t1;
     const double t3 = 1 + t2;
-    const double t4 = cos(q[0]);
+    const double t4 = sg_c[0];
     const double t5 = t4*t0;
     const double t6 = 10*t5;
     const double t7 = 10*t0;
@@ -209,11 +256,14 @@ void two_link_trunk_system(
 void two_link_composite(const double *restrict q, const double *restrict p, double *restrict Jstar)
 {
     (void)p;
-    const double t0 = sin(q[0]);
+    double sg_x[1], sg_s[1], sg_c[1];
+    sg_x[0] = q[0];
+    SPACEGEN_SINCOS(1, sg_x, sg_s, sg_c);
+    const double t0 = sg_s[0];
     const double t1 = t0*t0;
     const double t2 = 10*t1;
     const double t3 = 21 - t2;
-    const double t4 = cos(q[0]);
+    const double t4 = sg_c[0];
     const double t5 = t4*t0;
     const double t6 = 10*t5;
     const double t7 = 10*(1 + t4);
@@ -240,8 +290,11 @@ void two_link_momentum(
     double *restrict Gamma)
 {
     (void)p;
-    const double t0 = cos(q[0]);
-    const double t1 = sin(q[0]);
+    double sg_x[1], sg_s[1], sg_c[1];
+    sg_x[0] = q[0];
+    SPACEGEN_SINCOS(1, sg_x, sg_s, sg_c);
+    const double t0 = sg_c[0];
+    const double t1 = sg_s[0];
     const double t2 = W01[3]*t0 + W01[4]*t1;
     const double t3 = 10*t2;
     const double t4 = W01[2] + qd[0];
@@ -280,10 +333,13 @@ void two_link_com(
     double *restrict vcom)
 {
     (void)p;
-    const double t0 = cos(q[0]);
+    double sg_x[1], sg_s[1], sg_c[1];
+    sg_x[0] = q[0];
+    SPACEGEN_SINCOS(1, sg_x, sg_s, sg_c);
+    const double t0 = sg_c[0];
     const double t1 = 10*(1 + t0);
     const double t2 = 0.05*t1;
-    const double t3 = sin(q[0]);
+    const double t3 = sg_s[0];
     const double t4 = 10*t3;
     const double t5 = 0.05*t4;
     const double t6 = W01[3]*t0 + W01[4]*t3;
@@ -314,8 +370,11 @@ void two_link_body_poses(
     double *restrict M0i)
 {
     (void)p;
-    const double t0 = cos(q[0]);
-    const double t1 = sin(q[0]);
+    double sg_x[1], sg_s[1], sg_c[1];
+    sg_x[0] = q[0];
+    SPACEGEN_SINCOS(1, sg_x, sg_s, sg_c);
+    const double t0 = sg_c[0];
+    const double t1 = sg_s[0];
     const double t2 = M01[0]*t0 + M01[1]*t1;
     const double t3 = M01[1]*t0 - M01[0]*t1;
     const double t4 = M01[4]*t0 + M01[5]*t1;
@@ -366,8 +425,11 @@ void two_link_body_kinematics(
     double *restrict H1i)
 {
     (void)p;
-    const double t0 = cos(q[0]);
-    const double t1 = sin(q[0]);
+    double sg_x[1], sg_s[1], sg_c[1];
+    sg_x[0] = q[0];
+    SPACEGEN_SINCOS(1, sg_x, sg_s, sg_c);
+    const double t0 = sg_c[0];
+    const double t1 = sg_s[0];
     const double t2 = -qd[0]*qd[0];
     M1i[0] = 1;
     M1i[1] = 0;
@@ -429,6 +491,416 @@ void two_link_body_kinematics(
     H1i[21] = 0;
     H1i[22] = 0;
     H1i[23] = 0;
+}
+
+void two_link_trunk_acc_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict qdd,
+    const double *restrict p,
+    double *restrict dW01)
+{
+    const size_t N = n > 0 ? (size_t)n : 0;
+    size_t s0;
+    (void)p;
+    double sg_x[1 * TWO_LINK_BATCH_BLOCK], sg_s[1 * TWO_LINK_BATCH_BLOCK];
+    double sg_c[1 * TWO_LINK_BATCH_BLOCK];
+    for (s0 = 0; s0 < N; s0 += TWO_LINK_BATCH_BLOCK) {
+        const size_t nb = N - s0 < TWO_LINK_BATCH_BLOCK ? N - s0 : TWO_LINK_BATCH_BLOCK;
+        size_t j;
+        SG_SIMD
+        for (j = 0; j < nb; j++) {
+            const size_t s = s0 + j;
+            sg_x[j] = q[s];
+        }
+        SPACEGEN_SINCOS((int)(1 * nb), sg_x, sg_s, sg_c);
+        SG_SIMD
+        for (j = 0; j < nb; j++) {
+            const size_t s = s0 + j;
+            const double t0 = sg_s[j];
+            const double t1 = 10*t0;
+            const double t2 = 0.05*t1;
+            const double t3 = sg_c[j];
+            const double t4 = W01[N + s]*t3 - W01[s]*t0;
+            const double t5 = W01[2*N + s] + qd[s];
+            const double t6 = t5*t4;
+            const double t7 = qd[s]*t4;
+            const double t8 = t6 - t7;
+            const double t9 = t7 + t6;
+            const double t10 = 0.5*(t9 - t8);
+            const double t11 = W01[s]*t3 + W01[N + s]*t0;
+            const double t12 = t5*t11;
+            const double t13 = -qd[s]*t11;
+            const double t14 = t13 + t12;
+            const double t15 = t12 - t13;
+            const double t16 = W01[3*N + s]*t3 + W01[4*N + s]*t0;
+            const double t17 = W01[4*N + s]*t3 - W01[3*N + s]*t0;
+            const double t18 = t11*t17 - t4*t16;
+            const double t19 = 0.5*t14 - 10*t18 - 10.5*t15;
+            const double t20 = t10*t3 - t19*t0;
+            const double t21 = W01[s]*W01[2*N + s];
+            const double t22 = W01[s]*W01[4*N + s] - W01[N + s]*W01[3*N + s];
+            const double t23 = 10*(t15 + t18);
+            const double t24 = 10*(t22 + t21) + t23;
+            const double t25 = t24*t2 - t20;
+            const double t26 = t0*t0;
+            const double t27 = 10*t26;
+            const double t28 = 1 + t27;
+            const double t29 = t28 - t1*t2;
+            const double t30 = 1 + t29;
+            const double t31 = 1.0/t30;
+            const double t32 = 10*(1 + t3);
+            const double t33 = t3*t0;
+            const double t34 = 10*t33;
+            const double t35 = t34 - t32*t2;
+            const double t36 = -t35*t31;
+            const double t37 = 0.05*t32;
+            const double t38 = 21 - t27;
+            const double t39 = t38 - t32*t37;
+            const double t40 = 1 + t39 + t35*t36;
+            const double t41 = 1.0/t40;
+            const double t42 = t10*t0 + t19*t3 - 10*t22 - 10*t21;
+            const double t43 = -t42 - t24*t37;
+            const double t44 = t43 - t36*t25;
+            const double t45 = t41*t44;
+            const double t46 = t31*t25 - t36*t45;
+            const double t47 = W01[s]*W01[N + s];
+            const double t48 = W01[2*N + s]*W01[3*N + s] - W01[s]*W01[5*N + s];
+            const double t49 = t11*t4;
+            const double t50 = t49 - qdd[s];
+            const double t51 = qdd[s] + t49;
+            const double t52 = -qd[s]*t16;
+            const double t53 = t52 + t5*t16 - W01[5*N + s]*t11;
+            const double t54 = 10*t53 + 10.5*t51 - 0.5*t50;
+            const double t55 = 10*t48 + 10*t47 + t54;
+            const double t56 = -W01[N + s]*W01[N + s] - W01[2*N + s]*W01[2*N + s];
+            const double t57 = W01[N + s]*W01[5*N + s] - W01[2*N + s]*W01[4*N + s];
+            const double t58 = -t5*t5 - t4*t4;
+            const double t59 = qd[s]*t17;
+            const double t60 = W01[5*N + s]*t4 + t59 - t5*t17;
+            const double t61 = 10*(t58 + t60);
+            const double t62 = 10*(t51 + t53);
+            const double t63 = 10*(t56 + t57) + t61*t3 - t62*t0;
+            const double t64 = 10*(t48 + t47) + t61*t0 + t62*t3;
+            const double t65 = t64*t37 - t55 - t63*t2;
+            const double t66 = t39 + t29;
+            const double t67 = 1.0/t66;
+            const double t68 = t67*t65;
+            const double t69 = t2*t68 - 0.05*t63 - 9.81*M01[8*N + s];
+            const double t70 = -0.05*t64 - 9.81*M01[9*N + s] - t37*t68;
+            const double t71 = 9.81*M01[10*N + s];
+            const double t72 = t37*t45 - 0.05*t24 - t71 - t2*t46;
+            dW01[s] = t46;
+            dW01[N + s] = t45;
+            dW01[2*N + s] = t68;
+            dW01[3*N + s] = t69;
+            dW01[4*N + s] = t70;
+            dW01[5*N + s] = t72;
+        }
+    }
+}
+
+void two_link_trunk_system_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict qdd,
+    const double *restrict p,
+    double *restrict A,
+    double *restrict b)
+{
+    const size_t N = n > 0 ? (size_t)n : 0;
+    size_t s0;
+    (void)p;
+    double sg_x[1 * TWO_LINK_BATCH_BLOCK], sg_s[1 * TWO_LINK_BATCH_BLOCK];
+    double sg_c[1 * TWO_LINK_BATCH_BLOCK];
+    for (s0 = 0; s0 < N; s0 += TWO_LINK_BATCH_BLOCK) {
+        const size_t nb = N - s0 < TWO_LINK_BATCH_BLOCK ? N - s0 : TWO_LINK_BATCH_BLOCK;
+        size_t j;
+        SG_SIMD
+        for (j = 0; j < nb; j++) {
+            const size_t s = s0 + j;
+            sg_x[j] = q[s];
+        }
+        SPACEGEN_SINCOS((int)(1 * nb), sg_x, sg_s, sg_c);
+        SG_SIMD
+        for (j = 0; j < nb; j++) {
+            const size_t s = s0 + j;
+            const double t0 = sg_s[j];
+            const double t1 = t0*t0;
+            const double t2 = 10*t1;
+            const double t3 = 1 + t2;
+            const double t4 = sg_c[j];
+            const double t5 = t4*t0;
+            const double t6 = 10*t5;
+            const double t7 = 10*t0;
+            const double t8 = 21 - t2;
+            const double t9 = 10*(1 + t4);
+            const double t10 = W01[N + s]*t4 - W01[s]*t0;
+            const double t11 = W01[2*N + s] + qd[s];
+            const double t12 = t11*t10;
+            const double t13 = qd[s]*t10;
+            const double t14 = t12 - t13;
+            const double t15 = t13 + t12;
+            const double t16 = 0.5*(t15 - t14);
+            const double t17 = W01[s]*t4 + W01[N + s]*t0;
+            const double t18 = t11*t17;
+            const double t19 = -qd[s]*t17;
+            const double t20 = t19 + t18;
+            const double t21 = t18 - t19;
+            const double t22 = W01[3*N + s]*t4 + W01[4*N + s]*t0;
+            const double t23 = W01[4*N + s]*t4 - W01[3*N + s]*t0;
+            const double t24 = t17*t23 - t10*t22;
+            const double t25 = 0.5*t20 - 10*t24 - 10.5*t21;
+            const double t26 = t16*t4 - t25*t0;
+            const double t27 = 9.81*M01[10*N + s];
+            const double t28 = -t7*t27 - t26;
+            const double t29 = W01[s]*W01[2*N + s];
+            const double t30 = W01[s]*W01[4*N + s] - W01[N + s]*W01[3*N + s];
+            const double t31 = t16*t0 + t25*t4 - 10*t30 - 10*t29;
+            const double t32 = t9*t27 - t31;
+            const double t33 = W01[s]*W01[N + s];
+            const double t34 = W01[2*N + s]*W01[3*N + s] - W01[s]*W01[5*N + s];
+            const double t35 = t17*t10;
+            const double t36 = t35 - qdd[s];
+            const double t37 = qdd[s] + t35;
+            const double t38 = -qd[s]*t22;
+            const double t39 = t38 + t11*t22 - W01[5*N + s]*t17;
+            const double t40 = 10*t39 + 10.5*t37 - 0.5*t36;
+            const double t41 = 10*t34 + 10*t33 + t40;
+            const double t42 = 9.81*(M01[8*N + s]*t7 - M01[9*N + s]*t9) - t41;
+            const double t43 = -W01[N + s]*W01[N + s] - W01[2*N + s]*W01[2*N + s];
+            const double t44 = W01[N + s]*W01[5*N + s] - W01[2*N + s]*W01[4*N + s];
+            const double t45 = -t11*t11 - t10*t10;
+            const double t46 = qd[s]*t23;
+            const double t47 = W01[5*N + s]*t10 + t46 - t11*t23;
+            const double t48 = 10*(t45 + t47);
+            const double t49 = 10*(t37 + t39);
+            const double t50 = 10*(t43 + t44) + t48*t4 - t49*t0;
+            const double t51 = -196.20000000000002*M01[8*N + s] - t50;
+            const double t52 = 10*(t34 + t33) + t48*t0 + t49*t4;
+            const double t53 = -196.20000000000002*M01[9*N + s] - t52;
+            const double t54 = 10*(t21 + t24);
+            const double t55 = 10*(t30 + t29) + t54;
+            const double t56 = -196.20000000000002*M01[10*N + s] - t55;
+            A[s] = 1 + t3;
+            A[N + s] = -t6;
+            A[2*N + s] = 0;
+            A[3*N + s] = 0;
+            A[4*N + s] = 0;
+            A[5*N + s] = t7;
+            A[6*N + s] = 1 + t8;
+            A[7*N + s] = 0;
+            A[8*N + s] = 0;
+            A[9*N + s] = 0;
+            A[10*N + s] = -t9;
+            A[11*N + s] = t8 + t3;
+            A[12*N + s] = -t7;
+            A[13*N + s] = t9;
+            A[14*N + s] = 0;
+            A[15*N + s] = 20;
+            A[16*N + s] = 0;
+            A[17*N + s] = 0;
+            A[18*N + s] = 20;
+            A[19*N + s] = 0;
+            A[20*N + s] = 20;
+            b[s] = t28;
+            b[N + s] = t32;
+            b[2*N + s] = t42;
+            b[3*N + s] = t51;
+            b[4*N + s] = t53;
+            b[5*N + s] = t56;
+        }
+    }
+}
+
+void two_link_momentum_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict p,
+    double *restrict Gamma)
+{
+    const size_t N = n > 0 ? (size_t)n : 0;
+    size_t s0;
+    (void)p;
+    double sg_x[1 * TWO_LINK_BATCH_BLOCK], sg_s[1 * TWO_LINK_BATCH_BLOCK];
+    double sg_c[1 * TWO_LINK_BATCH_BLOCK];
+    for (s0 = 0; s0 < N; s0 += TWO_LINK_BATCH_BLOCK) {
+        const size_t nb = N - s0 < TWO_LINK_BATCH_BLOCK ? N - s0 : TWO_LINK_BATCH_BLOCK;
+        size_t j;
+        SG_SIMD
+        for (j = 0; j < nb; j++) {
+            const size_t s = s0 + j;
+            sg_x[j] = q[s];
+        }
+        SPACEGEN_SINCOS((int)(1 * nb), sg_x, sg_s, sg_c);
+        SG_SIMD
+        for (j = 0; j < nb; j++) {
+            const size_t s = s0 + j;
+            const double t0 = sg_c[j];
+            const double t1 = sg_s[j];
+            const double t2 = W01[3*N + s]*t0 + W01[4*N + s]*t1;
+            const double t3 = 10*t2;
+            const double t4 = W01[2*N + s] + qd[s];
+            const double t5 = W01[4*N + s]*t0 - W01[3*N + s]*t1;
+            const double t6 = 10*(t4 + t5);
+            const double t7 = 10*W01[3*N + s] + t3*t0 - t6*t1;
+            const double t8 = 10*(W01[2*N + s] + W01[4*N + s]) + t3*t1 + t6*t0;
+            const double t9 = W01[N + s]*t0 - W01[s]*t1;
+            const double t10 = 10*(W01[5*N + s] - t9);
+            const double t11 = 10*(W01[5*N + s] - W01[N + s]) + t10;
+            const double t12 = M01[4*N + s]*t7 + M01[5*N + s]*t8 + M01[6*N + s]*t11;
+            const double t13 = M01[10*N + s]*t11 + M01[8*N + s]*t7 + M01[9*N + s]*t8;
+            const double t14 = W01[s]*t0 + W01[N + s]*t1;
+            const double t15 = -10*W01[5*N + s];
+            const double t16 = 11*t9 + t15;
+            const double t17 = W01[s] + t14*t0 - t16*t1;
+            const double t18 = 11*W01[N + s] + t16*t0 + t14*t1 + t15;
+            const double t19 = 10*t5 + 11*t4;
+            const double t20 = 10*W01[4*N + s] + 11*W01[2*N + s] + t19;
+            const double t21 = M01[s]*t7 + M01[N + s]*t8 + M01[2*N + s]*t11;
+            Gamma[s] = M01[s]*t17 + M01[N + s]*t18 + M01[2*N + s]*t20 + M01[7*N + s]*t13 - M01[11*N + s]*t12;
+            Gamma[N + s] = M01[11*N + s]*t21 + M01[4*N + s]*t17 + M01[5*N + s]*t18 + M01[6*N + s]*t20 - M01[3*N
+                + s]*t13;
+            Gamma[2*N + s] = M01[10*N + s]*t20 + M01[3*N + s]*t12 + M01[8*N + s]*t17 + M01[9*N + s]*t18 - M01[7*N
+                + s]*t21;
+            Gamma[3*N + s] = t21;
+            Gamma[4*N + s] = t12;
+            Gamma[5*N + s] = t13;
+        }
+    }
+}
+
+void two_link_com_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict p,
+    double *restrict com,
+    double *restrict vcom)
+{
+    const size_t N = n > 0 ? (size_t)n : 0;
+    size_t s0;
+    (void)p;
+    double sg_x[1 * TWO_LINK_BATCH_BLOCK], sg_s[1 * TWO_LINK_BATCH_BLOCK];
+    double sg_c[1 * TWO_LINK_BATCH_BLOCK];
+    for (s0 = 0; s0 < N; s0 += TWO_LINK_BATCH_BLOCK) {
+        const size_t nb = N - s0 < TWO_LINK_BATCH_BLOCK ? N - s0 : TWO_LINK_BATCH_BLOCK;
+        size_t j;
+        SG_SIMD
+        for (j = 0; j < nb; j++) {
+            const size_t s = s0 + j;
+            sg_x[j] = q[s];
+        }
+        SPACEGEN_SINCOS((int)(1 * nb), sg_x, sg_s, sg_c);
+        SG_SIMD
+        for (j = 0; j < nb; j++) {
+            const size_t s = s0 + j;
+            const double t0 = sg_c[j];
+            const double t1 = 10*(1 + t0);
+            const double t2 = 0.05*t1;
+            const double t3 = sg_s[j];
+            const double t4 = 10*t3;
+            const double t5 = 0.05*t4;
+            const double t6 = W01[3*N + s]*t0 + W01[4*N + s]*t3;
+            const double t7 = 10*t6;
+            const double t8 = W01[2*N + s] + qd[s];
+            const double t9 = W01[4*N + s]*t0 - W01[3*N + s]*t3;
+            const double t10 = 10*(t8 + t9);
+            const double t11 = 10*W01[3*N + s] + t7*t0 - t10*t3;
+            const double t12 = 10*(W01[2*N + s] + W01[4*N + s]) + t7*t3 + t10*t0;
+            const double t13 = W01[N + s]*t0 - W01[s]*t3;
+            const double t14 = 10*(W01[5*N + s] - t13);
+            const double t15 = 10*(W01[5*N + s] - W01[N + s]) + t14;
+            const double t16 = M01[s]*t11 + M01[N + s]*t12 + M01[2*N + s]*t15;
+            const double t17 = M01[4*N + s]*t11 + M01[5*N + s]*t12 + M01[6*N + s]*t15;
+            const double t18 = M01[10*N + s]*t15 + M01[8*N + s]*t11 + M01[9*N + s]*t12;
+            com[s] = M01[s]*t2 + M01[N + s]*t5 + M01[3*N + s];
+            com[N + s] = M01[4*N + s]*t2 + M01[5*N + s]*t5 + M01[7*N + s];
+            com[2*N + s] = M01[11*N + s] + M01[8*N + s]*t2 + M01[9*N + s]*t5;
+            vcom[s] = 0.05*t16;
+            vcom[N + s] = 0.05*t17;
+            vcom[2*N + s] = 0.05*t18;
+        }
+    }
+}
+
+void two_link_body_poses_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict q,
+    const double *restrict p,
+    double *restrict M0i)
+{
+    const size_t N = n > 0 ? (size_t)n : 0;
+    size_t s0;
+    (void)p;
+    double sg_x[1 * TWO_LINK_BATCH_BLOCK], sg_s[1 * TWO_LINK_BATCH_BLOCK];
+    double sg_c[1 * TWO_LINK_BATCH_BLOCK];
+    for (s0 = 0; s0 < N; s0 += TWO_LINK_BATCH_BLOCK) {
+        const size_t nb = N - s0 < TWO_LINK_BATCH_BLOCK ? N - s0 : TWO_LINK_BATCH_BLOCK;
+        size_t j;
+        SG_SIMD
+        for (j = 0; j < nb; j++) {
+            const size_t s = s0 + j;
+            sg_x[j] = q[s];
+        }
+        SPACEGEN_SINCOS((int)(1 * nb), sg_x, sg_s, sg_c);
+        SG_SIMD
+        for (j = 0; j < nb; j++) {
+            const size_t s = s0 + j;
+            const double t0 = sg_c[j];
+            const double t1 = sg_s[j];
+            const double t2 = M01[s]*t0 + M01[N + s]*t1;
+            const double t3 = M01[N + s]*t0 - M01[s]*t1;
+            const double t4 = M01[4*N + s]*t0 + M01[5*N + s]*t1;
+            const double t5 = M01[5*N + s]*t0 - M01[4*N + s]*t1;
+            const double t6 = M01[8*N + s]*t0 + M01[9*N + s]*t1;
+            const double t7 = M01[9*N + s]*t0 - M01[8*N + s]*t1;
+            M0i[s] = M01[s];
+            M0i[N + s] = M01[N + s];
+            M0i[2*N + s] = M01[2*N + s];
+            M0i[3*N + s] = M01[3*N + s];
+            M0i[4*N + s] = M01[4*N + s];
+            M0i[5*N + s] = M01[5*N + s];
+            M0i[6*N + s] = M01[6*N + s];
+            M0i[7*N + s] = M01[7*N + s];
+            M0i[8*N + s] = M01[8*N + s];
+            M0i[9*N + s] = M01[9*N + s];
+            M0i[10*N + s] = M01[10*N + s];
+            M0i[11*N + s] = M01[11*N + s];
+            M0i[12*N + s] = 0;
+            M0i[13*N + s] = 0;
+            M0i[14*N + s] = 0;
+            M0i[15*N + s] = 1;
+            M0i[16*N + s] = t2;
+            M0i[17*N + s] = t3;
+            M0i[18*N + s] = M01[2*N + s];
+            M0i[19*N + s] = M01[3*N + s];
+            M0i[20*N + s] = t4;
+            M0i[21*N + s] = t5;
+            M0i[22*N + s] = M01[6*N + s];
+            M0i[23*N + s] = M01[7*N + s];
+            M0i[24*N + s] = t6;
+            M0i[25*N + s] = t7;
+            M0i[26*N + s] = M01[10*N + s];
+            M0i[27*N + s] = M01[11*N + s];
+            M0i[28*N + s] = 0;
+            M0i[29*N + s] = 0;
+            M0i[30*N + s] = 0;
+            M0i[31*N + s] = 1;
+        }
+    }
 }
 
 /* Relative motion of body b to body a, in a's frame, from the trunk-frame kinematics:

@@ -104,6 +104,61 @@ void two_link_ode_rk4(const double *restrict x, const double *restrict u, const 
 int two_link_simulate(int method, long nsteps, double dt, const double *limb, const double *p,
     double *M01, double *W01, double *out);
 
+/*
+ * Batch forms: <function>_batch(int n, ...) advances n states (or flights) at once, in
+ * lockstep; the other arguments are the scalar function's, component-major as in
+ * two_link.h ("Trig and batches"): component i of state s of every array is at X[i*n + s],
+ * and dt, method and nsteps are shared.  The scalar functions are these with n = 1.  No
+ * allocation: blocks of TWO_LINK_BATCH_BLOCK states, whose copies (up to 9 NQ + NP + 100
+ * reals per state, for two_link_simulate_batch) are on the stack.
+ *   two_link_taylor2_step_batch: M01[16 n], W01[6 n], limb[3 NQ n], p[NP n], M01_next[16 n] (out), W01_next[6 n] (out)
+ *   two_link_rk4_step_batch: M01[16 n], W01[6 n], limb[9 NQ n], p[NP n], M01_next[16 n] (out), W01_next[6 n] (out)
+ *   two_link_ode_batch: x[NX n], u[NQ n], p[NP n], xdot[NX n] (out)
+ *   two_link_ode_rk4_batch: x[NX n], u[NQ n], p[NP n], x_next[NX n] (out)
+ *   two_link_simulate_batch: limb[nsteps 9 NQ n], p[NP n], M01[16 n] (in/out), W01[6 n] (in/out), out[(nsteps+1) 24 n] (out)
+ */
+void two_link_taylor2_step_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict limb,
+    const double *restrict p,
+    double dt,
+    double *restrict M01_next,
+    double *restrict W01_next);
+void two_link_rk4_step_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict limb,
+    const double *restrict p,
+    double dt,
+    double *restrict M01_next,
+    double *restrict W01_next);
+void two_link_ode_batch(
+    int n,
+    const double *restrict x,
+    const double *restrict u,
+    const double *restrict p,
+    double *restrict xdot);
+void two_link_ode_rk4_batch(
+    int n,
+    const double *restrict x,
+    const double *restrict u,
+    const double *restrict p,
+    double dt,
+    double *restrict x_next);
+int two_link_simulate_batch(
+    int n,
+    int method,
+    long nsteps,
+    double dt,
+    const double *restrict limb,
+    const double *restrict p,
+    double *restrict M01,
+    double *restrict W01,
+    double *restrict out);
+
 #ifdef __cplusplus
 }
 #ifdef TWO_LINK_INTEGRATORS_OWN_RESTRICT
