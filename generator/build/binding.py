@@ -136,8 +136,8 @@ class _Library:
 
     family: tuple[str, ...] = ()
 
-    def __init__(self, model: Model, lib: ctypes.CDLL, path: Path | None = None, real: str = "double",
-                 flags: tuple[str, ...] = ()):
+    def __init__(self, model: Model, lib: ctypes.CDLL, path: Path | None = None, flags: tuple[str, ...] = (),
+                 real: str = "double"):
         self.model, self.lib, self.path, self.real = model, lib, path, real
         self.flags = tuple(flags)
         """The compiler flags the library was built with (``compile_shared``)."""
@@ -338,10 +338,10 @@ def load(model: Model, files: dict, **kw) -> CModel:
     sources = {k: v for k, v in files.items() if isinstance(v, str) and k.endswith((".c", ".h"))
                and not k.endswith("_selftest.c")}
     built = compile_shared(sources, **kw)
-    return CModel(model, ctypes.CDLL(str(built.path)), built.path, real_type(model, files), built.flags)
+    return CModel(model, ctypes.CDLL(str(built.path)), built.path, built.flags, real_type(model, files))
 
 
 def load_with_integrators(model: Model, files: dict, **kw) -> tuple[CModel, CIntegrators]:
     """Compile (cached) the C of ``model`` with its integrators; (CModel, CIntegrators)."""
     cm = load(model, files, **kw)
-    return cm, CIntegrators(model, cm.lib, cm.path, cm.real, cm.flags)
+    return cm, CIntegrators(model, cm.lib, cm.path, cm.flags, cm.real)
