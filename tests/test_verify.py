@@ -104,10 +104,10 @@ def test_selftest_fails_on_a_tampered_integrator_constant(real, tmp_path):
     gen = generated("two_link", real)
     files = dict(gen.files)
     suffix = "f" if real == "float" else ""
-    old = f"theta[k] = 0.5{suffix} * dt * W01[k];"
+    old = "theta[i] = dt / 6 * (W[i] + 2 * kk[1][i] + 2 * kk[2][i] + kk[3][i]);"    # rk4's final combination
     assert files["two_link_integrators.c"].count(old) == 1
-    wrong = "0.5000001" if real == "double" else "0.51"
-    files["two_link_integrators.c"] = files["two_link_integrators.c"].replace(old, old.replace("0.5", wrong))
+    wrong = "6.0000006" if real == "double" else f"6.12{suffix}"
+    files["two_link_integrators.c"] = files["two_link_integrators.c"].replace(old, old.replace("dt / 6 ", f"dt / {wrong} "))
     res = selftest(files, "two_link", tmp_path)
     failed = {n for n, ln in function_lines(res.stdout).items() if ln.endswith("FAIL")}
     assert res.returncode == 1 and {"rk4_step", "ode_rk4"} <= failed, res.stdout
