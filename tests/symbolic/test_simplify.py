@@ -80,7 +80,8 @@ def test_counts_never_rise(gen):
 
 
 def test_counts_are_what_the_c_computes(gen):
-    """The count of each function is the number of operators in its C body."""
+    """The count of each function is the number of operators in its C body, with the sin and cos
+    of the hoisted trig block."""
     src = gen.files[f"{gen.model.name}.c"]
     for name, ops in gen.ops.items():
         body = src[src.index(f"void {gen.model.name}_{name}("):]
@@ -94,7 +95,9 @@ def test_counts_are_what_the_c_computes(gen):
         assert rhs.count("*") == ops.mul, name
         assert rhs.count("/") == ops.div, name
         assert rhs.count("sqrt(") == ops.sqrt, name
-        assert len(re.findall(r"\b(sin|cos)\(", rhs)) == ops.trig, name
+        # the trig is hoisted: one sincos of each argument, SPACEGEN_SINCOS(n, x, s, c)
+        hoisted = re.findall(r"SPACEGEN_SINCOS\((\d+),", body)
+        assert len(re.findall(r"\b(sin|cos)\(", rhs)) + 2 * sum(map(int, hoisted)) == ops.trig, name
 
 
 def test_temporaries_numbered_in_order(gen):
