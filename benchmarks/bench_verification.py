@@ -28,6 +28,7 @@ sys.path.insert(0, str(ROOT))
 
 from bench_codegen import machine  # noqa: E402
 from benchfile import write_section  # noqa: E402
+
 from generator import algebra as A  # noqa: E402
 from generator import build, registry  # noqa: E402
 from generator import vectors as V  # noqa: E402
@@ -199,7 +200,8 @@ def main() -> int:
     scans = []
     with tempfile.TemporaryDirectory() as tmp:
         n = 12 if args.quick else 40
-        for name, real, factor, sample in (("two_link", "double", 1 + 1e-10, 1000), ("two_link", "double", 1 + 1e-6, 1000),
+        for name, real, factor, sample in (("two_link", "double", 1 + 1e-10, 1000),
+                                           ("two_link", "double", 1 + 1e-6, 1000),
                                            ("gymnast", "double", 1 + 1e-10, n), ("gymnast", "double", 1 + 1e-6, n),
                                            ("gymnast", "float", 1 + 1e-3, n), ("gymnast", "float", 1 + 1e-2, n)):
             work = Path(tmp) / f"{name}-{real}-{factor - 1:.0e}"

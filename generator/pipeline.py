@@ -18,6 +18,7 @@ from generator.emit import c as emit_c
 from generator.emit import casadi as emit_casadi
 from generator.emit import integrators as emit_integrators
 from generator.emit import selftest as emit_selftest
+from generator.emit import vectors as emit_vectors
 from generator.emit.printer import Printer
 from generator.model import Model
 from generator.symbolic.expand import Expansion, expand
@@ -92,7 +93,7 @@ def generate(model: Model, progress: Callable[[str], None] | None = None, *,
         say("computing the test vectors")
         vec = vectors.make(model)
         files.update(emit_selftest.render(model, vec, config))
-        files[f"{model.name}_vectors.json"] = vectors.to_json(vec)
+        files.update(emit_vectors.render(model, vec))
         timings["vectors"] = time.perf_counter() - t4
     if casadi:
         t3 = time.perf_counter()

@@ -96,7 +96,8 @@ def test_selftest_fails_on_a_tampered_constant(name, real, factor, tmp_path):
     assert res.returncode == 1, (old, new, res.stdout)
     failed = [n for n, ln in function_lines(res.stdout).items() if ln.endswith("FAIL")]
     assert failed and "trunk_acc" in failed, (old, new, res.stdout)
-    assert re.search(r"case \d+ \(\w+\): \w+\[\d+\] relative error \S+ > tolerance", res.stdout) and "FAILED" in res.stdout
+    assert re.search(r"case \d+ \(\w+\): \w+\[\d+\] relative error \S+ > tolerance", res.stdout)
+    assert "FAILED" in res.stdout
 
 
 @pytest.mark.parametrize("real", ["double", "float"])
@@ -267,7 +268,8 @@ def test_verify_passes_on_generated_files_with_the_libraries(tmp_path, capsys):
     assert rc == 0, out
     head = next(ln for ln in out.splitlines() if ln.startswith("function"))
     assert head.split() == ["function", "C", "CasADi", "Pinocchio", "biorbd", "tolerance"]
-    rows = {ln.split()[0]: ln.split()[1:] for ln in out.splitlines() if ln.split() and ln.split()[0] in registry.BY_NAME}
+    rows = {ln.split()[0]: ln.split()[1:] for ln in out.splitlines()
+            if ln.split() and ln.split()[0] in registry.BY_NAME}
     assert list(rows) == [e.name for e in registry.ENTRIES]
     assert all(x == "-" or float(x) <= 1e-12 for x in rows["trunk_acc"][:2])
     assert rows["trunk_acc"][2] != "-" and rows["trunk_acc"][3] != "-"       # Pinocchio and biorbd ran
