@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -65,13 +66,21 @@ print(json.dumps({"generate": t2 - t1, "imports_and_model": t1 - t0, "nq": model
 """
 
 
+CPU: list[float] = []
+"""Processor seconds (user + system, its own processes included) of each run, in order."""
+
+
 def run(tree: Path, argv: list[str], seed: str = "0") -> tuple[float, str]:
-    """(wall seconds, stdout) of ``python argv`` with ``tree`` first on the path, an empty cache."""
+    """(wall seconds, stdout) of ``python argv`` with ``tree`` first on the path, an empty cache;
+    its processor seconds are appended to :data:`CPU`."""
     with tempfile.TemporaryDirectory(prefix="spacegen-cache-") as cache:
         env = dict(os.environ, PYTHONPATH=str(tree), SPACEGEN_CACHE=cache, PYTHONHASHSEED=seed)
+        r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         res = subprocess.run([sys.executable, *argv], cwd=tree, env=env, capture_output=True, text=True)
         wall = time.perf_counter() - t0
+        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        CPU.append(r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime)
     if res.returncode != 0:
         raise RuntimeError(f"{tree}: {' '.join(argv)} failed:\n{res.stderr[-3000:]}")
     return wall, res.stdout
@@ -136,6 +145,7 @@ def main() -> int:
 
     # the gymnast, as a user runs the command
     times: dict[str, list[float]] = {"old": [], "new": []}
+    cpus: dict[str, list[float]] = {}
     info: dict[str, dict] = {}
     seeds = ["0", "12345", "777", "4242", "99"]
     with tempfile.TemporaryDirectory() as work:
@@ -144,10 +154,11 @@ def main() -> int:
                 out = Path(work) / f"{label}{r}"
                 wall, res = gymnast(tree, out, seeds[r % len(seeds)])
                 times[label].append(wall)
+                cpus.setdefault(label, []).append(CPU[-1])
                 info.setdefault(label, res)
                 if label == "new" and res["files"] != info["new"]["files"]:
                     info["new"]["differ"] = True
-                say(f"gymnast {label}: {wall:.2f} s")
+                say(f"gymnast {label}: {wall:.2f} s (processor {CPU[-1]:.2f} s)")
     gym = {k: statistics.median(v) for k, v in times.items()}
 
     # one lever: the CasADi files in a second process, or after the C (new code, the gymnast, 100 bodies)
@@ -155,7 +166,7 @@ def main() -> int:
     for r in range(args.repeats):
         for name in ("gymnast", "100"):
             for mode in ("parallel", "sequential"):
-                lever.setdefault((name, mode), []).append(case(new, name, mode)[1]["generate"])
+                lever.setdefault((name, mode), []).append(case(new, name, mode)[0])
                 say(f"{name} {mode}: {lever[name, mode][-1]:.2f} s")
 
     # random trees and talos
@@ -168,8 +179,10 @@ def main() -> int:
                 if label == "old" and res["old"] and res["old"][0][1]["generate"] > args.long:
                     continue
                 wall, out = case(tree, name)
+                out["cpu"] = CPU[-1]
                 res[label].append((wall, out))
-                say(f"{name} {label}: generate {out['generate']:.2f} s (process {wall:.2f} s)")
+                say(f"{name} {label}: generate {out['generate']:.2f} s (process {wall:.2f} s, "
+                    f"processor {CPU[-1]:.2f} s)")
         rows.append((name, res))
 
     load1 = os.getloadavg()[0]
@@ -179,23 +192,29 @@ def main() -> int:
              f"{load1:.1f} at the end.", ""]
     differ = info["new"].get("differ", False)
     lines += ["### `spacegen generate gymnast` (C and CasADi, wall time of the command)", "",
-              "| code | seconds | trunk_acc flops |", "|---|---|---|",
-              f"| old | {gym['old']:.2f} ({', '.join(f'{t:.2f}' for t in times['old'])}) | {info['old']['flops']} |",
-              f"| new | {gym['new']:.2f} ({', '.join(f'{t:.2f}' for t in times['new'])}) | {info['new']['flops']} |",
-              "", f"Speed-up **{gym['old'] / gym['new']:.1f}×**. The new runs, with hash seeds "
+              "| code | wall seconds (runs) | processor seconds | trunk_acc flops |", "|---|---|---|---|",
+              f"| old | {gym['old']:.2f} ({', '.join(f'{t:.2f}' for t in times['old'])}) | "
+              f"{statistics.median(cpus['old']):.2f} | {info['old']['flops']} |",
+              f"| new | {gym['new']:.2f} ({', '.join(f'{t:.2f}' for t in times['new'])}) | "
+              f"{statistics.median(cpus['new']):.2f} | {info['new']['flops']} |",
+              "", f"Speed-up **{gym['old'] / gym['new']:.1f}×** in wall time, "
+              f"{statistics.median(cpus['old']) / statistics.median(cpus['new']):.1f}× in processor time. "
+              "The new runs, with hash seeds "
               f"{', '.join(seeds[:args.repeats])}, wrote {'DIFFERENT' if differ else 'byte-identical'} files.", ""]
     lines += ["### Scaling: random trees and talos (`generate(model)`, C and CasADi)", "",
-              "| model | bodies | coordinates | old (s) | new (s) | speed-up | new process (s) | new s per coordinate "
-              "| trunk_acc flops old | new |",
+              "| model | bodies | coordinates | old (s) | new (s) | speed-up | new process: wall, processor (s) "
+              "| new s per coordinate | trunk_acc flops old | new |",
               "|---|---|---|---|---|---|---|---|---|---|"]
     fit = []
     for name, res in rows:
         o = statistics.median(x[1]["generate"] for x in res["old"])
         n = statistics.median(x[1]["generate"] for x in res["new"])
         wall = statistics.median(x[0] for x in res["new"])
+        cpu = statistics.median(x[1]["cpu"] for x in res["new"])
         meta = res["new"][0][1]
         label = "talos" if name == "talos" else f"random, {name} bodies"
-        lines.append(f"| {label} | {meta['bodies']} | {meta['nq']} | {o:.1f} | {n:.2f} | {o / n:.1f}× | {wall:.2f} | "
+        lines.append(f"| {label} | {meta['bodies']} | {meta['nq']} | {o:.1f} | {n:.2f} | {o / n:.1f}× | "
+                     f"{wall:.2f}, {cpu:.2f} | "
                      f"{n / meta['nq']:.3f} | {res['old'][0][1]['flops']} | {meta['flops']} |")
         if name != "talos":
             fit.append((meta["nq"], n))
@@ -208,6 +227,8 @@ def main() -> int:
                   f"(1 = linear); linear fit {a:.3f} s per coordinate + {b:.2f} s, largest relative residual "
                   f"{resid:.0%}."]
     lines += ["", "### The CasADi files in a second process (new code, `generate(model)`)", "",
+              "Wall time of the process (`generate(model, parallel=...)`). The pipeline makes the second process "
+              "only when the load of the last minute leaves a processor free.", "",
               "| model | CasADi alongside the C (s) | CasADi after the C (s) |", "|---|---|---|"]
     for name in ("gymnast", "100"):
         label = "gymnast" if name == "gymnast" else f"random, {name} bodies"
