@@ -54,7 +54,10 @@ elif case == "talos":
     from generator.interop.urdf import import_urdf
     model = import_urdf(example_robot("talos")).model
 else:
-    from generator.random_model import random_model
+    try:
+        from generator.model.random_tree import random_model
+    except ImportError:  # the layout before issue 12
+        from generator.random_model import random_model
     n = int(case)
     model = random_model(100 + n, n)
 t1 = time.perf_counter()

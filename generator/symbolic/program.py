@@ -190,7 +190,8 @@ def emission_order(fn: Function, schedule: str = "depth-first", prefix: str = "t
 
 
 def union(functions: Sequence[Function]) -> Function:
-    """One function with the outputs of all (assignments merged in program order)."""
+    """One function with the outputs of all: the assignments of the first, then those of
+    each next one that are new (each is after its operands, as in its function)."""
     seen: set = set()
     order: list = []
     for f in functions:
@@ -205,7 +206,7 @@ def union(functions: Sequence[Function]) -> Function:
                 names.add(a.name)
                 inputs.append(a)
     outputs = tuple(a for f in functions for a in f.outputs)
-    return Function("all", tuple(inputs), outputs, program_order(order), "")
+    return Function("all", tuple(inputs), outputs, order, "")
 
 
 def program_order(assigns):

@@ -357,10 +357,33 @@ def _factor_add(terms: list) -> se.Basic | None:
     out = []
     for c, group in groups.items():
         if len(group) > 1 and float(c) != 1.0:   # 1. a numeric coefficient shared by several terms
-            out.append((c, (_factor_syms([(_ONE if ci.is_positive else _MONE, fs) for ci, fs in group]),)))
+            out.append((c, (_cheaper([(_ONE if ci.is_positive else _MONE, fs) for ci, fs in group]),)))
         else:
             out.extend(group)
     return _factor_syms(out)
+
+
+def _cheaper(items: list) -> se.Basic:
+    """The factored sum of ``items``, with its scaled sums written out (:func:`_spread`)
+    or as they are, whichever costs fewer operations."""
+    spread = _spread(items)
+    if spread is items:
+        return _factor_syms(items)
+    a, b = _factor_syms(items), _factor_syms(spread)
+    return b if count_expr(b).flops <= count_expr(a).flops else a
+
+
+def _spread(items: list) -> list:
+    """Terms (coefficient, factors) with a scaled sum, ``c*(a + b)``, written out and like
+    terms merged: what taking a factor out of several terms leaves may meet again."""
+    if not any(len(fs) == 1 and fs[0].is_Add for _, fs in items):
+        return items
+    out: dict = {}
+    for c, fs in items:
+        parts = [_split(t) for t in fs[0].args] if len(fs) == 1 and fs[0].is_Add else [(_ONE, fs)]
+        for c2, fs2 in parts:
+            out[fs2] = out.get(fs2, 0) + c * c2
+    return [(c, fs) for fs, c in out.items() if not c.is_zero]
 
 
 def _shared_symbol(items) -> bool:
@@ -395,7 +418,7 @@ def _factor_syms(items: list) -> se.Basic:
             with_s.append((c, fs[:i] + fs[i + 1:]))
         else:
             without.append((c, fs))
-    head = se.Mul(s, _factor_syms(with_s))
+    head = se.Mul(s, _cheaper(with_s))
     if not without:
         return head
     return se.Add(head, _factor_syms(without))
