@@ -4,8 +4,10 @@ Each :class:`Entry` names a function, its arguments in C order with their sizes 
 formulas of the model's dimensions, and a one-line doc.  Every consumer derives
 what it needs from here: the expansion checks its functions against the entries,
 the C header gets a ``<MODEL>_<FUNCTION>_<ARG>_SIZE`` macro per array, the CasADi
-module and its ``.casadi`` files cover the entries marked ``casadi``, the ctypes
-binding builds one method per entry, and the tests iterate over the entries.
+module and its ``.casadi`` files cover the entries marked ``casadi``, the C gets a
+``<name>_<function>_batch`` kernel (declaration and binding) for the entries marked
+``batch``, the ctypes binding builds one method per entry, and the tests iterate over
+the entries.
 
 Dimensions (see :func:`dims`): ``nq`` joint coordinates, ``np`` parameters, ``nb``
 bodies, ``nx = 18 + 2 nq`` the optimal-control state.

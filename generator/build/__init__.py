@@ -1,8 +1,9 @@
 """The build stage: compile generated C, cache it, and bind every registry function with ctypes.
 
-- :mod:`~generator.build.compile`: the compiler, its strict flags, the library cache;
+- :mod:`~generator.build.compile`: the compiler, its strict flags, the host's fastest flags, the library cache;
 - :mod:`~generator.build.cache`: the generation cache (generated C kept by model and generator hash);
-- :mod:`~generator.build.binding`: :class:`CModel` and :class:`CIntegrators`, one method per registry entry.
+- :mod:`~generator.build.binding`: :class:`CModel` and :class:`CIntegrators`, one method per registry entry
+  (and its batch form).
 """
 
 from generator.build.binding import (
@@ -12,21 +13,25 @@ from generator.build.binding import (
     check_files_are_for,
     load,
     load_with_integrators,
+    stack,
     values,
 )
 from generator.build.cache import c_sources, compiled, generator_digest
 from generator.build.compile import (
     STRICT_FLAGS,
+    Flags,
+    Library,
     cache_dir,
     compile_driver,
     compile_selftest,
     compile_shared,
+    fast_flags,
     find_compiler,
     publish_folder,
 )
 
 __all__ = [
-    "CIntegrators", "CModel", "STRICT_FLAGS", "c_index", "c_sources", "cache_dir", "check_files_are_for",
-    "compile_driver", "compile_selftest", "compile_shared", "compiled", "find_compiler", "generator_digest", "load",
-    "load_with_integrators", "publish_folder", "values",
+    "CIntegrators", "CModel", "Flags", "Library", "STRICT_FLAGS", "c_index", "c_sources", "cache_dir",
+    "check_files_are_for", "compile_driver", "compile_selftest", "compile_shared", "compiled", "fast_flags",
+    "find_compiler", "generator_digest", "load", "load_with_integrators", "publish_folder", "stack", "values",
 ]

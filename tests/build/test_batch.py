@@ -331,3 +331,45 @@ def test_simulate_many_shares_what_is_given_once():
         S.simulate_many(gen.model, [motion] * 3, dt=0.02, W01=W, integrators=ci)
     with pytest.raises(SpacegenError, match=r"M01\[1\]: the bottom row"):
         S.simulate_many(gen.model, motion, dt=0.02, M01=np.stack([np.eye(4), np.ones((4, 4))]), integrators=ci)
+
+
+def fake_compiler(folder: Path, refuse: str) -> Path:
+    """gcc, except that it fails on any command line containing ``refuse``; logs each call."""
+    script = folder / f"cc-no{refuse.strip('-')}"
+    script.write_text(f'#!/bin/sh\necho "$@" >> "{folder}/calls.log"\n'
+                      f'case " $* " in *" {refuse} "*) echo "unsupported {refuse}" >&2; exit 1;; esac\n'
+                      'exec gcc "$@"\n')
+    script.chmod(0o755)
+    return script
+
+
+@pytest.mark.parametrize("refuse, want", [("-march=native", ("-fopenmp-simd", "-DSPACEGEN_LIBMVEC")),
+                                          ("-lmvec", ("-march=native",)), ("-fopenmp-simd", ("-march=native",))])
+def test_fast_flags_probe_falls_back_and_is_remembered(tmp_path, monkeypatch, refuse, want):
+    """A compiler that refuses -march=native, or a host without libmvec: the probe keeps what
+    builds and runs; the answer is kept on disk, so the next call asks the compiler nothing."""
+    if platform.machine() != "x86_64":
+        pytest.skip("the libmvec route is x86-64's")
+    monkeypatch.setenv("SPACEGEN_CACHE", str(tmp_path / "cache"))
+    cc = fake_compiler(tmp_path, refuse)
+    flags = build.fast_flags(str(cc))
+    assert flags.cflags == want
+    assert ("-lmvec" in flags.ldflags) == ("-DSPACEGEN_LIBMVEC" in want)
+    calls = (tmp_path / "calls.log").read_text().count("\n")
+    assert build.fast_flags(str(cc)) == flags
+    assert (tmp_path / "calls.log").read_text().count("\n") == calls
+
+
+def test_libraries_record_their_flags_and_are_cached_apart():
+    gen = generated("two_link")
+    fast = build.load(gen.model, gen.files)
+    plain = build.load(gen.model, gen.files, fast=False)
+    host = build.fast_flags()
+    assert set(host.cflags + host.ldflags) <= set(fast.flags)
+    assert "-march=native" not in plain.flags and "-DSPACEGEN_LIBMVEC" not in plain.flags
+    if host.cflags:
+        assert fast.path != plain.path
+    st = reference.random_state(gen.model, np.random.default_rng(1))
+    a = fast.trunk_acc(st.M01, st.W01, st.q, st.qd, st.qdd)
+    b = plain.trunk_acc(st.M01, st.W01, st.q, st.qd, st.qdd)
+    assert rel(a, b) < 1e-12
