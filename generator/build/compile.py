@@ -26,6 +26,7 @@ from typing import Sequence
 
 from generator import __version__
 from generator.emit.base import environment
+from generator.emit.c import real_context
 from generator.errors import SpacegenError
 from generator.fileio import write_files
 from generator.model import Model
@@ -106,7 +107,7 @@ def _probe(cc: str, work: Path, flags: Flags) -> bool:
     """Whether the generated C's trig block builds cleanly with ``flags`` and runs right."""
     src = work / "probe.c"
     src.write_text("#include <math.h>\n#include <stddef.h>\n"
-                   + environment().get_template("c/trig.c.jinja").render(prefix="probe") + _PROBE_MAIN)
+                   + environment().get_template("c/trig.c.jinja").render(prefix="probe", **real_context("double")) + _PROBE_MAIN)
     exe = work / "probe"
     try:
         res = subprocess.run([cc, *STRICT_FLAGS, "-O2", *flags.cflags, str(src), "-o", str(exe),
