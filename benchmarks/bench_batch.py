@@ -143,7 +143,7 @@ def bench(work: Path, rounds: int, seconds: float) -> dict:
         entry["bio"] = Code("biorbd", bio_exe, [folder / "biorbd.bin", ns], [folder / f"out_bio_{tag}.bin"])
         for c in (entry["pin"], entry["bio"]):
             first = c.once(200, 1)
-            c.calls = max(200, int(seconds * 1e9 / max(max(min(v) for v in first.values()), 1.0)))
+            c.calls = max(N_STATES, int(seconds * 1e9 / max(max(min(v) for v in first.values()), 1.0)))
         codes[name] = entry
 
     say(f"timing, {rounds} interleaved rounds ...")

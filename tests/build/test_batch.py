@@ -3,6 +3,7 @@ batch equals scalar state by state, on awkward numbers of states, with NULL arra
 builds with and without the macros; sanitizers; the SPACEGEN_SINCOS hook; simulate_many."""
 
 import ctypes
+import dataclasses
 import platform
 import re
 import shutil
@@ -14,6 +15,7 @@ import pytest
 
 from generator import build, reference, registry
 from generator import simulate as S
+from generator.emit import c as emit_c
 from generator.errors import SpacegenError
 from tests.conftest import DATA, generated
 
@@ -373,3 +375,20 @@ def test_libraries_record_their_flags_and_are_cached_apart():
     a = fast.trunk_acc(st.M01, st.W01, st.q, st.qd, st.qdd)
     b = plain.trunk_acc(st.M01, st.W01, st.q, st.qd, st.qdd)
     assert rel(a, b) < 1e-12
+
+
+def test_the_batch_kernels_follow_the_registry(monkeypatch):
+    """Marking another expression entry ``batch`` is all it takes: its kernel, declaration
+    and binding appear, and it equals the scalar function."""
+    gen = generated("two_link")
+    entries = tuple(dataclasses.replace(e, batch=True) if e.name == "composite" else e for e in registry.ENTRIES)
+    monkeypatch.setattr(registry, "ENTRIES", entries)
+    monkeypatch.setattr(registry, "BY_NAME", {e.name: e for e in entries})
+    files = emit_c.render(gen.model, gen.functions)
+    assert "void two_link_composite_batch(int n, const double *restrict q, const double *restrict p," \
+           " double *restrict Jstar);" in files["two_link.h"]
+    assert "two_link_composite_batch" not in gen.files["two_link.h"]
+    cm = build.load(gen.model, files, fast=False)
+    q = np.linspace(-2.0, 2.0, 9).reshape(9, 1)
+    got = cm.composite_batch(q)
+    assert np.array_equal(got, np.stack([cm.composite(x) for x in q]))
