@@ -1,7 +1,9 @@
 """The whole pipeline: model -> expand -> simplify -> emit, with timings.
 
-The C and the CasADi files are independent: when a second processor is free (on
-Linux), the CasADi files are made in a forked process while this one writes the C.
+The test vectors, the C and the CasADi files are independent: when a second processor
+is free (on Linux), the vectors (computed by the numeric reference from the model alone)
+are made in a forked process from the start, and the CasADi files in another once the
+expressions are simplified, while this process expands, simplifies and writes the C.
 """
 
 from __future__ import annotations
@@ -43,9 +45,9 @@ class Generated:
     <name>_<function>.casadi file per CasADi function."""
     timings: dict[str, float] = field(default_factory=dict)
     """Seconds per stage (``expand``, ``simplify``, ``emit`` for the C, ``emit_casadi``) and ``total``."""
-    casadi_alongside: bool = False
-    """The CasADi files were made in a second process while the C was written (then
-    ``emit_casadi`` is the wait after the C)."""
+    alongside: bool = False
+    """The vectors and the CasADi files were made in other processes while the C was
+    written (then ``vectors`` and ``emit_casadi`` are the waits after the C)."""
 
     @property
     def ops(self) -> dict[str, OpCount]:
@@ -58,12 +60,28 @@ def generate(model: Model, progress: Callable[[str], None] | None = None, *,
     """Expand, simplify and emit every function of ``model``: the C in ``real`` (double or
     float), its self-test and test vectors unless ``selftest=False``, and CasADi unless
     ``casadi=False`` (always double).  ``progress`` is told each step as ``"<stage>: <step>"``.
-    ``parallel``: the CasADi files in a second process (default: when a second processor
-    is free, on Linux; see :func:`second_processor`)."""
+    ``parallel``: the test vectors and the CasADi files in forked processes (default: when
+    a second processor is free, on Linux; see :func:`second_processor`)."""
     config = emit_c.CConfig(real=real)
     say = progress or (lambda msg: None)
+    alongside = (casadi or selftest) and (second_processor() if parallel is None else parallel)
+    jobs: list[Forked] = []
+    try:
+        return _generate(model, say, casadi, selftest, alongside, config, jobs)
+    except BaseException:
+        for job in jobs:   # stop the other processes of a generation that failed
+            job.cancel()
+        raise
+
+
+def _generate(model: Model, say, casadi: bool, selftest: bool, alongside: bool, config: emit_c.CConfig,
+              jobs: list) -> Generated:
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
+    selftest_files = None
+    if selftest and alongside:
+        selftest_files = Forked(lambda tell: _selftest_files(model, config), "the test vectors")
+        jobs.append(selftest_files)
     exp = expand(model, progress=lambda step: say(f"expanding: {step}"))
     timings["expand"] = time.perf_counter() - t0
     functions, stages = {}, {}
@@ -80,10 +98,11 @@ def generate(model: Model, progress: Callable[[str], None] | None = None, *,
     t2 = time.perf_counter()
     pr = Printer()
     casadi_files = None
-    if casadi and (second_processor() if parallel is None else parallel):
+    if casadi and alongside:
         say("printing: the expressions")
         pr.print_all(functions.values())   # once, here: the second process inherits the text
-        casadi_files = in_process(lambda tell: emit_casadi.render(model, functions, pr=pr, progress=tell))
+        casadi_files = Forked(lambda tell: emit_casadi.render(model, functions, pr=pr, progress=tell), "CasADi")
+        jobs.append(casadi_files)
     files: dict[str, str | bytes] = dict(emit_c.render(model, functions, config, pr=pr,
                                                        progress=lambda step: say(f"C: {step}")))
     files.update(emit_integrators.render_c(model, config))
@@ -91,19 +110,23 @@ def generate(model: Model, progress: Callable[[str], None] | None = None, *,
     if selftest:
         t4 = time.perf_counter()
         say("computing the test vectors")
-        vec = vectors.make(model)
-        files.update(emit_selftest.render(model, vec, config))
-        files.update(emit_vectors.render(model, vec))
+        files.update(_selftest_files(model, config) if selftest_files is None else selftest_files.wait(say))
         timings["vectors"] = time.perf_counter() - t4
     if casadi:
         t3 = time.perf_counter()
         if casadi_files is None:
             files.update(emit_casadi.render(model, functions, pr=pr, progress=lambda step: say(f"CasADi: {step}")))
         else:
-            files.update(casadi_files(lambda step: say(f"CasADi: {step}")))
+            files.update(casadi_files.wait(lambda step: say(f"CasADi: {step}")))
         timings["emit_casadi"] = time.perf_counter() - t3
     timings["total"] = time.perf_counter() - t0
-    return Generated(model, exp, functions, stages, files, timings, casadi_files is not None)
+    return Generated(model, exp, functions, stages, files, timings, alongside)
+
+
+def _selftest_files(model: Model, config: emit_c.CConfig) -> dict[str, str]:
+    """The self-test program and the vectors' JSON, from the reference (the model alone)."""
+    vec = vectors.make(model)
+    return {**emit_selftest.render(model, vec, config), **emit_vectors.render(model, vec)}
 
 
 def second_processor() -> bool:
@@ -117,34 +140,46 @@ def second_processor() -> bool:
     return cpus >= 2 and os.getloadavg()[0] <= cpus - 1
 
 
-def in_process(job: Callable[[Callable[[str], None]], object]):
-    """Start ``job(tell)`` in a forked process; returns ``wait(progress)``, which passes on
-    what the job tells and returns its result (or raises its exception)."""
-    recv, send = multiprocessing.get_context("fork").Pipe(duplex=False)
+class Forked:
+    """``job(tell)`` run in a forked process: :meth:`wait` passes on what it tells and
+    returns its result (or raises its exception); :meth:`cancel` stops it.  ``what``
+    names the job in the error of a process that dies."""
 
-    def run():
-        recv.close()
-        try:
-            result = ("done", job(lambda msg: send.send(("progress", msg))))
-        except BaseException as e:   # noqa: BLE001 -- raised again in the parent
-            result = ("error", e)
-        try:
-            send.send(result)
-        except Exception as e:   # an exception that does not pickle
-            send.send(("error", RuntimeError(f"{type(result[1]).__name__}: {result[1]} ({e})")))
+    def __init__(self, job: Callable[[Callable[[str], None]], object], what: str):
+        ctx = multiprocessing.get_context("fork")
+        self.what = what
+        self._recv, send = ctx.Pipe(duplex=False)
+
+        def run():
+            self._recv.close()
+            try:
+                result = ("done", job(lambda msg: send.send(("progress", msg))))
+            except BaseException as e:   # noqa: BLE001 -- raised again in the parent
+                result = ("error", e)
+            try:
+                try:
+                    send.send(result)
+                except (BrokenPipeError, ConnectionResetError):
+                    return   # the parent stopped listening: it failed or was interrupted
+                except Exception as e:   # an exception that does not pickle
+                    send.send(("error", RuntimeError(f"{type(result[1]).__name__}: {result[1]} ({e})")))
+            except OSError:
+                return
+            finally:
+                send.close()
+
+        self._proc = ctx.Process(target=run, daemon=True)
+        self._proc.start()
         send.close()
 
-    proc = multiprocessing.get_context("fork").Process(target=run, daemon=True)
-    proc.start()
-    send.close()
-
-    def wait(progress: Callable[[str], None]):
+    def wait(self, progress: Callable[[str], None]):
         try:
             while True:
                 try:
-                    kind, value = recv.recv()
+                    kind, value = self._recv.recv()
                 except EOFError:
-                    raise RuntimeError(f"the CasADi process ended without a result (exit code {proc.exitcode})") from None
+                    raise RuntimeError(f"the process of {self.what} ended without a result "
+                                       f"(exit code {self._proc.exitcode})") from None
                 if kind == "progress":
                     progress(value)
                 elif kind == "error":
@@ -152,9 +187,13 @@ def in_process(job: Callable[[Callable[[str], None]], object]):
                 else:
                     return value
         finally:
-            recv.close()
-            proc.join(timeout=10)
-            if proc.is_alive():
-                proc.kill()
+            self._recv.close()
+            self._proc.join(timeout=10)
+            if self._proc.is_alive():
+                self._proc.kill()
 
-    return wait
+    def cancel(self) -> None:
+        if self._proc.is_alive():
+            self._proc.kill()
+        self._proc.join()
+        self._recv.close()

@@ -82,9 +82,32 @@ def gravity_in_trunk(M01: np.ndarray, g0: np.ndarray) -> np.ndarray:
     return M01[:3, :3].T @ g0
 
 
+_CONSTANTS: dict = {}
+"""(id(model), p) -> (model, the chain's constant matrices): models are frozen, and the
+model is kept with its entry so that its id is not reused."""
+
+
+def _constants(model: Model, p) -> tuple[list, list, list, list]:
+    """Placements P_i, joint screws L (joint frame), joint axes and pseudo-inertias J_i of
+    every body at parameters ``p``: what the recursion reads that the state does not change."""
+    key = (id(model), None if p is None else np.asarray(p, dtype=float).tobytes())
+    hit = _CONSTANTS.get(key)
+    if hit is not None and hit[0] is model:
+        return hit[1]
+    value = model.resolver(p)
+    consts = ([chain.placement(b, value) if i else None for i, b in enumerate(model.bodies)],
+              [[chain.joint_screw(j, value) for j in b.joints] for b in model.bodies],
+              [[chain.joint_axis(j, value) for j in b.joints] for b in model.bodies],
+              [chain.body_inertia(b, value) for b in model.bodies])
+    if len(_CONSTANTS) >= 16:
+        _CONSTANTS.clear()
+    _CONSTANTS[key] = (model, consts)
+    return consts
+
+
 def kinematics(model: Model, q, qd, qdd, p=None):
     """M_1i, W_1i, H_1i and J_i(1) of every body, in the trunk frame 1."""
-    value = model.resolver(p)
+    placements, screws, axes, inertias = _constants(model, p)
     n = len(model.bodies)
     M1 = [None] * n
     W1 = [None] * n
@@ -95,16 +118,16 @@ def kinematics(model: Model, q, qd, qdd, p=None):
             M, W, H = np.eye(4), np.zeros((4, 4)), np.zeros((4, 4))
         else:
             k = model.parent_index[i]
-            M = M1[k] @ chain.placement(body, value)
+            M = M1[k] @ placements[i]
             W, H = W1[k].copy(), H1[k].copy()
-            for joint in body.joints:
-                L = A.velocity_to_frame(M, chain.joint_screw(joint, value))
+            for joint, L_j, u in zip(body.joints, screws[i], axes[i]):
+                L = A.velocity_to_frame(M, L_j)
                 j = joint.index
                 H = H + L * qdd[j] + (L @ L) * qd[j] ** 2 + 2.0 * (W @ L) * qd[j]
                 W = W + L * qd[j]
-                M = M @ chain.joint_pose(joint, value, q[j])
+                M = M @ A.joint_matrix(joint.type, u, q[j])
         M1[i], W1[i], H1[i] = M, W, H
-        J1[i] = A.tensor_to_frame(M, chain.body_inertia(body, value))
+        J1[i] = A.tensor_to_frame(M, inertias[i])
     return M1, W1, H1, J1
 
 

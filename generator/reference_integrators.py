@@ -11,7 +11,6 @@ from __future__ import annotations
 from typing import Callable, Sequence
 
 import numpy as np
-from scipy.linalg import expm
 
 from generator import algebra as A
 
@@ -38,6 +37,7 @@ def taylor2_step_numpy(acc: Acc, M: np.ndarray, W: np.ndarray, limb: Sequence, d
 
 def rk4_step_numpy(acc: Acc, M: np.ndarray, W: np.ndarray, limbs: Sequence, dt: float):
     """RKMK4 with scipy's matrix exponential and the commutators as 4x4 products."""
+    from scipy.linalg import expm   # here: scipy.linalg's import is a third of generate's start-up
     def dexpinv(th, w):
         T, X = A.twist_matrix(th), A.twist_matrix(w)
         c1 = T @ X - X @ T

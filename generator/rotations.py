@@ -98,6 +98,15 @@ def euler_matrix(seq: str, angles) -> np.ndarray:
     return np.asarray(R, float)
 
 
+def random_rotation(rng: np.random.Generator) -> np.ndarray:
+    """A rotation matrix drawn uniformly from SO(3): the unit quaternion of four
+    independent normal deviates (uniform on the 3-sphere), as a matrix."""
+    w, x, y, z = (v := rng.normal(size=4)) / np.linalg.norm(v)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
 def euler_angles(R: np.ndarray, seq: str = "xyz") -> np.ndarray:
     """(a, b, c) with ``R = R_seq[0](a) R_seq[1](b) R_seq[2](c)`` (rotating axes), b in
     [-pi/2, pi/2]; singular where b = +-pi/2."""

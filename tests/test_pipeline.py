@@ -1,5 +1,5 @@
-"""The pipeline's second process for the CasADi files: the same files as without it,
-its progress passed on, its errors raised here."""
+"""The pipeline's other processes for the test vectors and the CasADi files: the same
+files as without them, their progress passed on, their errors raised here."""
 
 import pytest
 
@@ -15,7 +15,7 @@ def test_same_files_with_and_without_the_second_process():
     told = []
     alongside = pipeline.generate(model, told.append, parallel=True)
     after = pipeline.generate(model, parallel=False)
-    assert alongside.casadi_alongside and not after.casadi_alongside
+    assert alongside.alongside and not after.alongside
     assert alongside.files == after.files
     assert "CasADi: saving two_link_ode_rk4.casadi" in told          # told from the second process
     assert told.index("C: trunk_acc") < told.index("CasADi: saving two_link_ode_rk4.casadi")
@@ -27,4 +27,13 @@ def test_an_error_in_the_second_process_is_raised(monkeypatch):
 
     monkeypatch.setattr(pipeline.emit_casadi, "render", broken)
     with pytest.raises(SpacegenError, match="no CasADi today"):
+        pipeline.generate(load_model("two_link"), parallel=True)
+
+
+def test_an_error_in_the_vectors_process_is_raised(monkeypatch):
+    def broken(model, *a, **kw):
+        raise SpacegenError(f"{model.source}: no vectors today")
+
+    monkeypatch.setattr(pipeline.vectors, "make", broken)
+    with pytest.raises(SpacegenError, match="no vectors today"):
         pipeline.generate(load_model("two_link"), parallel=True)

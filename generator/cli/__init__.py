@@ -1,42 +1,62 @@
-"""The ``spacegen`` command line: check, generate, lock, simulate, verify, analyze, import, export, sweep,
-animate.
+"""The ``spacegen`` command line: generate C and CasADi for a rigid-body chain, and use it.
+
+The commands: check, generate, lock, simulate, verify, analyze, import, export, sweep, animate.
 
 One module per subcommand, each with ``register(subparsers)`` and ``run(args)``;
-:mod:`~generator.cli.parser` holds what they share.  Bad input is reported as
+:mod:`~generator.cli.parser` holds what they share.  Only the module of the command
+given is imported (``spacegen generate`` does not pay for the analysis, studies or
+interop imports); ``spacegen -h`` and a command line without a known command import all.  Bad input is reported as
 ``spacegen: error: ...`` lines on stderr with exit status 2; no Python traceback
 reaches the user for it.
 """
 
 from __future__ import annotations
 
+import importlib
 import os
 import sys
 
 from generator import __version__
-from generator.cli import analyze, check, generate, interop, lock, simulate, studies, verify
 from generator.cli.parser import EXIT_BAD_INPUT, OneLineParser
 from generator.errors import SpacegenError
 
 
-def build_parser() -> OneLineParser:
+COMMANDS = {
+    "check": "check", "generate": "generate", "lock": "lock", "simulate": "simulate", "verify": "verify",
+    "analyze": "analyze", "import": "interop", "export": "interop", "sweep": "studies", "animate": "studies",
+}
+"""Each command and the module of :mod:`generator.cli` that registers it, in help order."""
+
+
+def _module(name: str):
+    return importlib.import_module(f"generator.cli.{name}")
+
+
+def build_parser(command: str | None = None) -> OneLineParser:
+    """The parser of every command, or of ``command`` alone."""
     ap = OneLineParser(prog="spacegen", description=__doc__.splitlines()[0])
     ap.add_argument("--version", action="version", version=f"spacegen {__version__}")
     sub = ap.add_subparsers(dest="command", required=True)
-    for module in (check, generate, lock, simulate, verify):
-        module.register(sub)
-    sub.add_parser("analyze", help="kinematic analysis of measured poses (see 'spacegen analyze -h')",
-                   add_help=False)
-    interop.register(sub)
-    studies.register(sub)
+    done = set()
+    for cmd, module in COMMANDS.items():
+        if module in done or (command is not None and cmd != command):
+            continue
+        done.add(module)
+        if module == "analyze":
+            sub.add_parser("analyze", help="kinematic analysis of measured poses (see 'spacegen analyze -h')",
+                           add_help=False)
+        else:
+            _module(module).register(sub)
     return ap
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    if argv and argv[0] == "analyze":
-        run = lambda: analyze.main_analyze(argv[1:])  # noqa: E731
+    command = argv[0] if argv and argv[0] in COMMANDS else None
+    if command == "analyze":
+        run = lambda: _module("analyze").main_analyze(argv[1:])  # noqa: E731
     else:
-        args = build_parser().parse_args(argv)
+        args = build_parser(command).parse_args(argv)
         run = lambda: args.func(args)  # noqa: E731
     try:
         return run()

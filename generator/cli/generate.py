@@ -47,9 +47,10 @@ def run(args) -> int:
     written = write_files(gen.files, outdir, inputs=[args.model or DEFAULT_MODEL])
     elapsed = time.perf_counter() - t0
     out.print(f"generated {model.name} in {elapsed:.1f} s into {outdir}/")
-    stages = {"expand": "expansion", "simplify": "simplification", "emit": "C", "emit_casadi": "CasADi"}
+    stages = {"expand": "expansion", "simplify": "simplification", "emit": "C", "vectors": "test vectors",
+              "emit_casadi": "CasADi"}
     out.print("  " + ", ".join(f"{label} {gen.timings[k]:.1f} s" for k, label in stages.items() if k in gen.timings)
-              + (" (CasADi alongside the C: its time is the wait after the C)" if gen.casadi_alongside else ""))
+              + (" (vectors and CasADi alongside the C: their times are the waits after the C)" if gen.alongside else ""))
     for p in written:
         out.print(f"  {p.name} ({p.stat().st_size} bytes)")
     out.print("operation counts:")

@@ -170,8 +170,12 @@ def hoist_trig(assignments, outputs, pr: printer.Printer | None = None) -> Hoist
     pr = pr or printer.Printer()
     args: dict[se.Basic, int] = {}
     exprs = [rhs for _, rhs in assignments] + [se.sympify(e) for a in outputs for e in a.symbols]
+    trig_of = {}
     for e in exprs:
-        for f in sorted(e.atoms(se.sin, se.cos), key=pr):
+        found = e.atoms(se.sin, se.cos)
+        if found:
+            trig_of[e] = found
+        for f in sorted(found, key=pr):
             args.setdefault(f.args[0], len(args))
     if not args:
         return HoistedTrig((), [], list(assignments), tuple(outputs))
@@ -188,8 +192,12 @@ def hoist_trig(assignments, outputs, pr: printer.Printer | None = None) -> Hoist
     pre = [(lhs, rhs) for lhs, rhs in assignments if lhs in pre_lhs]
     if any(rhs.atoms(se.sin, se.cos) for _, rhs in pre):
         raise SpacegenError("a sin or cos argument depends on another sin or cos: not supported by the C target")
-    rest = [(lhs, rhs.xreplace(reps)) for lhs, rhs in assignments if lhs not in pre_lhs]
-    outs = tuple(Array(a.name, tuple(se.sympify(e).xreplace(reps) for e in a.symbols), a.doc) for a in outputs)
+    def replaced(e):   # with only the expression's own sin and cos: xreplace converts the whole map each call
+        found = trig_of.get(e)
+        return e.xreplace({f: reps[f] for f in found}) if found else e
+
+    rest = [(lhs, replaced(rhs)) for lhs, rhs in assignments if lhs not in pre_lhs]
+    outs = tuple(Array(a.name, tuple(replaced(se.sympify(e)) for e in a.symbols), a.doc) for a in outputs)
     return HoistedTrig(tuple(args), pre, rest, outs)
 
 

@@ -18,6 +18,7 @@ from generator.model import Model
 from generator.reference import State
 from generator.reference_integrators import constant_acceleration
 from generator.registry import Entry
+from generator.rotations import random_rotation
 from generator.vectors.expected import expected, pair_motion, parameters, system_condition
 from generator.vectors.measure import ROTATION, tolerance
 
@@ -98,8 +99,7 @@ class Vectors:
 def _state(model: Model, scale: Scale, rng: np.random.Generator) -> State:
     if scale.name == "neutral":
         return State.neutral(model)
-    from scipy.spatial.transform import Rotation
-    R = Rotation.random(random_state=rng).as_matrix()
+    R = random_rotation(rng)
     M01 = A.pose(R, rng.normal(size=3) * scale.position)
     nq = model.nq
     p = model.default_parameters()
