@@ -79,6 +79,13 @@ static void sg_block(const double *X, size_t N, size_t c0, size_t m, size_t s0, 
     }
 }
 
+/* Row k of NQ components of a block's joint array (stride nb), or NULL when the model has
+ * no joint coordinates: the block then holds nothing, and the kernels read nothing. */
+static const double *sg_rows(const double *B, size_t k, size_t nb)
+{
+    return NQ > 0 ? B + k * NQ * nb : NULL;
+}
+
 /* x[i] = X[i*N + s], i < m: one state of a component-major array. */
 static void sg_get(const double *X, size_t N, size_t s, size_t m, double *x)
 {
@@ -331,7 +338,8 @@ void gymnast_taylor2_step_batch(int n, const double *restrict M01, const double 
         sg_block(W01, N, 0, 6, s0, nb, Wb);
         sg_block(limb, N, 0, 3 * NQ, s0, nb, lb);
         sg_block(p, N, 0, NP, s0, nb, pb);
-        gymnast_trunk_acc_batch((int)nb, Mb, Wb, lb, lb + NQ * nb, lb + 2 * NQ * nb, NP > 0 ? pb : NULL, ab);
+        gymnast_trunk_acc_batch((int)nb, Mb, Wb, sg_rows(lb, 0, nb), sg_rows(lb, 1, nb), sg_rows(lb, 2, nb),
+                                     NP > 0 ? pb : NULL, ab);
         for (j = 0; j < nb; j++) {
             double M[16], W[6], a[6], Mn[16], Wn[6];
             sg_get(Mb, nb, j, 16, M);
@@ -416,7 +424,8 @@ void gymnast_rk4_step_batch(int n, const double *restrict M01, const double *res
         sg_block(W01, N, 0, 6, s0, nb, K[0]);
         sg_block(p, N, 0, NP, s0, nb, pb);
         sg_block(limb, N, 0, 3 * NQ, s0, nb, lb);
-        gymnast_trunk_acc_batch((int)nb, Mb, K[0], lb, lb + NQ * nb, lb + 2 * NQ * nb, P, A[0]);
+        gymnast_trunk_acc_batch((int)nb, Mb, K[0], sg_rows(lb, 0, nb), sg_rows(lb, 1, nb), sg_rows(lb, 2, nb),
+                                     P, A[0]);
         for (k = 1; k < 4; k++) {
             const double h = RK4_C[k] * dt;
             if (RK4_SAMPLE[k] != RK4_SAMPLE[k - 1]) {
@@ -437,7 +446,8 @@ void gymnast_rk4_step_batch(int n, const double *restrict M01, const double *res
                 sg_put(Wk, 6, Ws, nb, j);
                 sg_put(Mk, 16, Ms, nb, j);
             }
-            gymnast_trunk_acc_batch((int)nb, Ms, Ws, lb, lb + NQ * nb, lb + 2 * NQ * nb, P, A[k]);
+            gymnast_trunk_acc_batch((int)nb, Ms, Ws, sg_rows(lb, 0, nb), sg_rows(lb, 1, nb), sg_rows(lb, 2, nb),
+                                         P, A[k]);
             for (j = 0; j < nb; j++) {
                 double theta[6], Wk[6], Kk[6];
                 sg_get(th, nb, j, 6, theta);
@@ -490,7 +500,8 @@ void gymnast_ode_batch(int n, const double *restrict x, const double *restrict u
         sg_block(x, N, 18, 2 * NQ, s0, nb, lb);
         sg_block(u, N, 0, NQ, s0, nb, ub);
         sg_block(p, N, 0, NP, s0, nb, pb);
-        gymnast_trunk_acc_batch((int)nb, Mb, Wb, lb, lb + NQ * nb, ub, NP > 0 ? pb : NULL, ab);
+        gymnast_trunk_acc_batch((int)nb, Mb, Wb, sg_rows(lb, 0, nb), sg_rows(lb, 1, nb), sg_rows(ub, 0, nb),
+                                     NP > 0 ? pb : NULL, ab);
         for (j = 0; j < nb; j++) {
             const size_t s = s0 + j;
             double M[16], w[6], d[12], a[6];
@@ -551,7 +562,7 @@ void gymnast_ode_rk4_batch(int n, const double *restrict x, const double *restri
         }
         sg_block(x, N, 12, 6, s0, nb, Wb);
         sg_block(p, N, 0, NP, s0, nb, pb);
-        gymnast_rk4_step_batch((int)nb, Mb, Wb, lb, NP > 0 ? pb : NULL, dt, Mn, Wn);
+        gymnast_rk4_step_batch((int)nb, Mb, Wb, sg_rows(lb, 0, nb), NP > 0 ? pb : NULL, dt, Mn, Wn);
         for (j = 0; j < nb; j++) {
             const size_t st = s0 + j;
             for (k = 0; k < 12; k++) {
@@ -584,8 +595,8 @@ static void sg_record(size_t nb, const double *Mb, const double *Wb, const doubl
     double cb[3 * BLOCK], vb[3 * BLOCK], Gb[6 * BLOCK];
     size_t j;
     int c;
-    gymnast_com_batch((int)nb, Mb, Wb, lb, lb + NQ * nb, P, cb, vb);
-    gymnast_momentum_batch((int)nb, Mb, Wb, lb, lb + NQ * nb, P, Gb);
+    gymnast_com_batch((int)nb, Mb, Wb, sg_rows(lb, 0, nb), sg_rows(lb, 1, nb), P, cb, vb);
+    gymnast_momentum_batch((int)nb, Mb, Wb, sg_rows(lb, 0, nb), sg_rows(lb, 1, nb), P, Gb);
     for (j = 0; j < nb; j++) {
         double row[GYMNAST_SIM_COLUMNS], cm[3], G[6], cxp[3];
         sg_get(Mb, nb, j, 12, row);
@@ -630,9 +641,9 @@ int gymnast_simulate_batch(int n, int method, long nsteps, double dt, const doub
             sg_block(limb, N, 9 * NQ * k, 9 * NQ, s0, nb, lb);
             sg_record(nb, Mb, Wb, lb, P, k, out, N, s0);
             if (method == GYMNAST_METHOD_RK4) {
-                gymnast_rk4_step_batch((int)nb, Mb, Wb, lb, P, dt, Mn, Wn);
+                gymnast_rk4_step_batch((int)nb, Mb, Wb, sg_rows(lb, 0, nb), P, dt, Mn, Wn);
             } else {
-                gymnast_taylor2_step_batch((int)nb, Mb, Wb, lb, P, dt, Mn, Wn);
+                gymnast_taylor2_step_batch((int)nb, Mb, Wb, sg_rows(lb, 0, nb), P, dt, Mn, Wn);
             }
             for (j = 0; j < 16 * nb; j++) {
                 Mb[j] = Mn[j];

@@ -111,11 +111,36 @@ int gymnast_simulate(int method, long nsteps, double dt, const double *limb, con
  * and dt, method and nsteps are shared.  The scalar functions are these with n = 1.  No
  * allocation: blocks of GYMNAST_BATCH_BLOCK states, whose copies (up to 9 NQ + NP + 100
  * reals per state, for gymnast_simulate_batch) are on the stack.
- *   gymnast_taylor2_step_batch: M01[16 n], W01[6 n], limb[3 NQ n], p[NP n], M01_next[16 n] (out), W01_next[6 n] (out)
- *   gymnast_rk4_step_batch: M01[16 n], W01[6 n], limb[9 NQ n], p[NP n], M01_next[16 n] (out), W01_next[6 n] (out)
- *   gymnast_ode_batch: x[NX n], u[NQ n], p[NP n], xdot[NX n] (out)
- *   gymnast_ode_rk4_batch: x[NX n], u[NQ n], p[NP n], x_next[NX n] (out)
- *   gymnast_simulate_batch: limb[nsteps 9 NQ n], p[NP n], M01[16 n] (in/out), W01[6 n] (in/out), out[(nsteps+1) 24 n] (out)
+ *   gymnast_taylor2_step_batch:
+ *     M01[16 n]
+ *     W01[6 n]
+ *     limb[3 NQ n]
+ *     p[NP n]
+ *     M01_next[16 n] (out)
+ *     W01_next[6 n] (out)
+ *   gymnast_rk4_step_batch:
+ *     M01[16 n]
+ *     W01[6 n]
+ *     limb[9 NQ n]
+ *     p[NP n]
+ *     M01_next[16 n] (out)
+ *     W01_next[6 n] (out)
+ *   gymnast_ode_batch:
+ *     x[NX n]
+ *     u[NQ n]
+ *     p[NP n]
+ *     xdot[NX n] (out)
+ *   gymnast_ode_rk4_batch:
+ *     x[NX n]
+ *     u[NQ n]
+ *     p[NP n]
+ *     x_next[NX n] (out)
+ *   gymnast_simulate_batch:
+ *     limb[nsteps 9 NQ n]
+ *     p[NP n]
+ *     M01[16 n] (in/out)
+ *     W01[6 n] (in/out)
+ *     out[(nsteps+1) 24 n] (out)
  */
 void gymnast_taylor2_step_batch(
     int n,

@@ -99,7 +99,7 @@ def _c_function(model: Model, fn: Function, pr: printer.Printer,
         raise SpacegenError(f"{model.source}: function {fn.name} uses symbols that are not inputs: {names}")
     if config.schedule not in ("depth-first", "program"):
         raise SpacegenError(f"unknown C statement schedule {config.schedule!r}")
-    assignments, names = emission_order(fn, config.schedule)
+    assignments, _ = emission_order(fn, config.schedule)
     used = fn.used_symbols()
     params, unused = [], []
     for a in fn.inputs:
@@ -112,6 +112,8 @@ def _c_function(model: Model, fn: Function, pr: printer.Printer,
         params.append({"name": a.name, "const": False, "size": a.size, "fixed": True, "doc": a.doc})
         outputs.append({"name": a.name, "size": a.size})
     trig = hoist_trig(assignments, fn.outputs, pr)
+    # numbered as written: the assignments the trig arguments read come first
+    names = {lhs.name: f"t{k}" for k, (lhs, _) in enumerate([*trig.pre, *trig.assignments])}
     rename, wrap = printer.renamer({**math_names(config.real), **names}), printer.wrap
 
     def printed(pairs):

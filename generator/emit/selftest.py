@@ -63,6 +63,9 @@ def _function(entry: registry.Entry, model: Model, vec: Vectors, reals: dict) ->
             data.append({"name": a.name + "_exp", "scalar": False, "ctype": reals["real"], "size": n,
                          "rows": _rows(cases, "outputs", a.name, lit)})
             args.append({"name": a.name, "pass": "buffer"})
+    tables = f"sg_{entry.name}"
+    for a in args:
+        a["text"] = {"null": "NULL", "buffer": f"{tables}_{a['name']}_buf"}.get(a["pass"], f"{tables}_{a['name']}[c]")
     outs = []
     for a in checked_outputs(entry):
         parts = part_ids(entry, a.name, model, nsteps=NSTEPS)
