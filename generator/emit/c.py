@@ -14,10 +14,11 @@ from generator.emit.base import environment
 from generator.emit.printer import float_literal
 from generator.errors import SpacegenError
 from generator.model import Model
-from generator.symbolic.program import Array, Function, emission_order
+from generator.symbolic.program import Function, emission_order
 from generator.symbolic.simplify import OpCount, count_ops
+from generator.symbolic.trig import TRIG_ARGS, TRIG_COS, TRIG_SIN, hoist_trig
 
-__all__ = ["SpacegenCPrinter", "CConfig", "CFunction", "Statement", "float_literal", "hoist_trig", "render"]
+__all__ = ["SpacegenCPrinter", "CConfig", "CFunction", "Statement", "float_literal", "render"]
 
 
 REAL_TYPES = ("double", "float")
@@ -111,7 +112,7 @@ def _c_function(model: Model, fn: Function, pr: printer.Printer,
     for a in fn.outputs:
         params.append({"name": a.name, "const": False, "size": a.size, "fixed": True, "doc": a.doc})
         outputs.append({"name": a.name, "size": a.size})
-    trig = hoist_trig(assignments, fn.outputs, pr)
+    trig = hoist_trig(assignments, fn.outputs, key=pr)
     # numbered as written: the assignments the trig arguments read come first
     names = {lhs.name: f"t{k}" for k, (lhs, _) in enumerate([*trig.pre, *trig.assignments])}
     rename, wrap = printer.renamer({**math_names(config.real), **names}), printer.wrap
@@ -131,76 +132,6 @@ def _c_function(model: Model, fn: Function, pr: printer.Printer,
     args = [wrap(f"    {TRIG_ARGS}[{k}] = ", rename(pr(x))) for k, x in enumerate(trig.args)]
     return CFunction(fn.name, fn.doc, params, body, unused, count_ops(fn), outputs, pre, args,
                      [a for a in pre if a.lhs in in_body])
-
-
-TRIG_ARGS, TRIG_SIN, TRIG_COS = "sg_x", "sg_s", "sg_c"
-
-
-@dataclass
-class HoistedTrig:
-    """A function's assignments with every sin and cos taken out into one block."""
-
-    args: tuple[se.Basic, ...]
-    """The distinct arguments of sin and cos, in order of first use."""
-    pre: list[tuple[se.Symbol, se.Basic]]
-    """The assignments the arguments read (``q[0] + q[1]`` of two joints about one axis)."""
-    assignments: list[tuple[se.Symbol, se.Basic]]
-    """The others, with ``sin(args[k])`` read from ``sg_s[k]`` and ``cos(args[k])`` from ``sg_c[k]``."""
-    outputs: tuple[Array, ...]
-
-    def pre_read_by_body(self) -> set[str]:
-        """Names of the ``pre`` assignments that the other assignments or the outputs read."""
-        used = set()
-        for _, rhs in self.assignments:
-            used |= rhs.free_symbols
-        for a in self.outputs:
-            for e in a.symbols:
-                used |= se.sympify(e).free_symbols
-        names = set()
-        for lhs, rhs in reversed(self.pre):
-            if lhs in used:
-                names.add(lhs.name)
-                used |= rhs.free_symbols
-        return names
-
-
-def hoist_trig(assignments, outputs, pr: printer.Printer | None = None) -> HoistedTrig:
-    """The trig-hoisting pass: sin and cos of every argument computed first, in one
-    ``SPACEGEN_SINCOS`` call over an array (vectorisable, or the user's own sincos),
-    and the algebra reading their values from arrays.  The arguments are numbered in
-    order of first use, those of one expression by the printer's text (``pr``)."""
-    pr = pr or printer.Printer()
-    args: dict[se.Basic, int] = {}
-    exprs = [rhs for _, rhs in assignments] + [se.sympify(e) for a in outputs for e in a.symbols]
-    trig_of = {}
-    for e in exprs:
-        found = e.atoms(se.sin, se.cos)
-        if found:
-            trig_of[e] = found
-        for f in sorted(found, key=pr):
-            args.setdefault(f.args[0], len(args))
-    if not args:
-        return HoistedTrig((), [], list(assignments), tuple(outputs))
-    reps = {}
-    for x, k in args.items():
-        reps[se.sin(x)] = se.Symbol(f"{TRIG_SIN}[{k}]")
-        reps[se.cos(x)] = se.Symbol(f"{TRIG_COS}[{k}]")
-    need = set().union(*(x.free_symbols for x in args))
-    pre_lhs = set()
-    for lhs, rhs in reversed(assignments):
-        if lhs in need:
-            pre_lhs.add(lhs)
-            need |= rhs.free_symbols
-    pre = [(lhs, rhs) for lhs, rhs in assignments if lhs in pre_lhs]
-    if any(rhs.atoms(se.sin, se.cos) for _, rhs in pre):
-        raise SpacegenError("a sin or cos argument depends on another sin or cos: not supported by the C target")
-    def replaced(e):   # with only the expression's own sin and cos: xreplace converts the whole map each call
-        found = trig_of.get(e)
-        return e.xreplace({f: reps[f] for f in found}) if found else e
-
-    rest = [(lhs, replaced(rhs)) for lhs, rhs in assignments if lhs not in pre_lhs]
-    outs = tuple(Array(a.name, tuple(replaced(se.sympify(e)) for e in a.symbols), a.doc) for a in outputs)
-    return HoistedTrig(tuple(args), pre, rest, outs)
 
 
 def soa_index(name: str, i: int, stride: str, lane: str) -> str:
