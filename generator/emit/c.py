@@ -93,7 +93,7 @@ class CFunction:
 
 
 def _c_function(model: Model, fn: Function, pr: printer.Printer,
-                config: CConfig = CConfig()) -> CFunction:
+                config: CConfig = CConfig(), trig_memo: dict | None = None) -> CFunction:
     free = fn.free_symbols()
     if free:
         names = ", ".join(sorted(s.name for s in free))
@@ -112,7 +112,7 @@ def _c_function(model: Model, fn: Function, pr: printer.Printer,
     for a in fn.outputs:
         params.append({"name": a.name, "const": False, "size": a.size, "fixed": True, "doc": a.doc})
         outputs.append({"name": a.name, "size": a.size})
-    trig = hoist_trig(assignments, fn.outputs, key=pr)
+    trig = hoist_trig(assignments, fn.outputs, key=pr, memo=trig_memo)
     # numbered as written: the assignments the trig arguments read come first
     names = {lhs.name: f"t{k}" for k, (lhs, _) in enumerate([*trig.pre, *trig.assignments])}
     rename, wrap = printer.renamer({**math_names(config.real), **names}), printer.wrap
@@ -202,10 +202,10 @@ def render(model: Model, functions: dict[str, Function], config: CConfig = CConf
     if pr is None or pr.suffix != real_context(config.real)["lsuf"]:
         pr = SpacegenCPrinter(config.real)
     say = progress or (lambda step: None)
-    cfuncs = []
+    cfuncs, trig_memo = [], {}
     for fn in functions.values():
         say(fn.name)
-        cfuncs.append(_c_function(model, fn, pr, config))
+        cfuncs.append(_c_function(model, fn, pr, config, trig_memo))
     say("files")
     by_name = {f.name: f for f in cfuncs}
     batch = [batch_function(by_name[e.name], e, config.real) for e in registry.entries("expression", batch=True)

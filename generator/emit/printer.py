@@ -17,6 +17,8 @@ subexpression is printed once per printer.
 
 from __future__ import annotations
 
+import re
+
 import symengine as se
 
 from generator.errors import SpacegenError
@@ -205,20 +207,22 @@ def renamer(names: dict[str, str]):
     return lambda text: text.format_map(fields)
 
 
+_BREAK = re.compile(r" (?=[+-] )")
+"""Where a long statement may be broken: the space before a binary ``+`` or ``-``."""
+
+
 def wrap(head: str, text: str, tail: str = ";", width: int = 120, indent: str = "        ") -> str:
     """``text`` after ``head`` broken before ``+``/``-`` (the least nested one that
     fits), so that no line of ``head + text + tail`` exceeds ``width``; the
     continuation lines start with ``indent``."""
     if len(head) + len(text) + len(tail) <= width:
         return text
-    depth, breaks = 0, []   # (position of the space before the operator, paren depth)
-    for k, ch in enumerate(text):
-        if ch == "(":
-            depth += 1
-        elif ch == ")":
-            depth -= 1
-        elif ch == " " and text[k + 1:k + 2] in ("+", "-") and text[k + 2:k + 3] == " ":
-            breaks.append((k, depth))
+    depth, last, breaks = 0, 0, []   # (position of the space before the operator, paren depth)
+    for m in _BREAK.finditer(text):
+        k = m.start()
+        depth += text.count("(", last, k) - text.count(")", last, k)
+        last = k
+        breaks.append((k, depth))
     lines, start, room = [], 0, width - len(head)
     while len(text) - start + len(tail) > room:
         fits = [(d, -k) for k, d in breaks if start < k and k - start <= room]

@@ -33,6 +33,8 @@ class HoistedTrig:
 
     def pre_read_by_body(self) -> set[str]:
         """Names of the ``pre`` assignments that the other assignments or the outputs read."""
+        if not self.pre:
+            return set()
         used = set()
         for _, rhs in self.assignments:
             used |= rhs.free_symbols
@@ -47,17 +49,21 @@ class HoistedTrig:
         return names
 
 
-def hoist_trig(assignments, outputs, key: Callable[[se.Basic], str] = str) -> HoistedTrig:
+def hoist_trig(assignments, outputs, key: Callable[[se.Basic], str] = str, memo: dict | None = None) -> HoistedTrig:
     """The trig-hoisting pass: sin and cos of every argument computed first, in one
     ``SPACEGEN_SINCOS`` call over an array (vectorisable, or the user's own sincos),
     and the algebra reading their values from arrays.  The arguments are numbered in
     order of first use, those of one expression in the order of ``key`` (the printer's
-    text, so that the order does not depend on symengine's hashing)."""
+    text, so that the order does not depend on symengine's hashing).  ``memo`` keeps each
+    expression's sin and cos for the next call (functions that share assignments)."""
+    memo = {} if memo is None else memo
     args: dict[se.Basic, int] = {}
     exprs = [rhs for _, rhs in assignments] + [se.sympify(e) for a in outputs for e in a.symbols]
     trig_of = {}
     for e in exprs:
-        found = e.atoms(se.sin, se.cos)
+        found = memo.get(e)
+        if found is None:
+            found = memo[e] = e.atoms(se.sin, se.cos)
         if found:
             trig_of[e] = found
         for f in sorted(found, key=key):
