@@ -13,6 +13,7 @@ import os
 import sys
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Callable
 
 from generator import registry, vectors
@@ -131,13 +132,21 @@ def _selftest_files(model: Model, config: emit_c.CConfig) -> dict[str, str]:
 
 def second_processor() -> bool:
     """Whether a second process would run beside this one: two processors or more for
-    this process, not all busy (the load of the last minute), on Linux (where
-    ``fork`` shares the functions and the printed text with it).  On a machine with
-    no processor to spare the second process only adds its own work."""
+    this process, and one free now (no more other runnable tasks than processors less
+    two, in /proc/loadavg) and not busy for the last minute (its load at most the
+    processors less a half), on Linux (where ``fork`` shares the functions and the
+    printed text with it).  On a machine with no processor to spare the second process
+    only adds its own work."""
     if not sys.platform.startswith("linux"):
         return False
     cpus = len(os.sched_getaffinity(0))
-    return cpus >= 2 and os.getloadavg()[0] <= cpus - 1
+    if cpus < 2:
+        return False
+    try:
+        others = int(Path("/proc/loadavg").read_text().split()[3].split("/")[0]) - 1
+    except (OSError, ValueError, IndexError):
+        return os.getloadavg()[0] <= cpus - 1
+    return others <= cpus - 2 and os.getloadavg()[0] <= cpus - 0.5
 
 
 class Forked:
