@@ -41,6 +41,7 @@ from bench_vs_libraries import (  # noqa: E402
 from benchfile import write_section  # noqa: E402
 from generator import reference  # noqa: E402
 from generator.interop import biomod as bio  # noqa: E402
+from generator.interop import biorbd as biorbd_root  # noqa: E402
 from generator.interop.pin_urdf import PinURDF  # noqa: E402
 from generator.interop.urdf import export_urdf  # noqa: E402
 from generator.model import load_model  # noqa: E402
@@ -106,7 +107,7 @@ def bench(work: Path, rounds: int, seconds: float) -> dict:
     while len(states) < N_STATES:
         st = reference.random_state(model, rng)
         st.p = None
-        if abs(math.cos(bio.root_state(st.M01, st.W01)[0][4])) > 0.2:
+        if abs(math.cos(biorbd_root.root_state(st.M01, st.W01)[0][4])) > 0.2:
             states.append(st)
     ref = np.array([reference.trunk_acc(model, st.M01, st.W01, st.q, st.qd, st.qdd) for st in states])
     np.concatenate([np.concatenate([st.M01.ravel(), st.W01, st.q, st.qd, st.qdd]) for st in states]).tofile(
@@ -120,10 +121,10 @@ def bench(work: Path, rounds: int, seconds: float) -> dict:
     np.concatenate([np.concatenate(pu.configuration(st)) for st in states]).tofile(folder / "pin.bin")
     biomod = folder / "gymnast.bioMod"
     biomod.write_text(bio.export_biomod(model)[0])
-    bio_mx, _ = bio.biorbd_forward_dynamics(biomod)
+    bio_mx, _ = biorbd_root.biorbd_forward_dynamics(biomod)
     bio_args = []
     for st in states:
-        q6, qd6 = bio.root_state(st.M01, st.W01)
+        q6, qd6 = biorbd_root.root_state(st.M01, st.W01)
         bio_args.append((np.concatenate([q6, st.q]), np.concatenate([qd6, st.qd]), st.qdd))
     np.concatenate([np.concatenate(a) for a in bio_args]).tofile(folder / "biorbd.bin")
     casadi_c(bio_mx.expand(), folder, "biorbd_fd")
@@ -173,7 +174,7 @@ def bench(work: Path, rounds: int, seconds: float) -> dict:
             errors[route] = rel(np.concatenate([a[:, 3:], a[:, :3]], axis=1), ref)
             times[route] = statistics.median(entry["pin"].times[route])
         bio_out = np.fromfile(entry["bio"].after[0]).reshape(-1, 6)
-        errors["biorbd"] = rel(np.array([bio.trunk_acc_from_root(a[0][:6], a[1][:6], o)
+        errors["biorbd"] = rel(np.array([biorbd_root.trunk_acc_from_root(a[0][:6], a[1][:6], o)
                                          for a, o in zip(bio_args, bio_out)]), ref)
         times["biorbd"] = statistics.median(entry["bio"].times["biorbd"])
         bad = {k: v for k, v in errors.items() if not v < CHECK_TOL}

@@ -164,7 +164,7 @@ def main() -> int:
                 say(f"gymnast {label}: {wall:.2f} s (processor {CPU[-1]:.2f} s)")
     gym = {k: statistics.median(v) for k, v in times.items()}
 
-    # one lever: the CasADi files in a second process, or after the C (new code, the gymnast, 100 bodies)
+    # one lever: the vectors and the CasADi files in other processes, or all in this one (new code, the gymnast, 100 bodies)
     lever: dict[tuple[str, str], list[float]] = {}
     for r in range(args.repeats):
         for name in ("gymnast", "100"):
@@ -229,10 +229,10 @@ def main() -> int:
         lines += ["", f"New generation time against coordinates (random trees): log-log slope {slope:.2f} "
                   f"(1 = linear); linear fit {a:.3f} s per coordinate + {b:.2f} s, largest relative residual "
                   f"{resid:.0%}."]
-    lines += ["", "### The CasADi files in a second process (new code, `generate(model)`)", "",
+    lines += ["", "### The test vectors and the CasADi files in other processes (new code, `generate(model)`)", "",
               "Wall time of the process (`generate(model, parallel=...)`). The pipeline makes the second process "
               "only when the load of the last minute leaves a processor free.", "",
-              "| model | CasADi alongside the C (s) | CasADi after the C (s) |", "|---|---|---|"]
+              "| model | vectors and CasADi alongside the C (s) | all in one process (s) |", "|---|---|---|"]
     for name in ("gymnast", "100"):
         label = "gymnast" if name == "gymnast" else f"random, {name} bodies"
         lines.append(f"| {label} | {statistics.median(lever[name, 'parallel']):.2f} | "

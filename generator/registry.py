@@ -129,10 +129,10 @@ class Entry:
 
 
 M01 = Arg("M01", "16", doc="trunk pose in the inertial frame, row-major 4x4")
-W01 = Arg("W01", "6", doc="trunk twist (wx wy wz vx vy vz), trunk frame")
+W01 = Arg("W01", "6", doc="trunk twist (wx wy wz vx vy vz), trunk frame, rad/s and m/s")
 Q = Arg("q", "nq", doc="joint coordinates, model order (rad, m)")
-QD = Arg("qd", "nq", doc="their rates")
-QDD = Arg("qdd", "nq", doc="their second derivatives")
+QD = Arg("qd", "nq", doc="joint rates, model order (rad/s, m/s)")
+QDD = Arg("qdd", "nq", doc="joint accelerations, model order (rad/s^2, m/s^2)")
 P = Arg("p", "np", doc="model parameters ([parameters] order); NULL when the model has none", optional=True)
 
 ENTRIES: tuple[Entry, ...] = (

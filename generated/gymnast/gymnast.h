@@ -143,10 +143,10 @@ extern "C" {
  * The trunk acceleration W01' from prescribed joint motion, free flight.
  *   M01[16]: trunk pose in the inertial frame, row-major 4x4
  *   W01[6]: trunk twist (wx wy wz vx vy vz), trunk frame, rad/s and m/s
- *   q[29]: joint coordinates, rad or m
- *   qd[29]: joint rates
- *   qdd[29]: joint accelerations
- *   p[0]: parameters
+ *   q[29]: joint coordinates, model order (rad, m)
+ *   qd[29]: joint rates, model order (rad/s, m/s)
+ *   qdd[29]: joint accelerations, model order (rad/s^2, m/s^2)
+ *   p[0]: model parameters ([parameters] order); NULL when the model has none
  *   dW01[6] (out): trunk acceleration W01' (dwx dwy dwz ax ay az), trunk frame
  * Cost: 2985 flops: 1319 add/sub, 1663 mul, 3 div, 0 sqrt; 58 sin/cos.
  */
@@ -163,10 +163,10 @@ void gymnast_trunk_acc(
  * The 6x6 trunk system A (dw, a) = b, trunk frame.
  *   M01[16]: trunk pose in the inertial frame, row-major 4x4
  *   W01[6]: trunk twist (wx wy wz vx vy vz), trunk frame, rad/s and m/s
- *   q[29]: joint coordinates, rad or m
- *   qd[29]: joint rates
- *   qdd[29]: joint accelerations
- *   p[0]: parameters
+ *   q[29]: joint coordinates, model order (rad, m)
+ *   qd[29]: joint rates, model order (rad/s, m/s)
+ *   qdd[29]: joint accelerations, model order (rad/s^2, m/s^2)
+ *   p[0]: model parameters ([parameters] order); NULL when the model has none
  *   A[21] (out): upper triangle, row-major, of the symmetric 6x6 matrix
  *   b[6] (out): right-hand side (tau*, f*)
  * Cost: 2928 flops: 1297 add/sub, 1631 mul, 0 div, 0 sqrt; 58 sin/cos.
@@ -183,8 +183,8 @@ void gymnast_trunk_system(
 
 /*
  * The composite pseudo-inertia J* in the trunk frame.
- *   q[29]: joint coordinates, rad or m
- *   p[0]: parameters
+ *   q[29]: joint coordinates, model order (rad, m)
+ *   p[0]: model parameters ([parameters] order); NULL when the model has none
  *   Jstar[10] (out): J* upper triangle: J00 J01 J02 J03 J11 J12 J13 J22 J23 J33
  * Cost: 783 flops: 353 add/sub, 430 mul, 0 div, 0 sqrt; 58 sin/cos.
  */
@@ -194,9 +194,9 @@ void gymnast_composite(const double *restrict q, const double *restrict p, doubl
  * The whole-body momentum Gamma in the inertial frame.
  *   M01[16]: trunk pose in the inertial frame, row-major 4x4
  *   W01[6]: trunk twist (wx wy wz vx vy vz), trunk frame, rad/s and m/s
- *   q[29]: joint coordinates, rad or m
- *   qd[29]: joint rates
- *   p[0]: parameters
+ *   q[29]: joint coordinates, model order (rad, m)
+ *   qd[29]: joint rates, model order (rad/s, m/s)
+ *   p[0]: model parameters ([parameters] order); NULL when the model has none
  *   Gamma[6] (out): (hx hy hz px py pz): angular momentum about the inertial origin, linear momentum
  * Cost: 1182 flops: 494 add/sub, 688 mul, 0 div, 0 sqrt; 58 sin/cos.
  */
@@ -212,9 +212,9 @@ void gymnast_momentum(
  * The whole-body centre of mass and its velocity.
  *   M01[16]: trunk pose in the inertial frame, row-major 4x4
  *   W01[6]: trunk twist (wx wy wz vx vy vz), trunk frame, rad/s and m/s
- *   q[29]: joint coordinates, rad or m
- *   qd[29]: joint rates
- *   p[0]: parameters
+ *   q[29]: joint coordinates, model order (rad, m)
+ *   qd[29]: joint rates, model order (rad/s, m/s)
+ *   p[0]: model parameters ([parameters] order); NULL when the model has none
  *   com[3] (out): centre of mass, inertial frame, m
  *   vcom[3] (out): its velocity, inertial frame, m/s
  * Cost: 934 flops: 374 add/sub, 560 mul, 0 div, 0 sqrt; 58 sin/cos.
@@ -231,8 +231,8 @@ void gymnast_com(
 /*
  * Every body's pose M_0i in the inertial frame.
  *   M01[16]: trunk pose in the inertial frame, row-major 4x4
- *   q[29]: joint coordinates, rad or m
- *   p[0]: parameters
+ *   q[29]: joint coordinates, model order (rad, m)
+ *   p[0]: model parameters ([parameters] order); NULL when the model has none
  *   M0i[224] (out): row-major 4x4 pose M_0i of each body, model order
  * Cost: 1113 flops: 434 add/sub, 679 mul, 0 div, 0 sqrt; 58 sin/cos.
  */
@@ -244,10 +244,10 @@ void gymnast_body_poses(
 
 /*
  * Every body's pose, velocity and acceleration relative to the trunk, in the trunk frame.
- *   q[29]: joint coordinates, rad or m
- *   qd[29]: joint rates
- *   qdd[29]: joint accelerations
- *   p[0]: parameters
+ *   q[29]: joint coordinates, model order (rad, m)
+ *   qd[29]: joint rates, model order (rad/s, m/s)
+ *   qdd[29]: joint accelerations, model order (rad/s^2, m/s^2)
+ *   p[0]: model parameters ([parameters] order); NULL when the model has none
  *   M1i[168] (out): per body, the top 3 rows of M_1i, row-major (12 each)
  *   W1i[84] (out): per body, the twist of W_1i (wx wy wz vx vy vz) (6 each)
  *   H1i[168] (out): per body, the top 3 rows of H_1i = [[G, a]], row-major (12 each)

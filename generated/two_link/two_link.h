@@ -98,10 +98,10 @@ extern "C" {
  * The trunk acceleration W01' from prescribed joint motion, free flight.
  *   M01[16]: trunk pose in the inertial frame, row-major 4x4
  *   W01[6]: trunk twist (wx wy wz vx vy vz), trunk frame, rad/s and m/s
- *   q[1]: joint coordinates, rad or m
- *   qd[1]: joint rates
- *   qdd[1]: joint accelerations
- *   p[0]: parameters
+ *   q[1]: joint coordinates, model order (rad, m)
+ *   qd[1]: joint rates, model order (rad/s, m/s)
+ *   qdd[1]: joint accelerations, model order (rad/s^2, m/s^2)
+ *   p[0]: model parameters ([parameters] order); NULL when the model has none
  *   dW01[6] (out): trunk acceleration W01' (dwx dwy dwz ax ay az), trunk frame
  * Cost: 159 flops: 66 add/sub, 90 mul, 3 div, 0 sqrt; 2 sin/cos.
  */
@@ -118,10 +118,10 @@ void two_link_trunk_acc(
  * The 6x6 trunk system A (dw, a) = b, trunk frame.
  *   M01[16]: trunk pose in the inertial frame, row-major 4x4
  *   W01[6]: trunk twist (wx wy wz vx vy vz), trunk frame, rad/s and m/s
- *   q[1]: joint coordinates, rad or m
- *   qd[1]: joint rates
- *   qdd[1]: joint accelerations
- *   p[0]: parameters
+ *   q[1]: joint coordinates, model order (rad, m)
+ *   qd[1]: joint rates, model order (rad/s, m/s)
+ *   qdd[1]: joint accelerations, model order (rad/s^2, m/s^2)
+ *   p[0]: model parameters ([parameters] order); NULL when the model has none
  *   A[21] (out): upper triangle, row-major, of the symmetric 6x6 matrix
  *   b[6] (out): right-hand side (tau*, f*)
  * Cost: 129 flops: 56 add/sub, 73 mul, 0 div, 0 sqrt; 2 sin/cos.
@@ -138,8 +138,8 @@ void two_link_trunk_system(
 
 /*
  * The composite pseudo-inertia J* in the trunk frame.
- *   q[1]: joint coordinates, rad or m
- *   p[0]: parameters
+ *   q[1]: joint coordinates, model order (rad, m)
+ *   p[0]: model parameters ([parameters] order); NULL when the model has none
  *   Jstar[10] (out): J* upper triangle: J00 J01 J02 J03 J11 J12 J13 J22 J23 J33
  * Cost: 9 flops: 3 add/sub, 6 mul, 0 div, 0 sqrt; 2 sin/cos.
  */
@@ -149,9 +149,9 @@ void two_link_composite(const double *restrict q, const double *restrict p, doub
  * The whole-body momentum Gamma in the inertial frame.
  *   M01[16]: trunk pose in the inertial frame, row-major 4x4
  *   W01[6]: trunk twist (wx wy wz vx vy vz), trunk frame, rad/s and m/s
- *   q[1]: joint coordinates, rad or m
- *   qd[1]: joint rates
- *   p[0]: parameters
+ *   q[1]: joint coordinates, model order (rad, m)
+ *   qd[1]: joint rates, model order (rad/s, m/s)
+ *   p[0]: model parameters ([parameters] order); NULL when the model has none
  *   Gamma[6] (out): (hx hy hz px py pz): angular momentum about the inertial origin, linear momentum
  * Cost: 94 flops: 41 add/sub, 53 mul, 0 div, 0 sqrt; 2 sin/cos.
  */
@@ -167,9 +167,9 @@ void two_link_momentum(
  * The whole-body centre of mass and its velocity.
  *   M01[16]: trunk pose in the inertial frame, row-major 4x4
  *   W01[6]: trunk twist (wx wy wz vx vy vz), trunk frame, rad/s and m/s
- *   q[1]: joint coordinates, rad or m
- *   qd[1]: joint rates
- *   p[0]: parameters
+ *   q[1]: joint coordinates, model order (rad, m)
+ *   qd[1]: joint rates, model order (rad/s, m/s)
+ *   p[0]: model parameters ([parameters] order); NULL when the model has none
  *   com[3] (out): centre of mass, inertial frame, m
  *   vcom[3] (out): its velocity, inertial frame, m/s
  * Cost: 64 flops: 26 add/sub, 38 mul, 0 div, 0 sqrt; 2 sin/cos.
@@ -186,8 +186,8 @@ void two_link_com(
 /*
  * Every body's pose M_0i in the inertial frame.
  *   M01[16]: trunk pose in the inertial frame, row-major 4x4
- *   q[1]: joint coordinates, rad or m
- *   p[0]: parameters
+ *   q[1]: joint coordinates, model order (rad, m)
+ *   p[0]: model parameters ([parameters] order); NULL when the model has none
  *   M0i[32] (out): row-major 4x4 pose M_0i of each body, model order
  * Cost: 18 flops: 6 add/sub, 12 mul, 0 div, 0 sqrt; 2 sin/cos.
  */
@@ -199,10 +199,10 @@ void two_link_body_poses(
 
 /*
  * Every body's pose, velocity and acceleration relative to the trunk, in the trunk frame.
- *   q[1]: joint coordinates, rad or m
- *   qd[1]: joint rates
- *   qdd[1]: joint accelerations
- *   p[0]: parameters
+ *   q[1]: joint coordinates, model order (rad, m)
+ *   qd[1]: joint rates, model order (rad/s, m/s)
+ *   qdd[1]: joint accelerations, model order (rad/s^2, m/s^2)
+ *   p[0]: model parameters ([parameters] order); NULL when the model has none
  *   M1i[24] (out): per body, the top 3 rows of M_1i, row-major (12 each)
  *   W1i[12] (out): per body, the twist of W_1i (wx wy wz vx vy vz) (6 each)
  *   H1i[24] (out): per body, the top 3 rows of H_1i = [[G, a]], row-major (12 each)

@@ -57,10 +57,10 @@ def trunk_acc(opts=None):
 
     M01[16]: trunk pose in the inertial frame, row-major 4x4
     W01[6]: trunk twist (wx wy wz vx vy vz), trunk frame, rad/s and m/s
-    q[1]: joint coordinates, rad or m
-    qd[1]: joint rates
-    qdd[1]: joint accelerations
-    p[0]: parameters
+    q[1]: joint coordinates, model order (rad, m)
+    qd[1]: joint rates, model order (rad/s, m/s)
+    qdd[1]: joint accelerations, model order (rad/s^2, m/s^2)
+    p[0]: model parameters ([parameters] order); NULL when the model has none
     dW01[6] (out): trunk acceleration W01' (dwx dwy dwz ax ay az), trunk frame
     Cost (as the C): 159 flops (+ 66, * 90, / 3, sqrt 0), trig 2.
     """
@@ -156,10 +156,10 @@ def trunk_system(opts=None):
 
     M01[16]: trunk pose in the inertial frame, row-major 4x4
     W01[6]: trunk twist (wx wy wz vx vy vz), trunk frame, rad/s and m/s
-    q[1]: joint coordinates, rad or m
-    qd[1]: joint rates
-    qdd[1]: joint accelerations
-    p[0]: parameters
+    q[1]: joint coordinates, model order (rad, m)
+    qd[1]: joint rates, model order (rad/s, m/s)
+    qdd[1]: joint accelerations, model order (rad/s^2, m/s^2)
+    p[0]: model parameters ([parameters] order); NULL when the model has none
     A[21] (out): upper triangle, row-major, of the symmetric 6x6 matrix
     b[6] (out): right-hand side (tau*, f*)
     Cost (as the C): 129 flops (+ 56, * 73, / 0, sqrt 0), trig 2.
@@ -239,8 +239,8 @@ def trunk_system(opts=None):
 def composite(opts=None):
     """The composite pseudo-inertia J* in the trunk frame.
 
-    q[1]: joint coordinates, rad or m
-    p[0]: parameters
+    q[1]: joint coordinates, model order (rad, m)
+    p[0]: model parameters ([parameters] order); NULL when the model has none
     Jstar[10] (out): J* upper triangle: J00 J01 J02 J03 J11 J12 J13 J22 J23 J33
     Cost (as the C): 9 flops (+ 3, * 6, / 0, sqrt 0), trig 2.
     """
@@ -269,9 +269,9 @@ def momentum(opts=None):
 
     M01[16]: trunk pose in the inertial frame, row-major 4x4
     W01[6]: trunk twist (wx wy wz vx vy vz), trunk frame, rad/s and m/s
-    q[1]: joint coordinates, rad or m
-    qd[1]: joint rates
-    p[0]: parameters
+    q[1]: joint coordinates, model order (rad, m)
+    qd[1]: joint rates, model order (rad/s, m/s)
+    p[0]: model parameters ([parameters] order); NULL when the model has none
     Gamma[6] (out): (hx hy hz px py pz): angular momentum about the inertial origin, linear momentum
     Cost (as the C): 94 flops (+ 41, * 53, / 0, sqrt 0), trig 2.
     """
@@ -315,9 +315,9 @@ def com(opts=None):
 
     M01[16]: trunk pose in the inertial frame, row-major 4x4
     W01[6]: trunk twist (wx wy wz vx vy vz), trunk frame, rad/s and m/s
-    q[1]: joint coordinates, rad or m
-    qd[1]: joint rates
-    p[0]: parameters
+    q[1]: joint coordinates, model order (rad, m)
+    qd[1]: joint rates, model order (rad/s, m/s)
+    p[0]: model parameters ([parameters] order); NULL when the model has none
     com[3] (out): centre of mass, inertial frame, m
     vcom[3] (out): its velocity, inertial frame, m/s
     Cost (as the C): 64 flops (+ 26, * 38, / 0, sqrt 0), trig 2.
@@ -359,8 +359,8 @@ def body_poses(opts=None):
     """Every body's pose M_0i in the inertial frame.
 
     M01[16]: trunk pose in the inertial frame, row-major 4x4
-    q[1]: joint coordinates, rad or m
-    p[0]: parameters
+    q[1]: joint coordinates, model order (rad, m)
+    p[0]: model parameters ([parameters] order); NULL when the model has none
     M0i[32] (out): row-major 4x4 pose M_0i of each body, model order
     Cost (as the C): 18 flops (+ 6, * 12, / 0, sqrt 0), trig 2.
     """
@@ -386,10 +386,10 @@ def body_poses(opts=None):
 def body_kinematics(opts=None):
     """Every body's pose, velocity and acceleration relative to the trunk, in the trunk frame.
 
-    q[1]: joint coordinates, rad or m
-    qd[1]: joint rates
-    qdd[1]: joint accelerations
-    p[0]: parameters
+    q[1]: joint coordinates, model order (rad, m)
+    qd[1]: joint rates, model order (rad/s, m/s)
+    qdd[1]: joint accelerations, model order (rad/s^2, m/s^2)
+    p[0]: model parameters ([parameters] order); NULL when the model has none
     M1i[24] (out): per body, the top 3 rows of M_1i, row-major (12 each)
     W1i[12] (out): per body, the twist of W_1i (wx wy wz vx vy vz) (6 each)
     H1i[24] (out): per body, the top 3 rows of H_1i = [[G, a]], row-major (12 each)

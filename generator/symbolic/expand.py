@@ -29,6 +29,7 @@ import numpy as np
 import symengine as se
 
 from generator import algebra as A
+from generator import registry
 from generator.model import Model, chain
 from generator.symbolic.program import Array, Function, Program, input_array, needed_many
 
@@ -151,15 +152,8 @@ class _Expander:
     def __init__(self, model: Model, fold_constants: bool):
         self.model = model
         self.prog = prog = Program()
-        nq, npar = model.nq, model.n_params
-        self.ins = {
-            "M01": input_array("M01", 16, "trunk pose in the inertial frame, row-major 4x4"),
-            "W01": input_array("W01", 6, "trunk twist (wx wy wz vx vy vz), trunk frame, rad/s and m/s"),
-            "q": input_array("q", nq, "joint coordinates, rad or m"),
-            "qd": input_array("qd", nq, "joint rates"),
-            "qdd": input_array("qdd", nq, "joint accelerations"),
-            "p": input_array("p", npar, "parameters"),
-        }
+        args = {a.name: a for e in registry.entries("expression") for a in e.inputs}
+        self.ins = {name: input_array(name, a.length(model), a.doc) for name, a in args.items()}
         self.value = _value_resolver(model, prog, self.ins["p"].symbols, fold_constants)
         self.trig = _trig_let(prog)
         M01 = np.array(self.ins["M01"].symbols, dtype=object).reshape(4, 4)
@@ -306,40 +300,15 @@ class _Expander:
         self.out.update(M1i=rel_M, W1i=rel_W, H1i=rel_H)
 
     def expansion(self) -> Expansion:
-        """The program with one function per output set (each keeps what it needs)."""
+        """The program with one function per expression entry of the registry: its inputs, its
+        outputs (with their docs) and its doc are the entry's; each keeps what it needs."""
         exp = Expansion(self.model, self.prog, self.ins)
-        I, o = self.ins, self.out
-        full = [I["M01"], I["W01"], I["q"], I["qd"], I["qdd"], I["p"]]
-        vel = [I["M01"], I["W01"], I["q"], I["qd"], I["p"]]
-        specs = [
-            ("trunk_acc", full,
-             [("dW01", "trunk acceleration W01' (dwx dwy dwz ax ay az), trunk frame")],
-             "The trunk acceleration W01' from prescribed joint motion, free flight."),
-            ("trunk_system", full,
-             [("A", "upper triangle, row-major, of the symmetric 6x6 matrix"), ("b", "right-hand side (tau*, f*)")],
-             "The 6x6 trunk system A (dw, a) = b, trunk frame."),
-            ("composite", [I["q"], I["p"]],
-             [("Jstar", "J* upper triangle: J00 J01 J02 J03 J11 J12 J13 J22 J23 J33")],
-             "The composite pseudo-inertia J* in the trunk frame."),
-            ("momentum", vel,
-             [("Gamma", "(hx hy hz px py pz): angular momentum about the inertial origin, linear momentum")],
-             "The whole-body momentum Gamma in the inertial frame."),
-            ("com", vel,
-             [("com", "centre of mass, inertial frame, m"), ("vcom", "its velocity, inertial frame, m/s")],
-             "The whole-body centre of mass and its velocity."),
-            ("body_poses", [I["M01"], I["q"], I["p"]],
-             [("M0i", "row-major 4x4 pose M_0i of each body, model order")],
-             "Every body's pose M_0i in the inertial frame."),
-            ("body_kinematics", [I["q"], I["qd"], I["qdd"], I["p"]],
-             [("M1i", "per body, the top 3 rows of M_1i, row-major (12 each)"),
-              ("W1i", "per body, the twist of W_1i (wx wy wz vx vy vz) (6 each)"),
-              ("H1i", "per body, the top 3 rows of H_1i = [[G, a]], row-major (12 each)")],
-             "Every body's pose, velocity and acceleration relative to the trunk, in the trunk frame."),
-        ]
-        o["Jstar"] = [self.J_star[r, c] for r, c in SYM_MASK]
-        outs = [[Array(a, tuple(o[a]), adoc) for a, adoc in outputs] for _, _, outputs, _ in specs]
-        for (name, inputs, _, doc), arrays, assigns in zip(specs, outs, needed_many(self.prog.assignments, outs)):
-            exp.functions[name] = Function(name, tuple(inputs), tuple(arrays), assigns, doc)
+        self.out["Jstar"] = [self.J_star[r, c] for r, c in SYM_MASK]
+        entries = registry.entries("expression")
+        outs = [[Array(a.name, tuple(self.out[a.name]), a.doc) for a in e.outputs] for e in entries]
+        for e, arrays, assigns in zip(entries, outs, needed_many(self.prog.assignments, outs)):
+            inputs = tuple(self.ins[a.name] for a in e.inputs)
+            exp.functions[e.name] = Function(e.name, inputs, tuple(arrays), assigns, e.doc)
         return exp
 
 
