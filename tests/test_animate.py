@@ -62,6 +62,7 @@ def test_frames_are_the_flight_at_fps(flight):
     assert np.abs(traj.t[idx] - times).max() <= traj.dt / 2 + 1e-12
 
 
+@pytest.mark.slow
 def test_animate_writes_a_gif_of_every_frame(tmp_path, capsys, flight):
     out = tmp_path / "f.gif"
     rc = main(["animate", str(flight / "traj.csv"), "--model", "two_link", "--motion", str(flight / "m.csv"),

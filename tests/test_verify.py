@@ -23,7 +23,7 @@ from generator.model import load_model
 from tests.conftest import generated
 
 ROOT = Path(__file__).resolve().parents[1]
-MODELS = ["two_link", "random:3:8:pg"]
+MODELS = ["two_link", pytest.param("random:3:8:pg", marks=pytest.mark.slow)]
 FLOAT_FLAGS = ["-Wdouble-promotion", "-Wfloat-conversion", "-Wshadow", "-Wstrict-prototypes",
                "-Wmissing-prototypes"]
 LITERAL = re.compile(r"(?<![\w.])(\d+\.\d+(?:e-?\d+)?)(f?)(?![\w.])")
@@ -75,7 +75,7 @@ def test_selftest_passes_as_generated(name, real, tmp_path):
     assert f"tol {V.TOLERANCE[real]['trunk_acc']:.2e}" in lines["trunk_acc"]
 
 
-@pytest.mark.parametrize("real", ["double", "float"])
+@pytest.mark.parametrize("real", ["double", pytest.param("float", marks=pytest.mark.slow)])
 def test_selftest_builds_with_clang_and_a_user_print_hook(real, tmp_path):
     gen = generated("two_link", real)
     hook = tmp_path / "hook.h"
@@ -134,6 +134,7 @@ def test_float_literals_of_the_vectors():
     assert real_literal(float("-inf"), "double", "") == "-(double)INFINITY"
 
 
+@pytest.mark.slow
 def test_float_c_has_no_double_and_is_clean(tmp_path):
     gen = generated("random:3:8:pg", "float")
     name = gen.model.name
@@ -155,6 +156,7 @@ def test_float_c_has_no_double_and_is_clean(tmp_path):
     assert generated("random:3:8:pg").files[f"{name}.c"] != c_files[f"{name}.c"]
 
 
+@pytest.mark.slow
 def test_float_library_through_the_binding():
     gen = generated("random:3:8:pg", "float")
     model = gen.model
@@ -233,6 +235,7 @@ def test_vectors_json_holds_the_vectors():
         assert f["tolerance"] == {"double": V.TOLERANCE["double"][f["name"]], "float": V.TOLERANCE["float"][f["name"]]}
 
 
+@pytest.mark.slow
 def test_vectors_are_deterministic_across_processes(tmp_path):
     """Same bytes in fresh processes with different hash seeds."""
     code = ("import hashlib; from generator.model import load_model; from generator.pipeline import generate;"
@@ -318,6 +321,7 @@ def test_generate_real_float_writes_float_c(tmp_path, capsys):
     assert (out / "two_link_vectors.json").read_text() == generated("two_link").files["two_link_vectors.json"]
 
 
+@pytest.mark.slow
 def test_float_selftest_runs_on_a_cortex_m4_in_qemu(tmp_path):
     """The cross-compile example of docs/verification.md, where its tools are installed."""
     for tool in ("arm-none-eabi-gcc", "qemu-system-arm"):

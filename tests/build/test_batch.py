@@ -17,9 +17,9 @@ from generator import build, reference, registry
 from generator import simulate as S
 from generator.emit import c as emit_c
 from generator.errors import SpacegenError
-from tests.conftest import DATA, generated
+from tests.conftest import DATA, generated, model_params
 
-MODELS = ["two_link", "gymnast", "random:3:8:pg", str(DATA / "same_axis.toml")]
+MODELS = model_params("two_link", "gymnast", "random:3:8:pg", str(DATA / "same_axis.toml"))
 COUNTS = (0, 1, 3, 7, 33)
 DT = 0.01
 NSTEPS = 3
@@ -197,8 +197,9 @@ def _write(gen, folder: Path) -> None:
         shutil.copy(DATA / name, folder / name)
 
 
-@pytest.mark.parametrize("cc", ["gcc", "clang"])
-@pytest.mark.parametrize("macros", list(MACROS))
+@pytest.mark.parametrize("cc", ["gcc", pytest.param("clang", marks=pytest.mark.slow)])
+@pytest.mark.parametrize("macros", [m if m in ("plain", "libmvec-native") else pytest.param(m, marks=pytest.mark.slow)
+                                    for m in MACROS])
 def test_strict_builds_with_and_without_the_macros(cc, macros, tmp_path):
     """-std=c99 -Wall -Wextra -Werror -pedantic -Wunknown-pragmas: clean whatever the macros;
     no bare #pragma anywhere (the vector loops' pragma is a _Pragma behind the macros)."""

@@ -25,9 +25,8 @@ from tests.conftest import states as random_states
 SLOW = pytest.mark.slow
 MODELS = model_params("two_link", "gymnast", "random:3:8:pg", "random:21:12:g", str(DATA / "same_axis.toml"),
                       str(DATA / "param_axes.toml"))
-# the strict builds of the large models are in the slow tier (the small ones, param_axes with
-# parameters, use the same templates)
-COMPILED = [pytest.param(m, marks=SLOW) if m == "random:3:8:pg" else m for m in MODELS]
+# the strict builds are in the slow tier, but two_link's (the other models use the same templates)
+COMPILED = [m if m == "two_link" or not isinstance(m, str) else pytest.param(m, marks=SLOW) for m in MODELS]
 N_STATES = 200
 
 

@@ -488,6 +488,7 @@ def test_irregular_sampling_is_warned_about(tmp_path, capsys):
     assert any(expected in w for w in warnings), warnings
 
 
+@pytest.mark.slow
 def test_columns_of_held_joints_are_ignored_with_one_warning(tmp_path, capsys):
     """A motion file written for the whole gymnast, on the gymnast with two free joints:
     one warning for the 27 held joints' 54 columns, and the flight is that of the

@@ -243,6 +243,7 @@ def test_sweep_with_workers_equals_serial_flights_and_simulate(tmp_path, capsys,
     assert {k: row["final_" + k] for k in last} == last
 
 
+@pytest.mark.slow
 def test_parquet_holds_the_same_values_as_csv(tmp_path, motion_file, client):
     model = load_model("two_link")
     motion = S.read_motion(motion_file, model)
@@ -416,6 +417,7 @@ def test_ctrl_c_on_the_command_then_the_same_command_finishes(tmp_path, motion_f
 
 # ---------------------------------------------------------------- a real scheduler
 
+@pytest.mark.slow
 def test_sweep_on_a_dask_scheduler_equals_serial_flights(tmp_path, capsys, motion_file, scheduler):
     """'spacegen sweep --scheduler' against 'dask scheduler' + 2 'dask worker': the rows are the
     serial flights; the workers built the library in their own cache from the shipped C."""
@@ -445,6 +447,7 @@ class KillsItsWorker:
         return {"y": 3 * point["a"] + 1}
 
 
+@pytest.mark.slow
 def test_a_chunk_whose_worker_dies_is_run_again_on_a_real_scheduler(tmp_path, scheduler):
     address, c, _ = scheduler
     design = studies.make_grid(a=(0.0, 1.0, 9))
@@ -475,6 +478,7 @@ def test_plots_of_a_grid(tmp_path, capsys, motion_file, client, cache):
 
 # ---------------------------------------------------------------- last: it kills a worker of the cluster
 
+@pytest.mark.slow
 def test_a_worker_killed_mid_sweep_still_gives_every_flight(tmp_path, client, motion_file):
     """A LocalCluster worker SIGKILLs itself in the middle of its chunk (the first time the
     chunk runs): Dask runs the chunk again on a worker that lives, and every flight is there."""

@@ -15,13 +15,13 @@ from generator.emit import printer
 from generator.emit.numpy import NAMES as MATH_NAMES
 from generator.symbolic.program import Array, Function, input_array, is_copy
 from generator.symbolic.simplify import STAGES, count_expr, propagate_copies, pythagoras
-from tests.conftest import generated
+from tests.conftest import generated, model_params
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ["two_link", "gymnast", "random:3:8:pg", "random:21:12:g"]
 
 
-@pytest.fixture(scope="module", params=MODELS)
+@pytest.fixture(scope="module", params=model_params(*MODELS))
 def gen(request):
     return generated(request.param)
 
@@ -108,9 +108,12 @@ def test_temporaries_numbered_in_order(gen):
         body = body[:body.index("\n}\n")]
         assigned = [int(k) for k in re.findall(r"const double t(\d+) =", body)]
         assert assigned == list(range(len(assigned))), name
-        for k in range(len(assigned)):
-            first_use = re.search(rf"\bt{k}\b(?! =)", body)
-            assert first_use is None or first_use.start() > body.index(f"const double t{k} ="), (name, k)
+        defined = {int(m.group(1)): m.start() for m in re.finditer(r"const double t(\d+) =", body)}
+        first_use: dict[int, int] = {}
+        for m in re.finditer(r"\bt(\d+)\b(?! =)", body):
+            first_use.setdefault(int(m.group(1)), m.start())
+        for k, at in first_use.items():
+            assert at > defined[k], (name, k)
 
 
 def test_no_line_over_120_characters(gen):
