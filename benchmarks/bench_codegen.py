@@ -8,9 +8,6 @@ and prints them.  Figures are medians; the machine and versions are recorded.
 from __future__ import annotations
 
 import argparse
-import os
-import platform
-import shutil
 import statistics
 import subprocess
 import sys
@@ -23,7 +20,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from benchfile import write_section  # noqa: E402
+from benchfile import host, write_section  # noqa: E402
 from generator.model import load_model  # noqa: E402
 from generator.pipeline import generate  # noqa: E402
 from generator.model.random_tree import random_model  # noqa: E402
@@ -32,23 +29,7 @@ BEGIN, END = "<!-- codegen:begin -->", "<!-- codegen:end -->"
 
 
 def machine() -> dict[str, str]:
-    import casadi
-    import symengine
-    import sympy
-
-    cpu = "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    gcc = subprocess.run(["gcc", "--version"], capture_output=True, text=True).stdout.splitlines()[0]
-    return {"cpu": cpu, "cores": str(os.cpu_count()), "os": platform.platform(), "python": platform.python_version(),
-            "gcc": gcc, "sympy": sympy.__version__, "symengine": symengine.__version__,
-            "numpy": np.__version__, "casadi": casadi.__version__}
-
+    return host(("sympy", "symengine", "numpy", "casadi"), ("gcc",))
 
 def time_generation(model, repeats: int):
     times, gen = [], None

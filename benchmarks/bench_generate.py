@@ -36,7 +36,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from benchfile import write_section  # noqa: E402
+from benchfile import host, write_section  # noqa: E402
 
 BEGIN, END = "<!-- generate:begin -->", "<!-- generate:end -->"
 
@@ -104,21 +104,9 @@ def case(tree: Path, name: str, *extra: str) -> tuple[float, dict]:
 
 
 def machine() -> str:
-    import casadi
-    import symengine
-
-    cpu = "unknown"
-    for line in Path("/proc/cpuinfo").read_text().splitlines() if Path("/proc/cpuinfo").exists() else []:
-        if line.startswith("model name"):
-            cpu = line.split(":", 1)[1].strip()
-            break
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except AttributeError:
-        cores = os.cpu_count()
-    import platform
-    return (f"{cpu}, {cores} cores, {platform.platform()}; Python {platform.python_version()}, "
-            f"symengine {symengine.__version__}, casadi {casadi.__version__}")
+    h = host(("symengine", "casadi"))
+    return (f"{h['cpu']}, {h['cores']} cores, {h['os']}; Python {h['python']}, "
+            f"symengine {h['symengine']}, casadi {h['casadi']}")
 
 
 def git_head(tree: Path) -> str:

@@ -38,7 +38,6 @@ import argparse
 import datetime
 import importlib
 import importlib.util
-import os
 import platform
 import sys
 import tempfile
@@ -54,7 +53,7 @@ sys.path.insert(0, str(ROOT))
 from generator.interop import biomod as bio  # noqa: E402
 from generator.interop import biorbd as biorbd_root  # noqa: E402
 from generator import rotations  # noqa: E402
-from benchfile import write_section  # noqa: E402
+from benchfile import host, write_section  # noqa: E402
 from generator.emit import casadi as emit_casadi  # noqa: E402
 from generator.model.lock import lock_joints  # noqa: E402
 from generator.model import load_model  # noqa: E402
@@ -418,15 +417,8 @@ def euler_section(euler, theirs, timing, check) -> str:
 # ----------------------------------------------------------------------------- report
 
 def machine():
-    cpu = "unknown CPU"
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return cpu, os.cpu_count()
+    h = host()
+    return h["cpu"], int(h["cores"])
 
 
 def versions():

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import statistics
 import sys
 import tempfile
@@ -32,7 +31,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from benchfile import write_section  # noqa: E402
+from benchfile import host, write_section  # noqa: E402
 from generator import simulate as S  # noqa: E402
 from generator import studies  # noqa: E402
 from generator.model import load_model  # noqa: E402
@@ -51,21 +50,8 @@ def nothing(point):
 
 
 def machine() -> dict[str, str]:
-    import dask
-    import distributed
-    import pyarrow
-
-    cpu = "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return {"cpu": cpu, "cores": str(os.cpu_count()), "os": platform.platform(), "python": platform.python_version(),
-            "numpy": np.__version__, "dask": dask.__version__, "distributed": distributed.__version__,
-            "pyarrow": pyarrow.__version__, "load": " ".join(f"{x:.1f}" for x in os.getloadavg())}
+    return {**host(("numpy", "dask", "distributed", "pyarrow")),
+            "load": " ".join(f"{x:.1f}" for x in os.getloadavg())}
 
 
 

@@ -32,14 +32,12 @@ import argparse
 import hashlib
 import math
 import os
-import platform
 import shutil
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 import numpy as np
@@ -47,7 +45,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from benchfile import write_section  # noqa: E402
+from benchfile import host, write_section  # noqa: E402
 from generator import build, reference  # noqa: E402
 from generator.interop import biomod as bio  # noqa: E402
 from generator.interop import biorbd as biorbd_root  # noqa: E402
@@ -339,26 +337,8 @@ def bench_model(key: str, work: Path, rounds: int, seconds: float, pin_exe: Path
 
 
 def machine() -> dict[str, str]:
-    cpu = "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-
-    def ver(pkg):
-        try:
-            return version(pkg)
-        except PackageNotFoundError:
-            return "?"
-
-    gcc = run(["gcc", "--version"]).splitlines()[0]
-    gxx = run(["g++", "--version"]).splitlines()[0]
-    return {"cpu": cpu, "cores": str(os.cpu_count()), "os": platform.platform(), "python": platform.python_version(),
-            "gcc": gcc, "g++": gxx, **{p: ver(p) for p in ("pin", "biorbd-casadi", "casadi", "numpy", "sympy",
-                                                          "example-robot-data", "cmeel-eigen")}}
+    return host(("pin", "biorbd-casadi", "casadi", "numpy", "sympy", "example-robot-data", "cmeel-eigen"),
+                ("gcc", "g++"))
 
 
 LABELS = {"spacegen C": "spacegen generated C `trunk_acc` (gcc {c})",
