@@ -21,7 +21,8 @@
 /*
  * Trig and vector loops (see two_link.h, "Trig and batches"): every sin and cos is
  * computed first, by SPACEGEN_SINCOS(n, x, s, c) (s[k] = sin(x[k]), c[k] = cos(x[k]) for
- * 0 <= k < n); the default is libm, or glibc's vector libmvec with -DSPACEGEN_LIBMVEC.
+ * 0 <= k < n); the default is libm, or glibc's vector libmvec with -DSPACEGEN_LIBMVEC
+ * (clang: with -fveclib=libmvec -fno-math-errno too).
  */
 #ifdef SPACEGEN_CONFIG
 #include SPACEGEN_CONFIG

@@ -6,8 +6,9 @@ concurrent build never leaves a half-written library.
 
 Libraries are built with the fastest flags the host supports (:func:`fast_flags`):
 ``-march=native`` where the compiler accepts it, and glibc's vector sin/cos
-(``-fopenmp-simd -DSPACEGEN_LIBMVEC``, linked with ``-lmvec``) where they build
-and run; probed once per compiler and CPU and remembered in the cache.
+(``-fopenmp-simd -DSPACEGEN_LIBMVEC``, linked with ``-lmvec``; clang also needs
+``-fveclib=libmvec -fno-math-errno``) where they build and run; probed once per
+compiler and CPU and remembered in the cache.
 """
 
 from __future__ import annotations
@@ -56,6 +57,9 @@ class Flags:
 
 NATIVE = Flags(("-march=native",))
 LIBMVEC = Flags(("-fopenmp-simd", "-DSPACEGEN_LIBMVEC"), ("-lmvec",))
+LIBMVEC_CLANG = Flags(LIBMVEC.cflags + ("-fveclib=libmvec", "-fno-math-errno"), LIBMVEC.ldflags)
+"""clang's route to libmvec: it vectorises sin and cos only with the vector library named and
+``errno`` left alone (results unchanged); gcc refuses ``-fveclib``, so its probe falls to :data:`LIBMVEC`."""
 
 
 @functools.lru_cache(maxsize=None)
@@ -125,7 +129,8 @@ def fast_flags(cc: str | None = None) -> Flags:
     where accepted, and libmvec (vector sin/cos) where it builds and runs; none else.
     Probed once per compiler and CPU; the answer is kept in ``cache_dir()/probe``."""
     cc = find_compiler(cc)
-    key = hashlib.sha256(f"{_compiler_id(cc)}\n{host_id()}\n{__version__}".encode()).hexdigest()[:20]
+    tried = (NATIVE, LIBMVEC_CLANG, LIBMVEC)
+    key = hashlib.sha256(f"{_compiler_id(cc)}\n{host_id()}\n{__version__}\n{tried}".encode()).hexdigest()[:20]
     record = cache_dir() / "probe" / f"{key}.json"
     try:
         got = json.loads(record.read_text())
@@ -136,8 +141,12 @@ def fast_flags(cc: str | None = None) -> Flags:
     with tempfile.TemporaryDirectory(prefix=".probe-", dir=record.parent) as tmp:
         work = Path(tmp)
         base = NATIVE if _probe(cc, work, NATIVE) else Flags()
-        both = Flags(base.cflags + LIBMVEC.cflags, base.ldflags + LIBMVEC.ldflags)
-        best = both if _probe(cc, work, both) else base
+        best = base
+        for trig in (LIBMVEC_CLANG, LIBMVEC):
+            both = Flags(base.cflags + trig.cflags, base.ldflags + trig.ldflags)
+            if _probe(cc, work, both):
+                best = both
+                break
     fd, tmp_name = tempfile.mkstemp(prefix=".probe-", suffix=".json", dir=record.parent)
     with os.fdopen(fd, "w") as fh:
         json.dump({"cflags": list(best.cflags), "ldflags": list(best.ldflags)}, fh)

@@ -239,6 +239,33 @@ def test_libmvec_is_used_when_asked_for(tmp_path):
     assert "_ZGV" not in plain and "sin" in plain
 
 
+def test_clang_gets_libmvec_through_its_probe(tmp_path, monkeypatch):
+    """clang vectorises the trig block only with -fveclib=libmvec -fno-math-errno: the probe
+    finds those flags, and with them the 4-wide vector sin and cos are called (with the
+    gcc flags alone, only libm's scalar ones)."""
+    if platform.machine() != "x86_64" or not shutil.which("clang"):
+        pytest.skip("clang's libmvec route is x86-64's")
+    if "avx2" not in Path("/proc/cpuinfo").read_text():
+        pytest.skip("no AVX2 here")
+    monkeypatch.setenv("SPACEGEN_CACHE", str(tmp_path / "cache"))
+    flags = build.fast_flags("clang")
+    assert flags.cflags == ("-march=native", *build.LIBMVEC_CLANG.cflags)
+    assert flags.ldflags == build.LIBMVEC_CLANG.ldflags
+    gen = generated("two_link")
+    _write(gen, tmp_path)
+
+    def symbols(cflags, src="two_link.c"):
+        res = subprocess.run(["clang", *build.STRICT_FLAGS, "-Wunknown-pragmas", "-O2", *cflags, "-S",
+                              str(tmp_path / src), "-o", "-"], capture_output=True, text=True)
+        assert res.returncode == 0 and res.stderr == "", res.stderr
+        return res.stdout
+
+    symbols(flags.cflags, "two_link_integrators.c")
+    vector = symbols(flags.cflags)
+    assert "_ZGVdN4v_sin" in vector and "_ZGVdN4v_cos" in vector
+    assert "_ZGV" not in symbols(["-march=native", *build.LIBMVEC.cflags])
+
+
 def test_the_sincos_hook_is_used(tmp_path):
     """A home-made sincos (tests/data/hook_sincos.h, sin = 0 and cos = 1, counting its values)
     plugged in through SPACEGEN_CONFIG: each gymnast call asks for its 29 joint angles, the
