@@ -7,14 +7,16 @@ For each set of compiler flags (the same for every code: -O2 and -O2 -march=nati
 each without and with the vector trig, -fopenmp-simd -DSPACEGEN_LIBMVEC and -lmvec):
 
 - spacegen's generated `gymnast_trunk_acc` called state by state (scalar) and
-  `gymnast_trunk_acc_batch` on n states at once, n = 1, 8, 64, 1024 (benchmarks/bench_batch.c);
+  `gymnast_trunk_acc_batch` on n states at once, n = 1, 8, 64, 256, 1000, 1024
+  (benchmarks/bench_batch.c; 1000 beside 1024 shows what a power-of-two row stride costs);
 - the scalar `gymnast_trunk_acc` of commit fed1b97 (before the trig was hoisted; read with git);
 - Pinocchio's fastest route for the root acceleration (benchmarks/bench_lib_pinocchio.cpp, the
   same flags plus -DNDEBUG) and biorbd_casadi's ForwardDynamicsFreeFloatingBase as CasADi C
   (benchmarks/bench_lib_casadi.c), per call, i.e. per state;
 
-on the same 1024 seeded states, interleaved round by round; figures are medians over rounds
-of ns per state.  Every code's results are checked against the numeric reference.
+on the same 1024 seeded states, interleaved round by round.  Each run of ours times scalar,
+batch and old back to back, 5 times, and keeps each one's best; figures are medians over rounds
+of those bests (ns per state), and speed-ups medians over rounds of the ratios within a run.  Every code's results are checked against the numeric reference.
 Writes the section between the batch markers of BENCHMARKS.md.
 """
 
@@ -51,7 +53,10 @@ BEGIN, END = "<!-- batch:begin -->", "<!-- batch:end -->"
 HERE = Path(__file__).resolve().parent
 OLD_COMMIT = "fed1b97"
 N_STATES = 1024
-COUNTS = (1, 8, 64, 1024)
+COUNTS = (1, 8, 64, 256, 1000, 1024)
+REPEATS = 5
+"""Back-to-back repeats per run of ours: scalar, batch and old each keep their best, and the
+speed-ups are taken within the run (the codes compared run seconds apart at most)."""
 VECTOR_TRIG = (["-fopenmp-simd", "-DSPACEGEN_LIBMVEC"], ["-lmvec"])
 CONFIGS = {
     "-O2": (["-O2"], []),
@@ -135,10 +140,11 @@ def bench(work: Path, rounds: int, seconds: float) -> dict:
         ours, pin_exe, bio_exe = build_codes(folder, model, gen, cflags, ldflags, str(tag), old)
         entry = {"ours": {}, "errors": {}}
         for n in COUNTS:
-            per_run = max(n, int(seconds * 1e9 / 1000.0))
-            entry["ours"][n] = {"exe": ours, "args": [folder / "ours.bin", ns, n, per_run, 1,
+            per_run = max(n, int(seconds * 1e9 / 1000.0 / REPEATS))
+            entry["ours"][n] = {"exe": ours, "args": [folder / "ours.bin", ns, n, per_run, REPEATS,
                                                       folder / f"out_{tag}_{n}.bin"],
-                                "times": {"scalar": [], "batch": [], "old": []}}
+                                "times": {"scalar": [], "batch": [], "old": []},
+                                "ratios": {"batch": [], "old": []}}
         entry["pin"] = Code("Pinocchio", pin_exe, [folder / "pin_model.txt", folder / "pin.bin", ns],
                             [folder / f"out_pin_{tag}.bin"], routes=["crba_rnea", "rnea_composite"])
         entry["bio"] = Code("biorbd", bio_exe, [folder / "biorbd.bin", ns], [folder / f"out_bio_{tag}.bin"])
@@ -151,10 +157,16 @@ def bench(work: Path, rounds: int, seconds: float) -> dict:
     for _ in range(rounds):
         for entry in codes.values():
             for n, o in entry["ours"].items():
+                best: dict[str, float] = {}
                 for line in run([o["exe"], *o["args"]]).split("\n"):
                     if line.strip():
                         kind, value = line.split()
-                        o["times"][kind].append(float(value))
+                        best[kind] = min(best.get(kind, math.inf), float(value))
+                for kind, value in best.items():
+                    o["times"][kind].append(value)
+                o["ratios"]["batch"].append(best["scalar"] / best["batch"])
+                if "old" in best:
+                    o["ratios"]["old"].append(best["old"] / best["scalar"])
             for c in (entry["pin"], entry["bio"]):
                 for route, values in c.once(c.calls, 1).items():
                     c.times[route] += values
@@ -168,6 +180,9 @@ def bench(work: Path, rounds: int, seconds: float) -> dict:
                 if o["times"][kind]:
                     errors[f"{kind} n={n}"] = rel(out[k], ref[:n])
                     times[(kind, n)] = statistics.median(o["times"][kind])
+            for kind, values in o["ratios"].items():
+                if values:
+                    times[(kind + " speed-up", n)] = statistics.median(values)
         pin_out = np.fromfile(entry["pin"].after[0]).reshape(-1, 12)
         for k, route in enumerate(("crba_rnea", "rnea_composite")):
             a = pin_out[:, 6 * k:6 * k + 6]
@@ -192,8 +207,11 @@ def report(r: dict, info: dict, rounds: int) -> str:
              f"casadi {info['casadi']}, cmeel-eigen {info['cmeel-eigen']}, numpy {info['numpy']}, "
              f"sympy {info['sympy']}.", "",
              f"The gymnast ({len(model.bodies)} bodies, {model.nq} coordinates; `trunk_acc` {r['flops']} flops, "
-             f"{r['trig']} sin/cos), {N_STATES} seeded states, one run: the codes run interleaved, {rounds} rounds, "
-             "and each figure is the median over rounds of ns per state (the machine is shared and noisy). "
+             f"{r['trig']} sin/cos), {N_STATES} seeded states, one run: the codes run interleaved, {rounds} rounds. "
+             f"Each run of ours times scalar, batch and {OLD_COMMIT} back to back, {REPEATS} times, and keeps each "
+             "one's best: a figure is the median over rounds of those bests, in ns per state, and a speed-up the "
+             "median over rounds of the ratio within a run (the machine is shared and noisy; "
+             "its bursts hit the codes of one run alike). "
              "Every code is compiled with the same flags: the C with `gcc -std=c99` and the set named, "
              f"Pinocchio with `g++ -std=c++17 -DNDEBUG` and the same set. `scalar`: `gymnast_trunk_acc` called "
              "state by state over the n states; `batch`: one `gymnast_trunk_acc_batch(n, ...)` call on them "
@@ -214,8 +232,8 @@ def report(r: dict, info: dict, rounds: int) -> str:
         for n in COUNTS:
             old = t.get(("old", n))
             lines.append(f"| {n} | {t[('scalar', n)]:.0f} | {t[('batch', n)]:.0f} | "
-                         f"{t[('scalar', n)] / t[('batch', n)]:.2f}x | "
-                         + (f"{old:.0f} | {old / t[('scalar', n)]:.2f}x |" if old else "- | - |"))
+                         f"{t[('batch speed-up', n)]:.2f}x | "
+                         + (f"{old:.0f} | {t[('old speed-up', n)]:.2f}x |" if old else "- | - |"))
         best = min(t[("batch", n)] for n in COUNTS)
         lines += ["", f"Pinocchio, fastest route: {pin:.0f} ns per state ({pin / best:.1f}x the best batch); "
                   f"biorbd CasADi C: {t['biorbd']:.0f} ns per state ({t['biorbd'] / best:.1f}x the best batch). "
@@ -230,15 +248,16 @@ def report(r: dict, info: dict, rounds: int) -> str:
     def mark(x, target):
         return f"**{x:.2f}x** ({'met' if x >= target else 'not met'})"
 
+    many = [n for n in COUNTS if n > 1]
     lines += ["### Targets (gymnast, n = 1024 unless said)", "",
               f"- batch >= 3x faster per state than the scalar call, -O2 -march=native (vector trig): "
-              f"{mark(nat[('scalar', 1024)] / nat[('batch', 1024)], 3)}; best n ({best_n}): "
-              f"{mark(nat[('scalar', best_n)] / batch, 3)};"]
+              f"{mark(nat[('batch speed-up', 1024)], 3)}; at n = "
+              + ", ".join(f"{n}: {mark(nat[('batch speed-up', n)], 3)}" for n in many) + ";"]
     if r["old"]:
         lines += [f"- scalar >= 1.25x faster than {OLD_COMMIT}'s at -O2 -march=native (vector trig): "
-                  f"{mark(nat[('old', 1024)] / nat[('scalar', 1024)], 1.25)}; no slower at -O2 (vector trig): "
-                  f"{mark(plain[('old', 1024)] / plain[('scalar', 1024)], 1.0)}; at bare -O2 (no macros): "
-                  f"{mark(bare[('old', 1024)] / bare[('scalar', 1024)], 1.0)};"]
+                  f"{mark(nat[('old speed-up', 1024)], 1.25)}; no slower at -O2 (vector trig): "
+                  f"{mark(plain[('old speed-up', 1024)], 1.0)}; at bare -O2 (no macros): "
+                  f"{mark(bare[('old speed-up', 1024)], 1.0)};"]
     lines += [f"- batch per state >= 25x faster than Pinocchio's fastest route, -O2 -march=native: "
               f"{mark(pin / batch, 25)} (best n);",
               f"- batch per state >= 5x faster than biorbd's CasADi C (-O2 -march=native): "
