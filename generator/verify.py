@@ -198,7 +198,7 @@ def _biorbd(model: Model, folder: Path) -> tuple[Call | None, str]:
 def run_selftest(model: Model, files: dict, folder: Path) -> tuple[int, str]:
     """Compile ``<name>_selftest.c`` with the C in ``files`` (strict flags) and run it."""
     exe = compile_selftest(model, files, folder)
-    res = subprocess.run([str(exe)], capture_output=True, text=True, timeout=600)
+    res = subprocess.run([str(exe)], capture_output=True, text=True, errors="replace", timeout=600)
     return res.returncode, res.stdout + res.stderr
 
 

@@ -82,7 +82,7 @@ def host_id() -> str:
 @functools.lru_cache(maxsize=None)
 def _compiler_id(cc: str) -> str:
     try:
-        res = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=60)
+        res = subprocess.run([cc, "--version"], capture_output=True, text=True, errors="replace", timeout=60)
         version = res.stdout
     except (OSError, subprocess.SubprocessError):
         version = ""
@@ -110,15 +110,15 @@ int main(void)
 def _probe(cc: str, work: Path, flags: Flags) -> bool:
     """Whether the generated C's trig block builds cleanly with ``flags`` and runs right."""
     src = work / "probe.c"
-    src.write_text("#include <math.h>\n#include <stddef.h>\n"
-                   + environment().get_template("c/trig.c.jinja").render(prefix="probe", **real_context("double")) + _PROBE_MAIN)
+    trig = environment().get_template("c/trig.c.jinja").render(prefix="probe", **real_context("double"))
+    src.write_text("#include <math.h>\n#include <stddef.h>\n" + trig + _PROBE_MAIN)
     exe = work / "probe"
     try:
         res = subprocess.run([cc, *STRICT_FLAGS, "-O2", *flags.cflags, str(src), "-o", str(exe),
-                              *flags.ldflags, "-lm"], capture_output=True, text=True, timeout=120)
+                              *flags.ldflags, "-lm"], capture_output=True, text=True, errors="replace", timeout=120)
         if res.returncode != 0 or res.stderr.strip():
             return False
-        run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=60)
+        run = subprocess.run([str(exe)], capture_output=True, text=True, errors="replace", timeout=60)
         return run.returncode == 0 and run.stdout.strip() == "ok"
     except (OSError, subprocess.SubprocessError):
         return False
@@ -194,7 +194,7 @@ def _shared(files: dict[str, str], cc: str, flags: list[str], libs: list[str]) -
         def build(tmp: Path) -> None:
             sources = [str(tmp / n) for n in sorted(files) if n.endswith(".c")]
             res = subprocess.run([cc, *flags, *sources, "-o", str(tmp / "lib.so"), *libs],
-                                 capture_output=True, text=True)
+                                 capture_output=True, text=True, errors="replace")
             if res.returncode != 0:
                 raise SpacegenError(f"C compilation failed ({cc}):\n{res.stderr.strip()}")
 
@@ -232,7 +232,8 @@ def compile_driver(model: Model, files: dict[str, str], outdir: Path, *, cc: str
     write_files({**files, "driver.c": driver}, outdir)
     exe = outdir / "driver"
     res = subprocess.run([cc, *STRICT_FLAGS, "-O1", "-g", *extra, str(outdir / f"{model.name}.c"),
-                          str(outdir / "driver.c"), "-o", str(exe), "-lm"], capture_output=True, text=True)
+                          str(outdir / "driver.c"), "-o", str(exe), "-lm"],
+                         capture_output=True, text=True, errors="replace")
     if res.returncode != 0:
         raise SpacegenError(f"driver compilation failed ({cc}):\n{res.stderr.strip()}")
     return exe
@@ -252,7 +253,7 @@ def compile_selftest(model: Model, files: dict, outdir: Path, *, cc: str | None 
         (outdir / fname).write_text(files[fname])
     exe = outdir / f"{name}_selftest"
     res = subprocess.run([cc, *STRICT_FLAGS, opt, *extra, *(str(outdir / s) for s in sources), "-o", str(exe), "-lm"],
-                         capture_output=True, text=True)
+                         capture_output=True, text=True, errors="replace")
     if res.returncode != 0:
         raise SpacegenError(f"{name}_selftest.c did not compile ({cc}):\n{res.stderr.strip()}")
     return exe

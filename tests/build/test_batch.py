@@ -8,6 +8,7 @@ import platform
 import re
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -388,6 +389,29 @@ def test_fast_flags_probe_falls_back_and_is_remembered(tmp_path, monkeypatch, re
     calls = (tmp_path / "calls.log").read_text().count("\n")
     assert build.fast_flags(str(cc)) == flags
     assert (tmp_path / "calls.log").read_text().count("\n") == calls
+
+
+def test_fast_flags_probe_reads_a_compiler_s_non_ascii_errors_in_any_locale(tmp_path, monkeypatch):
+    """gcc quotes the option it refuses with U+2018/U+2019; in a C (ASCII) locale, which a
+    library loaded earlier may have set, the probe still reads that and falls back."""
+    import locale
+    if platform.machine() != "x86_64":
+        pytest.skip("the libmvec route is x86-64's")
+    monkeypatch.setenv("SPACEGEN_CACHE", str(tmp_path / "cache"))
+    script = tmp_path / "cc-quotes"
+    script.write_text('#!/bin/sh\ncase " $* " in *" -fveclib=libmvec "*) '
+                      "printf 'cc: error: unrecognized option \\342\\200\\230-fveclib\\342\\200\\231\\n' >&2; exit 1;; esac\n"
+                      'exec gcc "$@"\n')
+    script.chmod(0o755)
+    saved = locale.setlocale(locale.LC_CTYPE)
+    try:
+        locale.setlocale(locale.LC_CTYPE, "C")
+        if not sys.flags.utf8_mode and locale.getpreferredencoding(False).lower() not in ("ascii", "ansi_x3.4-1968"):
+            pytest.skip("the C locale here is not ASCII")
+        flags = build.fast_flags(str(script))
+    finally:
+        locale.setlocale(locale.LC_CTYPE, saved)
+    assert flags.cflags == ("-march=native", *build.LIBMVEC.cflags)
 
 
 def test_libraries_record_their_flags_and_are_cached_apart():
