@@ -16,7 +16,8 @@ each without and with the vector trig, -fopenmp-simd -DSPACEGEN_LIBMVEC and -lmv
 
 on the same 1024 seeded states, interleaved round by round.  Each run of ours times scalar,
 batch and old back to back, 5 times, and keeps each one's best; figures are medians over rounds
-of those bests (ns per state), and speed-ups medians over rounds of the ratios within a run.  Every code's results are checked against the numeric reference.
+of those bests (ns per state), and speed-ups medians over rounds of the ratios within a run.
+Every code's results are checked against the numeric reference.
 Writes the section between the batch markers of BENCHMARKS.md.
 """
 
