@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import importlib.util
 import math
-import subprocess
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,7 +25,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from generator import registry, vectors
-from generator.build import compile_selftest, load_with_integrators
+from generator.build import compile_selftest, load_with_integrators, run_tool
 from generator.emit.casadi import load_module
 from generator.errors import SpacegenError
 from generator.interop import biorbd
@@ -198,7 +197,7 @@ def _biorbd(model: Model, folder: Path) -> tuple[Call | None, str]:
 def run_selftest(model: Model, files: dict, folder: Path) -> tuple[int, str]:
     """Compile ``<name>_selftest.c`` with the C in ``files`` (strict flags) and run it."""
     exe = compile_selftest(model, files, folder)
-    res = subprocess.run([str(exe)], capture_output=True, text=True, errors="replace", timeout=600)
+    res = run_tool([str(exe)], timeout=600)
     return res.returncode, res.stdout + res.stderr
 
 

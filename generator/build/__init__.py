@@ -30,11 +30,12 @@ from generator.build.compile import (
     fast_flags,
     find_compiler,
     publish_folder,
+    run_tool,
 )
 
 __all__ = [
     "CIntegrators", "CModel", "Flags", "LIBMVEC", "LIBMVEC_CLANG", "Library", "STRICT_FLAGS", "c_index",
-    "c_sources", "cache_dir",
-    "check_files_are_for", "compile_driver", "compile_selftest", "compile_shared", "compiled", "fast_flags",
-    "find_compiler", "generator_digest", "load", "load_with_integrators", "publish_folder", "stack", "values",
+    "c_sources", "cache_dir", "check_files_are_for", "compile_driver", "compile_selftest", "compile_shared",
+    "compiled", "fast_flags", "find_compiler", "generator_digest", "load", "load_with_integrators",
+    "publish_folder", "run_tool", "stack", "values",
 ]

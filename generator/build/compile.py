@@ -35,6 +35,12 @@ from generator.model import Model
 STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic")
 
 
+def run_tool(cmd: Sequence[str], timeout: float | None = None) -> subprocess.CompletedProcess:
+    """Run a compiler or a built program, its output captured as text (bytes the locale
+    cannot decode, e.g. gcc's quotes under a C locale, replaced rather than raised)."""
+    return subprocess.run(list(cmd), capture_output=True, text=True, errors="replace", timeout=timeout)
+
+
 def cache_dir() -> Path:
     """``$SPACEGEN_CACHE``, or ``~/.cache/spacegen`` when it is unset or empty."""
     return Path(os.environ.get("SPACEGEN_CACHE") or Path.home() / ".cache" / "spacegen")
@@ -60,6 +66,8 @@ LIBMVEC = Flags(("-fopenmp-simd", "-DSPACEGEN_LIBMVEC"), ("-lmvec",))
 LIBMVEC_CLANG = Flags(LIBMVEC.cflags + ("-fveclib=libmvec", "-fno-math-errno"), LIBMVEC.ldflags)
 """clang's route to libmvec: it vectorises sin and cos only with the vector library named and
 ``errno`` left alone (results unchanged); gcc refuses ``-fveclib``, so its probe falls to :data:`LIBMVEC`."""
+TRIG_ROUTES = (LIBMVEC_CLANG, LIBMVEC)
+"""The vector-trig flags the probe tries, in this order; the first that builds and runs is kept."""
 
 
 @functools.lru_cache(maxsize=None)
@@ -82,7 +90,7 @@ def host_id() -> str:
 @functools.lru_cache(maxsize=None)
 def _compiler_id(cc: str) -> str:
     try:
-        res = subprocess.run([cc, "--version"], capture_output=True, text=True, errors="replace", timeout=60)
+        res = run_tool([cc, "--version"], timeout=60)
         version = res.stdout
     except (OSError, subprocess.SubprocessError):
         version = ""
@@ -114,11 +122,11 @@ def _probe(cc: str, work: Path, flags: Flags) -> bool:
     src.write_text("#include <math.h>\n#include <stddef.h>\n" + trig + _PROBE_MAIN)
     exe = work / "probe"
     try:
-        res = subprocess.run([cc, *STRICT_FLAGS, "-O2", *flags.cflags, str(src), "-o", str(exe),
-                              *flags.ldflags, "-lm"], capture_output=True, text=True, errors="replace", timeout=120)
+        res = run_tool([cc, *STRICT_FLAGS, "-O2", *flags.cflags, str(src), "-o", str(exe), *flags.ldflags, "-lm"],
+                       timeout=120)
         if res.returncode != 0 or res.stderr.strip():
             return False
-        run = subprocess.run([str(exe)], capture_output=True, text=True, errors="replace", timeout=60)
+        run = run_tool([str(exe)], timeout=60)
         return run.returncode == 0 and run.stdout.strip() == "ok"
     except (OSError, subprocess.SubprocessError):
         return False
@@ -129,7 +137,7 @@ def fast_flags(cc: str | None = None) -> Flags:
     where accepted, and libmvec (vector sin/cos) where it builds and runs; none else.
     Probed once per compiler and CPU; the answer is kept in ``cache_dir()/probe``."""
     cc = find_compiler(cc)
-    tried = (NATIVE, LIBMVEC_CLANG, LIBMVEC)
+    tried = (NATIVE, *TRIG_ROUTES)
     key = hashlib.sha256(f"{_compiler_id(cc)}\n{host_id()}\n{__version__}\n{tried}".encode()).hexdigest()[:20]
     record = cache_dir() / "probe" / f"{key}.json"
     try:
@@ -142,7 +150,7 @@ def fast_flags(cc: str | None = None) -> Flags:
         work = Path(tmp)
         base = NATIVE if _probe(cc, work, NATIVE) else Flags()
         best = base
-        for trig in (LIBMVEC_CLANG, LIBMVEC):
+        for trig in TRIG_ROUTES:
             both = Flags(base.cflags + trig.cflags, base.ldflags + trig.ldflags)
             if _probe(cc, work, both):
                 best = both
@@ -193,8 +201,7 @@ def _shared(files: dict[str, str], cc: str, flags: list[str], libs: list[str]) -
     if not lib.exists():
         def build(tmp: Path) -> None:
             sources = [str(tmp / n) for n in sorted(files) if n.endswith(".c")]
-            res = subprocess.run([cc, *flags, *sources, "-o", str(tmp / "lib.so"), *libs],
-                                 capture_output=True, text=True, errors="replace")
+            res = run_tool([cc, *flags, *sources, "-o", str(tmp / "lib.so"), *libs])
             if res.returncode != 0:
                 raise SpacegenError(f"C compilation failed ({cc}):\n{res.stderr.strip()}")
 
@@ -231,9 +238,8 @@ def compile_driver(model: Model, files: dict[str, str], outdir: Path, *, cc: str
         prefix=model.name, PREFIX=model.name.upper(), version=__version__)
     write_files({**files, "driver.c": driver}, outdir)
     exe = outdir / "driver"
-    res = subprocess.run([cc, *STRICT_FLAGS, "-O1", "-g", *extra, str(outdir / f"{model.name}.c"),
-                          str(outdir / "driver.c"), "-o", str(exe), "-lm"],
-                         capture_output=True, text=True, errors="replace")
+    res = run_tool([cc, *STRICT_FLAGS, "-O1", "-g", *extra, str(outdir / f"{model.name}.c"),
+                    str(outdir / "driver.c"), "-o", str(exe), "-lm"])
     if res.returncode != 0:
         raise SpacegenError(f"driver compilation failed ({cc}):\n{res.stderr.strip()}")
     return exe
@@ -252,8 +258,7 @@ def compile_selftest(model: Model, files: dict, outdir: Path, *, cc: str | None 
             raise SpacegenError(f"no {fname}: the self-test needs the C of {name} and its integrators")
         (outdir / fname).write_text(files[fname])
     exe = outdir / f"{name}_selftest"
-    res = subprocess.run([cc, *STRICT_FLAGS, opt, *extra, *(str(outdir / s) for s in sources), "-o", str(exe), "-lm"],
-                         capture_output=True, text=True, errors="replace")
+    res = run_tool([cc, *STRICT_FLAGS, opt, *extra, *(str(outdir / s) for s in sources), "-o", str(exe), "-lm"])
     if res.returncode != 0:
         raise SpacegenError(f"{name}_selftest.c did not compile ({cc}):\n{res.stderr.strip()}")
     return exe
