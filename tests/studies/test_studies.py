@@ -390,13 +390,18 @@ def test_an_interrupted_study_resumes_without_recomputing_finished_chunks(tmp_pa
 @pytest.mark.slow
 def test_ctrl_c_on_the_command_then_the_same_command_finishes(tmp_path, motion_file, client, cache):
     """A real SIGINT to 'spacegen sweep': it says what is saved; the same command computes the rest.
-    The flights are long enough (dt 2e-6: 250 000 steps each) that the signal lands before the
-    last chunk even on a loaded machine."""
+    The command starts with SIGINT's default action even where the tests run as a background
+    job (which ignores SIGINT, and a child inherits that): an ignored SIGINT is the user's
+    choice, which spacegen keeps, as POSIX programs do."""
     cmd = [sys.executable, "-m", "generator.cli", "sweep", "two_link", "--motion", str(motion_file),
-           "--twist", TWIST, "--vary", "wz=0:2:12", "--dt", "2e-6", "--chunk", "1", "--out", "r.csv",
+           "--twist", TWIST, "--vary", "wz=0:2:12", "--dt", "2e-5", "--chunk", "1", "--out", "r.csv",
            "--scheduler", client.scheduler.address]
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)   # a handler: the default after exec
+    try:
+        proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    finally:
+        signal.signal(signal.SIGINT, inherited)
     deadline = time.monotonic() + 120
     while not list(tmp_path.glob("r.csv.parts-*/chunk-*.parquet")) and time.monotonic() < deadline:
         assert proc.poll() is None, proc.communicate()
@@ -414,7 +419,7 @@ def test_ctrl_c_on_the_command_then_the_same_command_finishes(tmp_path, motion_f
     model = load_model("two_link")
     rows = read_csv(tmp_path / "r.csv")
     assert len(rows) == 12
-    check_rows_equal_serial(rows[::5], model, S.read_motion(motion_file, model), ("wz",), dt=2e-6)
+    check_rows_equal_serial(rows[::5], model, S.read_motion(motion_file, model), ("wz",), dt=2e-5)
 
 
 # ---------------------------------------------------------------- a real scheduler
