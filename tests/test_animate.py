@@ -1,5 +1,3 @@
-from generator.build import compiled
-
 """``spacegen animate``: the frames, the segment geometry, the checks and the errors."""
 
 import sys
@@ -10,6 +8,7 @@ from PIL import Image
 from scipy.spatial.transform import Rotation
 
 from generator import animate as A
+from generator.build import compiled
 from generator.cli import main
 from generator.model import load_model
 

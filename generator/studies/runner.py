@@ -24,6 +24,7 @@ import math
 import os
 import shutil
 import tempfile
+import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -223,10 +224,14 @@ def _compute(client, task, shared, design, chunk, todo, parts, key, computed, on
     from distributed import as_completed
 
     shared_f = client.scatter(shared, broadcast=True, hash=False)
+    # Each run's task keys are its own: a key cancelled by an interrupted run is still being
+    # cancelled on the scheduler for a while, and a run that resubmitted it (the same study
+    # resumed at once, or started by someone else on a shared scheduler) would see it cancelled.
+    run = uuid.uuid4().hex[:8]
     futures = {}
     for i in todo:
         start = i * chunk
-        fut = client.submit(task, shared_f, start, design.points(start, start + chunk), key=f"spacegen-{key}-{i}",
+        fut = client.submit(task, shared_f, start, design.points(start, start + chunk), key=f"spacegen-{key}-{run}-{i}",
                             retries=RETRIES, pure=False)
         futures[fut.key] = (i, fut)
     fetches: dict[str, int] = {}

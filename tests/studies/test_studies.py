@@ -1,6 +1,3 @@
-from generator.build import c_sources
-from generator.rotations import trunk_angles
-
 """Studies on Dask: ``spacegen sweep`` and ``generator.studies`` against serial flights
 (``generator.simulate.simulate``), on a LocalCluster and on a ``dask scheduler`` with two
 ``dask worker`` processes; resuming, lost workers, bad input."""
@@ -13,6 +10,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -23,9 +21,11 @@ import pytest
 
 from generator import simulate as S
 from generator import studies
+from generator.build import c_sources
 from generator.cli import main
 from generator.errors import SpacegenError
 from generator.model import load_model
+from generator.rotations import trunk_angles
 from generator.studies import flights as F
 from generator.studies import grid as G
 from generator.studies import runner as R
@@ -385,6 +385,52 @@ def test_an_interrupted_study_resumes_without_recomputing_finished_chunks(tmp_pa
     assert [float(r["y"]) for r in rows] == [a * a - b for a, b in pts]
     assert [r["big"] for r in rows] == ["true" if a > 0.5 else "false" for a, _ in pts]
     assert not parts.exists()
+
+
+class Slow(Logged):
+    """:class:`Logged`, 0.2 s a point."""
+
+    def __call__(self, point):
+        time.sleep(0.2)
+        return super().__call__(point)
+
+
+class Stop(Exception):
+    pass
+
+
+def test_a_run_interrupted_beside_another_of_the_same_study_leaves_that_one_alone(tmp_path, client):
+    """Two runs of one study on one scheduler (two users, or a resume started while the
+    interrupted run's tasks are still being cancelled) do not share tasks: the run that
+    stops cancels its own, and the other finishes with every point computed by itself."""
+    design = studies.make_grid(a=(0.0, 1.0, 6), b=(0.0, 2.0, 4))        # 24 points, 12 chunks of 2
+    results, started = {}, threading.Event()
+
+    def other():
+        try:
+            results["other"] = studies.run_study(Slow(tmp_path / "log-other"), design, out=tmp_path / "other.csv",
+                                                 chunk=2, client=client, on_chunk=lambda i, rows: started.set())
+        except Exception as err:
+            results["error"] = err
+            started.set()
+
+    def stop(i, rows):
+        raise Stop
+
+    thread = threading.Thread(target=other)
+    thread.start()
+    try:
+        assert started.wait(60)                   # the other run is under way, with chunks still to come
+        with pytest.raises(Stop):
+            studies.run_study(Slow(tmp_path / "log-stop"), design, out=tmp_path / "stop.csv", chunk=2,
+                              client=client, on_chunk=stop)
+    finally:
+        thread.join(120)
+    assert "other" in results, results.get("error")
+    assert sorted(results["other"].computed) == list(range(12))
+    rows = read_csv(tmp_path / "other.csv")
+    assert [float(r["y"]) for r in rows] == [a * a - b for a, b in design.points()]
+    assert len((tmp_path / "log-other").read_text().splitlines()) == 24
 
 
 @pytest.mark.slow
