@@ -17,7 +17,8 @@ round by round:
 - the two CasADi Functions called from Python, and their instruction counts.
 
 Every code's results are checked against the numeric reference on every state.
-Figures are medians over rounds; ratios are time / spacegen C. The Pinocchio
+Figures are medians over rounds of each round's best of REPEATS runs; ratios
+(time / spacegen C) are medians over rounds of the ratio within a round. The Pinocchio
 binary is built once and cached in ~/.cache/spacegen/bench (about a minute).
 Writes the section between the libraries markers of BENCHMARKS.md.
 
@@ -58,6 +59,8 @@ BEGIN, END = "<!-- libraries:begin -->", "<!-- libraries:end -->"
 HERE = Path(__file__).resolve().parent
 N_STATES = 64
 CHECK_TOL = 1e-9
+REPEATS = 5
+"""Runs of each code back to back in a round; the round keeps each one's best."""
 PIN_FLAGS = ["-std=c++17", "-O3", "-DNDEBUG", "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
              "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12"]
 C_FLAGS = ["-std=c99", "-O2"]
@@ -301,14 +304,14 @@ def bench_model(key: str, work: Path, rounds: int, seconds: float, pin_exe: Path
         Code("biorbd CasADi C", bio_exe, [folder / "biorbd.bin", n], [folder / "out_biorbd.bin"]),
         Code("spacegen CasADi C", cas_exe, [folder / "casadi_ours.bin", n], [folder / "out_casadi_ours.bin"]),
     ]
-    for c in codes:                        # calibrate: about `seconds` per run
+    for c in codes:                        # calibrate: about `seconds` per run of REPEATS
         first = c.once(200, 1)
-        c.calls = calls_for(max(min(v) for v in first.values()) * len(c.routes), seconds)
+        c.calls = calls_for(max(min(v) for v in first.values()) * len(c.routes), seconds / REPEATS)
     say(f"[{key}] timing, {rounds} interleaved rounds ...")
     for r in range(rounds):
         for c in codes:
-            for route, values in c.once(c.calls, 1).items():
-                c.times[route] += values
+            for route, values in c.once(c.calls, REPEATS).items():
+                c.times[route].append(min(values))
 
     # --- check every code's results on every state
     errors = {"spacegen C": rel(np.fromfile(folder / "out_ours.bin").reshape(-1, 6), ref)}
@@ -324,14 +327,20 @@ def bench_model(key: str, work: Path, rounds: int, seconds: float, pin_exe: Path
     if bad:
         raise SystemExit(f"[{key}] results differ from the reference: {bad}")
 
-    times = {route: statistics.median(v) for c in codes for route, v in c.times.items()}
+    per_round = {route: v for c in codes for route, v in c.times.items()}
+    times = {route: statistics.median(v) for route, v in per_round.items()}
+    within = {route: [a / b for a, b in zip(v, per_round["spacegen C"])] for route, v in per_round.items()}
+    ratios = {route: statistics.median(v) for route, v in within.items()}
+    spread = {route: (min(v), max(v)) for route, v in within.items()}
     py_reps = max(3, rounds)
     py = {"spacegen SX": python_call_us(ours_sx, cas_args, py_reps),
           "biorbd SX (expanded)": python_call_us(bio_sx, bio_args, py_reps),
           "biorbd MX": python_call_us(bio_mx, bio_args[:16], py_reps)}
     instr = {"spacegen SX": ours_sx.n_instructions(), "biorbd SX (expanded)": bio_sx.n_instructions(),
              "biorbd MX": bio_mx.n_instructions()}
-    return {"key": key, "model": model, "source": source, "times": times, "errors": errors, "python_us": py,
+    return {"key": key, "model": model, "source": source, "times": times, "ratios": ratios, "spread": spread,
+            "errors": errors,
+            "python_us": py,
             "instructions": instr, "flops": gen.ops["trunk_acc"].flops, "gen_s": gen_s,
             "biorbd_nq": bm.nbQ(), "pin_nv": pm.nv, "pin_njoints": pm.njoints - 1}
 
@@ -352,6 +361,10 @@ def label(k: str) -> str:
     return LABELS[k].format(c=" ".join(C_FLAGS[1:]))
 
 
+def _rounds(lo_hi: tuple[float, float]) -> str:
+    return f"{lo_hi[0]:.1f}x to {lo_hi[1]:.1f}x in single rounds"
+
+
 def native() -> bool:
     return "-march=native" in C_FLAGS
 
@@ -363,9 +376,11 @@ def report(results: list[dict], info: dict, rounds: int) -> str:
              f"example-robot-data {info['example-robot-data']}, numpy {info['numpy']}, "
              f"sympy {info['sympy']}.",
              "",
-             f"Same model, the same {N_STATES} seeded states, one run; the codes run interleaved, {rounds} rounds, "
-             "and each figure is the median over rounds of the mean time per call (the machine is shared and "
-             "noisy). Each code gets its own native inputs, prepared beforehand (Pinocchio: q with a quaternion, "
+             f"Same model, the same {N_STATES} seeded states, one run; the codes run interleaved, {rounds} rounds. "
+             f"In a round each code runs {REPEATS} times back to back and keeps its best mean time per call; a figure "
+             "is the median over rounds of those bests, and `time / spacegen C` the median over rounds of the ratio "
+             "within a round (the machine is shared and noisy; its bursts hit the codes of one round alike). "
+             "Each code gets its own native inputs, prepared beforehand (Pinocchio: q with a quaternion, "
              "local root velocity; biorbd: Euler-angle root coordinates). Every code's results were checked "
              f"against spacegen's numeric reference on every state (largest relative error shown; all < {CHECK_TOL:g}). "
              f"Pinocchio is compiled with {' '.join(PIN_FLAGS[1:3])} (header-only instantiation), on the model that "
@@ -382,15 +397,14 @@ def report(results: list[dict], info: dict, rounds: int) -> str:
              "map, more than the composite inertia.", ""]
     for r in results:
         m = r["model"]
-        t = r["times"]
-        base = t["spacegen C"]
-        fastest_pin = min(("crba_rnea", "rnea_composite"), key=lambda k: t[k])
+        t, ratio = r["times"], r["ratios"]
+        fastest_pin = min(("crba_rnea", "rnea_composite"), key=lambda k: ratio[k])
         lines += [f"### {r['key']} ({len(m.bodies)} bodies, {m.nq} joint coordinates; {r['source']})", "",
                   f"Generation {r['gen_s']:.1f} s; `trunk_acc` {r['flops']} flops. Pinocchio: {r['pin_njoints']} joints, "
                   f"nv = {r['pin_nv']}; biorbd: nQ = {r['biorbd_nq']}.", "",
                   "| code | ns per call | time / spacegen C | largest rel. error |", "|---|---|---|---|"]
         for k in ("spacegen C", "crba_rnea", "rnea_composite", "biorbd CasADi C", "spacegen CasADi C"):
-            lines.append(f"| {label(k)} | {t[k]:.0f} | {t[k] / base:.2f} | {r['errors'][k]:.1e} |")
+            lines.append(f"| {label(k)} | {t[k]:.0f} | {ratio[k]:.2f} | {r['errors'][k]:.1e} |")
         lines += ["", f"Fastest Pinocchio route: {label(fastest_pin).split(': ', 1)[1]}.", "",
                   "| CasADi Function | n_instructions | call from Python (us, median; `f.call` on DM inputs) |", "|---|---|---|"]
         for k in ("spacegen SX", "biorbd SX (expanded)", "biorbd MX"):
@@ -400,14 +414,14 @@ def report(results: list[dict], info: dict, rounds: int) -> str:
               "of inputs: ours has six, biorbd's three); the instruction count is the measure of the work.", ""]
     gym = next((r for r in results if r["key"] == "gymnast"), None)
     if gym:
-        t = gym["times"]
-        pin_ratio = min(t["crba_rnea"], t["rnea_composite"]) / t["spacegen C"]
-        bio_ratio = t["biorbd CasADi C"] / t["spacegen C"]
+        ratio, spread = gym["ratios"], gym["spread"]
+        pin_route = min(("crba_rnea", "rnea_composite"), key=lambda k: ratio[k])
+        pin_ratio, bio_ratio = ratio[pin_route], ratio["biorbd CasADi C"]
         lines += ["### Targets (gymnast)" + (", every code with -march=native" if native() else ""), "",
                   f"- generated C at least 5x faster than Pinocchio: **{pin_ratio:.1f}x** "
-                  f"({'met' if pin_ratio >= 5 else 'not met'});",
+                  f"({'met' if pin_ratio >= 5 else 'not met'}; {_rounds(spread[pin_route])});",
                   f"- at least 3x faster than biorbd's CasADi-generated C: **{bio_ratio:.1f}x** "
-                  f"({'met' if bio_ratio >= 3 else 'not met'}).", ""]
+                  f"({'met' if bio_ratio >= 3 else 'not met'}; {_rounds(spread['biorbd CasADi C'])}).", ""]
     return "\n".join(lines)
 
 
