@@ -294,21 +294,32 @@ def merge_like_terms(fn: Function) -> Function:
 
 def _merge(e: se.Basic, memo: dict) -> tuple[se.Basic, bool]:
     """(the result, whether it differs from ``e``)."""
+    return _bottom_up(e, memo, _merge_node)
+
+
+def _merge_node(e: se.Basic, args: list, changed: bool) -> tuple[se.Basic, bool]:
+    e2 = e.func(*args) if changed else e
+    if e2.is_Add and _has_like_terms(e2):
+        m = factor(canonical(e2))
+        if count_expr(m).flops <= count_expr(e2).flops:
+            return m, True
+    return e2, changed
+
+
+def _bottom_up(e: se.Basic, memo: dict, node) -> tuple[se.Basic, bool]:
+    """``e`` rewritten from the leaves up, once per distinct subexpression (``memo``):
+    ``node(e, args, changed)`` gives (the new node, whether it differs from ``e``) from the
+    rewritten ``args`` of ``e`` and whether any of them changed."""
     if e.is_Atom:
         return e, False
     r = memo.get(e)
     if r is None:
         args, changed = [], False
         for a in e.args:
-            a, c = _merge(a, memo)
+            a, c = _bottom_up(a, memo, node)
             changed |= c
             args.append(a)
-        e2 = e.func(*args) if changed else e
-        r = e2, changed
-        if e2.is_Add and _has_like_terms(e2):
-            m = factor(canonical(e2))
-            if count_expr(m).flops <= count_expr(e2).flops:
-                r = m, True
+        r = node(e, args, changed)
         memo[e] = r
     return r
 
@@ -434,22 +445,14 @@ def factor(e: se.Basic, memo: dict | None = None) -> se.Basic:
 
 def _factor(e: se.Basic, memo: dict) -> tuple[se.Basic, bool]:
     """(the result, whether it differs from ``e``)."""
-    if e.is_Atom:
-        return e, False
-    r = memo.get(e)
-    if r is None:
-        args, changed = [], False
-        for a in e.args:
-            a, c = _factor(a, memo)
-            changed |= c
-            args.append(a)
-        if e.is_Add:
-            f = _factor_add(args)
-            r = (f, True) if f is not None else (se.Add(*args), True) if changed else (e, False)
-        else:
-            r = (e.func(*args), True) if changed else (e, False)
-        memo[e] = r
-    return r
+    return _bottom_up(e, memo, _factor_node)
+
+
+def _factor_node(e: se.Basic, args: list, changed: bool) -> tuple[se.Basic, bool]:
+    if e.is_Add:
+        f = _factor_add(args)
+        return (f, True) if f is not None else (se.Add(*args), True) if changed else (e, False)
+    return (e.func(*args), True) if changed else (e, False)
 
 
 def factor_sums(fn: Function) -> Function:
