@@ -339,9 +339,7 @@ def bench_model(key: str, work: Path, rounds: int, seconds: float, pin_exe: Path
     instr = {"spacegen SX": ours_sx.n_instructions(), "biorbd SX (expanded)": bio_sx.n_instructions(),
              "biorbd MX": bio_mx.n_instructions()}
     return {"key": key, "model": model, "source": source, "times": times, "ratios": ratios, "spread": spread,
-            "errors": errors,
-            "python_us": py,
-            "instructions": instr, "flops": gen.ops["trunk_acc"].flops, "gen_s": gen_s,
+            "errors": errors, "python_us": py, "instructions": instr, "flops": gen.ops["trunk_acc"].flops, "gen_s": gen_s,
             "biorbd_nq": bm.nbQ(), "pin_nv": pm.nv, "pin_njoints": pm.njoints - 1}
 
 
@@ -359,6 +357,10 @@ LABELS = {"spacegen C": "spacegen generated C `trunk_acc` (gcc {c})",
 
 def label(k: str) -> str:
     return LABELS[k].format(c=" ".join(C_FLAGS[1:]))
+
+
+def _fastest_pin(ratio: dict[str, float]) -> str:
+    return min(("crba_rnea", "rnea_composite"), key=lambda k: ratio[k])
 
 
 def _rounds(lo_hi: tuple[float, float]) -> str:
@@ -398,7 +400,7 @@ def report(results: list[dict], info: dict, rounds: int) -> str:
     for r in results:
         m = r["model"]
         t, ratio = r["times"], r["ratios"]
-        fastest_pin = min(("crba_rnea", "rnea_composite"), key=lambda k: ratio[k])
+        fastest_pin = _fastest_pin(ratio)
         lines += [f"### {r['key']} ({len(m.bodies)} bodies, {m.nq} joint coordinates; {r['source']})", "",
                   f"Generation {r['gen_s']:.1f} s; `trunk_acc` {r['flops']} flops. Pinocchio: {r['pin_njoints']} joints, "
                   f"nv = {r['pin_nv']}; biorbd: nQ = {r['biorbd_nq']}.", "",
@@ -415,7 +417,7 @@ def report(results: list[dict], info: dict, rounds: int) -> str:
     gym = next((r for r in results if r["key"] == "gymnast"), None)
     if gym:
         ratio, spread = gym["ratios"], gym["spread"]
-        pin_route = min(("crba_rnea", "rnea_composite"), key=lambda k: ratio[k])
+        pin_route = _fastest_pin(ratio)
         pin_ratio, bio_ratio = ratio[pin_route], ratio["biorbd CasADi C"]
         lines += ["### Targets (gymnast)" + (", every code with -march=native" if native() else ""), "",
                   f"- generated C at least 5x faster than Pinocchio: **{pin_ratio:.1f}x** "
