@@ -218,6 +218,14 @@ def test_strict_builds_with_and_without_the_macros(cc, macros, tmp_path):
         assert res.returncode == 0 and res.stderr == "", res.stderr
 
 
+def _assembly(cc: str, cflags: list[str], src: Path) -> str:
+    """The assembly of ``src`` at -O2 with the strict flags and ``cflags``, which must build
+    without a diagnostic."""
+    res = build.run_tool([cc, *build.STRICT_FLAGS, "-Wunknown-pragmas", "-O2", *cflags, "-S", str(src), "-o", "-"])
+    assert res.returncode == 0 and res.stderr == "", res.stderr
+    return res.stdout
+
+
 def test_libmvec_is_used_when_asked_for(tmp_path):
     """gcc on x86-64 with -DSPACEGEN_LIBMVEC -fopenmp-simd -march=native calls glibc's 4-wide
     vector sin and cos from the scalar functions' trig block and the batch kernels; without
@@ -227,13 +235,8 @@ def test_libmvec_is_used_when_asked_for(tmp_path):
     gen = generated("two_link")
     _write(gen, tmp_path)
 
-    def symbols(flags):
-        res = subprocess.run(["gcc", *build.STRICT_FLAGS, "-O2", *flags, "-S", str(tmp_path / "two_link.c"),
-                              "-o", "-"], capture_output=True, text=True, check=True)
-        return res.stdout
-
-    vector = symbols(["-march=native", "-fopenmp-simd", "-DSPACEGEN_LIBMVEC"])
-    plain = symbols([])
+    vector = _assembly("gcc", ["-march=native", "-fopenmp-simd", "-DSPACEGEN_LIBMVEC"], tmp_path / "two_link.c")
+    plain = _assembly("gcc", [], tmp_path / "two_link.c")
     if "avx2" not in Path("/proc/cpuinfo").read_text():
         pytest.skip("no AVX2 here")
     assert "_ZGVdN4v_sin" in vector and "_ZGVdN4v_cos" in vector
@@ -255,16 +258,10 @@ def test_clang_gets_libmvec_through_its_probe(tmp_path, monkeypatch):
     gen = generated("two_link")
     _write(gen, tmp_path)
 
-    def symbols(cflags, src="two_link.c"):
-        res = subprocess.run(["clang", *build.STRICT_FLAGS, "-Wunknown-pragmas", "-O2", *cflags, "-S",
-                              str(tmp_path / src), "-o", "-"], capture_output=True, text=True)
-        assert res.returncode == 0 and res.stderr == "", res.stderr
-        return res.stdout
-
-    symbols(flags.cflags, "two_link_integrators.c")
-    vector = symbols(flags.cflags)
+    _assembly("clang", flags.cflags, tmp_path / "two_link_integrators.c")
+    vector = _assembly("clang", flags.cflags, tmp_path / "two_link.c")
     assert "_ZGVdN4v_sin" in vector and "_ZGVdN4v_cos" in vector
-    assert "_ZGV" not in symbols(["-march=native", *build.LIBMVEC.cflags])
+    assert "_ZGV" not in _assembly("clang", ["-march=native", *build.LIBMVEC.cflags], tmp_path / "two_link.c")
 
 
 def test_the_sincos_hook_is_used(tmp_path):
@@ -400,7 +397,8 @@ def test_fast_flags_probe_reads_a_compiler_s_non_ascii_errors_in_any_locale(tmp_
     monkeypatch.setenv("SPACEGEN_CACHE", str(tmp_path / "cache"))
     script = tmp_path / "cc-quotes"
     script.write_text('#!/bin/sh\ncase " $* " in *" -fveclib=libmvec "*) '
-                      "printf 'cc: error: unrecognized option \\342\\200\\230-fveclib\\342\\200\\231\\n' >&2; exit 1;; esac\n"
+                      "printf 'cc: error: unrecognized option \\342\\200\\230-fveclib\\342\\200\\231\\n' >&2; "
+                      "exit 1;; esac\n"
                       'exec gcc "$@"\n')
     script.chmod(0o755)
     saved = locale.setlocale(locale.LC_CTYPE)
