@@ -52,6 +52,17 @@ def dims(model: Model) -> dict[str, int]:
     return {"nq": model.nq, "np": model.n_params, "nb": len(model.bodies), "nx": 18 + 2 * model.nq}
 
 
+def size_macro(entry: Entry, arg: Arg) -> str:
+    """``<FUNCTION>_<OUTPUT>`` of the header's ``<MODEL>_<FUNCTION>_<OUTPUT>_SIZE`` macro."""
+    return f"{entry.name}_{arg.name}".upper()
+
+
+def sized_outputs() -> list[tuple[Entry, Arg]]:
+    """The outputs whose size the model fixes, each with a size macro in the header (the
+    flight loop's output depends on its step count)."""
+    return [(e, a) for e in ENTRIES for a in e.outputs if "nsteps" not in a.size]
+
+
 def nx(model: Model) -> int:
     return dims(model)["nx"]
 
@@ -72,7 +83,8 @@ class Arg:
     default: float | None = None
     """The binding's default for a scalar (none: the caller must give it)."""
     shape: tuple[str, ...] = ()
-    """The numpy shape the binding returns an output in (formulas as ``size``); flat if empty."""
+    """The numpy shape of one state of it (formulas as ``size``): the binding returns an
+    output in it, and takes an input flat or in it; flat only if empty."""
     optional: bool = False
     """May be NULL when its size is 0 (``p`` of a model without parameters)."""
 
@@ -128,7 +140,7 @@ class Entry:
         return next(a for a in self.args if a.name == name)
 
 
-M01 = Arg("M01", "16", doc="trunk pose in the inertial frame, row-major 4x4")
+M01 = Arg("M01", "16", doc="trunk pose in the inertial frame, row-major 4x4", shape=("4", "4"))
 W01 = Arg("W01", "6", doc="trunk twist (wx wy wz vx vy vz), trunk frame, rad/s and m/s")
 Q = Arg("q", "nq", doc="joint coordinates, model order (rad, m)")
 QD = Arg("qd", "nq", doc="joint rates, model order (rad/s, m/s)")
@@ -195,7 +207,7 @@ ENTRIES: tuple[Entry, ...] = (
     Entry("simulate", (Arg("method", kind="int", doc="0 taylor2, 1 rk4 (METHODS)"),
                        Arg("nsteps", kind="long", doc="number of steps"), Arg("dt", kind="real", doc="step, s"),
                        Arg("limb", "nsteps*9*nq", doc="per step (q, qd, qdd) at t, t + dt/2, t + dt"), P,
-                       Arg("M01", "16", "inout", "trunk pose: the initial one in, the final one out"),
+                       Arg("M01", "16", "inout", "trunk pose: the initial one in, the final one out", shape=("4", "4")),
                        Arg("W01", "6", "inout", "trunk twist: the initial one in, the final one out"),
                        Arg("out", "(nsteps+1)*24", "out", "one row of SIM_COLUMNS values per step")),
           "A whole flight over prescribed limb motion: 0, or -1 for a bad method or step.", "integrator",

@@ -120,7 +120,9 @@ extern "C" {
  *   -DSPACEGEN_LIBMVEC -fopenmp-simd, linking -lmvec (gcc, glibc on x86-64): the block uses
  *                                       glibc's vector sin and cos, and the loops over
  *                                       states are OpenMP simd loops; clang needs
- *                                       -fveclib=libmvec -fno-math-errno as well;
+ *                                       -fveclib=libmvec -fno-math-errno as well
+ *                                       (without -fno-math-errno it leaves the loops
+ *                                       with sqrt scalar, silently);
  *   -DSPACEGEN_OMP_SIMD -fopenmp-simd:  the vector loops only (with libm or your sincos);
  *   -DSPACEGEN_CONFIG='"my_trig.h"':    my_trig.h is included first; if it defines
  *                                       SPACEGEN_SINCOS, that is used instead (CMSIS-DSP,

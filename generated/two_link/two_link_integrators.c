@@ -25,6 +25,11 @@
 #else
 #define SG_SIMD
 #endif
+#if defined(__clang__) && (defined(SPACEGEN_LIBMVEC) || defined(SPACEGEN_OMP_SIMD) || defined(_OPENMP))
+/* An omp simd loop clang cannot vectorise (under -fsanitize, or with sqrt while errno is
+   live) stays correct scalar code; its -Wpass-failed warning would break -Werror builds. */
+#pragma clang diagnostic ignored "-Wpass-failed"
+#endif
 #ifndef SPACEGEN_SINCOS
 #if defined(SPACEGEN_LIBMVEC) && defined(__GNUC__) && !defined(__clang__)
 __attribute__((simd("notinbranch"))) double sin(double);

@@ -23,7 +23,9 @@
  * samples at t, t + dt/2 and t + dt (9 NQ values).
  *
  * Empty arrays may be NULL: limb and u when NQ is 0, p when NP is 0.  The functions
- * then neither read them nor do pointer arithmetic on them.
+ * then neither read them nor do pointer arithmetic on them.  Outputs must not overlap
+ * inputs (restrict): a step from M01, W01 writes M01_next, W01_next elsewhere; to step
+ * in place, copy first.
  *
  * Optimal-control state x[TWO_LINK_NX] (NX = 18 + 2 NQ) and control u[TWO_LINK_NU]:
  *   x[0..11]   the top three rows of M01, row-major: R00 R01 R02 t0 R10 ... R22 t2;

@@ -54,11 +54,12 @@ def values(x, n: int, what: str, dtype=np.float64) -> np.ndarray | None:
     return a if n else None
 
 
-def stack(x, n: int, size: int, what: str, shared: bool = False, n_from: str = "") -> np.ndarray | None:
-    """``x`` as an (n, size) float64 array of real numbers: a stack of n states (n * size
-    values, first axis n), or with ``shared`` also one state's values (a vector of ``size``)
-    for all of them; None when ``size == 0`` (a NULL pointer).  Anything else is a
-    SpacegenError naming ``what``."""
+def stack(x, n: int, size: int, what: str, shared: bool = False, n_from: str = "",
+          dims: tuple[int, ...] = ()) -> np.ndarray | None:
+    """``x`` as an (n, size) float64 array of real numbers: a stack of n states, shape
+    (n, size) or (n, *dims) (``dims``: the shape of one state, M01's (4, 4)), or with
+    ``shared`` also one state's values (a vector of ``size``) for all of them; None when
+    ``size == 0`` (a NULL pointer).  Anything else is a SpacegenError naming ``what``."""
     if x is None and size == 0:
         return None
     flat = values(x, int(np.size(x)) if x is not None else n * size, what)
@@ -67,11 +68,20 @@ def stack(x, n: int, size: int, what: str, shared: bool = False, n_from: str = "
     got = 0 if flat is None else flat.size
     if shared and got == size and np.ndim(x) <= 1:
         return np.broadcast_to(flat, (n, size))
-    if got != n * size or np.ndim(x) < 2 or np.shape(x)[0] != n:
-        where = f" (n = {n}: the first axis of {n_from})" if n_from else ""
-        raise SpacegenError(f"{what}: expected a stack of {n} states of {size} values, shape ({n}, {size}),"
-                            f" got shape {np.shape(x)}{where}")
+    if np.shape(x) not in {(n, size), (n, *dims)}:
+        raise SpacegenError(f"{what}: {stack_problem(np.shape(x), n, size, dims, n_from)}")
     return np.zeros((0, size)) if flat is None else flat.reshape(n, size)
+
+
+def stack_problem(shape: tuple[int, ...], n: int | None, size: int, dims: tuple[int, ...] = (),
+                  n_from: str = "") -> str:
+    """Why an array of ``shape`` is not a stack of ``n`` states (any number if None) of
+    ``size`` values (of shape ``dims`` each); ``n_from``: the argument whose first axis gave n."""
+    k = "n" if n is None else str(n)
+    forms = f"shape ({k}, {size})" + (f" or ({k}, {', '.join(map(str, dims))})" if len(dims) > 1 else "")
+    one = " (one state? pass a stack of one, shape (1, ...))" if shape in {(size,), tuple(dims)} else ""
+    where = f" (n = {n}: the first axis of {n_from})" if n_from else ""
+    return f"expected a stack of {k} states of {size} values, {forms}, got shape {shape}{one}{where}"
 
 
 def c_index(i, what: str) -> int:
@@ -168,8 +178,7 @@ class _Library:
             return None
         return self.model.default_parameters() if p is None else p
 
-    @staticmethod
-    def _given(entry: registry.Entry, args, kwargs) -> tuple[dict, dict]:
+    def _given(self, entry: registry.Entry, args, kwargs) -> tuple[dict, dict]:
         """The arguments by name (see the module doc), and the integer ones checked."""
         name, order = entry.name, _signature(entry)
         if len(args) > len(order):
@@ -185,6 +194,10 @@ class _Library:
                 if a.name not in given:
                     raise TypeError(f"{name}() needs {a.name}")
                 scalars[a.name] = c_index(given[a.name], a.name)
+        for a in entry.args:
+            if a.is_array and a.length(self.model, **scalars) < 0:
+                raise SpacegenError(", ".join(f"{k} = {v}" for k, v in scalars.items())
+                                    + f": {a.name} of {name} would have {a.length(self.model, **scalars)} values")
         return given, scalars
 
     @staticmethod
@@ -192,6 +205,8 @@ class _Library:
         v = given.get(a.name, a.default)
         if v is None:
             raise TypeError(f"{entry.name}() needs {a.name}")
+        if isinstance(v, bool) or not isinstance(v, numbers.Real):
+            raise SpacegenError(f"{a.name}: expected a real number, got {v!r}")
         return float(v)
 
     def call(self, name: str, *args, **kwargs):
@@ -252,10 +267,12 @@ class _Library:
                 if a.name not in given and not a.optional:
                     raise TypeError(f"{name}() needs {a.name}")
                 x = self._p(given.get("p")) if a.name == "p" else given[a.name]
-                v = stack(x, n, a.length(self.model, **scalars), a.name, shared=a.name == "p", n_from=n_from)
+                v = stack(x, n, a.length(self.model, **scalars), a.name, shared=a.name == "p", n_from=n_from,
+                          dims=a.dims_of(self.model, **scalars))
                 if a.name == "M01" and entry.family == "integrator" and v is not None:
                     check_poses(v, "M01")
-                soa = None if v is None else np.ascontiguousarray(v.T, dtype=self.dtype)
+                # always a copy: for n = 1 the transpose can be the caller's own array, which an inout would change
+                soa = None if v is None else np.array(v.T, dtype=self.dtype, order="C")
                 if soa is not None and a.kind == "inout":
                     outs.append((a, soa))
                 keep.append(soa)
@@ -273,9 +290,9 @@ class _Library:
                 if a.name not in given:
                     raise TypeError(f"{entry.name}() needs {a.name}")
                 shape = np.shape(given[a.name])
-                if not shape:
-                    raise SpacegenError(f"{a.name}: expected a stack of states, shape (n, "
-                                        f"{a.length(self.model, **scalars)}), got a scalar")
+                size, dims = a.length(self.model, **scalars), a.dims_of(self.model, **scalars)
+                if not shape or shape[1:] not in {(size,), dims}:
+                    raise SpacegenError(f"{a.name}: {stack_problem(shape, None, size, dims)}")
                 if not 0 <= shape[0] < 2**31:
                     raise SpacegenError(f"{a.name}: {shape[0]} states are too many for one call")
                 return int(shape[0]), a.name

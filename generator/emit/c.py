@@ -190,8 +190,7 @@ def batch_function(cf: CFunction, entry: registry.Entry, real: str = "double") -
 def array_sizes(model: Model) -> list[dict]:
     """``{macro, value}`` of every output of every registry entry whose size the model
     fixes (the flight loop's depends on its step count)."""
-    return [{"macro": f"{e.name}_{a.name}".upper(), "value": a.length(model)}
-            for e in registry.ENTRIES for a in e.outputs if "nsteps" not in a.size]
+    return [{"macro": registry.size_macro(e, a), "value": a.length(model)} for e, a in registry.sized_outputs()]
 
 
 def render(model: Model, functions: dict[str, Function], config: CConfig = CConfig(),

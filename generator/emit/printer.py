@@ -27,6 +27,10 @@ ADD, MUL, ATOM = 1, 2, 3
 _HALF, _MHALF = se.Rational(1, 2), se.Rational(-1, 2)
 
 
+INT_MAX = 2**31 - 1
+"""The largest integer printed as an integer literal (C's int is at least 32 bits on spacegen's targets)."""
+
+
 def float_literal(x: float, suffix: str = "") -> str:
     """The shortest text that reads back as ``x`` in double (``1.0``, not ``1``), with ``suffix``."""
     s = repr(x)
@@ -83,8 +87,8 @@ class Printer:
         return r
 
     def number(self, x: se.Basic) -> str:
-        """A non-negative number."""
-        if x.is_Integer:
+        """A non-negative number: an integer that fits a C ``int`` as one, else a real literal."""
+        if x.is_Integer and int(x) <= INT_MAX:
             return str(int(x))
         return float_literal(float(x)) + self.suffix
 

@@ -16,6 +16,7 @@ from typing import Any, Iterable, Mapping, Sequence, Union
 
 import numpy as np
 
+from generator import registry
 from generator.errors import ModelError
 
 Value = Union[float, str]
@@ -191,8 +192,18 @@ def _number(v: Any) -> tuple[float | None, str | None]:
 MAX_MODEL_NAME = 40
 """The model name prefixes every generated identifier (``<name>_body_kinematics``...),
 which must stay within C99's 63 significant characters."""
-RESERVED_BODY_NAMES = frozenset({"NAMES"})
-"""Upper-cased body names whose ``<MODEL>_BODY_<NAME>`` macro the header uses itself."""
+HEADER_NAME_LISTS = {"BODY_NAMES": "the list of body names", "COORDINATE_NAMES": "the list of joint coordinates",
+                     "PARAMETER_NAMES": "the list of parameter names",
+                     "PARAMETER_DEFAULTS": "the list of parameter defaults"}
+"""The header's lists of names and values, ``<MODEL>_<LIST>``."""
+
+
+def header_macros() -> dict[str, str]:
+    """The header's own macros after ``<MODEL>_`` that an index macro of a name
+    (``P_<NAME>``, ``Q_<NAME>``, ``BODY_<NAME>``) could repeat, with what each one is."""
+    sizes = {f"{registry.size_macro(e, a)}_SIZE": f"the size of the output {a.name} of {e.name}"
+             for e, a in registry.sized_outputs()}
+    return {**HEADER_NAME_LISTS, **sizes}
 C_HEADERS = frozenset("""
 assert complex ctype errno fenv float inttypes iso646 limits locale math setjmp signal stdalign
 stdarg stdatomic stdbool stddef stdint stdio stdlib stdnoreturn string tgmath threads time uchar

@@ -29,7 +29,6 @@ from generator.model.format import (
     JOINT_KEYS,
     JOINT_TYPES,
     MAX_NAME,
-    RESERVED_BODY_NAMES,
     TOP_KEYS,
     Body,
     Joint,
@@ -41,6 +40,7 @@ from generator.model.format import (
     _num,
     _number,
     check_inertia,
+    header_macros,
 )
 
 
@@ -60,10 +60,9 @@ def model_from_dict(data: Any, source: str = "<memory>", sha256: str | None = No
     gravity = ck.vector("model", "gravity", data.get("gravity", list(DEFAULT_GRAVITY)), 3, params)
     taken = _Taken()
     bodies, parent_index = _bodies(ck, _body_tables(ck, data), params, taken)
-    if name is not None:
-        _macro_lengths(ck, name, [(f"parameter '{n}'", n) for n in params],
-                       [(label, n) for n, label in taken.joints.items()],
-                       [(label, n) for n, label in taken.body_folded.values()])
+    _macro_problems(ck, name, [(f"parameter '{n}'", n) for n in params],
+                    [(label, n) for n, label in taken.joints.items()],
+                    [(label, n) for n, label in taken.body_folded.values()])
     if gravity is None or ck.problems:
         raise ModelError(ck.problems or [f"{source}: invalid model"])
     if sha256 is None:
@@ -162,10 +161,6 @@ def _body_name(ck: _Checker, label: str, b: dict, taken: _Taken) -> str | None:
     bname = ck.name(label, "name", b["name"]) if "name" in b else None
     if "name" not in b:
         ck.add(label, "name", "missing")
-    if bname is not None and bname.upper() in RESERVED_BODY_NAMES:
-        ck.add(label, "name", f"'{bname}' is reserved: the header defines <MODEL>_BODY_{bname.upper()}"
-               " for the list of body names")
-        bname = None
     if bname is not None:
         if bname in taken.bodies:
             ck.add(label, "name", f"duplicate body name '{bname}' (also {taken.bodies[bname]})")
@@ -282,11 +277,19 @@ def _inertial(ck: _Checker, label: str, b: dict, params: dict[str, float]) -> tu
     return mass, com, inertia
 
 
-def _macro_lengths(ck: "_Checker", name: str, params, joints, bodies) -> None:
+def _macro_problems(ck: "_Checker", name: str | None, params, joints, bodies) -> None:
     """The header's index macros ``<MODEL>_P_<NAME>``, ``<MODEL>_Q_<NAME>`` and
-    ``<MODEL>_BODY_<NAME>`` must fit C99's 63 significant characters of a macro name."""
+    ``<MODEL>_BODY_<NAME>`` must not be one of its other macros (:func:`header_macros`),
+    and must fit C99's 63 significant characters of a macro name."""
+    own = header_macros()
     for infix, items in (("P", params), ("Q", joints), ("BODY", bodies)):
         for label, n in items:
+            if f"{infix}_{n.upper()}" in own:
+                ck.add(label, "name", f"'{n}' is reserved: the header defines <MODEL>_{infix}_{n.upper()}"
+                       f" for {own[f'{infix}_{n.upper()}']}")
+                continue
+            if name is None:
+                continue
             macro = f"{name.upper()}_{infix}_{n.upper()}"
             if len(macro) > MAX_NAME:
                 ck.add(label, "name", f"'{n}' makes the header macro {macro} {len(macro)} characters long;"

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from generator.build import CIntegrators, compiled
+from generator.build.binding import values
 from generator.errors import SpacegenError
 from generator.model import Model
 from generator.registry import DEFAULT_METHOD, METHOD_CODE, METHODS, SIM_COLUMNS
@@ -143,13 +144,10 @@ def simulate_many(model: Model, motions, *, dt: float | None = None, method: str
     motion_list = [motions] if isinstance(motions, Motion) else list(motions)
     if not motion_list or not all(isinstance(m, Motion) for m in motion_list):
         raise SpacegenError("motions: expected a Motion or a non-empty sequence of them")
-    M = None if M01 is None else np.asarray(M01, dtype=float)
-    W = None if W01 is None else np.asarray(W01, dtype=float)
-    P = None if p is None else np.asarray(p, dtype=float)
+    (M, nM), (W, nW), (P, nP) = (_per_flight(M01, (4, 4), "M01"), _per_flight(W01, (6,), "W01"),
+                                 _per_flight(p, (model.n_params,), "p"))
     counts = {"motions": len(motion_list) if not isinstance(motions, Motion) else None,
-              "M01": len(M) if M is not None and M.ndim == 3 else None,
-              "W01": len(W) if W is not None and W.ndim == 2 else None,
-              "p": len(P) if P is not None and P.ndim == 2 else None}
+              "M01": nM, "W01": nW, "p": nP}
     given = {k: v for k, v in counts.items() if v is not None}
     if len(set(given.values())) > 1:
         raise SpacegenError("simulate_many: the per-flight arguments give different numbers of flights: "
@@ -177,6 +175,26 @@ def simulate_many(model: Model, motions, *, dt: float | None = None, method: str
     starts = [motion_list[0 if len(motion_list) == 1 else k].t[0] for k in range(n)]
     return [_trajectory(model, method, dt, t0 + dt * np.arange(nsteps + 1), out[k], f"flight {k}: ")
             for k, t0 in enumerate(starts)]
+
+
+def _per_flight(x, one: tuple[int, ...], what: str) -> tuple[np.ndarray | None, int | None]:
+    """``x`` as real numbers of shape ``one`` (the same for every flight; count None) or
+    (N, *one) (one per flight; count N); None stays None.  Anything else is a SpacegenError."""
+    if x is None:
+        return None, None
+    try:
+        shape = np.shape(x)
+    except ValueError:
+        raise SpacegenError(f"{what}: expected an array of real numbers, got nested sequences of"
+                            " different lengths") from None
+    flat = values(x, math.prod(shape), what)
+    a = np.zeros(shape) if flat is None else flat.reshape(shape)
+    if shape == one:
+        return a, None
+    if len(shape) == len(one) + 1 and shape[1:] == one:
+        return a, shape[0]
+    raise SpacegenError(f"{what}: expected shape {one} for every flight or (N, {', '.join(map(str, one))})"
+                        f" for N flights, got shape {shape}")
 
 
 def _steps(model: Model, motions: list[Motion], dt, method: str, flights: int) -> tuple[float, int]:

@@ -152,8 +152,15 @@ def test_shared_parameters_equal_the_same_parameters_per_state():
 
 @pytest.mark.parametrize("call, message", [
     (lambda cm, nq: cm.trunk_acc_batch(np.eye(4), np.zeros(6), np.zeros(nq), np.zeros(nq), np.zeros(nq)),
-     r"M01: expected a stack of 4 states of 16 values, shape \(4, 16\), got shape \(4, 4\) \(n = 4: the first"
-     " axis of M01\\)"),
+     r"M01: expected a stack of n states of 16 values, shape \(n, 16\) or \(n, 4, 4\), got shape \(4, 4\)"
+     r" \(one state\? pass a stack of one, shape \(1, \.\.\.\)\)"),
+    (lambda cm, nq: cm.trunk_acc_batch(np.zeros((3, 2, 8)), np.zeros((3, 6)), np.zeros((3, nq)), np.zeros((3, nq)),
+                                       np.zeros((3, nq))), r"M01: .* got shape \(3, 2, 8\)"),
+    (lambda cm, nq: cm.trunk_acc_batch(np.zeros((3, 16)), np.zeros((3, 2, 3)), np.zeros((3, nq)), np.zeros((3, nq)),
+                                       np.zeros((3, nq))), r"W01: expected a stack of 3 states of 6 values, shape"
+                                                           r" \(3, 6\), got shape \(3, 2, 3\)"),
+    (lambda cm, nq: cm.trunk_acc_batch(np.zeros((0, 16)), np.zeros((0, 5)), np.zeros((0, nq)), np.zeros((0, nq)),
+                                       np.zeros((0, nq))), r"W01: .* got shape \(0, 5\)"),
     (lambda cm, nq: cm.trunk_acc_batch(np.zeros((3, 16)), np.zeros((2, 6)), np.zeros((3, nq)), np.zeros((3, nq)),
                                        np.zeros((3, nq))), "W01: expected a stack of 3 states of 6 values"),
     (lambda cm, nq: cm.com_batch(np.zeros((2, 16)), np.zeros((2, 6)), np.zeros((2, nq)), np.zeros((2, nq)),
@@ -166,6 +173,51 @@ def test_wrong_stacks_are_refused_before_the_c_reads_them(call, message):
     cm, _ = build.load_with_integrators(gen.model, gen.files)
     with pytest.raises((SpacegenError, AttributeError), match=message):
         call(cm, gen.model.nq)
+
+
+def test_scalar_arguments_of_batch_calls_are_checked():
+    gen = generated("two_link")
+    _, ci = build.load_with_integrators(gen.model, gen.files)
+    x, u = np.zeros((2, ci.model.nq * 2 + 18)), np.zeros((2, ci.model.nq))
+    x[:, 0] = x[:, 5] = x[:, 10] = 1.0
+    with pytest.raises(SpacegenError, match=r"dt: expected a real number, got 'x'"):
+        ci.ode_rk4_batch(x, u, "x")
+    with pytest.raises(SpacegenError, match=r"nsteps = -1: limb of simulate would have -\d+ values"):
+        ci.simulate_batch(1, -1, 0.01, np.zeros((1, 9)), np.eye(4)[None], np.zeros((1, 6)))
+
+
+def test_batch_calls_leave_the_caller_s_arrays_alone():
+    """One state (its transpose is then the caller's own memory), read-only arrays: the C
+    writes the in/out arguments of simulate_batch into copies; simulate_many likewise."""
+    gen = generated("two_link")
+    model = gen.model
+    _, ci = build.load_with_integrators(model, gen.files)
+    motion = sinusoid_motion(model, 2)
+    W = np.array([0.3, 1.0, 0.2, 0.0, 0.0, 1.0])
+    M = np.eye(4)
+    for M01, W01 in ((M, W), (M[None], W[None])):
+        M01, W01 = M01.copy(), W01.copy()
+        W01.setflags(write=False)
+        many = S.simulate_many(model, motion, dt=0.02, M01=M01, W01=W01, integrators=ci)
+        assert np.array_equal(M01.reshape(4, 4), M) and np.array_equal(W01.reshape(6), W)
+        one = S.simulate(model, motion, dt=0.02, M01=M, W01=W, integrators=ci)
+        assert rel(many[0].rows, one.rows) < 1e-12
+
+
+@pytest.mark.parametrize("kw, message", [
+    ({"W01": np.zeros((6, 1))}, r"W01: expected shape \(6,\) for every flight or \(N, 6\) for N flights, got"
+                                r" shape \(6, 1\)"),
+    ({"W01": np.zeros((5, 3))}, r"W01: .* got shape \(5, 3\)"),
+    ({"W01": np.zeros(6, dtype=complex)}, r"W01: expected 6 real numbers, got an array of complex128"),
+    ({"M01": np.eye(4).ravel()}, r"M01: expected shape \(4, 4\) for every flight or \(N, 4, 4\) for N flights"),
+    ({"M01": np.zeros((5, 3, 4))}, r"M01: .* got shape \(5, 3, 4\)"),
+    ({"W01": [[0.0] * 6, [0.0] * 5]}, r"W01: expected an array of real numbers, got nested sequences"),
+])
+def test_simulate_many_refuses_misshapen_arguments(kw, message):
+    gen = generated("two_link")
+    _, ci = build.load_with_integrators(gen.model, gen.files)
+    with pytest.raises(SpacegenError, match=message):
+        S.simulate_many(gen.model, sinusoid_motion(gen.model, 1), dt=0.02, integrators=ci, **kw)
 
 
 def test_batch_poses_are_checked():
@@ -198,23 +250,43 @@ def _write(gen, folder: Path) -> None:
         shutil.copy(DATA / name, folder / name)
 
 
+CLANG_PRAGMA = '#pragma clang diagnostic ignored "-Wpass-failed"'
+"""The one #pragma line the generated files may have, read by clang only under the macros."""
+
+
 @pytest.mark.parametrize("cc", ["gcc", pytest.param("clang", marks=pytest.mark.slow)])
 @pytest.mark.parametrize("macros", [m if m in ("plain", "libmvec-native") else pytest.param(m, marks=pytest.mark.slow)
                                     for m in MACROS])
-def test_strict_builds_with_and_without_the_macros(cc, macros, tmp_path):
-    """-std=c99 -Wall -Wextra -Werror -pedantic -Wunknown-pragmas: clean whatever the macros;
-    no bare #pragma anywhere (the vector loops' pragma is a _Pragma behind the macros)."""
+@pytest.mark.parametrize("name", ["two_link", pytest.param(str(DATA / "param_axes.toml"), marks=pytest.mark.slow)])
+def test_strict_builds_with_and_without_the_macros(cc, macros, name, tmp_path):
+    """-std=c99 -Wall -Wextra -Werror -pedantic -Wunknown-pragmas: clean whatever the macros
+    (param_axes: sqrt in the batch loops, which clang leaves scalar without -fno-math-errno);
+    no bare #pragma (the vector loops' pragma is a _Pragma behind the macros, and gcc's
+    -Wunknown-pragmas shows that the clang one is seen by clang only)."""
     assert shutil.which(cc), f"{cc} is not installed (the README's test set-up installs it)"
-    gen = generated("two_link")
+    gen = generated(name)
     _write(gen, tmp_path)
-    for name in gen.files:
-        if name.endswith((".c", ".h")):
-            assert not re.search(r"^\s*#\s*pragma", gen.files[name], re.MULTILINE), name
+    for file in gen.files:
+        if file.endswith((".c", ".h")):
+            pragmas = re.findall(r"^\s*#\s*pragma.*$", gen.files[file], re.MULTILINE)
+            assert {p.strip() for p in pragmas} <= {CLANG_PRAGMA}, file
     if macros.startswith("libmvec") and platform.machine() != "x86_64":
         pytest.skip("glibc's libmvec is an x86-64 route")
-    for src in ("two_link.c", "two_link_integrators.c"):
+    for src in (f"{gen.model.name}.c", f"{gen.model.name}_integrators.c"):
         res = subprocess.run([cc, *build.STRICT_FLAGS, "-Wunknown-pragmas", "-O2", *MACROS[macros], "-c",
                               str(tmp_path / src), "-o", str(tmp_path / "x.o")], capture_output=True, text=True)
+        assert res.returncode == 0 and res.stderr == "", res.stderr
+
+
+@pytest.mark.slow
+def test_clang_sanitizer_build_of_the_simd_loops_is_clean(tmp_path):
+    """clang does not vectorise omp simd loops under -fsanitize; that must not fail -Werror."""
+    assert shutil.which("clang"), "clang is not installed (the README's test set-up installs it)"
+    gen = generated("two_link")
+    _write(gen, tmp_path)
+    for src in ("two_link.c", "two_link_integrators.c"):
+        res = build.run_tool(["clang", *build.STRICT_FLAGS, "-O1", "-fsanitize=address,undefined", *MACROS["omp-simd"],
+                              "-c", str(tmp_path / src), "-o", str(tmp_path / "x.o")])
         assert res.returncode == 0 and res.stderr == "", res.stderr
 
 

@@ -16,6 +16,8 @@ from generator.emit import c as emit_c
 from generator.emit.numpy import lambdify_function
 from generator.errors import SpacegenError
 from generator.interop import pinocchio as pin_bridge
+from generator.model.load import load_model_text
+from generator.pipeline import generate
 from generator.symbolic.expand import SYM_MASK
 from generator.symbolic.program import Array, Function, input_array
 from tests import cbuild
@@ -215,3 +217,17 @@ def test_depth_first_order_is_a_valid_schedule():
     for k, (s, e) in enumerate(order):
         assert all(d not in lhs[k:] for d in e.free_symbols), s
     assert lhs[:2] == [a[3], a[4]]   # y[0] first: its two statements, then the rest of y[1]
+
+
+def test_large_numbers_are_real_literals(tmp_path):
+    """Values up to the model format's 1e12 make exact integers beyond any C integer type
+    (1e9 kg at 1e9 m: 1e27); they are printed as real literals, and the C compiles."""
+    text = ('name = "bigm"\n[[body]]\nname = "trunk"\nmass = 1e9\ncom = [1e9, 0.0, 0.0]\n'
+            'inertia = [1e12, 1e12, 1e12, 0.0, 0.0, 0.0]\n')
+    gen = generate(load_model_text(text, "bigm.toml"), casadi=False)
+    src = gen.files["bigm.c"]
+    literals = [int(m) for m in re.findall(r"(?<![\w.])(\d+)(?![\w.])", src)]
+    assert max(literals) <= 2**31 - 1
+    assert re.search(r"\d\.\d+e\+2[0-9]", src)
+    cbuild.write_sources(gen.files, tmp_path)
+    cbuild.compile_clean("gcc", [tmp_path / "bigm.c"], "-O0", out=tmp_path / "x.o")

@@ -1235,6 +1235,44 @@ def test_body_name_reserved_by_the_header(tmp_path):
         load_model_text(text, "n.toml")
 
 
+def test_header_macros_lists_every_macro_an_index_macro_could_repeat():
+    """Every #define of a generated header that looks like an index macro (<MODEL>_BODY_X,
+    _Q_X, _P_X) but is not one is in header_macros(), which the names are checked against."""
+    from generator.model.format import header_macros
+    from tests.conftest import generated
+
+    gen = generated("random:4:3:p")
+    header = gen.files[f"{gen.model.name}.h"]
+    prefix = gen.model.name.upper() + "_"
+    index = ({f"BODY_{b.name.upper()}" for b in gen.model.bodies} | {f"Q_{c.upper()}" for c in gen.model.coordinates}
+             | {f"P_{n.upper()}" for n, _ in gen.model.parameters})
+    defined = {m[len(prefix):] for m in re.findall(r"^#define (\w+)", header, re.MULTILINE) if m.startswith(prefix)}
+    lookalikes = {m for m in defined - index if m.startswith(("BODY_", "Q_", "P_"))}
+    assert lookalikes and lookalikes <= set(header_macros())
+
+
+def test_names_whose_index_macro_is_another_header_macro():
+    """A body, joint or parameter whose index macro would be another of the header's
+    macros is refused (bodies: the size macros of body_poses and body_kinematics)."""
+    from generator.model.format import header_macros
+
+    cases = [(kind, infix, m[len(infix):].lower()) for kind, infix in
+             (("body", "BODY_"), ("joint", "Q_"), ("parameter", "P_")) for m in header_macros() if m.startswith(infix)]
+    assert {"poses_m0i_size", "names"} <= {bad for kind, _, bad in cases if kind == "body"}
+    for kind, infix, bad in cases:
+        body = bad if kind == "body" else "arm"
+        joint = bad if kind == "joint" else "j"
+        params = f"[parameters]\n{bad} = 1.0\n" if kind == "parameter" else ""
+        mass = f'"{bad}"' if kind == "parameter" else "1.0"
+        text = (f'name = "ok"\n{params}[[body]]\nname = "trunk"\nmass = 1.0\ncom = [0.0, 0.0, 0.0]\n'
+                'inertia = [1.0, 1.0, 1.0, 0.0, 0.0, 0.0]\n'
+                f'[[body]]\nname = "{body}"\nparent = "trunk"\n'
+                f'joints = [{{ name = "{joint}", type = "revolute", axis = "y" }}]\n'
+                f'mass = {mass}\ncom = [0.0, 0.0, 0.0]\ninertia = [1.0, 1.0, 1.0, 0.0, 0.0, 0.0]\n')
+        with pytest.raises(ModelError, match=f"'{bad}' is reserved: the header defines <MODEL>_{infix}{bad.upper()}"):
+            load_model_text(text, "n.toml")
+
+
 def test_unused_parameters_are_reported(tmp_path, capsys):
     text = ('name = "ok"\n[parameters]\nk = 1.0\nm = 2.0\nax = 1.0\n[[body]]\nname = "trunk"\nmass = "m"\n'
             'com = [0.0, 0.0, 0.0]\ninertia = [1.0, 1.0, 1.0, 0.0, 0.0, 0.0]\n'
