@@ -51,7 +51,14 @@ def build_parser(command: str | None = None) -> OneLineParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else list(argv)
+    try:
+        return _main(sys.argv[1:] if argv is None else list(argv))
+    except KeyboardInterrupt:   # also while the command's modules are imported
+        print("spacegen: interrupted", file=sys.stderr)
+        return 130
+
+
+def _main(argv: list[str]) -> int:
     command = argv[0] if argv and argv[0] in COMMANDS else None
     if command == "analyze":
         run = lambda: _module("analyze").main_analyze(argv[1:])  # noqa: E731
@@ -72,6 +79,3 @@ def main(argv: list[str] | None = None) -> int:
         where = e.filename if e.filename is not None else "output"
         print(f"spacegen: error: {where}: {e.strerror or e}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("spacegen: interrupted", file=sys.stderr)
-        return 130

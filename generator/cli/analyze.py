@@ -17,7 +17,7 @@ from generator.analysis.poses import MAX_COORD
 from generator.analysis.report import fit_warnings, render_plot, text_report, write_series
 from generator.analysis.run import analyze_file
 from generator.analysis.thresholds import MIN_SPREAD, Thresholds
-from generator.cli.parser import OneLineParser
+from generator.cli.parser import OneLineParser, path_arg
 from generator.errors import SpacegenError
 from generator.fileio import PLOT_FORMATS, check_outputs, require_matplotlib, transaction
 
@@ -29,10 +29,10 @@ def parser() -> argparse.ArgumentParser:
         description="Kinematic analysis of measured motion (4x4 matrix method): ISA of the "
                     "motion of B relative to A in A's frame, revolute and spherical joint "
                     "tests, acceleration centres.  Units: s, m, rad.")
-    p.add_argument("poses", metavar="POSES", help="pose or marker file (.csv or .npz)")
+    p.add_argument("poses", type=path_arg, metavar="POSES", help="pose or marker file (.csv or .npz)")
     p.add_argument("--pair", nargs=2, metavar=("A", "B"), required=True,
                    help="analyse B relative to A ('world' or '0' for the inertial frame)")
-    p.add_argument("--markers-ref", metavar="CSV",
+    p.add_argument("--markers-ref", type=path_arg, metavar="CSV",
                    help="marker positions in the body frames (body,marker,x,y,z); "
                         "makes POSES a marker file")
     g = p.add_argument_group("derivatives")
@@ -76,8 +76,8 @@ def parser() -> argparse.ArgumentParser:
                    help="planar acceleration-centre analysis with this normal (A's frame)")
     o = p.add_argument_group("output")
     o.add_argument("--json", action="store_true", help="print one JSON object")
-    o.add_argument("--plot", metavar="FIG", help="save a figure (e.g. fig.png)")
-    o.add_argument("--series", metavar="CSV",
+    o.add_argument("--plot", type=path_arg, metavar="FIG", help="save a figure (e.g. fig.png)")
+    o.add_argument("--series", type=path_arg, metavar="CSV",
                    help="write the per-sample ISA and acceleration centres")
     return p
 

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 from generator import algebra as A
 from generator import reference
-from generator.cli.parser import MODEL_HELP, console, warn_unused
+from generator.cli.parser import MODEL_HELP, console, path_arg, warn_unused
 from generator.model import load_model
 
 
 def register(sub) -> None:
     c = sub.add_parser("check", help="validate a model and print its summary")
-    c.add_argument("model", nargs="?", default=None, help=MODEL_HELP)
+    c.add_argument("model", type=path_arg, nargs="?", default=None, help=MODEL_HELP)
     c.set_defaults(func=run)
 
 

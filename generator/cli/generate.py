@@ -8,7 +8,7 @@ from pathlib import Path
 
 from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
-from generator.cli.parser import MODEL_HELP, console, warn_unused
+from generator.cli.parser import MODEL_HELP, console, path_arg, warn_unused
 from generator.emit.c import REAL_TYPES
 from generator.fileio import write_files
 from generator.model import DEFAULT_MODEL, load_model
@@ -17,8 +17,8 @@ from generator.pipeline import generate
 
 def register(sub) -> None:
     g = sub.add_parser("generate", help="generate C and CasADi for a model")
-    g.add_argument("model", nargs="?", default=None, help=MODEL_HELP)
-    g.add_argument("-o", "--output", help="output folder (default generated/<name>/, generated/<name>_float/"
+    g.add_argument("model", type=path_arg, nargs="?", default=None, help=MODEL_HELP)
+    g.add_argument("-o", "--output", type=path_arg, help="output folder (default generated/<name>/, generated/<name>_float/"
                                           " with --real float)")
     g.add_argument("--real", choices=REAL_TYPES, default="double",
                    help="the C's real type: double (default), or float for single-precision FPUs (the"

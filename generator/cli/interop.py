@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from generator.cli.parser import warn
+from generator.cli.parser import path_arg, warn
 from generator.errors import ModelError, SpacegenError
 from generator.fileio import write_text
 from generator.interop.formats import EXPORT_FORMATS, IMPORT_FORMATS, export_model, import_file
@@ -31,8 +31,8 @@ def register(subparsers) -> None:
         description="Read a URDF (robotics), a bioMod (biorbd/bioptim) or a yeadon measurement file"
                     " and write a spacegen model file. What the model does not keep is listed as"
                     " warnings on stderr.")
-    p.add_argument("file", help="the file to import")
-    p.add_argument("-o", "--output", required=True, help="the model file to write (TOML)")
+    p.add_argument("file", type=path_arg, help="the file to import")
+    p.add_argument("-o", "--output", type=path_arg, required=True, help="the model file to write (TOML)")
     p.add_argument("--format", choices=IMPORT_FORMATS,
                    help="the input format (default: from the suffix: .urdf/.xml, .bioMod, .txt/.yaml)")
     p.add_argument("--name", help="the model name (default: the robot's name, or the file name)")
@@ -49,10 +49,10 @@ def register(subparsers) -> None:
         "export", help="write a model as URDF (Pinocchio...) or bioMod (biorbd)",
         description="Write a model as a URDF or a bioMod file, so that the same body loads in"
                     " Pinocchio and in biorbd. Parameters are written at their default values.")
-    e.add_argument("model", help="a model file, or a bundled model (gymnast, two_link)")
+    e.add_argument("model", type=path_arg, help="a model file, or a bundled model (gymnast, two_link)")
     e.add_argument("--format", choices=EXPORT_FORMATS,
                    help="the output format (default: from the suffix of -o: .urdf or .bioMod)")
-    e.add_argument("-o", "--output", required=True, help="the file to write")
+    e.add_argument("-o", "--output", type=path_arg, required=True, help="the file to write")
     e.add_argument("--root-rotations", metavar="SEQ",
                    help="bioMod: the root segment's Euler sequence, R = R_SEQ[0] R_SEQ[1] R_SEQ[2]"
                         " (default xyz; singular where the middle angle is +-90 deg, so for a"

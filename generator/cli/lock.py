@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from generator.cli.parser import warn
+from generator.cli.parser import path_arg, warn
 from generator.errors import SpacegenError
 from generator.fileio import write_text
 from generator.model import BUNDLED_MODELS, DEFAULT_MODEL, load_model
@@ -16,13 +16,13 @@ def register(sub) -> None:
                        description="Write a model file in which the given joints are held at fixed values:"
                                    " the bodies they moved become rigid parts of their parents, and the"
                                    " generated functions only carry the joints that move.")
-    k.add_argument("model", help="a model file, or a bundled model (" + ", ".join(BUNDLED_MODELS) + ")")
+    k.add_argument("model", type=path_arg, help="a model file, or a bundled model (" + ", ".join(BUNDLED_MODELS) + ")")
     k.add_argument("--lock", metavar="NAME[=VALUE],...",
                    help="joints to hold, at VALUE (rad or m; default 0)")
     k.add_argument("--keep", metavar="NAME,...", help="the joints that stay free; every other is held at 0"
                    " (or at its --lock value)")
     k.add_argument("--name", help="the new model's name (default: the model's name)")
-    k.add_argument("-o", "--output", required=True, help="the model file to write (TOML)")
+    k.add_argument("-o", "--output", type=path_arg, required=True, help="the model file to write (TOML)")
     k.set_defaults(func=run)
 
 

@@ -39,6 +39,14 @@ class OneLineParser(argparse.ArgumentParser):
         return self
 
 
+def path_arg(text: str) -> str:
+    """A file or folder path, for argparse's ``type=``; an empty one is refused (the
+    operating system would read it as the current folder, or as no file at all)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("an empty path")
+    return text
+
+
 def float_arg(text: str) -> float:
     """A finite number, for argparse's ``type=``."""
     try:

@@ -10,7 +10,7 @@ import numpy as np
 
 from generator import registry
 from generator.build import cache_dir, compiled
-from generator.cli.parser import MODEL_HELP, console, float_arg, warn
+from generator.cli.parser import MODEL_HELP, console, float_arg, path_arg, warn
 from generator.fileio import PLOT_FORMATS, check_outputs, require_matplotlib, transaction
 from generator.model import DEFAULT_MODEL, load_model
 from generator.rotations import trunk_angles
@@ -22,8 +22,8 @@ from generator.simulate.plausibility import drift_warnings, sampling_warnings
 
 def register(sub) -> None:
     s = sub.add_parser("simulate", help="simulate a flight from prescribed limb motion (docs/simulate.md)")
-    s.add_argument("model", nargs="?", default=None, help=MODEL_HELP)
-    s.add_argument("--motion", required=True, metavar="FILE",
+    s.add_argument("model", type=path_arg, nargs="?", default=None, help=MODEL_HELP)
+    s.add_argument("--motion", type=path_arg, required=True, metavar="FILE",
                    help="CSV: t, one column per joint coordinate, optionally <name>_d and <name>_dd")
     s.add_argument("--dt", type=float_arg, default=None, metavar="S",
                    help="step in s (default: the motion file's median sample step)")
@@ -34,8 +34,8 @@ def register(sub) -> None:
                    help="initial W01: wx,wy,wz,vx,vy,vz in the trunk frame, rad/s and m/s (default zero)")
     s.add_argument("--smooth", type=float_arg, default=0.0, metavar="SIGMA",
                    help="noise standard deviation of q for the smoothing spline (default 0: interpolate)")
-    s.add_argument("--out", required=True, metavar="CSV", help="output trajectory, one row per step")
-    s.add_argument("--plot", metavar="PNG", help="also plot somersault, tilt, twist and the momentum drift")
+    s.add_argument("--out", type=path_arg, required=True, metavar="CSV", help="output trajectory, one row per step")
+    s.add_argument("--plot", type=path_arg, metavar="PNG", help="also plot somersault, tilt, twist and the momentum drift")
     s.set_defaults(func=run)
 
 

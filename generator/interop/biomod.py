@@ -540,7 +540,7 @@ def export_biomod(model: Model, root_rotations: str = "xyz") -> tuple[str, list[
     value = model.resolver(None)
     warnings: list[str] = []
     out = ["version 4", "", f"// spacegen: model {model.name}",
-           f"// Exported by spacegen from model '{model.name}' ({comment_text(model.source)}).",
+           f"// Exported by spacegen from model '{model.name}' ({comment_text(Path(model.source).name)}).",
            "// The first segment is the free-floating trunk: translations x, y, z of its origin in the",
            f"// inertial frame, then the rotations R = {R_doc}. The '// spacegen: joints' lines",
            "// name the joint coordinates for spacegen's importer (biorbd reads them as comments)."]

@@ -410,7 +410,7 @@ def export_urdf(model: Model) -> tuple[str, list[str]]:
                         f" assume {list(DEFAULT_GRAVITY)})")
     robot = ET.Element("robot", {"name": model.name})
     robot.append(ET.Comment(
-        f" Exported by spacegen from model '{model.name}' ({comment_text(model.source, xml=True)})."
+        f" Exported by spacegen from model '{model.name}' ({comment_text(Path(model.source).name, xml=True)})."
         " The first link is the"
         " free-floating trunk: load it with a free-flyer root joint."
         + (f" Parameters at their default values: {', '.join(f'{n} = {v!r}' for n, v in model.parameters)}."

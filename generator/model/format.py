@@ -249,6 +249,8 @@ class _Checker:
     def __init__(self, source: str):
         self.source = source
         self.problems: list[str] = []
+        self.bad_parameters: set[str] = set()
+        """Parameters defined with a bad value (reported once, where they are defined)."""
 
     def add(self, item: str, fieldname: str | None, msg: str) -> None:
         where = f"{item}, field '{fieldname}'" if fieldname else item
@@ -279,7 +281,8 @@ class _Checker:
             return None
         if isinstance(v, str):
             if v not in params:
-                self.add(item, fieldname, f"undefined parameter {_fmt(v)}")
+                if v not in self.bad_parameters:
+                    self.add(item, fieldname, f"undefined parameter {_fmt(v)}")
                 return None
             return v
         x, why = _number(v)

@@ -106,10 +106,12 @@ def _parameters(ck: _Checker, raw: Any) -> dict[str, float]:
             continue
         if isinstance(pval, bool) or not isinstance(pval, (int, float)):
             ck.add(item, "value", f"must be a number, got {_fmt(pval)}")
+            ck.bad_parameters.add(pname)
             continue
         x, why = _number(pval)
         if why:
             ck.add(item, "value", why)
+            ck.bad_parameters.add(pname)
             continue
         folded = pname.upper()
         if folded in folded_names:
@@ -234,9 +236,9 @@ def _joints(ck: _Checker, label: str, raw_joints: Any, params: dict[str, float],
                 other, where = taken.joint_folded[jname.upper()]
                 ck.add(jl, "name", f"joint name '{jname}' differs from '{other}' ({where}) only in"
                        " case (the generated C macros are upper case)")
-            elif jname in params:
-                ck.add(jl, "name", f"joint name '{jname}' is also a parameter name")
             else:
+                if jname in params:
+                    ck.add(jl, "name", f"joint name '{jname}' is also a parameter name")
                 taken.joints[jname] = jl
                 taken.joint_folded[jname.upper()] = (jname, jl)
         jtype = j.get("type")

@@ -26,6 +26,7 @@ the warnings say so.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Mapping
 
 import numpy as np
@@ -112,7 +113,7 @@ def lock_joints(model: Model, locked: Mapping[str, float], name: str | None = No
     try:
         return build(nodes, model.name if name is None else name, model.source, warnings,
                      gravity=[float(model.resolver(None)(g)) for g in model.gravity],
-                     header=[f"Model '{model.name}' ({model.source}) with joints locked (rad or m):",
+                     header=[f"Model '{model.name}' ({Path(model.source).name}) with joints locked (rad or m):",
                              *_wrap([f"{j} = {float(v)!r}" for j, v in locked.items()])])
     except ModelError as err:
         raise ModelError([f"{model.source}: the model with these joints locked is not valid: "

@@ -212,3 +212,32 @@ def test_generate_into_new_folders_leaves_none_behind_on_failure(tmp_path, capsy
                         if Path(d).suffix == ".casadi" else real(s, d))
     assert cli.main(["generate", "two_link", "-o", str(tmp_path / "a" / "b")]) == 2
     assert list(tmp_path.iterdir()) == []
+
+
+def test_interrupted_while_the_command_is_imported(capsys, monkeypatch):
+    """Ctrl-C in the first second (the command's modules, symengine, still loading)."""
+    def interrupted(name):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(cli, "_module", interrupted)
+    assert cli.main(["generate", "two_link"]) == 130
+    assert capsys.readouterr().err == "spacegen: interrupted\n"
+
+
+@pytest.mark.parametrize("argv, what", [
+    (["generate", "two_link", "-o", ""], "-o/--output"), (["check", ""], "model"),
+    (["lock", "two_link", "--keep", "q1", "-o", ""], "-o/--output"),
+    (["export", "two_link", "--format", "urdf", "-o", ""], "-o/--output"),
+    (["import", "", "-o", "m.toml"], "file"),
+    (["simulate", "two_link", "--motion", "m.csv", "--out", " "], "--out"),
+    (["analyze", "", "--pair", "a", "b"], "POSES"),
+])
+def test_an_empty_path_is_refused(argv, what, tmp_path, capsys, monkeypatch):
+    """'' would mean the current folder (generate wrote into its default folder instead)."""
+    monkeypatch.chdir(tmp_path)
+    try:
+        code = cli.main(argv)
+    except SystemExit as exit_:
+        code = exit_.code
+    assert code == 2
+    assert f"argument {what}: an empty path" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []

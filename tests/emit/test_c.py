@@ -231,3 +231,20 @@ def test_large_numbers_are_real_literals(tmp_path):
     assert re.search(r"\d\.\d+e\+2[0-9]", src)
     cbuild.write_sources(gen.files, tmp_path)
     cbuild.compile_clean("gcc", [tmp_path / "bigm.c"], "-O0", out=tmp_path / "x.o")
+
+
+def test_identifiers_of_the_longest_model_name_differ_within_63_characters():
+    """C99 keeps 63 significant characters of macro names and internal identifiers: with a
+    40-character model name, no two of the header's macros or functions agree in those."""
+    name = "m" * 40
+    text = (f'name = "{name}"\n[parameters]\nk = 1.0\n[[body]]\nname = "trunk"\nmass = 1.0\n'
+            'com = [0.0, 0.0, 0.0]\ninertia = [1.0, 1.0, 1.0, 0.0, 0.0, 0.0]\n'
+            '[[body]]\nname = "arm"\nparent = "trunk"\njoints = [{ name = "j", type = "revolute", axis = "y" }]\n'
+            'mass = "k"\ncom = [0.0, 0.0, 0.0]\ninertia = [1.0, 1.0, 1.0, 0.0, 0.0, 0.0]\n')
+    gen = generate(load_model_text(text, "long.toml"), casadi=False, selftest=False)
+    headers = gen.files[f"{name}.h"] + gen.files[f"{name}_integrators.h"]
+    macros = set(re.findall(r"^#define (\w+)", headers, re.MULTILINE))
+    functions = set(re.findall(r"^\w[\w ]*?\b(" + name + r"_\w+)\(", headers, re.MULTILINE))
+    assert len(functions) > 20 and max(map(len, functions)) <= 63
+    for names in (macros, functions):
+        assert len({n[:63] for n in names}) == len(names)

@@ -443,3 +443,21 @@ def test_export_warns_about_parameters_and_reimport_keeps_quiet_about_its_own_li
     (tmp_path / "lim.urdf").write_text(text)
     assert main(["import", str(tmp_path / "lim.urdf"), "-o", str(tmp_path / "lim.toml")]) == 0
     assert "limits of 1 joint(s)" in capsys.readouterr().err
+
+
+def test_written_files_do_not_depend_on_how_the_model_path_is_spelled(tmp_path, monkeypatch):
+    """lock, export: the same model file gives the same bytes, whatever the path given (their
+    comments name the file, not the path), so C generated from a locked model is the same too."""
+    from generator.interop.urdf import export_urdf
+    from generator.model.lock import lock_joints
+
+    (tmp_path / "d").mkdir()
+    path = tmp_path / "d" / "m.toml"
+    path.write_text((ROOT / "generator" / "models" / "two_link.toml").read_text())
+    monkeypatch.chdir(tmp_path)
+    texts = []
+    for spelling in ("d/m.toml", str(path), "./d/../d/m.toml"):
+        m = load_model(spelling)
+        texts.append((export_urdf(m)[0], bio.export_biomod(m)[0], lock_joints(m, {m.coordinates[-1]: 0.0}).toml()))
+    assert texts[0] == texts[1] == texts[2]
+    assert "(m.toml)" in texts[0][2]

@@ -1334,3 +1334,22 @@ def test_a_file_to_import_is_pointed_to_spacegen_import(tmp_path, capsys, name, 
 def test_plain_bad_toml_still_says_toml(tmp_path):
     (line,) = problems(tmp_path, 'name = "x"\n[[body]\n', "m.toml")
     assert "not valid TOML" in line and "spacegen import" not in line
+
+
+def test_each_problem_is_reported_once_and_none_invented():
+    """A parameter with a bad value is reported where it is defined, not again as undefined
+    where it is used; a joint that repeats a parameter's name and another joint's gets both."""
+    arm = ('[[body]]\nname = "trunk"\nmass = 10.0\ncom = [0.0, 0.0, 0.0]\ninertia = [1.0, 1.0, 1.0, 0.0, 0.0, 0.0]\n'
+           '[[body]]\nname = "arm"\nparent = "trunk"\nxyz = ["a", 0.0, 0.0]\n'
+           'joints = [{ name = "sh", type = "revolute", axis = "y" }, { name = "sh", type = "revolute", axis = "x" }]\n'
+           'mass = 1.0\ncom = [0.0, 0.0, 0.0]\ninertia = [0.1, 0.1, 0.1, 0.0, 0.0, 0.0]\n')
+    with pytest.raises(ModelError) as err:
+        load_model_text('name = "pn"\n[parameters]\na = nan\n' + arm, "pn.toml")
+    assert [p.split(": ", 1)[1] for p in err.value.problems] == [
+        "parameter 'a', field 'value': must be finite, got nan",
+        "body #2 'arm', joint #2 'sh', field 'name': duplicate joint name 'sh' (also body #2 'arm', joint #1 'sh')"]
+    with pytest.raises(ModelError) as err:
+        load_model_text('name = "pn"\n[parameters]\na = 1.0\nsh = 2.0\n' + arm, "pn.toml")
+    assert [p.split(": ", 1)[1] for p in err.value.problems] == [
+        "body #2 'arm', joint #1 'sh', field 'name': joint name 'sh' is also a parameter name",
+        "body #2 'arm', joint #2 'sh', field 'name': duplicate joint name 'sh' (also body #2 'arm', joint #1 'sh')"]
