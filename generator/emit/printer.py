@@ -88,8 +88,9 @@ class Printer:
 
     def number(self, x: se.Basic) -> str:
         """A non-negative number: an integer that fits a C ``int`` as one, else a real literal."""
-        if x.is_Integer and int(x) <= INT_MAX:
-            return str(int(x))
+        if x.is_Integer:
+            v = int(x)
+            return str(v) if v <= INT_MAX else float_literal(float(v)) + self.suffix
         return float_literal(float(x)) + self.suffix
 
     def _print(self, e: se.Basic) -> tuple[str, int]:

@@ -298,6 +298,10 @@ def _macro_problems(ck: "_Checker", name: str | None, params, joints, bodies) ->
                        f" C99 keeps macro names distinct to {MAX_NAME} (shorten this name or the model name)")
 
 
+MAX_COND = 1e13
+"""The largest condition number of the trunk system at the neutral pose a model may have."""
+
+
 def _numeric_problem(model: Model) -> str | None:
     """None when the whole-body inertia at the neutral pose (what ``spacegen check``
     prints) is finite and its 6x6 trunk system numerically positive definite, else the reason.
@@ -313,8 +317,13 @@ def _numeric_problem(model: Model) -> str | None:
             ok = bool(np.all(np.isfinite(J_star)) and np.all(np.isfinite(system)))
             if ok:
                 np.linalg.cholesky(system)
+                cond = float(np.linalg.cond(system))
         except (np.linalg.LinAlgError, ArithmeticError, ValueError):
             ok = False
+    if ok and not cond <= MAX_COND:
+        return (f"its 6x6 trunk system at the neutral pose has the condition number {cond:.3g} (more than"
+                f" {MAX_COND:g}): solving it in double precision would keep fewer than 3 digits (numbers of very"
+                " different scales? all numbers are SI: m, kg, kg m^2, rad, m/s^2)")
     if ok:
         return None
     return ("cannot be evaluated at the neutral pose: its whole-body inertia is not"

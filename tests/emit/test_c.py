@@ -219,18 +219,14 @@ def test_depth_first_order_is_a_valid_schedule():
     assert lhs[:2] == [a[3], a[4]]   # y[0] first: its two statements, then the rest of y[1]
 
 
-def test_large_numbers_are_real_literals(tmp_path):
-    """Values up to the model format's 1e12 make exact integers beyond any C integer type
-    (1e9 kg at 1e9 m: 1e27); they are printed as real literals, and the C compiles."""
-    text = ('name = "bigm"\n[[body]]\nname = "trunk"\nmass = 1e9\ncom = [1e9, 0.0, 0.0]\n'
-            'inertia = [1e12, 1e12, 1e12, 0.0, 0.0, 0.0]\n')
-    gen = generate(load_model_text(text, "bigm.toml"), casadi=False)
-    src = gen.files["bigm.c"]
-    literals = [int(m) for m in re.findall(r"(?<![\w.])(\d+)(?![\w.])", src)]
-    assert max(literals) <= 2**31 - 1
-    assert re.search(r"\d\.\d+e\+2[0-9]", src)
-    cbuild.write_sources(gen.files, tmp_path)
-    cbuild.compile_clean("gcc", [tmp_path / "bigm.c"], "-O0", out=tmp_path / "x.o")
+def test_large_integers_are_printed_as_real_literals():
+    """An exact integer beyond C's int (the model's numbers reach 1e12, their products far
+    more) would be an integer constant too large for any C type: it is a real literal."""
+    pr = emit_c.SpacegenCPrinter("double")
+    assert pr.number(se.Integer(2**31 - 1)) == "2147483647"
+    assert pr.number(se.Integer(2**31)) == "2147483648.0"
+    assert pr.number(se.Integer(10**27)) == "1e+27"
+    assert emit_c.SpacegenCPrinter("float").number(se.Integer(10**27)) == "1e+27f"
 
 
 def test_identifiers_of_the_longest_model_name_differ_within_63_characters():

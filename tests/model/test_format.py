@@ -1353,3 +1353,13 @@ def test_each_problem_is_reported_once_and_none_invented():
     assert [p.split(": ", 1)[1] for p in err.value.problems] == [
         "body #2 'arm', joint #1 'sh', field 'name': joint name 'sh' is also a parameter name",
         "body #2 'arm', joint #2 'sh', field 'name': duplicate joint name 'sh' (also body #2 'arm', joint #1 'sh')"]
+
+
+def test_a_model_whose_trunk_system_is_numerically_singular_is_refused():
+    """1e9 kg with its centre 1e9 m from the trunk frame (each number within the format's
+    limits): cond(A) near 1e33, positive definite in exact arithmetic only."""
+    text = ('name = "bigm"\n[[body]]\nname = "trunk"\nmass = 1e9\ncom = [1e9, 0.0, 0.0]\n'
+            'inertia = [1e12, 1e12, 1e12, 0.0, 0.0, 0.0]\n')
+    with pytest.raises(ModelError, match=r"bigm.toml: model: its 6x6 trunk system at the neutral pose has the"
+                                         r" condition number 1.\de\+3\d \(more than 1e\+13\)"):
+        load_model_text(text, "bigm.toml")
