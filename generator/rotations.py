@@ -55,9 +55,14 @@ def check_pose(M, what: str = "pose") -> np.ndarray:
 
 
 def clean_zero(x: float, tol: float = 1e-14) -> float:
-    """0.0 for noise below tol (and for -0.0), else x."""
+    """0.0 for noise below tol (and for -0.0); else x, or the number of at most 15
+    significant digits within 2 ulps of it (0.1 for 0.09999999999999999: the noise of a
+    round trip through a rotation matrix, which would otherwise be written to files)."""
     x = float(x)
-    return 0.0 if abs(x) < tol else x
+    if abs(x) < tol:
+        return 0.0
+    short = float(f"{x:.15g}")
+    return short if abs(short - x) <= 2 * math.ulp(x) else x
 
 
 def rpy_from_matrix(R: np.ndarray) -> tuple[float, float, float]:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import importlib.util
 import math
+import re
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -201,15 +202,23 @@ def run_selftest(model: Model, files: dict, folder: Path) -> tuple[int, str]:
     return res.returncode, res.stdout + res.stderr
 
 
+def check_options(states: int, seed: int, libraries: tuple[str, ...] = ()) -> None:
+    """A SpacegenError naming the option unless ``states``, ``seed`` and ``libraries`` can
+    be verified with."""
+    if states < 1:
+        raise SpacegenError(f"--states: at least 1 state, got {states}")
+    if seed < 0:
+        raise SpacegenError(f"--seed {seed}: the seed of the states must be a whole number >= 0")
+    unknown = [lib for lib in libraries if lib not in LIBRARIES]
+    if unknown:
+        raise SpacegenError(f"--with: unknown library {', '.join(unknown)} (expected {', '.join(LIBRARIES)})")
+
+
 def verify(model: Model, files: dict, *, states: int = 10, seed: int = 1, libraries: tuple[str, ...] = (),
            selftest: bool = True, progress: Callable[[str], None] | None = None) -> Report:
     """Run every implementation on ``states`` seeded states of every registry function."""
     say = progress or (lambda msg: None)
-    if states < 1:
-        raise SpacegenError(f"--states: at least 1 state, got {states}")
-    unknown = [lib for lib in libraries if lib not in LIBRARIES]
-    if unknown:
-        raise SpacegenError(f"--with: unknown library {', '.join(unknown)} (expected {', '.join(LIBRARIES)})")
+    check_options(states, seed, libraries)
     say("compiling the C")
     c_call, real = _c(model, files)
     impls: dict[str, tuple[Call, float | None]] = {"C": (c_call, None)}
@@ -270,9 +279,26 @@ def _check_entry(report: Report, entry, model: Model, impls, states: int, seed: 
             report.cells[(entry.name, col)] = cell
 
 
+_MODEL_HASH = re.compile(r"sha256 of the model file ([0-9a-f]{64})\b")
+"""The model hash of a generated file's opening comment (``Model: NAME, sha256 of the model file ...``)."""
+
+
+def check_model_hash(model: Model, path: Path, text: str) -> None:
+    """A SpacegenError if the generated file ``path`` (its ``text``) records in its opening
+    lines the sha256 of another model file than ``model``'s (:attr:`Model.sha256`, as
+    :func:`generator.model.load_model` computes it); nothing when it records none."""
+    m = _MODEL_HASH.search("\n".join(text.splitlines()[:10]))
+    if m is None or m.group(1) == model.sha256:
+        return
+    raise SpacegenError(f"{path.parent}: the generated files are for a different model file: {path.name}"
+                        f" records sha256 {m.group(1)[:12]}..., {model.source} has {model.sha256[:12]}...;"
+                        f" regenerate them with spacegen generate MODEL -o {path.parent}")
+
+
 def read_generated(model: Model, folder: Path) -> dict[str, str]:
     """The generated files of ``model`` in ``folder``: its C and integrators (needed), its
-    CasADi module and self-test (when there)."""
+    CasADi module and self-test (when there), each generated from ``model``'s file
+    (:func:`check_model_hash`)."""
     name = model.name
     if not folder.is_dir():
         raise SpacegenError(f"{folder}: --generated must be a folder of generated files")
@@ -289,4 +315,5 @@ def read_generated(model: Model, folder: Path) -> dict[str, str]:
             files[fname] = path.read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as err:
             raise SpacegenError(f"{path}: cannot read it ({err})") from None
+        check_model_hash(model, path, files[fname])
     return files

@@ -13,19 +13,26 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from generator import build, cli, registry
 from generator import vectors as V
-from generator.model import load_model
+from generator.cli.verify import print_report
+from generator.errors import SpacegenError
+from generator.model import bundled_model_path, load_model
+from generator.pipeline import generate
+from generator.verify import Cell, Report, read_generated
 from tests.conftest import generated
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ["two_link", pytest.param("random:3:8:pg", marks=pytest.mark.slow)]
 FLOAT_FLAGS = ["-Wdouble-promotion", "-Wfloat-conversion", "-Wshadow", "-Wstrict-prototypes",
                "-Wmissing-prototypes"]
+CHECKED = [e.name for e in registry.ENTRIES] + [f"{e.name}_batch" for e in registry.entries(batch=True)]
+"""What the self-test checks: every function, then every batch kernel."""
 LITERAL = re.compile(r"(?<![\w.])(\d+\.\d+(?:e-?\d+)?)(f?)(?![\w.])")
 
 
@@ -70,7 +77,7 @@ def test_selftest_passes_as_generated(name, real, tmp_path):
     res = selftest(gen.files, gen.model.name, tmp_path, extra=FLOAT_FLAGS if real == "float" else ())
     assert res.returncode == 0, res.stdout
     lines = function_lines(res.stdout)
-    assert sorted(lines) == sorted(e.name for e in registry.ENTRIES)
+    assert sorted(lines) == sorted(CHECKED)
     assert all(ln.endswith(" ok") for ln in lines.values()), res.stdout
     assert f"tol {V.TOLERANCE[real]['trunk_acc']:.2e}" in lines["trunk_acc"]
 
@@ -82,7 +89,7 @@ def test_selftest_builds_with_clang_and_a_user_print_hook(real, tmp_path):
     hook.write_text("#include <stdio.h>\n#define SPACEGEN_SELFTEST_PRINT(...) fprintf(stderr, __VA_ARGS__)\n")
     res = selftest(gen.files, "two_link", tmp_path, cc="clang",
                    extra=[*FLOAT_FLAGS, "-include", str(hook)] if real == "float" else ["-include", str(hook)])
-    assert res.returncode == 0 and res.stdout == "" and "all 14 functions within tolerance" in res.stderr
+    assert res.returncode == 0 and res.stdout == "" and f"all {len(CHECKED)} functions within tolerance" in res.stderr
 
 
 @pytest.mark.parametrize("real, factor", [("double", 1 + 1e-9), ("float", 1.02)])
@@ -108,7 +115,8 @@ def test_selftest_fails_on_a_tampered_integrator_constant(real, tmp_path):
     old = "theta[i] = dt / 6 * (W[i] + 2 * kk[1][i] + 2 * kk[2][i] + kk[3][i]);"    # rk4's final combination
     assert files["two_link_integrators.c"].count(old) == 1
     wrong = "6.0000006" if real == "double" else f"6.12{suffix}"
-    files["two_link_integrators.c"] = files["two_link_integrators.c"].replace(old, old.replace("dt / 6 ", f"dt / {wrong} "))
+    files["two_link_integrators.c"] = files["two_link_integrators.c"].replace(
+        old, old.replace("dt / 6 ", f"dt / {wrong} "))
     res = selftest(files, "two_link", tmp_path)
     failed = {n for n, ln in function_lines(res.stdout).items() if ln.endswith("FAIL")}
     assert res.returncode == 1 and {"rk4_step", "ode_rk4"} <= failed, res.stdout
@@ -310,6 +318,71 @@ def test_verify_bad_input_is_one_line(tmp_path, capsys):
     assert "expected a comma-separated list of pinocchio, biorbd" in capsys.readouterr().err
 
 
+def test_verify_numeric_options_are_checked_before_any_work(tmp_path, capsys):
+    write(generated("two_link").files, tmp_path)
+    for seed in ("-1", "-100"):
+        rc, out, err = _verify(["two_link", "--generated", str(tmp_path), "--seed", seed], capsys)
+        assert rc == 2 and out == "" and "Traceback" not in err, err
+        assert err == f"spacegen: error: --seed {seed}: the seed of the states must be a whole number >= 0\n"
+    rc, out, err = _verify(["two_link", "--seed", "-1"], capsys)
+    assert rc == 2 and out == "" and "generating" not in err and err.count("\n") == 1, err
+    for states in ("-5", "0", "100001", "10" * 30, "2.5"):
+        with pytest.raises(SystemExit) as e:
+            cli.main(["verify", "two_link", "--generated", str(tmp_path), "--states", states])
+        assert e.value.code == 2
+        err = capsys.readouterr().err
+        assert "argument --states" in err and "Traceback" not in err, err
+    from generator.verify import check_options
+    check_options(1, 10 ** 30)
+    with pytest.raises(SpacegenError, match="--states"):
+        check_options(0, 1)
+
+
+def test_verify_refuses_files_generated_from_another_model_file(tmp_path, capsys):
+    text = bundled_model_path("two_link").read_text(encoding="utf-8")
+    folder = write(generated("two_link").files, tmp_path / "gen")
+    heavier = tmp_path / "heavier.toml"
+    heavier.write_text(text.replace("mass = 10.0", "mass = 12.0", 1), encoding="utf-8")
+    rc, out, err = _verify([str(heavier), "--generated", str(folder)], capsys)
+    assert rc == 2 and out == "" and "Traceback" not in err, (out, err)
+    (line,) = err.splitlines()
+    assert line.startswith(f"spacegen: error: {folder}: the generated files are for a different model file:"
+                           f" two_link.h records sha256 {load_model('two_link').sha256[:12]}..., {heavier}"
+                           f" has {load_model(str(heavier)).sha256[:12]}...;"), line
+    assert line.endswith(f"regenerate them with spacegen generate MODEL -o {folder}")
+    # the same model text, saved with a byte-order mark: the hash is that of the text, as generate's
+    same = tmp_path / "same.toml"
+    same.write_bytes(b"\xef\xbb\xbf" + text.encode("utf-8"))
+    files = read_generated(load_model(str(same)), folder)
+    assert files["two_link.c"] == generated("two_link").files["two_link.c"]
+    # only the CasADi module is stale: it is named
+    (folder / "two_link_casadi.py").write_text(generate(load_model(str(heavier))).files["two_link_casadi.py"])
+    with pytest.raises(SpacegenError, match="two_link_casadi.py records sha256"):
+        read_generated(load_model("two_link"), folder)
+
+
+def test_verify_table_keeps_its_columns_apart_when_cells_fail():
+    model = load_model("two_link")
+    report = Report(model, "double", 3, 1, ["C", "CasADi"])
+    report.cells[("trunk_acc", "C")] = Cell(tol=1e-12, rel=0.36, n=3, state=1)
+    report.cells[("trunk_acc", "CasADi")] = Cell(tol=1e-12, rel=0.36, n=3, state=1)
+    report.cells[("composite", "C")] = Cell(tol=1e-12, rel=1.5e300, n=3, state=1)
+    report.cells[("composite", "CasADi")] = Cell(tol=1e-12, rel=2e-16, n=3, state=1)
+    report.cells[("simulate", "C")] = Cell(tol=1e-12, rel=4e-15, n=3, state=1)
+
+    lines = []
+    print_report(report, "from here", SimpleNamespace(print=lines.append))
+    head = lines[1]
+    rows = {ln.split()[0]: ln for ln in lines[2:5]}
+    assert head.split() == ["function", "C", "CasADi", "tolerance"]
+    assert rows["trunk_acc"].split() == ["trunk_acc", "FAIL", "3.6e-01", "FAIL", "3.6e-01", "1e-12"]
+    assert rows["composite"].split() == ["composite", "FAIL", "1.5e+300", "2.0e-16", "1e-12"]
+    assert rows["simulate"].split() == ["simulate", "4.0e-15", "-", "1e-12"]
+    ends = {m.end() for m in re.finditer(r"\S+", head)} - {len("function")}
+    for line in rows.values():
+        assert len(line) == len(head) and ends <= {m.end() for m in re.finditer(r"\S+", line)}, (head, line)
+
+
 def test_generate_real_float_writes_float_c(tmp_path, capsys):
     out = tmp_path / "f"
     assert cli.main(["generate", "two_link", "--real", "float", "-o", str(out)]) == 0
@@ -333,7 +406,7 @@ def test_float_selftest_runs_on_a_cortex_m4_in_qemu(tmp_path):
     script = ROOT / "examples" / "cortex_m4" / "run_selftest.sh"
     res = subprocess.run([str(script), str(tmp_path), "two_link"], capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stdout + res.stderr
-    assert "two_link self-test (float)" in res.stdout and "all 14 functions within tolerance" in res.stdout
+    assert "two_link self-test (float)" in res.stdout and f"all {len(CHECKED)} functions within tolerance" in res.stdout
     files = dict(gen.files)
     files["two_link.c"], old, new = tamper(files["two_link.c"], 1.02)
     write(files, tmp_path)

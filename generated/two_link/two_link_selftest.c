@@ -5,7 +5,9 @@
  * Self-test of two_link.c and two_link_integrators.c (double): every generated function
  * is called on the embedded test vectors, 98 cases of seed 15 at the scales
  * neutral, small, unit, large, edge, whose expected outputs spacegen's numeric reference computed
- * (not the generated code).  The same vectors are in two_link_vectors.json.
+ * (not the generated code).  The same vectors are in two_link_vectors.json.  Every batch
+ * kernel (<function>_batch) is then called on its function's cases, those with the same
+ * scalar arguments in one call, and checked the same way.
  *
  * Error of an output element: |got - expected| / s, where s is the largest |expected| of
  * the element's part (a homogeneous group of entries: the rotation block of a pose, the
@@ -53,6 +55,8 @@ struct sg_stats {
 };
 
 static double sg_scale[SG_MAX_PARTS];
+/* The component-major arrays of one batch check at a time. */
+static double sg_pool[560];
 
 static void sg_start(struct sg_stats *st)
 {
@@ -204,7 +208,10 @@ static int sg_report(const struct sg_stats *st, const char *name, int ncases, co
 {
     char b1[16], b2[16], b3[16], b4[16];
     const int failed = st->fail_case >= 0 || st->status_case >= 0;
-    SPACEGEN_SELFTEST_PRINT("%-16s %2d cases  rel %s  abs %s  tol %s%s%s  %s\n", name, ncases, sg_sci(st->rel, b1),
+    /* used also when SPACEGEN_SELFTEST_PRINT discards its arguments */
+    (void)name, (void)ncases, (void)scale, (void)b1, (void)b2, (void)b3, (void)b4;
+    (void)sg_sci, (void)sg_scale_names;
+    SPACEGEN_SELFTEST_PRINT("%-18s %2d cases  rel %s  abs %s  tol %s%s%s  %s\n", name, ncases, sg_sci(st->rel, b1),
                             sg_sci(st->abs, b2), sg_sci(st->tol_min, b3), st->tol_max > st->tol_min ? ".." : "",
                             st->tol_max > st->tol_min ? sg_sci(st->tol_max, b4) : "", failed ? "FAIL" : "ok");
     if (st->fail_case >= 0) {
@@ -420,6 +427,74 @@ static int sg_trunk_acc(void)
         sg_close(&st, c, sg_trunk_acc_tol[c]);
     }
     return sg_report(&st, "trunk_acc", 7, sg_trunk_acc_scale);
+}
+
+/* two_link_trunk_acc_batch on the same cases: those with the same scalar arguments in one
+   call, component-major. */
+static int sg_trunk_acc_batch(void)
+{
+    double *const sg_trunk_acc_M01_soa = sg_pool + 0;
+    double *const sg_trunk_acc_W01_soa = sg_pool + 112;
+    double *const sg_trunk_acc_q_soa = sg_pool + 154;
+    double *const sg_trunk_acc_qd_soa = sg_pool + 161;
+    double *const sg_trunk_acc_qdd_soa = sg_pool + 168;
+    double *const sg_trunk_acc_dW01_soa = sg_pool + 175;
+    static double sg_trunk_acc_dW01_buf[6];
+    int member[7], done[7] = { 0 };
+    struct sg_stats st;
+    int c0, c, j, k, n;
+    sg_start(&st);
+    for (c0 = 0; c0 < 7; c0++) {
+        if (done[c0]) {
+            continue;
+        }
+        n = 0;
+        for (c = c0; c < 7; c++) {
+            if (!done[c]) {
+                done[c] = 1;
+                member[n++] = c;
+            }
+        }
+        for (j = 0; j < n; j++) {
+            c = member[j];
+            for (k = 0; k < 16; k++) {
+                sg_trunk_acc_M01_soa[k * n + j] = sg_trunk_acc_M01[c][k];
+            }
+            for (k = 0; k < 6; k++) {
+                sg_trunk_acc_W01_soa[k * n + j] = sg_trunk_acc_W01[c][k];
+            }
+            for (k = 0; k < 1; k++) {
+                sg_trunk_acc_q_soa[k * n + j] = sg_trunk_acc_q[c][k];
+            }
+            for (k = 0; k < 1; k++) {
+                sg_trunk_acc_qd_soa[k * n + j] = sg_trunk_acc_qd[c][k];
+            }
+            for (k = 0; k < 1; k++) {
+                sg_trunk_acc_qdd_soa[k * n + j] = sg_trunk_acc_qdd[c][k];
+            }
+            for (k = 0; k < 6; k++) {
+                sg_trunk_acc_dW01_soa[k * n + j] = (double)NAN;
+            }
+        }
+        two_link_trunk_acc_batch(
+            n, sg_trunk_acc_M01_soa,
+            sg_trunk_acc_W01_soa,
+            sg_trunk_acc_q_soa,
+            sg_trunk_acc_qd_soa,
+            sg_trunk_acc_qdd_soa,
+            NULL,
+            sg_trunk_acc_dW01_soa);
+        for (j = 0; j < n; j++) {
+            c = member[j];
+            for (k = 0; k < 6; k++) {
+                sg_trunk_acc_dW01_buf[k] = sg_trunk_acc_dW01_soa[k * n + j];
+            }
+            sg_compare(&st, "dW01", sg_trunk_acc_dW01_buf, sg_trunk_acc_dW01_exp[c],
+                       sg_trunk_acc_dW01_part, 1, 6);
+            sg_close(&st, c, sg_trunk_acc_tol[c]);
+        }
+    }
+    return sg_report(&st, "trunk_acc_batch", 7, sg_trunk_acc_scale);
 }
 
 /* trunk_system: 7 cases. */
@@ -691,6 +766,85 @@ static int sg_trunk_system(void)
     return sg_report(&st, "trunk_system", 7, sg_trunk_system_scale);
 }
 
+/* two_link_trunk_system_batch on the same cases: those with the same scalar arguments in one
+   call, component-major. */
+static int sg_trunk_system_batch(void)
+{
+    double *const sg_trunk_system_M01_soa = sg_pool + 0;
+    double *const sg_trunk_system_W01_soa = sg_pool + 112;
+    double *const sg_trunk_system_q_soa = sg_pool + 154;
+    double *const sg_trunk_system_qd_soa = sg_pool + 161;
+    double *const sg_trunk_system_qdd_soa = sg_pool + 168;
+    double *const sg_trunk_system_A_soa = sg_pool + 175;
+    double *const sg_trunk_system_b_soa = sg_pool + 322;
+    static double sg_trunk_system_A_buf[21];
+    static double sg_trunk_system_b_buf[6];
+    int member[7], done[7] = { 0 };
+    struct sg_stats st;
+    int c0, c, j, k, n;
+    sg_start(&st);
+    for (c0 = 0; c0 < 7; c0++) {
+        if (done[c0]) {
+            continue;
+        }
+        n = 0;
+        for (c = c0; c < 7; c++) {
+            if (!done[c]) {
+                done[c] = 1;
+                member[n++] = c;
+            }
+        }
+        for (j = 0; j < n; j++) {
+            c = member[j];
+            for (k = 0; k < 16; k++) {
+                sg_trunk_system_M01_soa[k * n + j] = sg_trunk_system_M01[c][k];
+            }
+            for (k = 0; k < 6; k++) {
+                sg_trunk_system_W01_soa[k * n + j] = sg_trunk_system_W01[c][k];
+            }
+            for (k = 0; k < 1; k++) {
+                sg_trunk_system_q_soa[k * n + j] = sg_trunk_system_q[c][k];
+            }
+            for (k = 0; k < 1; k++) {
+                sg_trunk_system_qd_soa[k * n + j] = sg_trunk_system_qd[c][k];
+            }
+            for (k = 0; k < 1; k++) {
+                sg_trunk_system_qdd_soa[k * n + j] = sg_trunk_system_qdd[c][k];
+            }
+            for (k = 0; k < 21; k++) {
+                sg_trunk_system_A_soa[k * n + j] = (double)NAN;
+            }
+            for (k = 0; k < 6; k++) {
+                sg_trunk_system_b_soa[k * n + j] = (double)NAN;
+            }
+        }
+        two_link_trunk_system_batch(
+            n, sg_trunk_system_M01_soa,
+            sg_trunk_system_W01_soa,
+            sg_trunk_system_q_soa,
+            sg_trunk_system_qd_soa,
+            sg_trunk_system_qdd_soa,
+            NULL,
+            sg_trunk_system_A_soa,
+            sg_trunk_system_b_soa);
+        for (j = 0; j < n; j++) {
+            c = member[j];
+            for (k = 0; k < 21; k++) {
+                sg_trunk_system_A_buf[k] = sg_trunk_system_A_soa[k * n + j];
+            }
+            sg_compare(&st, "A", sg_trunk_system_A_buf, sg_trunk_system_A_exp[c],
+                       sg_trunk_system_A_part, 3, 21);
+            for (k = 0; k < 6; k++) {
+                sg_trunk_system_b_buf[k] = sg_trunk_system_b_soa[k * n + j];
+            }
+            sg_compare(&st, "b", sg_trunk_system_b_buf, sg_trunk_system_b_exp[c],
+                       sg_trunk_system_b_part, 2, 6);
+            sg_close(&st, c, sg_trunk_system_tol[c]);
+        }
+    }
+    return sg_report(&st, "trunk_system_batch", 7, sg_trunk_system_scale);
+}
+
 /* composite: 7 cases. */
 static const unsigned char sg_composite_scale[7] = { 0, 1, 1, 2, 2, 3, 3 };
 static const double sg_composite_tol[7] = { 1e-12, 1e-12, 1e-12, 1e-12, 1e-12, 1e-12, 1e-12 };
@@ -953,6 +1107,69 @@ static int sg_momentum(void)
     return sg_report(&st, "momentum", 7, sg_momentum_scale);
 }
 
+/* two_link_momentum_batch on the same cases: those with the same scalar arguments in one
+   call, component-major. */
+static int sg_momentum_batch(void)
+{
+    double *const sg_momentum_M01_soa = sg_pool + 0;
+    double *const sg_momentum_W01_soa = sg_pool + 112;
+    double *const sg_momentum_q_soa = sg_pool + 154;
+    double *const sg_momentum_qd_soa = sg_pool + 161;
+    double *const sg_momentum_Gamma_soa = sg_pool + 168;
+    static double sg_momentum_Gamma_buf[6];
+    int member[7], done[7] = { 0 };
+    struct sg_stats st;
+    int c0, c, j, k, n;
+    sg_start(&st);
+    for (c0 = 0; c0 < 7; c0++) {
+        if (done[c0]) {
+            continue;
+        }
+        n = 0;
+        for (c = c0; c < 7; c++) {
+            if (!done[c]) {
+                done[c] = 1;
+                member[n++] = c;
+            }
+        }
+        for (j = 0; j < n; j++) {
+            c = member[j];
+            for (k = 0; k < 16; k++) {
+                sg_momentum_M01_soa[k * n + j] = sg_momentum_M01[c][k];
+            }
+            for (k = 0; k < 6; k++) {
+                sg_momentum_W01_soa[k * n + j] = sg_momentum_W01[c][k];
+            }
+            for (k = 0; k < 1; k++) {
+                sg_momentum_q_soa[k * n + j] = sg_momentum_q[c][k];
+            }
+            for (k = 0; k < 1; k++) {
+                sg_momentum_qd_soa[k * n + j] = sg_momentum_qd[c][k];
+            }
+            for (k = 0; k < 6; k++) {
+                sg_momentum_Gamma_soa[k * n + j] = (double)NAN;
+            }
+        }
+        two_link_momentum_batch(
+            n, sg_momentum_M01_soa,
+            sg_momentum_W01_soa,
+            sg_momentum_q_soa,
+            sg_momentum_qd_soa,
+            NULL,
+            sg_momentum_Gamma_soa);
+        for (j = 0; j < n; j++) {
+            c = member[j];
+            for (k = 0; k < 6; k++) {
+                sg_momentum_Gamma_buf[k] = sg_momentum_Gamma_soa[k * n + j];
+            }
+            sg_compare(&st, "Gamma", sg_momentum_Gamma_buf, sg_momentum_Gamma_exp[c],
+                       sg_momentum_Gamma_part, 2, 6);
+            sg_close(&st, c, sg_momentum_tol[c]);
+        }
+    }
+    return sg_report(&st, "momentum_batch", 7, sg_momentum_scale);
+}
+
 /* com: 7 cases. */
 static const unsigned char sg_com_scale[7] = { 0, 1, 1, 2, 2, 3, 3 };
 static const double sg_com_tol[7] = { 1e-12, 1e-12, 1e-12, 1e-12, 1e-12, 1e-12, 1e-12 };
@@ -1156,6 +1373,80 @@ static int sg_com(void)
     return sg_report(&st, "com", 7, sg_com_scale);
 }
 
+/* two_link_com_batch on the same cases: those with the same scalar arguments in one
+   call, component-major. */
+static int sg_com_batch(void)
+{
+    double *const sg_com_M01_soa = sg_pool + 0;
+    double *const sg_com_W01_soa = sg_pool + 112;
+    double *const sg_com_q_soa = sg_pool + 154;
+    double *const sg_com_qd_soa = sg_pool + 161;
+    double *const sg_com_com_soa = sg_pool + 168;
+    double *const sg_com_vcom_soa = sg_pool + 189;
+    static double sg_com_com_buf[3];
+    static double sg_com_vcom_buf[3];
+    int member[7], done[7] = { 0 };
+    struct sg_stats st;
+    int c0, c, j, k, n;
+    sg_start(&st);
+    for (c0 = 0; c0 < 7; c0++) {
+        if (done[c0]) {
+            continue;
+        }
+        n = 0;
+        for (c = c0; c < 7; c++) {
+            if (!done[c]) {
+                done[c] = 1;
+                member[n++] = c;
+            }
+        }
+        for (j = 0; j < n; j++) {
+            c = member[j];
+            for (k = 0; k < 16; k++) {
+                sg_com_M01_soa[k * n + j] = sg_com_M01[c][k];
+            }
+            for (k = 0; k < 6; k++) {
+                sg_com_W01_soa[k * n + j] = sg_com_W01[c][k];
+            }
+            for (k = 0; k < 1; k++) {
+                sg_com_q_soa[k * n + j] = sg_com_q[c][k];
+            }
+            for (k = 0; k < 1; k++) {
+                sg_com_qd_soa[k * n + j] = sg_com_qd[c][k];
+            }
+            for (k = 0; k < 3; k++) {
+                sg_com_com_soa[k * n + j] = (double)NAN;
+            }
+            for (k = 0; k < 3; k++) {
+                sg_com_vcom_soa[k * n + j] = (double)NAN;
+            }
+        }
+        two_link_com_batch(
+            n, sg_com_M01_soa,
+            sg_com_W01_soa,
+            sg_com_q_soa,
+            sg_com_qd_soa,
+            NULL,
+            sg_com_com_soa,
+            sg_com_vcom_soa);
+        for (j = 0; j < n; j++) {
+            c = member[j];
+            for (k = 0; k < 3; k++) {
+                sg_com_com_buf[k] = sg_com_com_soa[k * n + j];
+            }
+            sg_compare(&st, "com", sg_com_com_buf, sg_com_com_exp[c],
+                       sg_com_com_part, 1, 3);
+            for (k = 0; k < 3; k++) {
+                sg_com_vcom_buf[k] = sg_com_vcom_soa[k * n + j];
+            }
+            sg_compare(&st, "vcom", sg_com_vcom_buf, sg_com_vcom_exp[c],
+                       sg_com_vcom_part, 1, 3);
+            sg_close(&st, c, sg_com_tol[c]);
+        }
+    }
+    return sg_report(&st, "com_batch", 7, sg_com_scale);
+}
+
 /* body_poses: 7 cases. */
 static const unsigned char sg_body_poses_scale[7] = { 0, 1, 1, 2, 2, 3, 3 };
 static const double sg_body_poses_tol[7] = { 1e-12, 1e-12, 1e-12, 1e-12, 1e-12, 1e-12, 1e-12 };
@@ -1317,6 +1608,59 @@ static int sg_body_poses(void)
         sg_close(&st, c, sg_body_poses_tol[c]);
     }
     return sg_report(&st, "body_poses", 7, sg_body_poses_scale);
+}
+
+/* two_link_body_poses_batch on the same cases: those with the same scalar arguments in one
+   call, component-major. */
+static int sg_body_poses_batch(void)
+{
+    double *const sg_body_poses_M01_soa = sg_pool + 0;
+    double *const sg_body_poses_q_soa = sg_pool + 112;
+    double *const sg_body_poses_M0i_soa = sg_pool + 119;
+    static double sg_body_poses_M0i_buf[32];
+    int member[7], done[7] = { 0 };
+    struct sg_stats st;
+    int c0, c, j, k, n;
+    sg_start(&st);
+    for (c0 = 0; c0 < 7; c0++) {
+        if (done[c0]) {
+            continue;
+        }
+        n = 0;
+        for (c = c0; c < 7; c++) {
+            if (!done[c]) {
+                done[c] = 1;
+                member[n++] = c;
+            }
+        }
+        for (j = 0; j < n; j++) {
+            c = member[j];
+            for (k = 0; k < 16; k++) {
+                sg_body_poses_M01_soa[k * n + j] = sg_body_poses_M01[c][k];
+            }
+            for (k = 0; k < 1; k++) {
+                sg_body_poses_q_soa[k * n + j] = sg_body_poses_q[c][k];
+            }
+            for (k = 0; k < 32; k++) {
+                sg_body_poses_M0i_soa[k * n + j] = (double)NAN;
+            }
+        }
+        two_link_body_poses_batch(
+            n, sg_body_poses_M01_soa,
+            sg_body_poses_q_soa,
+            NULL,
+            sg_body_poses_M0i_soa);
+        for (j = 0; j < n; j++) {
+            c = member[j];
+            for (k = 0; k < 32; k++) {
+                sg_body_poses_M0i_buf[k] = sg_body_poses_M0i_soa[k * n + j];
+            }
+            sg_compare(&st, "M0i", sg_body_poses_M0i_buf, sg_body_poses_M0i_exp[c],
+                       sg_body_poses_M0i_part, 6, 32);
+            sg_close(&st, c, sg_body_poses_tol[c]);
+        }
+    }
+    return sg_report(&st, "body_poses_batch", 7, sg_body_poses_scale);
 }
 
 /* body_kinematics: 7 cases. */
@@ -2059,6 +2403,76 @@ static int sg_taylor2_step(void)
     return sg_report(&st, "taylor2_step", 7, sg_taylor2_step_scale);
 }
 
+/* two_link_taylor2_step_batch on the same cases: those with the same scalar arguments in one
+   call, component-major. */
+static int sg_taylor2_step_batch(void)
+{
+    double *const sg_taylor2_step_M01_soa = sg_pool + 0;
+    double *const sg_taylor2_step_W01_soa = sg_pool + 112;
+    double *const sg_taylor2_step_limb_soa = sg_pool + 154;
+    double *const sg_taylor2_step_M01_next_soa = sg_pool + 175;
+    double *const sg_taylor2_step_W01_next_soa = sg_pool + 287;
+    static double sg_taylor2_step_M01_next_buf[16];
+    static double sg_taylor2_step_W01_next_buf[6];
+    int member[7], done[7] = { 0 };
+    struct sg_stats st;
+    int c0, c, j, k, n;
+    sg_start(&st);
+    for (c0 = 0; c0 < 7; c0++) {
+        if (done[c0]) {
+            continue;
+        }
+        n = 0;
+        for (c = c0; c < 7; c++) {
+            if (!done[c] && sg_taylor2_step_dt[c] == sg_taylor2_step_dt[c0]) {
+                done[c] = 1;
+                member[n++] = c;
+            }
+        }
+        for (j = 0; j < n; j++) {
+            c = member[j];
+            for (k = 0; k < 16; k++) {
+                sg_taylor2_step_M01_soa[k * n + j] = sg_taylor2_step_M01[c][k];
+            }
+            for (k = 0; k < 6; k++) {
+                sg_taylor2_step_W01_soa[k * n + j] = sg_taylor2_step_W01[c][k];
+            }
+            for (k = 0; k < 3; k++) {
+                sg_taylor2_step_limb_soa[k * n + j] = sg_taylor2_step_limb[c][k];
+            }
+            for (k = 0; k < 16; k++) {
+                sg_taylor2_step_M01_next_soa[k * n + j] = (double)NAN;
+            }
+            for (k = 0; k < 6; k++) {
+                sg_taylor2_step_W01_next_soa[k * n + j] = (double)NAN;
+            }
+        }
+        two_link_taylor2_step_batch(
+            n, sg_taylor2_step_M01_soa,
+            sg_taylor2_step_W01_soa,
+            sg_taylor2_step_limb_soa,
+            NULL,
+            sg_taylor2_step_dt[c0],
+            sg_taylor2_step_M01_next_soa,
+            sg_taylor2_step_W01_next_soa);
+        for (j = 0; j < n; j++) {
+            c = member[j];
+            for (k = 0; k < 16; k++) {
+                sg_taylor2_step_M01_next_buf[k] = sg_taylor2_step_M01_next_soa[k * n + j];
+            }
+            sg_compare(&st, "M01_next", sg_taylor2_step_M01_next_buf, sg_taylor2_step_M01_next_exp[c],
+                       sg_taylor2_step_M01_next_part, 3, 16);
+            for (k = 0; k < 6; k++) {
+                sg_taylor2_step_W01_next_buf[k] = sg_taylor2_step_W01_next_soa[k * n + j];
+            }
+            sg_compare(&st, "W01_next", sg_taylor2_step_W01_next_buf, sg_taylor2_step_W01_next_exp[c],
+                       sg_taylor2_step_W01_next_part, 2, 6);
+            sg_close(&st, c, sg_taylor2_step_tol[c]);
+        }
+    }
+    return sg_report(&st, "taylor2_step_batch", 7, sg_taylor2_step_scale);
+}
+
 /* rk4_step: 7 cases. */
 static const unsigned char sg_rk4_step_scale[7] = { 0, 1, 1, 2, 2, 3, 3 };
 static const double sg_rk4_step_tol[7] = { 1e-12, 1e-12, 1e-12, 1e-12, 1e-12, 1e-12, 1e-12 };
@@ -2282,6 +2696,76 @@ static int sg_rk4_step(void)
     return sg_report(&st, "rk4_step", 7, sg_rk4_step_scale);
 }
 
+/* two_link_rk4_step_batch on the same cases: those with the same scalar arguments in one
+   call, component-major. */
+static int sg_rk4_step_batch(void)
+{
+    double *const sg_rk4_step_M01_soa = sg_pool + 0;
+    double *const sg_rk4_step_W01_soa = sg_pool + 112;
+    double *const sg_rk4_step_limb_soa = sg_pool + 154;
+    double *const sg_rk4_step_M01_next_soa = sg_pool + 217;
+    double *const sg_rk4_step_W01_next_soa = sg_pool + 329;
+    static double sg_rk4_step_M01_next_buf[16];
+    static double sg_rk4_step_W01_next_buf[6];
+    int member[7], done[7] = { 0 };
+    struct sg_stats st;
+    int c0, c, j, k, n;
+    sg_start(&st);
+    for (c0 = 0; c0 < 7; c0++) {
+        if (done[c0]) {
+            continue;
+        }
+        n = 0;
+        for (c = c0; c < 7; c++) {
+            if (!done[c] && sg_rk4_step_dt[c] == sg_rk4_step_dt[c0]) {
+                done[c] = 1;
+                member[n++] = c;
+            }
+        }
+        for (j = 0; j < n; j++) {
+            c = member[j];
+            for (k = 0; k < 16; k++) {
+                sg_rk4_step_M01_soa[k * n + j] = sg_rk4_step_M01[c][k];
+            }
+            for (k = 0; k < 6; k++) {
+                sg_rk4_step_W01_soa[k * n + j] = sg_rk4_step_W01[c][k];
+            }
+            for (k = 0; k < 9; k++) {
+                sg_rk4_step_limb_soa[k * n + j] = sg_rk4_step_limb[c][k];
+            }
+            for (k = 0; k < 16; k++) {
+                sg_rk4_step_M01_next_soa[k * n + j] = (double)NAN;
+            }
+            for (k = 0; k < 6; k++) {
+                sg_rk4_step_W01_next_soa[k * n + j] = (double)NAN;
+            }
+        }
+        two_link_rk4_step_batch(
+            n, sg_rk4_step_M01_soa,
+            sg_rk4_step_W01_soa,
+            sg_rk4_step_limb_soa,
+            NULL,
+            sg_rk4_step_dt[c0],
+            sg_rk4_step_M01_next_soa,
+            sg_rk4_step_W01_next_soa);
+        for (j = 0; j < n; j++) {
+            c = member[j];
+            for (k = 0; k < 16; k++) {
+                sg_rk4_step_M01_next_buf[k] = sg_rk4_step_M01_next_soa[k * n + j];
+            }
+            sg_compare(&st, "M01_next", sg_rk4_step_M01_next_buf, sg_rk4_step_M01_next_exp[c],
+                       sg_rk4_step_M01_next_part, 3, 16);
+            for (k = 0; k < 6; k++) {
+                sg_rk4_step_W01_next_buf[k] = sg_rk4_step_W01_next_soa[k * n + j];
+            }
+            sg_compare(&st, "W01_next", sg_rk4_step_W01_next_buf, sg_rk4_step_W01_next_exp[c],
+                       sg_rk4_step_W01_next_part, 2, 6);
+            sg_close(&st, c, sg_rk4_step_tol[c]);
+        }
+    }
+    return sg_report(&st, "rk4_step_batch", 7, sg_rk4_step_scale);
+}
+
 /* ode: 7 cases. */
 static const unsigned char sg_ode_scale[7] = { 0, 1, 1, 2, 2, 3, 3 };
 static const double sg_ode_tol[7] = { 1e-12, 1e-12, 1e-12, 1e-12, 1e-12, 1e-12, 1e-12 };
@@ -2428,6 +2912,59 @@ static int sg_ode(void)
         sg_close(&st, c, sg_ode_tol[c]);
     }
     return sg_report(&st, "ode", 7, sg_ode_scale);
+}
+
+/* two_link_ode_batch on the same cases: those with the same scalar arguments in one
+   call, component-major. */
+static int sg_ode_batch(void)
+{
+    double *const sg_ode_x_soa = sg_pool + 0;
+    double *const sg_ode_u_soa = sg_pool + 140;
+    double *const sg_ode_xdot_soa = sg_pool + 147;
+    static double sg_ode_xdot_buf[20];
+    int member[7], done[7] = { 0 };
+    struct sg_stats st;
+    int c0, c, j, k, n;
+    sg_start(&st);
+    for (c0 = 0; c0 < 7; c0++) {
+        if (done[c0]) {
+            continue;
+        }
+        n = 0;
+        for (c = c0; c < 7; c++) {
+            if (!done[c]) {
+                done[c] = 1;
+                member[n++] = c;
+            }
+        }
+        for (j = 0; j < n; j++) {
+            c = member[j];
+            for (k = 0; k < 20; k++) {
+                sg_ode_x_soa[k * n + j] = sg_ode_x[c][k];
+            }
+            for (k = 0; k < 1; k++) {
+                sg_ode_u_soa[k * n + j] = sg_ode_u[c][k];
+            }
+            for (k = 0; k < 20; k++) {
+                sg_ode_xdot_soa[k * n + j] = (double)NAN;
+            }
+        }
+        two_link_ode_batch(
+            n, sg_ode_x_soa,
+            sg_ode_u_soa,
+            NULL,
+            sg_ode_xdot_soa);
+        for (j = 0; j < n; j++) {
+            c = member[j];
+            for (k = 0; k < 20; k++) {
+                sg_ode_xdot_buf[k] = sg_ode_xdot_soa[k * n + j];
+            }
+            sg_compare(&st, "xdot", sg_ode_xdot_buf, sg_ode_xdot_exp[c],
+                       sg_ode_xdot_part, 5, 20);
+            sg_close(&st, c, sg_ode_tol[c]);
+        }
+    }
+    return sg_report(&st, "ode_batch", 7, sg_ode_scale);
 }
 
 /* ode_rk4: 7 cases. */
@@ -2582,6 +3119,60 @@ static int sg_ode_rk4(void)
         sg_close(&st, c, sg_ode_rk4_tol[c]);
     }
     return sg_report(&st, "ode_rk4", 7, sg_ode_rk4_scale);
+}
+
+/* two_link_ode_rk4_batch on the same cases: those with the same scalar arguments in one
+   call, component-major. */
+static int sg_ode_rk4_batch(void)
+{
+    double *const sg_ode_rk4_x_soa = sg_pool + 0;
+    double *const sg_ode_rk4_u_soa = sg_pool + 140;
+    double *const sg_ode_rk4_x_next_soa = sg_pool + 147;
+    static double sg_ode_rk4_x_next_buf[20];
+    int member[7], done[7] = { 0 };
+    struct sg_stats st;
+    int c0, c, j, k, n;
+    sg_start(&st);
+    for (c0 = 0; c0 < 7; c0++) {
+        if (done[c0]) {
+            continue;
+        }
+        n = 0;
+        for (c = c0; c < 7; c++) {
+            if (!done[c] && sg_ode_rk4_dt[c] == sg_ode_rk4_dt[c0]) {
+                done[c] = 1;
+                member[n++] = c;
+            }
+        }
+        for (j = 0; j < n; j++) {
+            c = member[j];
+            for (k = 0; k < 20; k++) {
+                sg_ode_rk4_x_soa[k * n + j] = sg_ode_rk4_x[c][k];
+            }
+            for (k = 0; k < 1; k++) {
+                sg_ode_rk4_u_soa[k * n + j] = sg_ode_rk4_u[c][k];
+            }
+            for (k = 0; k < 20; k++) {
+                sg_ode_rk4_x_next_soa[k * n + j] = (double)NAN;
+            }
+        }
+        two_link_ode_rk4_batch(
+            n, sg_ode_rk4_x_soa,
+            sg_ode_rk4_u_soa,
+            NULL,
+            sg_ode_rk4_dt[c0],
+            sg_ode_rk4_x_next_soa);
+        for (j = 0; j < n; j++) {
+            c = member[j];
+            for (k = 0; k < 20; k++) {
+                sg_ode_rk4_x_next_buf[k] = sg_ode_rk4_x_next_soa[k * n + j];
+            }
+            sg_compare(&st, "x_next", sg_ode_rk4_x_next_buf, sg_ode_rk4_x_next_exp[c],
+                       sg_ode_rk4_x_next_part, 5, 20);
+            sg_close(&st, c, sg_ode_rk4_tol[c]);
+        }
+    }
+    return sg_report(&st, "ode_rk4_batch", 7, sg_ode_rk4_scale);
 }
 
 /* simulate: 5 cases. */
@@ -2884,6 +3475,81 @@ static int sg_simulate(void)
     return sg_report(&st, "simulate", 5, sg_simulate_scale);
 }
 
+/* two_link_simulate_batch on the same cases: those with the same scalar arguments in one
+   call, component-major. */
+static int sg_simulate_batch(void)
+{
+    double *const sg_simulate_limb_soa = sg_pool + 0;
+    double *const sg_simulate_M01_soa = sg_pool + 90;
+    double *const sg_simulate_W01_soa = sg_pool + 170;
+    double *const sg_simulate_out_soa = sg_pool + 200;
+    static double sg_simulate_M01_buf[16];
+    static double sg_simulate_W01_buf[6];
+    static double sg_simulate_out_buf[72];
+    int member[5], done[5] = { 0 };
+    struct sg_stats st;
+    int c0, c, j, k, n;
+    int rc;
+    sg_start(&st);
+    for (c0 = 0; c0 < 5; c0++) {
+        if (done[c0]) {
+            continue;
+        }
+        n = 0;
+        for (c = c0; c < 5; c++) {
+            if (!done[c] && sg_simulate_method[c] == sg_simulate_method[c0] && sg_simulate_nsteps[c] == sg_simulate_nsteps[c0] && sg_simulate_dt[c] == sg_simulate_dt[c0]) {
+                done[c] = 1;
+                member[n++] = c;
+            }
+        }
+        for (j = 0; j < n; j++) {
+            c = member[j];
+            for (k = 0; k < 18; k++) {
+                sg_simulate_limb_soa[k * n + j] = sg_simulate_limb[c][k];
+            }
+            for (k = 0; k < 16; k++) {
+                sg_simulate_M01_soa[k * n + j] = sg_simulate_M01[c][k];
+            }
+            for (k = 0; k < 6; k++) {
+                sg_simulate_W01_soa[k * n + j] = sg_simulate_W01[c][k];
+            }
+            for (k = 0; k < 72; k++) {
+                sg_simulate_out_soa[k * n + j] = (double)NAN;
+            }
+        }
+        rc = two_link_simulate_batch(
+            n, sg_simulate_method[c0],
+            sg_simulate_nsteps[c0],
+            sg_simulate_dt[c0],
+            sg_simulate_limb_soa,
+            NULL,
+            sg_simulate_M01_soa,
+            sg_simulate_W01_soa,
+            sg_simulate_out_soa);
+        for (j = 0; j < n; j++) {
+            c = member[j];
+            sg_status(&st, c, rc, sg_simulate_status[c]);
+            for (k = 0; k < 16; k++) {
+                sg_simulate_M01_buf[k] = sg_simulate_M01_soa[k * n + j];
+            }
+            sg_compare(&st, "M01", sg_simulate_M01_buf, sg_simulate_M01_exp[c],
+                       sg_simulate_M01_part, 3, 16);
+            for (k = 0; k < 6; k++) {
+                sg_simulate_W01_buf[k] = sg_simulate_W01_soa[k * n + j];
+            }
+            sg_compare(&st, "W01", sg_simulate_W01_buf, sg_simulate_W01_exp[c],
+                       sg_simulate_W01_part, 2, 6);
+            for (k = 0; k < 72; k++) {
+                sg_simulate_out_buf[k] = sg_simulate_out_soa[k * n + j];
+            }
+            sg_compare(&st, "out", sg_simulate_out_buf, sg_simulate_out_exp[c],
+                       sg_simulate_out_part, 18, 72);
+            sg_close(&st, c, sg_simulate_tol[c]);
+        }
+    }
+    return sg_report(&st, "simulate_batch", 5, sg_simulate_scale);
+}
+
 int two_link_selftest(void)
 {
     int failed = 0;
@@ -2902,10 +3568,20 @@ int two_link_selftest(void)
     failed += sg_ode();
     failed += sg_ode_rk4();
     failed += sg_simulate();
+    failed += sg_trunk_acc_batch();
+    failed += sg_trunk_system_batch();
+    failed += sg_momentum_batch();
+    failed += sg_com_batch();
+    failed += sg_body_poses_batch();
+    failed += sg_taylor2_step_batch();
+    failed += sg_rk4_step_batch();
+    failed += sg_ode_batch();
+    failed += sg_ode_rk4_batch();
+    failed += sg_simulate_batch();
     if (failed) {
-        SPACEGEN_SELFTEST_PRINT("two_link: %d of 14 functions FAILED\n", failed);
+        SPACEGEN_SELFTEST_PRINT("two_link: %d of 24 functions FAILED\n", failed);
     } else {
-        SPACEGEN_SELFTEST_PRINT("two_link: all 14 functions within tolerance\n");
+        SPACEGEN_SELFTEST_PRINT("two_link: all 24 functions within tolerance\n");
     }
     return failed;
 }

@@ -350,12 +350,24 @@ class CIntegrators(_Library):
 
 def load(model: Model, files: dict, **kw) -> CModel:
     """Compile (or reuse from the cache) and load the generated C of ``model``; the files
-    must have been generated from ``model`` (:func:`check_files_are_for`)."""
+    must have been generated from ``model`` (:func:`check_files_are_for`).  A cached
+    library that cannot be loaded (a damaged cache entry) is built again, once, in its place."""
     check_files_are_for(model, files)
     sources = {k: v for k, v in files.items() if isinstance(v, str) and k.endswith((".c", ".h"))
                and not k.endswith("_selftest.c")}
     built = compile_shared(sources, **kw)
-    return CModel(model, ctypes.CDLL(str(built.path)), built.path, built.flags, real_type(model, files))
+    try:
+        lib = ctypes.CDLL(str(built.path))
+    except OSError:
+        built = compile_shared(sources, rebuild=True, **kw)
+        try:
+            lib = ctypes.CDLL(str(built.path))
+        except OSError as err:
+            raise SpacegenError(f"{built.path}: the compiled library of {model.name} cannot be loaded, even"
+                                f" rebuilt ({err}); delete its cache entry {built.path.parent} (or the whole"
+                                " cache, $SPACEGEN_CACHE) and try again, or set SPACEGEN_CACHE to a folder"
+                                " where programs may run") from None
+    return CModel(model, lib, built.path, built.flags, real_type(model, files))
 
 
 def load_with_integrators(model: Model, files: dict, **kw) -> tuple[CModel, CIntegrators]:

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import json
 from importlib import resources
+from pathlib import Path
 from typing import Callable
 
 from generator import __version__
@@ -46,19 +48,46 @@ def _files(root, prefix: str = ""):
             yield name, item
 
 
+CHECKSUMS = "sha256sums.json"
+"""The file of a sources cache entry that holds the sha256 of each of its files."""
+
+
+def _digest(text: str) -> str:
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _cached(folder: Path, names: list[str]) -> dict[str, str] | None:
+    """The files ``names`` of the cache entry ``folder``; None unless they are all there,
+    readable and as written (their sha256 those of :data:`CHECKSUMS`)."""
+    try:
+        sums = json.loads((folder / CHECKSUMS).read_text(encoding="utf-8"))
+        files = {n: (folder / n).read_text(encoding="utf-8") for n in names}
+    except (OSError, ValueError):
+        return None
+    if not isinstance(sums, dict) or any(sums.get(n) != _digest(t) for n, t in files.items()):
+        return None
+    return files
+
+
 def c_sources(model: Model, progress: Callable[[str], None] | None = None) -> dict[str, str]:
     """The generated C of ``model`` with its integrators, cached by the model's content
-    and :func:`generator_digest`: generated on first use only."""
+    and :func:`generator_digest`: generated on first use only, and again in place of a
+    damaged cache entry."""
     key = hashlib.sha256(f"{model.name}\0{model.sha256}\0{generator_digest()}".encode()).hexdigest()[:24]
     folder = cache_dir() / "sources" / f"{model.name}-{key}"
     names = [f"{model.name}.h", f"{model.name}.c", f"{model.name}_integrators.h", f"{model.name}_integrators.c"]
-    if all((folder / n).is_file() for n in names):
-        return {n: (folder / n).read_text() for n in names}
+    damaged = folder.is_dir()
+    files = _cached(folder, names)
+    if files is not None:
+        return files
     if progress:
-        progress(f"generating the C of {model.name} (first use; cached in {folder.parent})")
+        progress(f"generating the C of {model.name} ("
+                 + (f"the cache entry {folder} is damaged: replacing it" if damaged
+                    else f"first use; cached in {folder.parent}") + ")")
     gen = generate(model, casadi=False, selftest=False)
     files = {n: gen.files[n] for n in names}
-    publish_folder(files, folder)
+    publish_folder({**files, CHECKSUMS: json.dumps({n: _digest(t) for n, t in files.items()}, indent=1)},
+                   folder, replace=damaged)
     return files
 
 

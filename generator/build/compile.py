@@ -173,23 +173,25 @@ class Library:
 
 
 def compile_shared(files: dict[str, str], *, cc: str | None = None, opt: str = "-O2",
-                   extra: Sequence[str] = (), fast: bool = True) -> Library:
+                   extra: Sequence[str] = (), fast: bool = True, rebuild: bool = False) -> Library:
     """Build ``files`` ({name: text}) into a shared library; with ``fast``, with the host's
     :func:`fast_flags` (and without them if that build fails).  The cache key holds the
-    sources, the compiler and every flag (and the CPU when they include -march=native)."""
+    sources, the compiler and every flag (and the CPU when they include -march=native).
+    With ``rebuild``, the library is built even when cached, and replaces the cache entry
+    (one that cannot be loaded)."""
     cc = find_compiler(cc)
     if fast:
         host = fast_flags(cc)
         if host != Flags():
             try:
                 return _shared(files, cc, [*STRICT_FLAGS, opt, *host.cflags, "-fPIC", "-shared", *extra],
-                               [*host.ldflags, "-lm"])
+                               [*host.ldflags, "-lm"], rebuild)
             except SpacegenError:
                 pass
-    return _shared(files, cc, [*STRICT_FLAGS, opt, "-fPIC", "-shared", *extra], ["-lm"])
+    return _shared(files, cc, [*STRICT_FLAGS, opt, "-fPIC", "-shared", *extra], ["-lm"], rebuild)
 
 
-def _shared(files: dict[str, str], cc: str, flags: list[str], libs: list[str]) -> Library:
+def _shared(files: dict[str, str], cc: str, flags: list[str], libs: list[str], rebuild: bool = False) -> Library:
     key = hashlib.sha256()
     for name in sorted(files):
         key.update(name.encode() + b"\0" + files[name].encode() + b"\0")
@@ -198,36 +200,46 @@ def _shared(files: dict[str, str], cc: str, flags: list[str], libs: list[str]) -
         key.update(host_id().encode())
     target_dir = cache_dir() / key.hexdigest()[:24]
     lib = target_dir / "lib.so"
-    if not lib.exists():
+    if rebuild or not lib.exists():
         def build(tmp: Path) -> None:
             sources = [str(tmp / n) for n in sorted(files) if n.endswith(".c")]
             res = run_tool([cc, *flags, *sources, "-o", str(tmp / "lib.so"), *libs])
             if res.returncode != 0:
                 raise SpacegenError(f"C compilation failed ({cc}):\n{res.stderr.strip()}")
 
-        publish_folder(files, target_dir, build)
+        publish_folder(files, target_dir, build, replace=rebuild)
     return Library(lib, cc, (*flags, *libs))
 
 
-def publish_folder(files: dict[str, str], folder: Path, finish=None) -> None:
+def publish_folder(files: dict[str, str], folder: Path, finish=None, replace: bool = False) -> None:
     """Write ``files`` into a temporary sibling of ``folder``, run ``finish(tmp)`` on it,
     then rename it to ``folder``: readers see all of it or nothing.  A concurrent
-    writer that got there first wins; its folder is kept.  The files are written by
-    :func:`generator.fileio.write_files`, as every output is."""
+    writer that got there first wins; its folder is kept.  With ``replace``, a folder
+    already there (a damaged cache entry) is moved aside and removed, and the new one takes
+    its place.  The files are written by :func:`generator.fileio.write_files`, as every
+    output is."""
     folder.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=".stage-", dir=folder.parent))
+    aside = None
     try:
         write_files(files, tmp)
         if finish is not None:
             finish(tmp)
+        if replace and folder.is_dir():
+            aside = Path(tempfile.mkdtemp(prefix=".old-", dir=folder.parent))
+            try:
+                folder.rename(aside / folder.name)
+            except FileNotFoundError:
+                pass
         try:
             tmp.rename(folder)
         except OSError:
             if not folder.is_dir():
                 raise
     finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
+        for path in (tmp, aside):
+            if path is not None and path.exists():
+                shutil.rmtree(path, ignore_errors=True)
 
 
 def compile_driver(model: Model, files: dict[str, str], outdir: Path, *, cc: str | None = None,

@@ -1,5 +1,5 @@
-"""What every subcommand shares: the one-line argument errors, number arguments, the
-console, and the model argument."""
+"""What every subcommand shares: the one-line argument errors, number and path arguments,
+the console and its tables, and the model argument."""
 
 from __future__ import annotations
 
@@ -37,6 +37,14 @@ class OneLineParser(argparse.ArgumentParser):
                 if chosen is not None:
                     return chosen._parser_of(parsed) if isinstance(chosen, OneLineParser) else chosen
         return self
+
+
+def text_table(rows: list[list[str]]) -> list[str]:
+    """``rows`` as lines of columns, the first left-aligned in at least 15 characters, the
+    others right-aligned in at least 11, each wide enough for its longest entry and one
+    space apart."""
+    widths = [max(15 if k == 0 else 11, *(len(r[k]) for r in rows)) for k in range(len(rows[0]))]
+    return [" ".join([r[0].ljust(widths[0]), *(t.rjust(w) for t, w in zip(r[1:], widths[1:]))]) for r in rows]
 
 
 def path_arg(text: str) -> str:

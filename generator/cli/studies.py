@@ -33,6 +33,7 @@ from generator import animate as A
 from generator import registry
 from generator import simulate as S
 from generator.build import c_sources
+from generator.cli.parser import path_arg
 from generator.errors import SpacegenError
 from generator.fileio import PLOT_FORMATS, check_outputs
 from generator.model import BUNDLED_MODELS, DEFAULT_MODEL, load_model
@@ -69,8 +70,9 @@ def register(subparsers) -> None:
                     " and motion transforms, on a Dask cluster, and write one row per flight. Finished"
                     " chunks are kept: the same command run again after an interruption computes only"
                     " the missing ones (docs/studies.md).")
-    s.add_argument("model", nargs="?", default=None, help=models)
-    s.add_argument("--motion", required=True, metavar="FILE", help="the prescribed motion, as for simulate")
+    s.add_argument("model", type=path_arg, nargs="?", default=None, help=models)
+    s.add_argument("--motion", type=path_arg, required=True, metavar="FILE",
+                   help="the prescribed motion, as for simulate")
     s.add_argument("--vary", action="append", metavar="NAME=LO:HI:N",
                    help="a varied name and its range: wx wy wz vx vy vz (take-off twist, trunk frame),"
                         " a model parameter, motion_scale, motion_delay (s) or motion_speed; repeatable")
@@ -85,13 +87,13 @@ def register(subparsers) -> None:
     s.add_argument("--twist", metavar="T", help="take-off W01 wx,wy,wz,vx,vy,vz; --vary replaces components")
     s.add_argument("--smooth", type=_number, default=0.0, metavar="SIGMA",
                    help="noise standard deviation of q for the smoothing spline (default 0)")
-    s.add_argument("--out", required=True, metavar="FILE", help="the results: .csv or .parquet")
+    s.add_argument("--out", type=path_arg, required=True, metavar="FILE", help="the results: .csv or .parquet")
     s.add_argument("--workers", type=_count, metavar="N",
                    help="processes of a local Dask cluster (default: the number of cores)")
     s.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, tcp://HOST:PORT")
     s.add_argument("--chunk", type=_count, metavar="K",
                    help="flights per task (default: about 100 tasks, at most 1000 flights each)")
-    s.add_argument("--plot", metavar="FILE", help="also plot --plot-value against the varied names")
+    s.add_argument("--plot", type=path_arg, metavar="FILE", help="also plot --plot-value against the varied names")
     s.add_argument("--plot-value", metavar="NAME", help="the result column to plot (final_twist, ...)")
     s.set_defaults(func=cmd_sweep)
 
@@ -100,12 +102,12 @@ def register(subparsers) -> None:
         description="Draw a flight written by 'spacegen simulate --out': the segments (lines, or the"
                     " ellipsoids of their inertia), the trunk frame and the angular momentum, as a GIF"
                     " (Pillow) or an MP4 (ffmpeg). Needs matplotlib (pip install 'spacegen[plot]').")
-    a.add_argument("trajectory", help="the trajectory CSV written by spacegen simulate --out")
-    a.add_argument("--model", required=True, help="the model of the flight: " + models.split(";")[0])
-    a.add_argument("--motion", metavar="FILE",
+    a.add_argument("trajectory", type=path_arg, help="the trajectory CSV written by spacegen simulate --out")
+    a.add_argument("--model", type=path_arg, required=True, help="the model of the flight: " + models.split(";")[0])
+    a.add_argument("--motion", type=path_arg, metavar="FILE",
                    help="the motion file of the flight, for the limbs (without it they are drawn at q = 0)")
     a.add_argument("--smooth", type=_number, default=0.0, metavar="SIGMA", help="as for simulate")
-    a.add_argument("-o", "--output", required=True, help="the animation: .gif or .mp4")
+    a.add_argument("-o", "--output", type=path_arg, required=True, help="the animation: .gif or .mp4")
     a.add_argument("--fps", type=_number, default=30.0, help="frames per second of flight time (default 30)")
     a.add_argument("--style", choices=("lines", "ellipsoids"), default="lines",
                    help="segments as lines (default) or as the ellipsoids of their inertia")
@@ -185,7 +187,10 @@ def cmd_sweep(args) -> int:
                             on_client=on_client, on_chunk=on_chunk, inputs=[p for _, p in inputs])
         except KeyboardInterrupt:
             prog.stop()
-            saved = R.saved_chunks(state["parts"]) if state["parts"] else 0
+            if state["parts"] is None or not state["parts"].exists():
+                print("spacegen: interrupted before any chunk was saved (nothing was written)", file=sys.stderr)
+                return 130
+            saved = R.saved_chunks(state["parts"])
             print(f"spacegen: interrupted: {saved} of {state['chunks']} chunks are saved in"
                   f" {state['parts']}; run the same command again to compute the others", file=sys.stderr)
             return 130

@@ -7,10 +7,10 @@ import argparse
 import sys
 from pathlib import Path
 
-from generator.cli.parser import MODEL_HELP, console
+from generator.cli.parser import MODEL_HELP, console, path_arg, text_table
 from generator.model import load_model
 from generator.pipeline import generate
-from generator.verify import EXTERNAL_TOL, LIBRARIES, Report, read_generated, verify
+from generator.verify import EXTERNAL_TOL, LIBRARIES, Report, check_options, read_generated, verify
 
 EXIT_FAILED = 1
 
@@ -41,8 +41,8 @@ def register(sub) -> None:
                                    " every generated function, and print the worst relative error of each"
                                    " function in each implementation.  Exit status 1 when one is above its"
                                    " tolerance (or the self-test program fails).")
-    v.add_argument("model", nargs="?", default=None, help=MODEL_HELP)
-    v.add_argument("--generated", metavar="DIR",
+    v.add_argument("model", type=path_arg, nargs="?", default=None, help=MODEL_HELP)
+    v.add_argument("--generated", type=path_arg, metavar="DIR",
                    help="the folder of the generated files to check (default: generate them afresh, in memory)")
     v.add_argument("--states", type=_count, default=10, metavar="N", help="seeded states per function (default 10)")
     v.add_argument("--seed", type=int, default=1, help="seed of the states (default 1)")
@@ -56,15 +56,16 @@ def print_report(report: Report, source: str, out) -> None:
     out.print(f"verify {m.name}: {report.states} states (seed {report.seed}) of each generated function against"
               f" the numeric reference; C ({report.real}) {source}")
     names = [e for e in dict.fromkeys(fn for fn, _ in report.cells)]
-    head = f"{'function':16s}" + "".join(f"{c:>12s}" for c in report.columns) + f"{'tolerance':>12s}"
-    out.print(head)
+    rows = [["function", *report.columns, "tolerance"]]
     for fn in names:
         cells = []
         for col in report.columns:
             c = report.cells.get((fn, col))
             cells.append("-" if c is None else ("FAIL " if c.failed else "") + f"{c.rel:.1e}")
         tol = report.cells[(fn, "C")].tol if (fn, "C") in report.cells else float("nan")
-        out.print(f"{fn:16s}" + "".join(f"{t:>12s}" for t in cells) + f"{tol:>12.0e}")
+        rows.append([fn, *cells, f"{tol:.0e}"])
+    for line in text_table(rows):
+        out.print(line)
     if any(c in report.columns for c in ("Pinocchio", "biorbd")):
         out.print(f"(Pinocchio and biorbd within {EXTERNAL_TOL:g}; CasADi as the C in double)")
     for col, why in report.skipped.items():
@@ -76,6 +77,7 @@ def print_report(report: Report, source: str, out) -> None:
 
 
 def run(args) -> int:
+    check_options(args.states, args.seed, args.libraries)
     model = load_model(args.model)
     out = console()
     err = lambda msg: print(f"spacegen: {msg}", file=sys.stderr)  # noqa: E731

@@ -66,6 +66,13 @@ def _function(entry: registry.Entry, model: Model, vec: Vectors, reals: dict) ->
     tables = f"sg_{entry.name}"
     for a in args:
         a["text"] = {"null": "NULL", "buffer": f"{tables}_{a['name']}_buf"}.get(a["pass"], f"{tables}_{a['name']}[c]")
+    soa, offset = [], 0
+    for a in entry.args:
+        if a.is_array and a.length(model, nsteps=NSTEPS):
+            soa.append({"name": a.name, "kind": a.kind, "size": a.length(model, nsteps=NSTEPS), "offset": offset})
+            offset += a.length(model, nsteps=NSTEPS) * len(cases)
+    batch_args = [f"{tables}_{a.name}[c0]" if not a.is_array
+                  else (f"{tables}_{a.name}_soa" if a.length(model, nsteps=NSTEPS) else "NULL") for a in entry.args]
     outs = []
     for a in checked_outputs(entry):
         parts = part_ids(entry, a.name, model, nsteps=NSTEPS)
@@ -76,6 +83,8 @@ def _function(entry: registry.Entry, model: Model, vec: Vectors, reals: dict) ->
         "statuses": [str(c.returns) for c in cases], "scales": [str(SCALE_NAMES.index(c.scale)) for c in cases],
         "tols": [float_literal(c.tolerance(entry.name, reals["real"]), reals["lsuf"]) for c in cases],
         "data": data, "args": args, "outs": outs,
+        "batch": entry.batch, "scalars": [a.name for a in entry.args if not a.is_array], "soa": soa,
+        "batch_args": batch_args, "pool": offset if entry.batch else 0,
     }
 
 
@@ -84,6 +93,8 @@ def render(model: Model, vec: Vectors, config: CConfig = CConfig()) -> dict[str,
     reals = real_context(config)
     functions = [_function(e, model, vec, reals) for e in registry.ENTRIES]
     ctx = {
+        "nchecks": len(functions) + sum(f["batch"] for f in functions),
+        "pool": max(f["pool"] for f in functions),
         "model": model, "prefix": model.name, "version": __version__, "seed": vec.seed,
         "ncases": sum(f["ncases"] for f in functions), "scale_names": SCALE_NAMES,
         "floor": float_literal(FLOOR, reals["lsuf"]), "cond_factor": f"{COND_FACTOR:g}", "functions": functions,

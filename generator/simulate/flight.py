@@ -204,20 +204,27 @@ def _steps(model: Model, motions: list[Motion], dt, method: str, flights: int) -
     for motion in motions:
         if tuple(motion.coordinates) != tuple(model.coordinates):
             raise SpacegenError(f"{motion.source}: the motion is not for model {model.name!r}")
-    dt = motions[0].median_step if dt is None else float(dt)
+    given = dt is not None
+    dt = float(dt) if given else motions[0].median_step
+    what = f"--dt {dt:g} s" if given else f"the median sample step of {motions[0].source} ({dt:g} s)"
     if not (math.isfinite(dt) and dt > 0):
-        raise SpacegenError(f"--dt must be a positive number of seconds, got {dt!r}")
+        raise SpacegenError(f"--dt must be a positive number of seconds, got {dt!r}" if given else
+                            f"the median sample step of {motions[0].source} is {dt!r}: give a positive --dt")
     shortest = min(motions, key=lambda m: m.duration)
-    nsteps = int(math.floor(shortest.duration / dt + 1e-9))
+    ratio = shortest.duration / dt
+    nsteps = math.floor(ratio + 1e-9) if math.isfinite(ratio) else math.inf
     if nsteps < 1:
-        raise SpacegenError(f"--dt {dt:g} s is longer than the motion ({shortest.duration:g} s in "
+        raise SpacegenError(f"{what} is longer than the motion ({shortest.duration:g} s in "
                             f"{shortest.source})")
-    need = 8.0 * flights * (nsteps + 1) * (9 * max(model.nq, 1) + 2 * (1 + SIM_COLUMNS))
+    need = 8.0 * flights * (float(nsteps) + 1) * (9 * max(model.nq, 1) + 2 * (1 + SIM_COLUMNS))
     if need > MAX_BYTES:
-        raise SpacegenError(f"--dt {dt:g} s gives {nsteps} steps over {shortest.duration:g} s"
-                            f"{f' for {flights} flights' if flights > 1 else ''}, about"
-                            f" {need / 1e9:.3g} GB of samples and results (the limit is"
-                            f" {MAX_BYTES / 1e9:g} GB): use a larger --dt")
+        count = (f"{nsteps}" if nsteps < 1e9 else f"{float(nsteps):.3g}" if math.isfinite(nsteps)
+                 else "more than 1e+308")
+        size = (f"about {need / 1e9:.3g} GB of samples and results (the limit is {MAX_BYTES / 1e9:g} GB)"
+                if math.isfinite(need) else f"far beyond the {MAX_BYTES / 1e9:g} GB allowed for samples and results")
+        raise SpacegenError(f"{what} gives {count} steps over {shortest.duration:g} s"
+                            f"{f' for {flights} flights' if flights > 1 else ''}, {size}:"
+                            f" {'use' if given else 'give'} a larger --dt")
     return dt, nsteps
 
 

@@ -46,6 +46,8 @@ IDENTITY = {"motion_scale": 1.0, "motion_delay": 0.0, "motion_speed": 1.0}
 MAX_SPEED = 1e3
 """The largest motion_speed (and 1 / the smallest) accepted."""
 MAX_SCALE = 1e3
+NOT_WRITTEN = " (nothing was written)"
+"""The end of simulate's refusals, which is about its own --out and not a sweep's row."""
 
 STATE_COLUMNS = tuple(c for c in S.COLUMNS if c != "t")
 RESULT_COLUMNS = (("final_t",) + tuple(f"final_{c}" for c in STATE_COLUMNS)
@@ -255,7 +257,7 @@ def run_flights(study: FlightStudy, start: int, values: np.ndarray) -> pa.Table:
         try:
             results[k] = final_values(study.flight(v, integrators, memo))
         except SpacegenError as err:
-            errors[k] = "; ".join(err.problems)
+            errors[k] = "; ".join(problem.removesuffix(NOT_WRITTEN) for problem in err.problems)
     cols = {"flight": pa.array(np.arange(start, start + len(values), dtype=np.int64))}
     cols.update({name: pa.array(values[:, j]) for j, name in enumerate(study.names)})
     cols.update({name: pa.array(results[:, j]) for j, name in enumerate(RESULT_COLUMNS)})

@@ -10,6 +10,8 @@ the folder is named by a hash of the study's definition, so a second run of the 
 finds the chunks of the first and computes the others.  A worker lost in the middle of a
 chunk is replaced by the scheduler, which runs the chunk again elsewhere.  At the end the
 parts are combined into the output file in one rename, and the part folder is removed.
+A run that fails or is interrupted before any chunk is saved removes the part folder it
+made, so it leaves nothing behind.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import logging
 import math
 import os
 import shutil
+import signal
 import tempfile
 import uuid
 from dataclasses import dataclass, field
@@ -42,6 +45,8 @@ OUTPUT_FORMATS = ("csv", "parquet")
 CHUNKS_TARGET = 100
 """How many chunks a study is cut into by default (fewer when it has fewer points)."""
 MAX_CHUNK = 1000
+WORKER_PRELOAD = "generator.studies.local_worker"
+"""The preload of the LocalCluster's worker processes: they ignore SIGINT."""
 CONNECT_TIMEOUT = "10s"
 """How long a client tries to reach --scheduler (``$SPACEGEN_CONNECT_TIMEOUT`` overrides it)."""
 RETRIES = 2
@@ -76,7 +81,8 @@ def _dashboard_possible() -> bool:
 def open_client(workers: int | None = None, scheduler: str | None = None):
     """A Dask client: of ``scheduler`` (``tcp://HOST:PORT``) when given, else of a new
     LocalCluster of ``workers`` processes (default: the number of cores) with one thread
-    each.  The cluster is closed on leaving."""
+    each.  The cluster is closed on leaving (its workers ignore SIGINT: on a Ctrl-C this
+    process stops them), quietly when the block failed or was interrupted."""
     from distributed import Client, LocalCluster
 
     if scheduler is not None and workers is not None:
@@ -84,27 +90,68 @@ def open_client(workers: int | None = None, scheduler: str | None = None):
                             " with it)")
     if workers is not None and workers < 1:
         raise SpacegenError(f"--workers {workers}: at least 1")
-    cluster = None
-    if scheduler is not None:
-        try:
-            client = Client(scheduler, timeout=os.environ.get("SPACEGEN_CONNECT_TIMEOUT", CONNECT_TIMEOUT))
-        except (OSError, TimeoutError, ValueError, TypeError) as err:
-            raise SpacegenError(f"--scheduler {scheduler}: cannot connect"
-                                f" ({str(err).splitlines()[0] if str(err) else type(err).__name__})") from None
-    else:
-        n = workers or os.cpu_count() or 1
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=":0",
-                               silence_logs=logging.ERROR)
-        client = Client(cluster)
+    client = cluster = None
+    failed = False
     try:
+        if scheduler is not None:
+            try:
+                client = Client(scheduler, timeout=os.environ.get("SPACEGEN_CONNECT_TIMEOUT", CONNECT_TIMEOUT))
+            except (OSError, TimeoutError, ValueError, TypeError) as err:
+                raise SpacegenError(f"--scheduler {scheduler}: cannot connect"
+                                    f" ({str(err).splitlines()[0] if str(err) else type(err).__name__})") from None
+        else:
+            import dask
+
+            n = workers or os.cpu_count() or 1
+            with _sigint_held():
+                cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                       dashboard_address=":0", silence_logs=logging.ERROR,
+                                       preload=[*dask.config.get("distributed.worker.preload"), WORKER_PRELOAD])
+            client = Client(cluster)
         yield client
+    except BaseException:
+        failed = True
+        raise
     finally:
-        with contextlib.suppress(Exception):
-            client.close()
-        if cluster is not None:
-            with contextlib.suppress(Exception):
-                cluster.close()
+        with _distributed_quiet() if failed else contextlib.nullcontext():
+            if client is not None:
+                with contextlib.suppress(Exception):
+                    client.close()
+            if cluster is not None:
+                with contextlib.suppress(Exception):
+                    cluster.close()
+
+
+@contextlib.contextmanager
+def _sigint_held():
+    """SIGINT held back from this thread until the block ends (where the platform can): a
+    Ctrl-C while a LocalCluster starts comes once it is there to be closed, and the
+    threads it starts never take the signal from the main thread."""
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+@contextlib.contextmanager
+def _distributed_quiet():
+    """No log lines from ``distributed`` in the block: a study that failed or was
+    interrupted has said so in one line, and what the cluster reports while it is closed
+    after that (the lost tasks and data of the workers it stops) is no news."""
+    loggers = [log for name, log in logging.root.manager.loggerDict.items()
+               if isinstance(log, logging.Logger) and not log.disabled
+               and (name == "distributed" or name.startswith("distributed."))]
+    for log in loggers:
+        log.disabled = True
+    try:
+        yield
+    finally:
+        for log in loggers:
+            log.disabled = False
 
 
 def dashboard(client) -> str | None:
@@ -151,6 +198,15 @@ def saved_chunks(parts: Path) -> int:
     return len(list(Path(parts).glob("chunk-*.parquet")))
 
 
+def _remove_folders(parts: Path, made: list[Path]) -> None:
+    """Undo the part folder of a run that saved no chunk: its study.json, then the folders
+    ``made`` (innermost first) while they are empty."""
+    with contextlib.suppress(OSError):
+        (parts / "study.json").unlink(missing_ok=True)
+        for folder in made:
+            folder.rmdir()
+
+
 def _part_ok(path: Path, rows: int) -> bool:
     try:
         return pq.read_metadata(path).num_rows == rows
@@ -188,20 +244,21 @@ def run(task: Callable, shared, design: Design, *, definition: dict, out: str | 
         parts = parts_folder(out, key)
     else:
         parts = Path(parts) / key
+    made = [] if temporary else [d for d in (parts, *parts.parents) if not d.exists()]
     try:
         parts.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise SpacegenError(f"{parts}: cannot make the part folder ({err.strerror or err})") from None
-    info = parts / "study.json"
-    if not info.exists():
-        with atomic_open(info, "the study definition") as fh:
-            json.dump(full, fh, indent=1, sort_keys=True)
-    rows = lambda i: min(chunk, n - i * chunk)   # noqa: E731
-    todo = [i for i in range(nchunks) if not _part_ok(_part(parts, i), rows(i))]
-    if on_start is not None:
-        on_start(nchunks, nchunks - len(todo), n - sum(rows(i) for i in todo), parts)
     computed: list[int] = []
     try:
+        info = parts / "study.json"
+        if not info.exists():
+            with atomic_open(info, "the study definition") as fh:
+                json.dump(full, fh, indent=1, sort_keys=True)
+        rows = lambda i: min(chunk, n - i * chunk)   # noqa: E731
+        todo = [i for i in range(nchunks) if not _part_ok(_part(parts, i), rows(i))]
+        if on_start is not None:
+            on_start(nchunks, nchunks - len(todo), n - sum(rows(i) for i in todo), parts)
         if todo:
             with contextlib.ExitStack() as stack:
                 if client is None:
@@ -212,6 +269,10 @@ def run(task: Callable, shared, design: Design, *, definition: dict, out: str | 
         table = combine(parts, nchunks)
         if out is not None:
             write_table(table, out, inputs=inputs)
+    except BaseException:
+        if made and not saved_chunks(parts):
+            _remove_folders(parts, made)
+        raise
     finally:
         if temporary:
             shutil.rmtree(parts, ignore_errors=True)
@@ -247,8 +308,9 @@ def _compute(client, task, shared, design, chunk, todo, parts, key, computed, on
                     done.add(fut)           # its worker died before the result came: computed again
                     continue
                 first = (str(err).splitlines() or [""])[0]
-                raise SpacegenError(f"chunk {i} failed on a worker ({type(err).__name__}: {first}); the"
-                                    f" {len(computed)} chunks finished in this run are kept in {parts}") from None
+                kept = (f"the {len(computed)} chunks finished in this run are kept in {parts}" if computed
+                        else "no chunk was finished in this run")
+                raise SpacegenError(f"chunk {i} failed on a worker ({type(err).__name__}: {first}); {kept}") from None
             with atomic_open(_part(parts, i), "a part file", binary=True) as fh:
                 pq.write_table(table, fh)
             computed.append(i)

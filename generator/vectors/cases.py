@@ -19,7 +19,7 @@ from generator.reference import State
 from generator.reference_integrators import constant_acceleration
 from generator.registry import Entry
 from generator.rotations import random_rotation
-from generator.vectors.expected import expected, pair_motion, parameters, system_condition
+from generator.vectors.expected import expected, momentum_cancellation, pair_motion, parameters, system_condition
 from generator.vectors.measure import ROTATION, tolerance
 
 SEED = 15
@@ -81,9 +81,14 @@ class Case:
     cond: float | None = None
     """The 2-norm condition number of the trunk system A at the case's (initial) q and p,
     for the functions of :data:`SOLVES`."""
+    cancel: float | None = None
+    """simulate: the angular momentum about the centre of mass in its rows is the
+    difference h_O - c x p of terms that can be far larger than it (a heavy body far from
+    the inertial origin, moving); the largest ratio over the rows of |h_O| + |c| |p| to
+    the scale h's error is measured against.  Its rounding is relative to those terms."""
 
     def tolerance(self, function: str, real: str) -> float:
-        return tolerance(function, real, self.cond)
+        return tolerance(function, real, self.cond, self.cancel)
 
 
 @dataclass(frozen=True)
@@ -182,7 +187,7 @@ TRIES = 30
 
 def _case(entry: Entry, model: Model, scale: str, ins) -> Case:
     rc, out = expected(entry, model, ins)
-    return Case(scale, ins, out, rc, system_condition(entry, model, ins))
+    return Case(scale, ins, out, rc, system_condition(entry, model, ins), momentum_cancellation(entry, model, ins, out))
 
 
 def _random_case(entry: Entry, model: Model, scale: Scale, rng, k: int) -> Case:

@@ -27,7 +27,7 @@ from generator.reference_integrators import (
     taylor2_step_numpy,
 )
 from generator.registry import Entry
-from generator.vectors.measure import SOLVES
+from generator.vectors.measure import SOLVES, part_ids, scales
 
 
 def parameters(inputs) -> np.ndarray:
@@ -170,6 +170,25 @@ def expected(entry: Entry, model: Model, ins) -> tuple[int | None, dict]:
     if name not in table:
         raise ValueError(f"vectors: no reference for registry entry {name}")
     return None, table[name]
+
+
+def momentum_cancellation(entry: Entry, model: Model, ins, out: dict) -> float | None:
+    """For simulate, :attr:`generator.vectors.cases.Case.cancel`: over the rows, the largest
+    (|h_O| + |c| |p|) / (the scale of h about the centre of mass), at each row's state."""
+    if entry.name != "simulate" or not np.all(np.isfinite(out["out"])):
+        return None
+    n, p = ins["nsteps"], parameters(ins)
+    rows = out["out"].reshape(n + 1, registry.SIM_COLUMNS)
+    limb = np.reshape(ins["limb"], (n, 3, 3, model.nq))
+    samples = [step[0] for step in limb] + [limb[-1][2]]
+    scale = scales(out["out"], part_ids(entry, "out", model, nsteps=n)).reshape(rows.shape)
+    worst = 0.0
+    for row, (q, qd, _), s in zip(rows, samples, scale):
+        M = np.vstack([row[:12].reshape(3, 4), [0.0, 0.0, 0.0, 1.0]])
+        r = reference.evaluate(model, State(M, row[12:18], q, qd, np.zeros(model.nq), p))
+        terms = np.linalg.norm(r.h) + np.linalg.norm(r.com) * np.linalg.norm(r.p_lin)
+        worst = max(worst, float(terms / s[21:24].min()))
+    return worst
 
 
 def system_condition(entry: Entry, model: Model, ins) -> float | None:

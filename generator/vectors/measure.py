@@ -41,11 +41,12 @@ SOLVES = ("trunk_acc", "taylor2_step", "rk4_step", "ode", "ode_rk4", "simulate")
 """The functions that solve the trunk system, directly or through trunk_acc."""
 
 
-def tolerance(function: str, real: str, cond: float | None = None) -> float:
+def tolerance(function: str, real: str, cond: float | None = None, cancel: float | None = None) -> float:
     """The tolerance of a case of ``function`` in the C's ``real`` type; ``cond``: the
-    condition number of the case's trunk system, for the functions of :data:`SOLVES`."""
-    base = TOLERANCE[real][function]
-    return base if cond is None else max(base, COND_FACTOR * cond * EPS[real])
+    condition number of the case's trunk system, for the functions of :data:`SOLVES`;
+    ``cancel``: how many times larger than an output's scale the terms are that it is the
+    difference of (see :class:`generator.vectors.cases.Case`)."""
+    return max([TOLERANCE[real][function], *(COND_FACTOR * f * EPS[real] for f in (cond, cancel) if f is not None)])
 
 
 ROTATION = (0, 1, 2, 4, 5, 6, 8, 9, 10)
@@ -117,6 +118,18 @@ def part_ids(entry: Entry, arg_name: str, model: Model, **scalars: int) -> np.nd
     return np.concatenate([ids + k * len(groups) for k in range(n // block)] + [np.zeros(0, int)]).astype(int)
 
 
+def scales(expected: np.ndarray, parts: np.ndarray) -> np.ndarray:
+    """The scale of each element (see the module doc): its part's largest finite
+    ``|expected|``, at least FLOOR times the output's, 1 where both are 0."""
+    mag = np.where(np.isfinite(expected), np.abs(expected), 0.0)
+    floor = FLOOR * mag.max() if len(mag) else 0.0
+    scale = np.empty_like(mag)
+    for p in np.unique(parts):
+        s = max(mag[parts == p].max(), floor)
+        scale[parts == p] = s if s > 0 else 1.0
+    return scale
+
+
 def errors(got, expected, parts: np.ndarray) -> tuple[float, float, int]:
     """(largest relative error, largest absolute error, index of the largest relative) of
     ``got`` against ``expected`` with the element parts ``parts`` (see the module doc).
@@ -131,12 +144,6 @@ def errors(got, expected, parts: np.ndarray) -> tuple[float, float, int]:
     d = np.where(np.isnan(d), np.inf, d)
     if not len(d):
         return 0.0, 0.0, 0
-    mag = np.where(finite, np.abs(exp), 0.0)
-    floor = FLOOR * mag.max()
-    scale = np.empty_like(d)
-    for p in np.unique(parts):
-        s = max(mag[parts == p].max(), floor)
-        scale[parts == p] = s if s > 0 else 1.0
-    rel = d / scale
+    rel = d / scales(exp, parts)
     k = int(np.argmax(rel))
     return float(rel[k]), float(d.max()), k

@@ -2,6 +2,8 @@
 every array is checked against the model before the C reads it, and files or
 integrators of another model are refused."""
 
+import ctypes
+
 import numpy as np
 import pytest
 
@@ -119,3 +121,53 @@ def test_motion_from_arrays_checks_what_read_motion_checks(two_link, t, q, messa
     gen, _ = two_link
     with pytest.raises(SpacegenError, match=message):
         S.motion_from_arrays(gen.model, t, q)
+
+
+def c_files(files):
+    """The sources that ``build.load`` compiles (the self-test aside)."""
+    return {k: v for k, v in files.items() if k.endswith((".c", ".h")) and not k.endswith("_selftest.c")}
+
+
+def test_a_damaged_cached_library_is_rebuilt(tmp_path, monkeypatch):
+    monkeypatch.setenv("SPACEGEN_CACHE", str(tmp_path / "cache"))
+    gen = generated("two_link")
+    lib = build.compile_shared(c_files(gen.files)).path
+    lib.write_bytes(b"not a library\n")
+    cm, _ = build.load_with_integrators(gen.model, gen.files)
+    assert cm.path == lib and lib.read_bytes()[:4] == b"\x7fELF"
+    st = reference.State.neutral(gen.model)
+    assert np.allclose(cm.trunk_acc(st.M01, st.W01, st.q, st.qd, st.qdd), [0, 0, 0, 0, 0, -9.81], atol=1e-12)
+    # a cache entry without its library
+    extra = ("-DSPACEGEN_TEST_ENTRY",)
+    lib = build.compile_shared(c_files(gen.files), extra=extra).path
+    lib.unlink()
+    assert build.load(gen.model, gen.files, extra=extra).path == lib and lib.is_file()
+    assert not [p.name for p in lib.parent.parent.iterdir() if p.name.startswith(".")]
+
+
+def test_a_library_that_cannot_be_loaded_even_rebuilt_is_a_clear_error(tmp_path, monkeypatch):
+    monkeypatch.setenv("SPACEGEN_CACHE", str(tmp_path / "cache"))
+    gen = generated("two_link")
+
+    def refuse(path, *args, **kwargs):
+        raise OSError(f"{path}: failed to map segment from shared object")
+
+    monkeypatch.setattr(ctypes, "CDLL", refuse)
+    with pytest.raises(SpacegenError, match=r"lib\.so: the compiled library of two_link cannot be loaded, even"
+                                            r" rebuilt \(.*failed to map segment.*\); delete its cache entry"):
+        build.load(gen.model, gen.files)
+
+
+def test_a_damaged_sources_cache_entry_is_generated_again(tmp_path, monkeypatch):
+    monkeypatch.setenv("SPACEGEN_CACHE", str(tmp_path / "cache"))
+    model = generated("two_link").model
+    files = build.c_sources(model)
+    (entry,) = (tmp_path / "cache" / "sources").iterdir()
+    (entry / "two_link.c").write_text("junk\n")
+    said = []
+    assert build.c_sources(model, said.append) == files
+    assert (entry / "two_link.c").read_text() == files["two_link.c"]
+    assert said == [f"generating the C of two_link (the cache entry {entry} is damaged: replacing it)"]
+    (entry / "two_link.h").write_bytes(b"\xff\xfe")
+    assert build.c_sources(model) == files
+    assert build.c_sources(model, said.append) == files and len(said) == 1

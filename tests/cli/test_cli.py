@@ -230,6 +230,9 @@ def test_interrupted_while_the_command_is_imported(capsys, monkeypatch):
     (["import", "", "-o", "m.toml"], "file"),
     (["simulate", "two_link", "--motion", "m.csv", "--out", " "], "--out"),
     (["analyze", "", "--pair", "a", "b"], "POSES"),
+    (["sweep", "two_link", "--motion", "m.csv", "--vary", "wx=0:1:2", "--out", ""], "--out"),
+    (["animate", "t.csv", "--model", "two_link", "-o", ""], "-o/--output"),
+    (["verify", "two_link", "--generated", ""], "--generated"),
 ])
 def test_an_empty_path_is_refused(argv, what, tmp_path, capsys, monkeypatch):
     """'' would mean the current folder (generate wrote into its default folder instead)."""

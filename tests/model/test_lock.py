@@ -212,3 +212,20 @@ def test_an_empty_joint_list_is_named_as_such(tmp_path, capsys, option, value, e
     assert main(["lock", "gymnast", option, value, "-o", str(tmp_path / "m.toml")]) == 2
     assert capsys.readouterr().err == f"spacegen: error: {expected}\n"
     assert not (tmp_path / "m.toml").exists()
+
+
+def test_bodies_the_lock_leaves_alone_keep_their_numbers():
+    """The numbers of a body whose placement the lock does not change are written as they
+    were given (0.1, not 0.09999999999999999 from the round trip through a matrix)."""
+    text = ('name = "m"\n[[body]]\nname = "trunk"\nmass = 10.0\ncom = [0.0, 0.0, 0.0]\n'
+            'inertia = [1.0, 1.0, 1.0, 0.0, 0.0, 0.0]\n'
+            '[[body]]\nname = "a"\nparent = "trunk"\nxyz = [0.1, 0.0, -0.3]\nrpy = [0.1, 0.2, 0.3]\n'
+            'joints = [{ name = "ja", type = "revolute", axis = "y" }]\n'
+            'mass = 1.0\ncom = [0.0, 0.07, -0.1]\ninertia = [0.1, 0.1, 0.05, 0.01, 0.0, 0.0]\n'
+            '[[body]]\nname = "b"\nparent = "trunk"\nxyz = [0.0, 0.2, 0.0]\nrpy = [0.3, 0.0, 0.7]\n'
+            'joints = [{ name = "jb", type = "revolute", axis = "x" }]\n'
+            'mass = 1.0\ncom = [0.0, 0.0, 0.0]\ninertia = [0.1, 0.1, 0.05, 0.0, 0.0, 0.0]\n')
+    written = lock_joints(load_model_text(text, "m.toml"), {"jb": 0.0}).toml()
+    for line in ("xyz = [0.1, 0.0, -0.3]", "rpy = [0.1, 0.2, 0.3]", "com = [0.0, 0.07, -0.1]",
+                 "inertia = [0.1, 0.1, 0.05, 0.01, 0.0, 0.0]"):
+        assert line in written, written

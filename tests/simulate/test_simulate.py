@@ -158,7 +158,10 @@ GOOD = {"t": np.linspace(0, 0.1, 11), "q1": np.linspace(0, 0.2, 11)}
 
 
 def _err(capsys, args):
-    rc = main(args)
+    try:
+        rc = main(args)
+    except SystemExit as exit_:   # refused by the argument parser
+        rc = exit_.code
     cap = capsys.readouterr()
     assert rc == 2, (rc, cap.out, cap.err)
     assert "Traceback" not in cap.err
@@ -241,8 +244,8 @@ def test_argument_errors(tmp_path, capsys):
         capsys, ["simulate", "two_link", "--motion", str(path), "--out", str(path)])
     assert "--plot names the same file as the output --out" in _err(capsys, base + ["--plot", str(tmp_path / "o.png"),
                                                                           "--out", str(tmp_path / "o.png")])
-    assert "--out: an empty file name" in _err(capsys, ["simulate", "two_link", "--motion", str(path), "--out", ""])
-    assert "--plot: an empty file name" in _err(capsys, base + ["--plot", ""])
+    assert "argument --out: an empty path" in _err(capsys, ["simulate", "two_link", "--motion", str(path), "--out", ""])
+    assert "argument --plot: an empty path" in _err(capsys, base + ["--plot", ""])
     model = tmp_path / "model.toml"
     model.write_text(Path(str(bundled_model_path("two_link"))).read_text())
     kept = model.read_text()
@@ -250,6 +253,23 @@ def test_argument_errors(tmp_path, capsys):
         capsys, ["simulate", str(model), "--motion", str(path), "--out", str(model)])
     assert model.read_text() == kept
     assert not Path(out).exists() and not list(tmp_path.glob(".*"))
+
+
+def test_step_counts_too_large_are_short_numbers_and_say_where_the_step_came_from(tmp_path, capsys):
+    t = np.linspace(0, 1, 101)
+    path = tmp_path / "m.csv"
+    write_motion(path, t, {"q1": 0.8 * np.sin(2 * np.pi * t)})
+    out = tmp_path / "o.csv"
+    msg = _err(capsys, ["simulate", "two_link", "--motion", str(path), "--dt", "1e-300", "--out", str(out)])
+    assert "--dt 1e-300 s gives 1e+300 steps over 1 s, about 4.72e+293 GB" in msg and len(msg) < 200, msg
+    huge = _lines(tmp_path, "huge.csv", ["t,q1", "0,0", "0.1,0.01", "0.2,0.02", "0.3,0.03", "0.4,0.04", "0.5,0.05",
+                                         "0.6,0.06", "1e300,0.1"])
+    msg = _err(capsys, ["simulate", "two_link", "--motion", str(huge), "--out", str(out)])
+    assert (f"the median sample step of {huge} (0.1 s) gives 1e+301 steps over 1e+300 s" in msg
+            and "give a larger --dt" in msg and "--dt 0.1" not in msg and len(msg) < 250), msg
+    msg = _err(capsys, ["simulate", "two_link", "--motion", str(huge), "--dt", "1e-10", "--out", str(out)])
+    assert "--dt 1e-10 s gives more than 1e+308 steps over 1e+300 s" in msg and "use a larger --dt" in msg, msg
+    assert not out.exists()
 
 
 def test_taylor2_steps_too_long_for_a_rotation_are_refused(tmp_path, capsys):

@@ -219,6 +219,38 @@ def test_bad_output_and_unreachable_scheduler(tmp_path, capsys, motion_file, cac
     assert not (tmp_path / "r.csv").exists()
 
 
+@pytest.mark.parametrize("address", ["tcp://127.0.0.1:1", "notanaddress"])
+def test_a_scheduler_that_cannot_be_reached_leaves_nothing_behind(tmp_path, capsys, motion_file, cache, monkeypatch,
+                                                                  address):
+    monkeypatch.setenv("SPACEGEN_CONNECT_TIMEOUT", "1s")
+    (tmp_path / "rs.csv").write_text("an older result\n")
+    rc = main(["sweep", "two_link", "--motion", str(motion_file), "--vary", "wx=0:1:2",
+               "--out", str(tmp_path / "rs.csv"),
+               "--scheduler", address])
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    lines = [line for line in err.splitlines() if not line.startswith("spacegen: generating")]
+    assert len(lines) == 1 and lines[0].startswith(f"spacegen: error: --scheduler {address}: cannot connect"), err
+    assert [p.name for p in tmp_path.iterdir()] == ["rs.csv"]
+    assert (tmp_path / "rs.csv").read_text() == "an older result\n"
+
+
+def _interrupted(*args, **kwargs):
+    raise KeyboardInterrupt
+
+
+def test_ctrl_c_before_any_chunk_is_saved_leaves_nothing_behind(tmp_path, capsys, motion_file, cache, monkeypatch):
+    monkeypatch.setattr(R, "open_client", _interrupted)
+    rc = main(["sweep", "two_link", "--motion", str(motion_file), "--vary", "wx=0:1:2",
+               "--out", str(tmp_path / "r.csv"),
+               "--workers", "1"])
+    err = capsys.readouterr().err
+    assert rc == 130, err
+    lines = [line for line in err.splitlines() if not line.startswith("spacegen: generating")]
+    assert lines == ["spacegen: interrupted before any chunk was saved (nothing was written)"], err
+    assert list(tmp_path.iterdir()) == []
+
+
 # ---------------------------------------------------------------- sweeps equal serial flights
 
 def test_sweep_with_workers_equals_serial_flights_and_simulate(tmp_path, capsys, motion_file, cache):
@@ -340,6 +372,22 @@ def test_a_flight_that_fails_gets_nan_and_its_reason(tmp_path, client, motion_fi
     assert "no longer a rotation" in rows[1]["error"] and math.isnan(rows[1]["final_M00"])
 
 
+def test_the_error_column_gives_the_flight_s_reason_without_simulate_s_ending(motion_file, cache):
+    """simulate's refusal ends with "(nothing was written)", about its --out: not in a sweep's row."""
+    model = load_model("two_link")
+    motion = S.read_motion(motion_file, model)
+    files = c_sources(model)
+    taylor2 = F.FlightStudy(model, motion, files, ("wz",), np.eye(4), np.zeros(6), method="taylor2", dt=0.05)
+    rk4 = F.FlightStudy(model, motion, files, ("wx", "wy", "wz"), np.eye(4), np.zeros(6))
+    with pytest.raises(SpacegenError, match=r"use a smaller --dt \(nothing was written\)$"):
+        taylor2.flight([200.0])
+    (turned,) = F.run_flights(taylor2, 0, np.array([[200.0]])).column("error").to_pylist()
+    (diverged,) = F.run_flights(rk4, 0, np.array([[1e4, 1e4, 1e4]])).column("error").to_pylist()
+    assert turned.startswith("taylor2: the trunk pose is no longer a rotation from step") and turned.endswith(
+        "use a smaller --dt"), turned
+    assert diverged.startswith("the simulation diverged") and diverged.endswith("the motion and --dt"), diverged
+
+
 # ---------------------------------------------------------------- resuming and lost workers
 
 class Logged:
@@ -385,6 +433,45 @@ def test_an_interrupted_study_resumes_without_recomputing_finished_chunks(tmp_pa
     assert [float(r["y"]) for r in rows] == [a * a - b for a, b in pts]
     assert [r["big"] for r in rows] == ["true" if a > 0.5 else "false" for a, _ in pts]
     assert not parts.exists()
+
+
+class FailsOnceMarked:
+    """y = a, or a ValueError for every point once ``marker`` exists."""
+
+    def __init__(self, marker):
+        self.marker = str(marker)
+
+    def __call__(self, point):
+        if os.path.exists(self.marker):
+            raise ValueError("no flight today")
+        return {"y": point["a"]}
+
+
+def test_a_run_that_saves_no_chunk_removes_the_part_folder_it_made_and_no_other(tmp_path, client):
+    design = studies.make_grid(a=(0.0, 1.0, 4))                        # 4 chunks of 1
+    work = tmp_path / "work"
+    work.mkdir()
+    marker = tmp_path / "fail"
+    fn = FailsOnceMarked(marker)
+    marker.touch()
+    failed = r"chunk \d failed on a worker \(ValueError: no flight today\); no chunk was finished in this run"
+    with pytest.raises(SpacegenError, match=failed):
+        studies.run_study(fn, design, out=work / "t.csv", chunk=1, client=client)
+    with pytest.raises(SpacegenError, match=failed):
+        studies.run_study(fn, design, parts=work / "parts" / "of" / "t", chunk=1, client=client)
+    assert list(work.iterdir()) == []
+
+    marker.unlink()
+    with pytest.raises(KeyboardInterrupt):
+        studies.run_study(fn, design, out=work / "t.csv", chunk=1, client=client, on_chunk=_interrupted)
+    (parts,) = work.glob("t.csv.parts-*")
+    kept = {p.name: p.read_bytes() for p in parts.iterdir()}
+    assert "study.json" in kept and len(kept) >= 2
+    marker.touch()
+    with pytest.raises(SpacegenError, match=failed):
+        studies.run_study(fn, design, out=work / "t.csv", chunk=1, client=client)
+    assert {p.name: p.read_bytes() for p in parts.iterdir()} == kept
+    assert [p.name for p in work.iterdir()] == [parts.name]
 
 
 class Slow(Logged):
@@ -466,6 +553,41 @@ def test_ctrl_c_on_the_command_then_the_same_command_finishes(tmp_path, motion_f
     rows = read_csv(tmp_path / "r.csv")
     assert len(rows) == 12
     check_rows_equal_serial(rows[::5], model, S.read_motion(motion_file, model), ("wz",), dt=2e-5)
+
+
+def test_ctrl_c_on_the_terminal_stops_a_local_cluster_with_one_clean_line(tmp_path, motion_file, cache):
+    """SIGINT to the whole process group, as a terminal's Ctrl-C sends it: the worker
+    processes of the command's LocalCluster get it too, and neither they nor the scheduler
+    may print anything (a worker's KeyboardInterrupt traceback, a worker 'lost' with its
+    scattered data) beside the command's own line."""
+    cmd = [sys.executable, "-m", "generator.cli", "sweep", "two_link", "--motion", str(motion_file),
+           "--twist", TWIST, "--vary", "wz=0:2:40", "--dt", "2e-5", "--chunk", "1", "--out", "r.csv",
+           "--workers", "1"]
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                start_new_session=True)
+    finally:
+        signal.signal(signal.SIGINT, inherited)
+    try:
+        deadline = time.monotonic() + 60
+        while not list(tmp_path.glob("r.csv.parts-*/chunk-*.parquet")) and time.monotonic() < deadline:
+            assert proc.poll() is None, proc.communicate()
+            time.sleep(0.01)
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 130, err
+    (parts,) = tmp_path.glob("r.csv.parts-*")
+    saved = len(list(parts.glob("chunk-*.parquet")))
+    lines = [line for line in err.splitlines() if not line.startswith("spacegen: generating")]
+    assert lines == [(f"spacegen: interrupted: {saved} of 40 chunks are saved in {parts.name}; run the same"
+                      " command again to compute the others")], err
+    assert 1 <= saved < 40
 
 
 # ---------------------------------------------------------------- a real scheduler
