@@ -89,6 +89,8 @@ def rpy_from_matrix(R: np.ndarray) -> tuple[float, float, float]:
 
 def check_sequence(seq: str) -> str:
     """``seq`` if it is a Tait-Bryan sequence (three different axes), else a SpacegenError."""
+    if seq not in TAIT_BRYAN and seq.lower() in TAIT_BRYAN:
+        raise SpacegenError(f"root rotation sequence {seq!r}: write the axes in lower case, {seq.lower()!r}")
     if seq not in TAIT_BRYAN:
         raise SpacegenError(f"root rotation sequence {seq!r}: give three different axes, one of"
                             f" {', '.join(TAIT_BRYAN)}")

@@ -4608,7 +4608,8 @@ static int sg_taylor2_step_batch(void)
         }
         n = 0;
         for (c = c0; c < 7; c++) {
-            if (!done[c] && sg_taylor2_step_dt[c] == sg_taylor2_step_dt[c0]) {
+            if (!done[c]
+                && sg_taylor2_step_dt[c] == sg_taylor2_step_dt[c0]) {
                 done[c] = 1;
                 member[n++] = c;
             }
@@ -5342,7 +5343,8 @@ static int sg_rk4_step_batch(void)
         }
         n = 0;
         for (c = c0; c < 7; c++) {
-            if (!done[c] && sg_rk4_step_dt[c] == sg_rk4_step_dt[c0]) {
+            if (!done[c]
+                && sg_rk4_step_dt[c] == sg_rk4_step_dt[c0]) {
                 done[c] = 1;
                 member[n++] = c;
             }
@@ -6260,7 +6262,8 @@ static int sg_ode_rk4_batch(void)
         }
         n = 0;
         for (c = c0; c < 7; c++) {
-            if (!done[c] && sg_ode_rk4_dt[c] == sg_ode_rk4_dt[c0]) {
+            if (!done[c]
+                && sg_ode_rk4_dt[c] == sg_ode_rk4_dt[c0]) {
                 done[c] = 1;
                 member[n++] = c;
             }
@@ -7248,7 +7251,10 @@ static int sg_simulate_batch(void)
         }
         n = 0;
         for (c = c0; c < 5; c++) {
-            if (!done[c] && sg_simulate_method[c] == sg_simulate_method[c0] && sg_simulate_nsteps[c] == sg_simulate_nsteps[c0] && sg_simulate_dt[c] == sg_simulate_dt[c0]) {
+            if (!done[c]
+                && sg_simulate_method[c] == sg_simulate_method[c0]
+                && sg_simulate_nsteps[c] == sg_simulate_nsteps[c0]
+                && sg_simulate_dt[c] == sg_simulate_dt[c0]) {
                 done[c] = 1;
                 member[n++] = c;
             }

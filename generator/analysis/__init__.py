@@ -36,6 +36,7 @@ from generator.analysis.derivatives import (
     pose_derivatives,
     relative_motion,
     relative_poses,
+    rigid_twist,
     smooth_poses,
     velocity_acceleration,
 )
@@ -74,7 +75,7 @@ __all__ = [
     "AccelerationCentre", "Analysis",
     "read_table", "load_poses", "poses_from_table", "markers_from_table",
     "load_marker_reference", "fit_pose", "fit_marker_poses", "write_poses_csv",
-    "project_rotation", "auto_window", "smooth_poses", "pose_derivatives", "velocity_acceleration",
+    "project_rotation", "auto_window", "smooth_poses", "pose_derivatives", "velocity_acceleration", "rigid_twist",
     "relative_poses", "relative_motion", "isa", "isa_series", "used_samples", "fixed_axis_test",
     "spherical_test", "acceleration_centre", "acceleration_centres", "analyze_motion", "analyze_file",
     "write_series_csv", "plot_analysis",

@@ -46,15 +46,17 @@ def _check_window(n: int, window: int, polyorder: int, derivative: bool) -> None
         raise SpacegenError(f"smoothing window {window} is longer than the {n} samples")
 
 
-def smooth_poses(M: np.ndarray, window: int, polyorder: int = 3) -> np.ndarray:
+def smooth_poses(M: np.ndarray, window: int, polyorder: int = 3, project: bool = True) -> np.ndarray:
     """Savitzky-Golay smoothing of the 12 pose entries of M (N, 4, 4) over ``window``
-    samples, rotations re-projected to the nearest rotation."""
+    samples, rotations re-projected to the nearest rotation (unless not ``project``:
+    the entries as smoothed, which :func:`velocity_acceleration` differentiates)."""
     from scipy.signal import savgol_filter
 
     _check_window(len(M), window, polyorder, False)
     out = M.copy()
     out[:, :3, :] = savgol_filter(M[:, :3, :], window, polyorder, axis=0, mode="interp")
-    out[:, :3, :3] = project_rotation(out[:, :3, :3])
+    if project:
+        out[:, :3, :3] = project_rotation(out[:, :3, :3])
     return out
 
 
@@ -79,7 +81,9 @@ def pose_derivatives(M: np.ndarray, dt: float, *, window: int = 0, polyorder: in
     """``(M, M', M'')``, each (N, 4, 4), of poses M (N, 4, 4) sampled every dt seconds.
 
     window: 0 for no smoothing, else the odd Savitzky-Golay window (samples) of
-    :func:`smooth_poses`; the returned M is the smoothed one.
+    :func:`smooth_poses`; the returned M is the smoothed one (rotations projected), the
+    derivatives are those of the smoothed entries (not projected: a linear filter, so that
+    moving a frame's origin moves them as it moves the poses).
     derivative: ``"central"``: the paper's differences of the (smoothed) poses,
     ``(M+ - M-)/2dt`` and ``(M+ - 2M + M-)/dt^2``; ``"savgol"``: the derivatives
     of the Savitzky-Golay polynomials (needs a window); ``"auto"``: savgol with
@@ -119,9 +123,8 @@ def pose_derivatives(M: np.ndarray, dt: float, *, window: int = 0, polyorder: in
             dM[:h] = dM[-h:] = np.nan
             ddM[:h] = ddM[-h:] = np.nan
         return Ms, dM, ddM
-    Ms = smooth_poses(M, window, polyorder) if window else M
-    dM, ddM = _differences(Ms, dt, ends)
-    return Ms, dM, ddM
+    dM, ddM = _differences(smooth_poses(M, window, polyorder, project=False) if window else M, dt, ends)
+    return (smooth_poses(M, window, polyorder) if window else M), dM, ddM
 
 
 def _inv_poses(M: np.ndarray) -> np.ndarray:
@@ -138,17 +141,57 @@ def _inv_poses(M: np.ndarray) -> np.ndarray:
 def velocity_acceleration(M: np.ndarray, dM: np.ndarray, ddM: np.ndarray):
     """``W = M' M^-1`` and ``H = M'' M^-1``, each (N, 4, 4), in the frame M is written in.
 
-    The rotation block of W is replaced by its skew-symmetric part (the
-    differences leave an O(dt^2) symmetric part); H is left as computed.
+    M: the poses whose derivatives dM, ddM are, as smoothed (``smooth_poses(...,
+    project=False)``; their rotation block is a rotation only up to the smoothing), inverted
+    as 4x4 matrices.  H is left as computed.  ``M' M^-1`` is then a velocity field
+    ``x' = Omega x + v`` whose Omega has a symmetric part besides the rotation (the
+    smoothing's distortion, a good part of it at fast motion, and the differences' O(dt^2));
+    W is the rigid twist with the same instantaneous screw axis (:func:`rigid_twist`).
+    Moving A's or B's origin then moves W exactly as it moves a rigid twist: the axis of a
+    perfect hinge does not depend on where the frames' origins are.
     """
-    Minv = _inv_poses(M)
-    W = dM @ Minv
+    Minv = np.linalg.inv(M)
+    W = rigid_twist(dM @ Minv)
     H = ddM @ Minv
-    S = W[:, :3, :3]
-    W[:, :3, :3] = 0.5 * (S - np.swapaxes(S, 1, 2))
     W[:, 3, :] = np.where(np.isnan(W[:, 3, :]), np.nan, 0.0)
     H[:, 3, :] = np.where(np.isnan(H[:, 3, :]), np.nan, 0.0)
     return W, H
+
+
+def rigid_twist(F: np.ndarray) -> np.ndarray:
+    """The twists (N, 4, 4) of the velocity fields F = [[Omega, v], [0, 0]] (N, 4, 4), in
+    geometric terms only (so that they move with F when the frame's origin moves): w is the
+    skew part of Omega; the axis is the line of points x where the field ``Omega x + v`` is
+    nearest to parallel to w (least squares across w), its direction n that line's (w/|w|
+    when Omega is skew), and the twist turns at |w| about it, sliding at the field's speed
+    along n at the line's point nearest the origin (the same at every point of the line
+    unless the symmetric part stretches along it).  F itself when Omega is skew; ``[[0, v]]``
+    where w is 0."""
+    Om, v = F[:, :3, :3], F[:, :3, 3]
+    K = 0.5 * (Om - np.swapaxes(Om, 1, 2))
+    w = np.stack([K[:, 2, 1], K[:, 0, 2], K[:, 1, 0]], axis=1)
+    out = np.zeros_like(F)
+    out[:, :3, :3] = K
+    out[:, :3, 3] = v
+    with np.errstate(invalid="ignore", divide="ignore"):
+        speed = np.linalg.norm(w, axis=1)
+        ok = np.isfinite(speed) & np.isfinite(v).all(axis=1) & np.isfinite(Om).all(axis=(1, 2)) & (speed > 0)
+    if ok.any():
+        u = w[ok] / speed[ok, None]
+        across = (np.eye(3) - u[:, :, None] * u[:, None, :]) @ Om[ok]
+        _, sv, Vt = np.linalg.svd(across)
+        n = np.where((sv[:, 1] > 1e-12 * sv[:, 0])[:, None], Vt[:, 2, :], u)
+        n *= np.sign(np.einsum("ni,ni->n", n, u))[:, None]
+        P = np.einsum("nij,nj->ni", np.linalg.pinv(across), -(v[ok] - np.einsum("ni,ni->n", v[ok], u)[:, None] * u))
+        P -= np.einsum("ni,ni->n", P, n)[:, None] * n
+        along = np.einsum("ni,ni->n", np.einsum("nij,nj->ni", Om[ok], P) + v[ok], n)
+        w_n = speed[ok, None] * n
+        hat = np.zeros((len(w_n), 3, 3))
+        hat[:, 2, 1], hat[:, 0, 2], hat[:, 1, 0] = w_n[:, 0], w_n[:, 1], w_n[:, 2]
+        out[ok, :3, :3] = hat - np.swapaxes(hat, 1, 2)
+        out[ok, :3, 3] = -np.cross(w_n, P) + along[:, None] * n
+    out[~np.isfinite(F).all(axis=(1, 2))] = np.nan
+    return out
 
 
 def relative_poses(seq: PoseSequence, a: str, b: str) -> np.ndarray:
@@ -189,14 +232,15 @@ def relative_motion(seq: PoseSequence, a: str, b: str, frame: str | None = None,
     the smoothing is applied to ``M_ab`` (and to ``M_ka``).
     """
     frame = a if frame is None else frame
+    Mab = relative_poses(seq, a, b)
     try:
-        M, dM, ddM = pose_derivatives(relative_poses(seq, a, b), seq.dt, window=window,
-                                      polyorder=polyorder, derivative=derivative, ends=ends)
+        M, dM, ddM = pose_derivatives(Mab, seq.dt, window=window, polyorder=polyorder, derivative=derivative,
+                                      ends=ends)
     except SpacegenError as err:
         if err.problems[0].startswith(seq.source):
             raise
         raise SpacegenError(f"{seq.source}: {err}") from None
-    W, H = velocity_acceleration(M, dM, ddM)
+    W, H = velocity_acceleration(smooth_poses(Mab, window, polyorder, project=False) if window else Mab, dM, ddM)
     if frame == a or (frame in WORLD and a in WORLD):
         Mka = np.broadcast_to(np.eye(4), M.shape).copy()
     else:

@@ -162,7 +162,21 @@ class _Tokens:
         return self.evaluate(tok, line, what)
 
     def numbers(self, n: int, what: str) -> list[float]:
-        return [self.number(what) for _ in range(n)]
+        """n numbers; where one is missing, the error names the line of the first, how many
+        came and the token that did instead (a keyword of the next line, often)."""
+        start = self.items[self.pos][1] if self.more() else None
+        got: list[float] = []
+        for _ in range(n):
+            at = self.pos
+            try:
+                got.append(self.number(what))
+            except ModelError:
+                if not got or at >= len(self.items):
+                    raise
+                tok, line = self.items[at]
+                raise self.error(start, f"{what}: expected {n} numbers, got {len(got)} and then {tok!r}"
+                                        f"{f' (line {line})' if line != start else ''}") from None
+        return got
 
     def evaluate(self, tok: str, line: int, what: str) -> float:
         expr = re.sub(r"\$(\w+)", lambda m: self._var(m.group(1), line), tok)

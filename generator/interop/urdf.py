@@ -154,6 +154,13 @@ def _check_structure(source: str, root: ET.Element) -> None:
             el = joint.find(role)
             if el is None or not el.get("link"):
                 problems.append(f"{source}: {label} has no <{role} link=...>")
+    for top, path, attrs in _REQUIRED:
+        for owner in root.findall(top):
+            for el in owner.findall(path):
+                missing = [a for a in attrs if el.get(a) is None]
+                if missing:
+                    problems.append(f"{source}: {top} '{owner.get('name')}': <{el.tag}> has no "
+                                    + ", ".join(missing) + f" attribute{'s' if len(missing) > 1 else ''}")
     for el in root.iter():
         for attr, n in _NUMERIC.get(el.tag, ()):
             text = el.get(attr)
@@ -170,6 +177,10 @@ def _check_structure(source: str, root: ET.Element) -> None:
         raise ModelError(problems)
 
 
+_REQUIRED = (("link", "inertial/mass", ("value",)),
+             ("link", "inertial/inertia", ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")),
+             ("joint", "mimic", ("joint",)))
+"""Attributes URDF requires (urdfdom refuses a file without them), by element."""
 _NUMERIC = {"origin": (("xyz", 3), ("rpy", 3)), "axis": (("xyz", 3),), "mass": (("value", 1),),
             "inertia": tuple((a, 1) for a in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")),
             "mimic": (("multiplier", 1), ("offset", 1)),

@@ -37,6 +37,7 @@ from generator.analysis import (
     load_poses,
     pose_derivatives,
     relative_motion,
+    rigid_twist,
     spherical_test,
     velocity_acceleration,
     write_poses_csv,
@@ -985,18 +986,35 @@ def test_pose_file_has_no_marker_fit(pose_csv, capsys):
 
 # --- fast motion and the default window (docs/analysis.md, "Smoothing") ------------
 
-def test_default_window_limits_fast_motion():
-    """A perfect hinge swinging +-0.8 rad: the 0.25 s window passes it at 1.5 Hz and fails
-    it at 3 Hz from the smoothing alone; a window of 0.3 of a period passes it again."""
+@pytest.mark.parametrize("a_off, b_off", [(0.0, 0.0), (0.4, 0.0), (0.0, 0.4), (1.0, 0.4)])
+def test_smoothing_keeps_a_perfect_joint_perfect_wherever_the_frames_are(a_off, b_off):
+    """A perfect hinge at 3 Hz (+-0.8 rad) and a perfect ball joint, with A's and B's origins
+    a_off and b_off metres from the joint: whatever the window, the hinge's axis is fixed
+    (eps 0) and the ball's centre found (the smoothing is linear in the pose entries, so the
+    smoothed motion keeps the joint's axis or centre; W is the rigid twist of its velocity
+    field), and the peak angular speed is kept to 3 %: the 0.25 s window spans most of a
+    period, and the smoothed entries shrink, but M' M^-1 does not."""
     fs = 100.0
     t = np.arange(0.0, 4.0, 1 / fs)
     u, c = np.array([2.0, -1.0, 2.0]) / 3, np.array([-0.1, 0.2, 0.05])
-    eps = {}
-    for f, window in ((1.5, auto_window(1 / fs, len(t))), (3.0, auto_window(1 / fs, len(t))),
-                      (3.0, 11)):
-        M = screw_motion(u, c, 0.8 * np.sin(2 * np.pi * f * t))
-        eps[f, window] = analyse(t, M, window=window).fixed_axis.epsilon
-    assert eps[1.5, 25] < 0.1 and eps[3.0, 25] > Thresholds().eps_max and eps[3.0, 11] < 0.05
+    off = np.cross(u, [0.0, 0.0, 1.0]) / np.linalg.norm(np.cross(u, [0.0, 0.0, 1.0]))
+    a_pose = np.broadcast_to(T(rotvec([0.0, 1.0, 0.0], 0.3)[0], c + a_off * off), (len(t), 4, 4)).copy()
+    b_frame = T(np.eye(3), c + b_off * np.cross(u, off))
+    hinge = np.linalg.inv(a_pose[0]) @ screw_motion(u, c, 0.8 * np.sin(2 * np.pi * 3.0 * t), M0=b_frame)
+    ball = np.linalg.inv(a_pose[0]) @ spherical_motion(t, c, b_frame)
+    u_a, c_a = a_pose[0][:3, :3].T @ u, np.linalg.inv(a_pose[0]) @ np.append(c, 1.0)
+    for window in (0, 11, auto_window(1 / fs, len(t))):
+        an = analyse(t, hinge, a_pose, window=window)
+        assert an.fixed_axis.epsilon < 1e-9 and an.fixed_axis.revolute
+        assert same_line_direction(an.fixed_axis.direction, u_a) < 1e-9
+        assert np.linalg.norm(an.fixed_axis.point - perp(c_a[:3], u_a)) < 1e-9
+        sp = analyse(t, ball, a_pose, window=window).spherical
+        assert sp.spherical and np.linalg.norm(sp.centre - c_a[:3]) < 1e-9 and sp.rms_distance < 1e-9
+    peak = 0.8 * 2 * np.pi * 3.0
+    inner = slice(50, -50)
+    assert abs(analyse(t, hinge, a_pose).isa.angular_speed[inner].max() / peak - 1) < 0.02   # central differences
+    smoothed = analyse(t, hinge, a_pose, window=auto_window(1 / fs, len(t))).isa.angular_speed[inner].max()
+    assert abs(smoothed / peak - 1) < 0.03
 
 
 def test_library_arguments_are_checked(tmp_path):
@@ -1026,3 +1044,29 @@ def test_library_arguments_are_checked(tmp_path):
         with pytest.raises(SpacegenError, match=msg):
             analyze_file(path, "world", "B", **kw)
     assert Thresholds(eps_max=np.float32(0.2)).eps_max == np.float32(0.2)
+
+
+def test_rigid_twist_keeps_a_twist_and_moves_with_the_frame():
+    """A rigid twist is its own rigid twist. A velocity field with a symmetric part gets the
+    axis where it is nearest to parallel to w; moving the frame's origin by d moves that
+    line by d, as for any twist, and the pitch with it when the symmetric part does not
+    stretch along w (a field that does has no single speed along its axis)."""
+    rng = np.random.default_rng(21)
+    w, v = rng.normal(size=3), rng.normal(size=3)
+    K = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+    F = np.zeros((1, 4, 4))
+    F[0, :3, :3], F[0, :3, 3] = K, v
+    assert np.allclose(rigid_twist(F), F, atol=1e-14)
+    u = w / np.linalg.norm(w)
+    across = np.eye(3) - np.outer(u, u)
+    for S, pitch_too in ((0.05 * rng.normal(size=(3, 3)), False), (across @ rng.normal(size=(3, 3)) @ across, True)):
+        G = F.copy()
+        G[0, :3, :3] += 0.5 * (S + S.T)
+        d = rng.normal(size=3)
+        Td = T(np.eye(3), d)
+        a, b = isa(rigid_twist(G)[0]), isa(rigid_twist(Td @ G @ np.linalg.inv(Td))[0])
+        assert same_line_direction(a.direction, b.direction) < 1e-12
+        assert np.linalg.norm(np.cross(a.point + d - b.point, b.direction)) < 1e-12
+        assert abs(a.pitch - b.pitch) < 1e-12 or not pitch_too
+        field = G[0, :3, :3] @ a.point + G[0, :3, 3]
+        assert np.linalg.norm(field - (field @ a.direction) * a.direction) < np.linalg.norm(v - (v @ u) * u)

@@ -15,14 +15,14 @@ import pytest
 
 from generator import algebra as A
 from generator import reference
-from generator.errors import ModelError
+from generator.errors import ModelError, SpacegenError
 from generator.interop import biomod as bio
 from generator.interop import biorbd as biorbd_root
 from generator.interop.pin_urdf import PinURDF
 from generator.interop.urdf import import_urdf
 from generator.interop.yeadon_import import import_yeadon
 from generator.model import load_model, load_model_text
-from generator.rotations import rpy_from_matrix
+from generator.rotations import check_sequence, rpy_from_matrix
 from tests.conftest import DATA, ROOT, rel
 from tests.interop.test_interop import YEADON_FILE, states, write
 
@@ -461,3 +461,37 @@ def test_written_files_do_not_depend_on_how_the_model_path_is_spelled(tmp_path, 
         texts.append((export_urdf(m)[0], bio.export_biomod(m)[0], lock_joints(m, {m.coordinates[-1]: 0.0}).toml()))
     assert texts[0] == texts[1] == texts[2]
     assert "(m.toml)" in texts[0][2]
+
+
+@pytest.mark.parametrize("inertial, joint_extra, message", [
+    ('<mass/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/>', "",
+     "link 'l1': <mass> has no value attribute"),
+    ('<mass value="1"/><inertia ixx="0.1" iyy="0.1"/>', "",
+     "link 'l1': <inertia> has no ixy, ixz, iyz, izz attributes"),
+    ('<mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/>', '<mimic/>',
+     "joint 'j1': <mimic> has no joint attribute"),
+])
+def test_urdf_attributes_urdfdom_requires(tmp_path, inertial, joint_extra, message):
+    """Missing, they are errors, as urdfdom (Pinocchio's parser) makes them: not a traceback,
+    not zeros."""
+    urdf = ('<robot name="r"><link name="base"><inertial><mass value="2"/>'
+            '<inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>'
+            f'<link name="l1"><inertial>{inertial}</inertial></link>'
+            f'<joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 1 0"/>'
+            f'<limit lower="-1" upper="1" effort="1" velocity="1"/>{joint_extra}</joint></robot>')
+    with pytest.raises(ModelError, match=message):
+        import_urdf(write(tmp_path, "r.urdf", urdf))
+
+
+def test_biomod_short_vector_names_its_own_line(tmp_path):
+    text = ("version 4\nsegment R\n    translations xyz\n    rotations xyz\n    mass 1\n"
+            "    inertia_xxyyzz 0.1 0.1 0.1\nendsegment\nsegment A\n    parent R\n    rotations x\n    mass 1\n"
+            "    com 0 0\n    inertia_xxyyzz 0.1 0.1 0.1\nendsegment\n")
+    with pytest.raises(ModelError, match=r"m.bioMod: line 12: segment 'A': com: expected 3 numbers, got 2 and then"
+                                         r" 'inertia_xxyyzz' \(line 13\)"):
+        bio.import_biomod(write(tmp_path, "m.bioMod", text))
+
+
+def test_root_rotations_in_upper_case_are_told_to_be_lower_case():
+    with pytest.raises(SpacegenError, match="write the axes in lower case, 'xyz'"):
+        check_sequence("XYZ")
