@@ -27,7 +27,7 @@ class Table:
     header_line: int = 0
 
     def where(self, i: int) -> str:
-        return f"line {int(self.lines[i])}" if self.lines is not None else f"row {i}"
+        return f"line {int(self.lines[i])}" if self.lines is not None else f"row {i + 1}"
 
 
 def read_table(path: str | Path, what: str = "data file") -> Table:

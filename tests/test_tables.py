@@ -105,3 +105,10 @@ def test_npz_reads_integer_and_float_arrays_exactly(tmp_path):
     assert t.columns["a"].tolist() == [float(x) for x in ints.tolist()]
     assert t.columns["b"].tolist() == [1.0, 2.0, 3.0, 4.0, 5.0]
     assert t.columns["c"].tolist() == [0.5, 1.5, -2.25, 1e4, 65504.0]
+
+
+def test_rows_of_an_npz_are_counted_from_one_as_csv_lines_are(tmp_path):
+    path = tmp_path / "p.npz"
+    np.savez(path, t=np.array([0.0, 0.01, 0.01]))
+    table = tables.read_table(path)
+    assert table.where(0) == "row 1" and table.where(2) == "row 3"

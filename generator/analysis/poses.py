@@ -37,7 +37,10 @@ positions lose all the digits the analysis needs."""
 
 
 def _distinct(a: float, b: float) -> tuple[str, str]:
-    """a and b with the fewest significant digits (at least 6, %g's default) that tell them apart."""
+    """a and b with the fewest significant digits (at least 6, %g's default) that tell them
+    apart (%g's when they are equal)."""
+    if a == b:
+        return f"{a:g}", f"{b:g}"
     for digits in range(6, 18):
         sa, sb = f"{a:.{digits}g}", f"{b:.{digits}g}"
         if sa != sb:

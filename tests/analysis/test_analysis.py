@@ -1070,3 +1070,13 @@ def test_rigid_twist_keeps_a_twist_and_moves_with_the_frame():
         assert abs(a.pitch - b.pitch) < 1e-12 or not pitch_too
         field = G[0, :3, :3] @ a.point + G[0, :3, 3]
         assert np.linalg.norm(field - (field @ a.direction) * a.direction) < np.linalg.norm(v - (v @ u) * u)
+
+
+def test_equal_times_are_reported_short(tmp_path):
+    path = tmp_path / "p.csv"
+    rows = [[0.01 * k] + [float(x) for x in np.eye(4)[:3].ravel()] for k in range(30)]
+    rows[20][0] = rows[19][0]
+    header = "t," + ",".join(f"B_M{r}{c}" for r in range(3) for c in range(4))
+    path.write_text(header + "\n" + "\n".join(",".join(repr(x) for x in row) for row in rows) + "\n")
+    with pytest.raises(SpacegenError, match=r"line 22: time does not increase \(0\.19 then 0\.19\)"):
+        load_poses(path)
