@@ -9,6 +9,7 @@ the sanitizer runs and what counts as a clean build are the same everywhere.
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -73,3 +74,19 @@ def run_sanitized(exe: Path, stdin: str | None = None, env: dict[str, str] | Non
     assert res.returncode == 0 and "runtime error" not in res.stderr and "Sanitizer" not in res.stderr, \
         (res.returncode, res.stderr)
     return res.stdout
+
+
+def run_selftest(files: dict[str, str], name: str, folder: Path, cc: str = "gcc",
+                 extra: Iterable[str] = ()) -> subprocess.CompletedProcess:
+    """The self-test program of a model, built as docs/verification.md says (strict flags,
+    ``extra`` added, -O1) from the generated ``files`` written to ``folder``, and run."""
+    require(cc)
+    write_sources(files, folder)
+    exe = compile_clean(cc, [folder / f"{name}{s}.c" for s in ("", "_integrators", "_selftest")], *extra, "-O1",
+                        out=folder / f"selftest-{cc}", link=True)
+    return subprocess.run([str(exe)], capture_output=True, text=True, timeout=300)
+
+
+def selftest_lines(output: str) -> dict[str, str]:
+    """The self-test's line of each function (and batch kernel) it checked, by name."""
+    return {ln.split()[0]: ln for ln in output.splitlines() if re.match(r"^\w+\s+\d+ cases", ln)}

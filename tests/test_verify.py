@@ -25,6 +25,7 @@ from generator.errors import SpacegenError
 from generator.model import bundled_model_path, load_model
 from generator.pipeline import generate
 from generator.verify import Cell, Report, read_generated
+from tests import cbuild
 from tests.conftest import generated
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -46,14 +47,8 @@ def write(files: dict, folder: Path, names=None) -> Path:
 
 def selftest(files: dict, name: str, folder: Path, cc: str = "gcc", extra=()) -> subprocess.CompletedProcess:
     """Build as docs/verification.md says (strict flags) and run."""
-    assert shutil.which(cc), f"{cc} is not installed (the README's test set-up installs it)"
-    write(files, folder)
-    sources = [str(folder / f"{name}{s}.c") for s in ("", "_integrators", "_selftest")]
-    exe = folder / "selftest"
-    res = subprocess.run([cc, *build.STRICT_FLAGS, *extra, "-O1", *sources, "-o", str(exe), "-lm"],
-                         capture_output=True, text=True)
-    assert res.returncode == 0 and res.stderr == "", res.stderr
-    return subprocess.run([str(exe)], capture_output=True, text=True, timeout=300)
+    folder.mkdir(parents=True, exist_ok=True)
+    return cbuild.run_selftest(files, name, folder, cc, extra)
 
 
 def tamper(text: str, factor: float, skip: int = 0) -> tuple[str, str, str]:
@@ -66,8 +61,7 @@ def tamper(text: str, factor: float, skip: int = 0) -> tuple[str, str, str]:
     return text[:m.start()] + new + text[m.end():], m.group(0), new
 
 
-def function_lines(output: str) -> dict[str, str]:
-    return {ln.split()[0]: ln for ln in output.splitlines() if re.match(r"^\w+\s+\d+ cases", ln)}
+function_lines = cbuild.selftest_lines
 
 
 @pytest.mark.parametrize("real", ["double", "float"])

@@ -3,43 +3,24 @@ vectors, the build that prints nothing, and a model whose momentum in flight is 
 difference of large terms."""
 
 import re
-import shutil
-import subprocess
-from pathlib import Path
 
 import pytest
 
-from generator import build, registry
+from generator import registry
 from generator.model.load import load_model_text
 from generator.pipeline import generate
+from tests import cbuild
 from tests.conftest import generated
 
 LITERAL = re.compile(r"(?<![\w.])(\d+\.\d+(?:e-?\d+)?)(?![\w.])")
 
 
-def build_selftest(files: dict, name: str, folder: Path, cc: str = "gcc", extra=()) -> Path:
-    assert shutil.which(cc), f"{cc} is not installed (the README's test set-up installs it)"
-    for fname, text in files.items():
-        if fname.endswith((".c", ".h")):
-            (folder / fname).write_text(text)
-    exe = folder / f"selftest-{cc}"
-    res = build.run_tool([cc, *build.STRICT_FLAGS, *extra, "-O1",
-                          *(str(folder / f"{name}{s}.c") for s in ("", "_integrators", "_selftest")),
-                          "-o", str(exe), "-lm"])
-    assert res.returncode == 0 and res.stderr == "", res.stderr
-    return exe
-
-
-def lines(output: str) -> dict[str, str]:
-    return {ln.split()[0]: ln for ln in output.splitlines() if re.match(r"^\w+\s+\d+ cases", ln)}
-
-
 def test_every_batch_kernel_is_checked_on_the_vectors(tmp_path):
     gen = generated("two_link")
-    res = subprocess.run([str(build_selftest(gen.files, "two_link", tmp_path))], capture_output=True, text=True)
+    res = cbuild.run_selftest(gen.files, "two_link", tmp_path)
     assert res.returncode == 0, res.stdout
     expect = [e.name for e in registry.ENTRIES] + [f"{e.name}_batch" for e in registry.entries(batch=True)]
-    assert sorted(lines(res.stdout)) == sorted(expect)
+    assert sorted(cbuild.selftest_lines(res.stdout)) == sorted(expect)
     assert f"all {len(expect)} functions within tolerance" in res.stdout
 
 
@@ -53,9 +34,9 @@ def test_a_changed_batch_kernel_fails_its_check(function, tmp_path):
     start = text.index(f"void two_link_{function}_batch(")
     k = text.index("= sg_s[j];", start, text.index("\n}\n", start))
     files["two_link.c"] = text[:k] + "= sg_c[j];" + text[k + len("= sg_s[j];"):]
-    res = subprocess.run([str(build_selftest(files, "two_link", tmp_path))], capture_output=True, text=True)
+    res = cbuild.run_selftest(files, "two_link", tmp_path)
     assert res.returncode == 1, res.stdout
-    got = lines(res.stdout)
+    got = cbuild.selftest_lines(res.stdout)
     assert got[f"{function}_batch"].endswith("FAIL") and got[function].endswith(" ok"), res.stdout
 
 
@@ -65,15 +46,13 @@ def test_the_silent_build_compiles_and_still_fails_by_status(cc, tmp_path):
     without output; the exit status still tells."""
     gen = generated("two_link")
     silent = ["-DSPACEGEN_SELFTEST_PRINT(...)=((void)0)"]
-    res = subprocess.run([str(build_selftest(gen.files, "two_link", tmp_path, cc, silent))], capture_output=True,
-                         text=True)
+    res = cbuild.run_selftest(gen.files, "two_link", tmp_path, cc, silent)
     assert res.returncode == 0 and res.stdout == ""
     files = dict(gen.files)
     text = files["two_link.c"]
     m = next(m for m in LITERAL.finditer(text, text.index("void two_link_trunk_acc(")) if float(m.group(1)) != 1.0)
     files["two_link.c"] = text[:m.start()] + repr(float(m.group(1)) * 1.001) + text[m.end():]
-    res = subprocess.run([str(build_selftest(files, "two_link", tmp_path, cc, silent))], capture_output=True,
-                         text=True)
+    res = cbuild.run_selftest(files, "two_link", tmp_path, cc, silent)
     assert res.returncode == 1 and res.stdout == ""
 
 
@@ -99,6 +78,7 @@ def test_selftest_of_a_heavy_satellite_with_a_long_boom(tmp_path):
     difference of terms near 3e4 kg m^2/s: the simulate case's tolerance follows those terms
     (the rows' h is rounding noise in the reference too), and the self-test passes."""
     gen = generate(load_model_text(SATELLITE, "sat.toml"), casadi=False)
-    res = subprocess.run([str(build_selftest(gen.files, "sat", tmp_path))], capture_output=True, text=True)
+    res = cbuild.run_selftest(gen.files, "sat", tmp_path)
     assert res.returncode == 0, res.stdout
-    assert re.search(r"tol 1\.00e-12\.\.\d\.\d\de-(09|10|11)  ok", lines(res.stdout)["simulate"]), res.stdout
+    line = cbuild.selftest_lines(res.stdout)["simulate"]
+    assert re.search(r"tol 1\.00e-12\.\.\d\.\d\de-(09|10|11)  ok", line), res.stdout
