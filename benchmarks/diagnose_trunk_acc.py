@@ -6,7 +6,9 @@ The same simplified functions are emitted and built several ways, and the
 binaries (benchmarks/bench_trunk_acc.c, 64 seeded states) run interleaved;
 each figure is the median over rounds of the median over repeats:
 
-* ``shipped``: depth-first statement order, gcc -O2 (what `spacegen generate` writes);
+* ``shipped``: fewest-live statement order, gcc -O2 (what `spacegen generate` writes);
+* ``depth-first order``: each value just before its first use (``CConfig(schedule="depth-first")``,
+  what spacegen wrote before the fewest-live order);
 * ``program order``: the statements in expansion order (``CConfig(schedule="program")``);
 * ``no trig``: shipped, with sin and cos replaced by cheap polynomials, so the
   difference is the share of the 29 (on the gymnast) sincos calls;
@@ -37,7 +39,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from bench_codegen import machine  # noqa: E402
 from benchfile import write_section  # noqa: E402
-from generator.simulate import integrators  # noqa: E402
+from generator.emit import integrators  # noqa: E402
 from generator.emit import c as emit_c  # noqa: E402
 from generator.model import load_model  # noqa: E402
 from generator.pipeline import generate  # noqa: E402
@@ -69,7 +71,7 @@ def build_variant(d: Path, model, files: dict, flags: list[str], pre_include: Pa
 
 
 def instructions(obj: Path, fname: str) -> tuple[int, int] | None:
-    """(instructions, of which touching %rsp) of one function in an object file."""
+    """(instructions, of which read or write the stack frame) of one function in an object file."""
     if not shutil.which("objdump"):
         return None
     out = subprocess.run(["objdump", "-d", "--no-show-raw-insn", str(obj)], capture_output=True, text=True).stdout
@@ -77,7 +79,10 @@ def instructions(obj: Path, fname: str) -> tuple[int, int] | None:
     if not m:
         return None
     lines = [ln for ln in m.group(1).splitlines() if ln.strip()]
-    return len(lines), sum("%rsp" in ln for ln in lines)
+    return len(lines), sum("(%rsp" in ln or "(%rbp" in ln for ln in lines)
+
+
+SHIPPED = "shipped (fewest-live order, gcc -O2)"
 
 
 def main(argv=None) -> int:
@@ -94,13 +99,15 @@ def main(argv=None) -> int:
     shipped = dict(emit_c.render(model, gen.functions))
     shipped.update(integrators.render_c(model))
     program = dict(emit_c.render(model, gen.functions, emit_c.CConfig(schedule="program")))
+    deep = dict(emit_c.render(model, gen.functions, emit_c.CConfig(schedule="depth-first")))
     fname = f"{model.name}_trunk_acc"
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         fake = tmp / "fake_trig.h"
         fake.write_text(FAKE_TRIG)
         variants = {
-            "shipped (depth-first order, gcc -O2)": (shipped, ["-O2"], None),
+            SHIPPED: (shipped, ["-O2"], None),
+            "depth-first order, gcc -O2": (deep, ["-O2"], None),
             "program order, gcc -O2": (program, ["-O2"], None),
             "shipped, sin/cos replaced by polynomials, gcc -O2": (shipped, ["-O2"], fake),
             "shipped, gcc -O2 -march=native": (shipped, ["-O2", "-march=native"], None),
@@ -119,7 +126,7 @@ def main(argv=None) -> int:
                                      text=True).stdout
                 times[name].append(statistics.median(float(x) for x in out.split()))
     med = {n: statistics.median(v) for n, v in times.items()}
-    base = med["shipped (depth-first order, gcc -O2)"]
+    base = med[SHIPPED]
     mach = machine()
     rows = ["| variant | ns per call | / shipped | instructions | of which on the stack |", "|---|---|---|---|---|"]
     for name in variants:
@@ -138,10 +145,10 @@ def main(argv=None) -> int:
         "",
         *rows,
         "",
-        "The sin/cos share is the difference between the first and the third rows. The last row is what "
-        "this CPU's instruction set gives (fused multiply-adds and, with AVX-512, 32 vector registers "
-        "instead of 16, so almost no spills). The main comparison with the libraries uses it for no "
-        "code, its -march=native section for every code.",
+        "The sin/cos share is the difference between the shipped row and the polynomials row. The last row is what "
+        "this CPU's instruction set gives (VEX encoding, and where the CPU has AVX-512, 32 vector "
+        "registers instead of 16, so fewer spills; `-std=c99` keeps multiplies and adds unfused). The "
+        "main comparison with the libraries uses it for no code, its -march=native section for every code.",
         "",
     ])
     print(section)

@@ -56,6 +56,10 @@ BATCH_BLOCK = 16
 their stack holds the block's trig arrays, 3 x (number of sin/cos arguments) x block doubles."""
 
 
+SCHEDULES = ("fewest-live", "depth-first", "program")
+"""The statement orders of :class:`CConfig`."""
+
+
 @dataclass(frozen=True)
 class CConfig:
     """Options of the C target."""
@@ -63,9 +67,10 @@ class CConfig:
     restrict: bool = True
     real: str = "double"
     """The C type of every real (:data:`REAL_TYPES`)."""
-    schedule: str = "depth-first"
-    """Statement order: ``depth-first`` (each value just before its first use, fewer
-    register spills) or ``program`` (the order of expansion)."""
+    schedule: str = "fewest-live"
+    """Statement order: ``fewest-live`` (few values alive at once: the fewest register
+    spills), ``depth-first`` (each value just before its first use) or ``program`` (the
+    order of expansion)."""
 
 
 class Statement(NamedTuple):
@@ -98,7 +103,7 @@ def _c_function(model: Model, fn: Function, pr: printer.Printer,
     if free:
         names = ", ".join(sorted(s.name for s in free))
         raise SpacegenError(f"{model.source}: function {fn.name} uses symbols that are not inputs: {names}")
-    if config.schedule not in ("depth-first", "program"):
+    if config.schedule not in SCHEDULES:
         raise SpacegenError(f"unknown C statement schedule {config.schedule!r}")
     assignments, _ = emission_order(fn, config.schedule)
     used = fn.used_symbols()

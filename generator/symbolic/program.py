@@ -12,6 +12,7 @@ assumptions.
 
 from __future__ import annotations
 
+import heapq
 from dataclasses import dataclass, field
 from typing import Iterable, Sequence
 
@@ -175,14 +176,107 @@ def depth_first(assignments, outputs: Sequence[Array], ops: dict | None = None) 
     return out
 
 
+def fewest_live(assignments, outputs: Sequence[Array], ops: dict | None = None) -> list:
+    """The assignments ``outputs`` need, in an order that keeps few values alive at once:
+    a list schedule over :func:`depth_first`'s order, which writes next, of the
+    assignments whose operands are all written, the one that ends the most live ranges
+    (operands read for the last time), then the one whose operands have the fewest reads
+    left, then the first in depth-first order.  Assignments without assigned operands
+    (a sin, an input's product) wait until nothing ends a range.
+
+    Depth-first order keeps each value close to its first use but not to its last: the
+    gymnast's trunk_acc has 302 values alive at its peak in it, 192 in this one, and gcc
+    spills accordingly less (its register allocator follows the order written, x86-64
+    has 16 vector registers).  Same values, read in the same expressions.  A greedy
+    order is not always better: where depth-first order has fewer values alive at the
+    peak, or as many and fewer on average (:func:`live_values`), that one is returned.
+    """
+    base = depth_first(assignments, outputs, ops)
+    n = len(base)
+    pos = {lhs: k for k, (lhs, _) in enumerate(base)}
+    if ops is None:
+        deps = [sorted({pos[s] for s in rhs.free_symbols if s in pos}) for _, rhs in base]
+    else:
+        deps = [[pos[s] for s in ops[lhs]] for lhs, _ in base]
+    users: list[list[int]] = [[] for _ in range(n)]
+    for k, dk in enumerate(deps):
+        for d in dk:
+            users[d].append(k)
+    left = [len(u) for u in users]
+    for a in outputs:
+        for e in a.symbols:
+            for s in se.sympify(e).free_symbols:
+                if s in pos:
+                    left[pos[s]] += 1
+    pending = [len(dk) for dk in deps]
+
+    def key(k):
+        ends = sum(1 for d in deps[k] if left[d] == 1)
+        return (1 - ends, min((left[d] for d in deps[k]), default=n + 1), k)
+
+    current = {}
+    heap = []
+    for k in range(n):
+        if not pending[k]:
+            current[k] = key(k)
+            heap.append(current[k])
+    heapq.heapify(heap)
+    out = []
+    while heap:
+        entry = heapq.heappop(heap)
+        k = entry[2]
+        if current.get(k) != entry:
+            continue
+        del current[k]
+        out.append(base[k])
+        touched = set()
+        for d in deps[k]:
+            left[d] -= 1
+            touched.update(u for u in users[d] if u in current)
+        for u in touched:
+            current[u] = key(u)
+            heapq.heappush(heap, current[u])
+        for u in users[k]:
+            pending[u] -= 1
+            if not pending[u]:
+                current[u] = key(u)
+                heapq.heappush(heap, current[u])
+    return out if live_values(out, outputs) <= live_values(base, outputs) else base
+
+
+def live_values(assignments, outputs: Sequence[Array]) -> tuple[int, int]:
+    """The most values alive at once when ``assignments`` are written in this order, and
+    the sum over the assignments of the values alive after each: a value is alive from
+    its assignment to its last read, the outputs' values to the end."""
+    assigned = {lhs for lhs, _ in assignments}
+    last = {}
+    for k, (_, rhs) in enumerate(assignments):
+        for s in rhs.free_symbols & assigned:
+            last[s] = k
+    for a in outputs:
+        for e in a.symbols:
+            for s in se.sympify(e).free_symbols & assigned:
+                last[s] = len(assignments)
+    alive = peak = area = 0
+    for k, (lhs, rhs) in enumerate(assignments):
+        alive -= sum(1 for s in rhs.free_symbols if last.get(s) == k)
+        alive += 1 if lhs in last else 0
+        peak = max(peak, alive)
+        area += alive
+    return peak, area
+
+
 def emission_order(fn: Function, schedule: str = "depth-first", prefix: str = "t"):
     """The assignments of ``fn`` in the order they are written (``depth-first``: see
-    :func:`depth_first`; ``program``: as they are), and the names they are written
-    with: ``{symbol name: prefix + k}``, numbered in that order."""
+    :func:`depth_first`; ``fewest-live``: see :func:`fewest_live`; ``program``: as they
+    are), and the names they are written with: ``{symbol name: prefix + k}``, numbered in
+    that order."""
     key = ("order", schedule, prefix)
     if key not in fn.memo:
         if schedule == "depth-first":
             assigns = depth_first(fn.assignments, fn.outputs, fn.memo.get("operands"))
+        elif schedule == "fewest-live":
+            assigns = fewest_live(fn.assignments, fn.outputs, fn.memo.get("operands"))
         else:
             assigns = list(fn.assignments)
         fn.memo[key] = assigns, {lhs.name: f"{prefix}{k}" for k, (lhs, _) in enumerate(assigns)}

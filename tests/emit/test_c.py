@@ -219,6 +219,57 @@ def test_depth_first_order_is_a_valid_schedule():
     assert lhs[:2] == [a[3], a[4]]   # y[0] first: its two statements, then the rest of y[1]
 
 
+def _peak_live(order, outputs) -> int:
+    """Most values alive at once in straight-line code written in ``order`` (a value is
+    alive from its assignment to its last read; the outputs are read at the end)."""
+    last = {}
+    for k, (_, rhs) in enumerate(order):
+        for s in rhs.free_symbols:
+            last[s] = k
+    for a in outputs:
+        for e in a.symbols:
+            for s in se.sympify(e).free_symbols:
+                last[s] = len(order)
+    alive, peak = set(), 0
+    for k, (lhs, rhs) in enumerate(order):
+        alive -= {s for s in rhs.free_symbols if last.get(s) == k}
+        alive.add(lhs)
+        peak = max(peak, len(alive))
+    return peak
+
+
+def test_fewest_live_order_is_a_valid_schedule_with_fewer_live_values():
+    """Random programs: the same assignments as depth-first order, each after all it reads,
+    never more values alive at the peak; on the gymnast's trunk_acc, clearly fewer."""
+    from generator.symbolic.program import depth_first, fewest_live, operands
+
+    rng = np.random.default_rng(11)
+    x = se.symbols("x0:5")
+    for trial in range(30):
+        syms, assigns = list(x), []
+        for k in range(int(rng.integers(5, 80))):
+            picks = rng.choice(len(syms), size=min(len(syms), int(rng.integers(1, 4))), replace=False)
+            rhs = se.Add(*[syms[i] for i in picks]) * (k + 2) if k % 3 else se.Mul(*[syms[i] for i in picks])
+            lhs = se.Symbol(f"a{k}")
+            assigns.append((lhs, rhs))
+            syms.append(lhs)
+        outs = [Array("y", tuple(lhs for lhs, _ in assigns[-int(rng.integers(1, 5)):]))]
+        order = fewest_live(assigns, outs)
+        ref = depth_first(assigns, outs)
+        assert sorted(str(s) for s, _ in order) == sorted(str(s) for s, _ in ref)
+        done = set()
+        for s, e in order:
+            assert not (e.free_symbols - done - set(x)), (trial, s)
+            done.add(s)
+        assert _peak_live(order, outs) <= _peak_live(ref, outs), trial
+
+    fn = generated("gymnast").functions["trunk_acc"]
+    ops = operands(fn.assignments)
+    live = _peak_live(fewest_live(fn.assignments, fn.outputs, ops), fn.outputs)
+    deep = _peak_live(depth_first(fn.assignments, fn.outputs, ops), fn.outputs)
+    assert live < 0.8 * deep, (live, deep)
+
+
 def test_large_integers_are_printed_as_real_literals():
     """An exact integer beyond C's int (the model's numbers reach 1e12, their products far
     more) would be an integer constant too large for any C type: it is a real literal."""
