@@ -137,7 +137,9 @@ void two_link_trunk_acc(
     const double t56 = -t53 - t54*t28;
     const double t57 = t56 - t27*t55;
     const double t58 = t32*t57;
+    dW01[1] = t58;
     const double t59 = t9*t55 - t27*t58;
+    dW01[0] = t59;
     const double t60 = W01[0]*W01[1];
     const double t61 = W01[2]*W01[3] - W01[0]*W01[5];
     const double t62 = 10*t61 + 10*t60 + t38;
@@ -147,15 +149,13 @@ void two_link_trunk_acc(
     const double t66 = 10*(t64 + t65) + t42*t10 - t39*t0;
     const double t67 = t63*t28 - t62 - t66*t2;
     const double t68 = t33*t67;
+    dW01[2] = t68;
     const double t69 = t2*t68 - 0.05*t66 - 9.81*M01[8];
+    dW01[3] = t69;
     const double t70 = -0.05*t63 - 9.81*M01[9] - t28*t68;
+    dW01[4] = t70;
     const double t71 = 9.81*M01[10];
     const double t72 = t28*t58 - 0.05*t54 - t71 - t2*t59;
-    dW01[0] = t59;
-    dW01[1] = t58;
-    dW01[2] = t68;
-    dW01[3] = t69;
-    dW01[4] = t70;
     dW01[5] = t72;
 }
 
@@ -173,15 +173,34 @@ void two_link_trunk_system(
     double sg_x[1], sg_s[1], sg_c[1];
     sg_x[0] = q[0];
     SPACEGEN_SINCOS(1, sg_x, sg_s, sg_c);
+    A[2] = 0;
+    A[3] = 0;
+    A[4] = 0;
+    A[7] = 0;
+    A[8] = 0;
+    A[9] = 0;
+    A[14] = 0;
+    A[15] = 20;
+    A[16] = 0;
+    A[17] = 0;
+    A[18] = 20;
+    A[19] = 0;
+    A[20] = 20;
     const double t0 = sg_s[0];
     const double t1 = t0*t0;
     const double t2 = 10*t1;
     const double t3 = 1 + t2;
+    A[0] = 1 + t3;
     const double t4 = 21 - t2;
+    A[6] = 1 + t4;
+    A[11] = t4 + t3;
     const double t5 = 10*t0;
+    A[5] = t5;
+    A[12] = -t5;
     const double t6 = sg_c[0];
     const double t7 = t6*t0;
     const double t8 = 10*t7;
+    A[1] = -t8;
     const double t9 = W01[1]*t6 - W01[0]*t0;
     const double t10 = qd[0]*t9;
     const double t11 = W01[0]*t6 + W01[1]*t0;
@@ -195,6 +214,8 @@ void two_link_trunk_system(
     const double t19 = t11*t18 - t9*t16;
     const double t20 = qd[0]*t18;
     const double t21 = 10*(1 + t6);
+    A[10] = -t21;
+    A[13] = t21;
     const double t22 = W01[2] + qd[0];
     const double t23 = t17 + t22*t16 - W01[5]*t11;
     const double t24 = W01[5]*t9 + t20 - t22*t18;
@@ -214,49 +235,28 @@ void two_link_trunk_system(
     const double t38 = t33*t6 - t36*t0;
     const double t39 = 9.81*M01[10];
     const double t40 = -t5*t39 - t38;
+    b[0] = t40;
     const double t41 = W01[0]*W01[2];
     const double t42 = W01[0]*W01[4] - W01[1]*W01[3];
     const double t43 = t33*t0 + t36*t6 - 10*t42 - 10*t41;
     const double t44 = 10*(t42 + t41) + t37;
     const double t45 = t21*t39 - t43;
+    b[1] = t45;
     const double t46 = -196.20000000000002*M01[10] - t44;
+    b[5] = t46;
     const double t47 = W01[0]*W01[1];
     const double t48 = W01[2]*W01[3] - W01[0]*W01[5];
     const double t49 = 10*t48 + 10*t47 + t26;
-    const double t50 = 10*(t48 + t47) + t30*t0 + t27*t6;
-    const double t51 = 9.81*(M01[8]*t5 - M01[9]*t21) - t49;
-    const double t52 = -196.20000000000002*M01[9] - t50;
+    const double t50 = 9.81*(M01[8]*t5 - M01[9]*t21) - t49;
+    b[2] = t50;
+    const double t51 = 10*(t48 + t47) + t30*t0 + t27*t6;
+    const double t52 = -196.20000000000002*M01[9] - t51;
+    b[4] = t52;
     const double t53 = -W01[1]*W01[1] - W01[2]*W01[2];
     const double t54 = W01[1]*W01[5] - W01[2]*W01[4];
     const double t55 = 10*(t53 + t54) + t30*t6 - t27*t0;
     const double t56 = -196.20000000000002*M01[8] - t55;
-    A[0] = 1 + t3;
-    A[1] = -t8;
-    A[2] = 0;
-    A[3] = 0;
-    A[4] = 0;
-    A[5] = t5;
-    A[6] = 1 + t4;
-    A[7] = 0;
-    A[8] = 0;
-    A[9] = 0;
-    A[10] = -t21;
-    A[11] = t4 + t3;
-    A[12] = -t5;
-    A[13] = t21;
-    A[14] = 0;
-    A[15] = 20;
-    A[16] = 0;
-    A[17] = 0;
-    A[18] = 20;
-    A[19] = 0;
-    A[20] = 20;
-    b[0] = t40;
-    b[1] = t45;
-    b[2] = t51;
     b[3] = t56;
-    b[4] = t52;
-    b[5] = t46;
 }
 
 void two_link_composite(const double *restrict q, const double *restrict p, double *restrict Jstar)
@@ -265,26 +265,26 @@ void two_link_composite(const double *restrict q, const double *restrict p, doub
     double sg_x[1], sg_s[1], sg_c[1];
     sg_x[0] = q[0];
     SPACEGEN_SINCOS(1, sg_x, sg_s, sg_c);
+    Jstar[2] = 0;
+    Jstar[5] = 0;
+    Jstar[7] = 1;
+    Jstar[8] = 0;
+    Jstar[9] = 20;
     const double t0 = sg_s[0];
     const double t1 = t0*t0;
     const double t2 = 10*t1;
     const double t3 = 21 - t2;
+    Jstar[0] = t3;
     const double t4 = 1 + t2;
+    Jstar[4] = t4;
     const double t5 = 10*t0;
+    Jstar[6] = t5;
     const double t6 = sg_c[0];
     const double t7 = t6*t0;
     const double t8 = 10*t7;
-    const double t9 = 10*(1 + t6);
-    Jstar[0] = t3;
     Jstar[1] = t8;
-    Jstar[2] = 0;
+    const double t9 = 10*(1 + t6);
     Jstar[3] = t9;
-    Jstar[4] = t4;
-    Jstar[5] = 0;
-    Jstar[6] = t5;
-    Jstar[7] = 1;
-    Jstar[8] = 0;
-    Jstar[9] = 20;
 }
 
 void two_link_momentum(
@@ -315,8 +315,11 @@ void two_link_momentum(
     const double t13 = 10*W01[3] + t3*t0 - t10*t1;
     const double t14 = 10*(W01[2] + W01[4]) + t3*t1 + t10*t0;
     const double t15 = M01[4]*t13 + M01[5]*t14 + M01[6]*t7;
+    Gamma[4] = t15;
     const double t16 = M01[10]*t7 + M01[8]*t13 + M01[9]*t14;
+    Gamma[5] = t16;
     const double t17 = M01[0]*t13 + M01[1]*t14 + M01[2]*t7;
+    Gamma[3] = t17;
     const double t18 = -10*W01[5];
     const double t19 = 11*t5 + t18;
     const double t20 = 11*W01[1] + t19*t0 + t8*t1 + t18;
@@ -324,9 +327,6 @@ void two_link_momentum(
     Gamma[0] = M01[0]*t21 + M01[1]*t20 + M01[2]*t12 + M01[7]*t16 - M01[11]*t15;
     Gamma[1] = M01[11]*t17 + M01[4]*t21 + M01[5]*t20 + M01[6]*t12 - M01[3]*t16;
     Gamma[2] = M01[10]*t12 + M01[3]*t15 + M01[8]*t21 + M01[9]*t20 - M01[7]*t17;
-    Gamma[3] = t17;
-    Gamma[4] = t15;
-    Gamma[5] = t16;
 }
 
 void two_link_com(
@@ -348,6 +348,9 @@ void two_link_com(
     const double t3 = sg_s[0];
     const double t4 = 10*t3;
     const double t5 = 0.05*t4;
+    com[0] = M01[0]*t2 + M01[1]*t5 + M01[3];
+    com[1] = M01[4]*t2 + M01[5]*t5 + M01[7];
+    com[2] = M01[11] + M01[8]*t2 + M01[9]*t5;
     const double t6 = W01[3]*t0 + W01[4]*t3;
     const double t7 = 10*t6;
     const double t8 = W01[2] + qd[0];
@@ -359,13 +362,10 @@ void two_link_com(
     const double t14 = 10*(W01[5] - t13);
     const double t15 = 10*(W01[5] - W01[1]) + t14;
     const double t16 = M01[0]*t11 + M01[1]*t12 + M01[2]*t15;
-    const double t17 = M01[4]*t11 + M01[5]*t12 + M01[6]*t15;
-    const double t18 = M01[10]*t15 + M01[8]*t11 + M01[9]*t12;
-    com[0] = M01[0]*t2 + M01[1]*t5 + M01[3];
-    com[1] = M01[4]*t2 + M01[5]*t5 + M01[7];
-    com[2] = M01[11] + M01[8]*t2 + M01[9]*t5;
     vcom[0] = 0.05*t16;
+    const double t17 = M01[4]*t11 + M01[5]*t12 + M01[6]*t15;
     vcom[1] = 0.05*t17;
+    const double t18 = M01[10]*t15 + M01[8]*t11 + M01[9]*t12;
     vcom[2] = 0.05*t18;
 }
 
@@ -379,14 +379,6 @@ void two_link_body_poses(
     double sg_x[1], sg_s[1], sg_c[1];
     sg_x[0] = q[0];
     SPACEGEN_SINCOS(1, sg_x, sg_s, sg_c);
-    const double t0 = sg_c[0];
-    const double t1 = sg_s[0];
-    const double t2 = M01[0]*t0 + M01[1]*t1;
-    const double t3 = M01[1]*t0 - M01[0]*t1;
-    const double t4 = M01[4]*t0 + M01[5]*t1;
-    const double t5 = M01[5]*t0 - M01[4]*t1;
-    const double t6 = M01[8]*t0 + M01[9]*t1;
-    const double t7 = M01[9]*t0 - M01[8]*t1;
     M0i[0] = M01[0];
     M0i[1] = M01[1];
     M0i[2] = M01[2];
@@ -403,22 +395,30 @@ void two_link_body_poses(
     M0i[13] = 0;
     M0i[14] = 0;
     M0i[15] = 1;
-    M0i[16] = t2;
-    M0i[17] = t3;
     M0i[18] = M01[2];
     M0i[19] = M01[3];
-    M0i[20] = t4;
-    M0i[21] = t5;
     M0i[22] = M01[6];
     M0i[23] = M01[7];
-    M0i[24] = t6;
-    M0i[25] = t7;
     M0i[26] = M01[10];
     M0i[27] = M01[11];
     M0i[28] = 0;
     M0i[29] = 0;
     M0i[30] = 0;
     M0i[31] = 1;
+    const double t0 = sg_c[0];
+    const double t1 = sg_s[0];
+    const double t2 = M01[0]*t0 + M01[1]*t1;
+    M0i[16] = t2;
+    const double t3 = M01[1]*t0 - M01[0]*t1;
+    M0i[17] = t3;
+    const double t4 = M01[4]*t0 + M01[5]*t1;
+    M0i[20] = t4;
+    const double t5 = M01[5]*t0 - M01[4]*t1;
+    M0i[21] = t5;
+    const double t6 = M01[8]*t0 + M01[9]*t1;
+    M0i[24] = t6;
+    const double t7 = M01[9]*t0 - M01[8]*t1;
+    M0i[25] = t7;
 }
 
 void two_link_body_kinematics(
@@ -434,9 +434,6 @@ void two_link_body_kinematics(
     double sg_x[1], sg_s[1], sg_c[1];
     sg_x[0] = q[0];
     SPACEGEN_SINCOS(1, sg_x, sg_s, sg_c);
-    const double t0 = sg_c[0];
-    const double t1 = sg_s[0];
-    const double t2 = -qd[0]*qd[0];
     M1i[0] = 1;
     M1i[1] = 0;
     M1i[2] = 0;
@@ -449,12 +446,8 @@ void two_link_body_kinematics(
     M1i[9] = 0;
     M1i[10] = 1;
     M1i[11] = 0;
-    M1i[12] = t0;
-    M1i[13] = -t1;
     M1i[14] = 0;
     M1i[15] = 0;
-    M1i[16] = t1;
-    M1i[17] = t0;
     M1i[18] = 0;
     M1i[19] = 0;
     M1i[20] = 0;
@@ -485,18 +478,25 @@ void two_link_body_kinematics(
     H1i[9] = 0;
     H1i[10] = 0;
     H1i[11] = 0;
-    H1i[12] = t2;
     H1i[13] = -qdd[0];
     H1i[14] = 0;
     H1i[15] = 0;
     H1i[16] = qdd[0];
-    H1i[17] = t2;
     H1i[18] = 0;
     H1i[19] = 0;
     H1i[20] = 0;
     H1i[21] = 0;
     H1i[22] = 0;
     H1i[23] = 0;
+    const double t0 = sg_c[0];
+    M1i[12] = t0;
+    M1i[17] = t0;
+    const double t1 = sg_s[0];
+    M1i[13] = -t1;
+    M1i[16] = t1;
+    const double t2 = -qd[0]*qd[0];
+    H1i[12] = t2;
+    H1i[17] = t2;
 }
 
 void two_link_trunk_acc_batch(

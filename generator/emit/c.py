@@ -14,7 +14,7 @@ from generator.emit.base import environment
 from generator.emit.printer import float_literal
 from generator.errors import SpacegenError
 from generator.model import Model
-from generator.symbolic.program import Function, emission_order
+from generator.symbolic.program import Function, emission_order, store_points
 from generator.symbolic.simplify import OpCount, count_ops
 from generator.symbolic.trig import TRIG_ARGS, TRIG_COS, TRIG_SIN, hoist_trig
 
@@ -74,10 +74,12 @@ class CConfig:
 
 
 class Statement(NamedTuple):
-    """One line of a function body: ``const double lhs = rhs;`` (``rhs`` may hold line breaks)."""
+    """One line of a function body: ``const double lhs = rhs;`` (``rhs`` may hold line breaks),
+    or, with ``output`` (array name, component), the store ``lhs = rhs;`` of an output value."""
 
     lhs: str
     rhs: str
+    output: tuple[str, int] | None = None
 
 
 @dataclass
@@ -98,14 +100,16 @@ class CFunction:
 
 
 def _c_function(model: Model, fn: Function, pr: printer.Printer,
-                config: CConfig = CConfig(), trig_memo: dict | None = None) -> CFunction:
+                config: CConfig = CConfig(), trig_memo: dict | None = None, early_stores: bool = True) -> CFunction:
+    """The printed function; ``early_stores``: each output value stored right after the
+    last statement it reads (otherwise all at the end), the statement order chosen for it."""
     free = fn.free_symbols()
     if free:
         names = ", ".join(sorted(s.name for s in free))
         raise SpacegenError(f"{model.source}: function {fn.name} uses symbols that are not inputs: {names}")
     if config.schedule not in SCHEDULES:
         raise SpacegenError(f"unknown C statement schedule {config.schedule!r}")
-    assignments, _ = emission_order(fn, config.schedule)
+    assignments, _ = emission_order(fn, config.schedule, early_stores=early_stores)
     used = fn.used_symbols()
     params, unused = [], []
     for a in fn.inputs:
@@ -129,9 +133,16 @@ def _c_function(model: Model, fn: Function, pr: printer.Printer,
             out.append(Statement(name, wrap(f"    const {config.real} " + name + " = ", rename(pr(rhs)))))
         return out
 
-    body = printed(trig.assignments)
-    for o, a in zip(outputs, trig.outputs):
-        o["values"] = [wrap(f"    {a.name}[{k}] = ", rename(pr(e))) for k, e in enumerate(a.symbols)]
+    stores: dict[int, list[Statement]] = {}
+    for a, points in zip(trig.outputs, store_points(trig.assignments, trig.outputs)):
+        for k, (e, at) in enumerate(zip(a.symbols, points)):
+            at = at if early_stores else len(trig.assignments) - 1
+            stores.setdefault(at, []).append(
+                Statement(f"{a.name}[{k}]", wrap(f"    {a.name}[{k}] = ", rename(pr(e))), (a.name, k)))
+    body = list(stores.get(-1, []))
+    for k, st in enumerate(printed(trig.assignments)):
+        body.append(st)
+        body.extend(stores.get(k, []))
     pre = printed(trig.pre)
     in_body = {names[n] for n in trig.pre_read_by_body()}
     args = [wrap(f"    {TRIG_ARGS}[{k}] = ", rename(pr(x))) for k, x in enumerate(trig.args)]
@@ -173,22 +184,22 @@ def batch_function(cf: CFunction, entry: registry.Entry, real: str = "double") -
     loops over a block of states: the trig arguments, then the algebra."""
     rewrite = _soa_rewriter([p["name"] for p in cf.params if p["const"]])
 
-    def assigned(lhs: str, text: str) -> Statement:
-        return Statement(lhs, rewrite(f"const {real} {lhs} = ", text))
+    def assigned(a: Statement) -> Statement:
+        if a.output is not None:
+            return stored(soa_index(*a.output, "N", "s"), a.rhs, a.output)
+        return Statement(a.lhs, rewrite(f"const {real} {a.lhs} = ", a.rhs))
 
-    def stored(lhs: str, text: str) -> Statement:
-        return Statement(lhs, rewrite(f"{lhs} = ", text))
+    def stored(lhs: str, text: str, output: tuple[str, int] | None = None) -> Statement:
+        return Statement(lhs, rewrite(f"{lhs} = ", text), output)
 
     return {
         "name": cf.name,
         "entry": entry,
         "unused": cf.unused,
-        "pre": [assigned(*a) for a in cf.pre],
+        "pre": [assigned(a) for a in cf.pre],
         "trig": [stored(soa_index(TRIG_ARGS, k, "nb", "j"), x) for k, x in enumerate(cf.trig)],
-        "pre_in_body": [assigned(*a) for a in cf.pre_in_body],
-        "body": [assigned(*a) for a in cf.body],
-        "outputs": [stored(soa_index(o["name"], i, "N", "s"), v)
-                    for o in cf.outputs for i, v in enumerate(o["values"])],
+        "pre_in_body": [assigned(a) for a in cf.pre_in_body],
+        "body": [assigned(a) for a in cf.body],
     }
 
 
@@ -211,9 +222,12 @@ def render(model: Model, functions: dict[str, Function], config: CConfig = CConf
         say(fn.name)
         cfuncs.append(_c_function(model, fn, pr, config, trig_memo))
     say("files")
-    by_name = {f.name: f for f in cfuncs}
-    batch = [batch_function(by_name[e.name], e, config.real) for e in registry.entries("expression", batch=True)
-             if e.name in by_name]
+    # the batch forms store their outputs at the end, a store being to a row 8n bytes from
+    # the next (stored early, body_poses' batch was 15% slower at n = 1024; the scalar
+    # function 9% faster, with a third fewer stack accesses)
+    batch = [batch_function(_c_function(model, functions[e.name], pr, config, trig_memo, early_stores=False),
+                            e, config.real)
+             for e in registry.entries("expression", batch=True) if e.name in functions]
     env = environment()
     ctx = {
         "model": model,

@@ -176,13 +176,16 @@ def depth_first(assignments, outputs: Sequence[Array], ops: dict | None = None) 
     return out
 
 
-def fewest_live(assignments, outputs: Sequence[Array], ops: dict | None = None) -> list:
+def fewest_live(assignments, outputs: Sequence[Array], ops: dict | None = None,
+                early_stores: bool = True) -> list:
     """The assignments ``outputs`` need, in an order that keeps few values alive at once:
     a list schedule over :func:`depth_first`'s order, which writes next, of the
     assignments whose operands are all written, the one that ends the most live ranges
     (operands read for the last time), then the one whose operands have the fewest reads
     left, then the first in depth-first order.  Assignments without assigned operands
-    (a sin, an input's product) wait until nothing ends a range.
+    (a sin, an input's product) wait until nothing ends a range.  ``early_stores``: each
+    output value is stored as soon as what it reads is written (:func:`store_points`),
+    which ends its operands' ranges there; otherwise the outputs are stored at the end.
 
     Depth-first order keeps each value close to its first use but not to its last: the
     gymnast's trunk_acc has 302 values alive at its peak in it, 192 in this one, and gcc
@@ -203,11 +206,19 @@ def fewest_live(assignments, outputs: Sequence[Array], ops: dict | None = None) 
         for d in dk:
             users[d].append(k)
     left = [len(u) for u in users]
-    for a in outputs:
-        for e in a.symbols:
-            for s in se.sympify(e).free_symbols:
-                if s in pos:
-                    left[pos[s]] += 1
+    stores = [sorted({pos[s] for s in se.sympify(e).free_symbols if s in pos}) for a in outputs for e in a.symbols]
+    stores = [st for st in stores if st]
+    if not early_stores:   # read after the last assignment: never ends a range here
+        for st in stores:
+            for d in st:
+                left[d] += 1
+        stores = []
+    stores_of: list[list[int]] = [[] for _ in range(n)]
+    for m, st in enumerate(stores):
+        for d in st:
+            left[d] += 1
+            stores_of[d].append(m)
+    store_pending = [len(st) for st in stores]
     pending = [len(dk) for dk in deps]
 
     def key(k):
@@ -229,8 +240,13 @@ def fewest_live(assignments, outputs: Sequence[Array], ops: dict | None = None) 
             continue
         del current[k]
         out.append(base[k])
+        read = list(deps[k])
+        for m in stores_of[k]:
+            store_pending[m] -= 1
+            if not store_pending[m]:
+                read.extend(stores[m])
         touched = set()
-        for d in deps[k]:
+        for d in read:
             left[d] -= 1
             touched.update(u for u in users[d] if u in current)
         for u in touched:
@@ -241,42 +257,60 @@ def fewest_live(assignments, outputs: Sequence[Array], ops: dict | None = None) 
             if not pending[u]:
                 current[u] = key(u)
                 heapq.heappush(heap, current[u])
-    return out if live_values(out, outputs) <= live_values(base, outputs) else base
+    better = live_values(out, outputs, early_stores) <= live_values(base, outputs, early_stores)
+    return out if better else base
 
 
-def live_values(assignments, outputs: Sequence[Array]) -> tuple[int, int]:
+def store_points(assignments, outputs: Sequence[Array]) -> list[list[int]]:
+    """Where each output value can be stored in straight-line code written in this order:
+    ``[array][component]`` the index of the last assignment it reads (-1: none, it can
+    be stored before them all)."""
+    pos = {lhs: k for k, (lhs, _) in enumerate(assignments)}
+    return [[max((pos[s] for s in se.sympify(e).free_symbols if s in pos), default=-1) for e in a.symbols]
+            for a in outputs]
+
+
+def live_values(assignments, outputs: Sequence[Array], early_stores: bool = True) -> tuple[int, int]:
     """The most values alive at once when ``assignments`` are written in this order, and
     the sum over the assignments of the values alive after each: a value is alive from
-    its assignment to its last read, the outputs' values to the end."""
-    assigned = {lhs for lhs, _ in assignments}
-    last = {}
+    its assignment to its last read, an output's value being read where it is stored
+    (``early_stores``: :func:`store_points`; otherwise after the last assignment)."""
+    pos = {lhs: k for k, (lhs, _) in enumerate(assignments)}
+    last = [-1] * len(assignments)
     for k, (_, rhs) in enumerate(assignments):
-        for s in rhs.free_symbols & assigned:
-            last[s] = k
-    for a in outputs:
-        for e in a.symbols:
-            for s in se.sympify(e).free_symbols & assigned:
-                last[s] = len(assignments)
+        for s in rhs.free_symbols:
+            if s in pos:
+                last[pos[s]] = max(last[pos[s]], k)
+    for a, points in zip(outputs, store_points(assignments, outputs)):
+        for e, at in zip(a.symbols, points):
+            at = at if early_stores else len(assignments) - 1
+            for s in se.sympify(e).free_symbols:
+                if s in pos:
+                    last[pos[s]] = max(last[pos[s]], at)
+    ends = [0] * (len(assignments) + 1)
+    for k, at in enumerate(last):
+        if at >= k:
+            ends[at] += 1
     alive = peak = area = 0
-    for k, (lhs, rhs) in enumerate(assignments):
-        alive -= sum(1 for s in rhs.free_symbols if last.get(s) == k)
-        alive += 1 if lhs in last else 0
+    for k in range(len(assignments)):
+        alive += 1 if last[k] >= k else 0
         peak = max(peak, alive)
+        alive -= ends[k]
         area += alive
     return peak, area
 
 
-def emission_order(fn: Function, schedule: str = "depth-first", prefix: str = "t"):
+def emission_order(fn: Function, schedule: str = "depth-first", prefix: str = "t", early_stores: bool = True):
     """The assignments of ``fn`` in the order they are written (``depth-first``: see
-    :func:`depth_first`; ``fewest-live``: see :func:`fewest_live`; ``program``: as they
-    are), and the names they are written with: ``{symbol name: prefix + k}``, numbered in
-    that order."""
-    key = ("order", schedule, prefix)
+    :func:`depth_first`; ``fewest-live``: see :func:`fewest_live`, with ``early_stores``;
+    ``program``: as they are), and the names they are written with: ``{symbol name:
+    prefix + k}``, numbered in that order."""
+    key = ("order", schedule, prefix, early_stores)
     if key not in fn.memo:
         if schedule == "depth-first":
             assigns = depth_first(fn.assignments, fn.outputs, fn.memo.get("operands"))
         elif schedule == "fewest-live":
-            assigns = fewest_live(fn.assignments, fn.outputs, fn.memo.get("operands"))
+            assigns = fewest_live(fn.assignments, fn.outputs, fn.memo.get("operands"), early_stores)
         else:
             assigns = list(fn.assignments)
         fn.memo[key] = assigns, {lhs.name: f"{prefix}{k}" for k, (lhs, _) in enumerate(assigns)}

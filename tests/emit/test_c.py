@@ -219,28 +219,43 @@ def test_depth_first_order_is_a_valid_schedule():
     assert lhs[:2] == [a[3], a[4]]   # y[0] first: its two statements, then the rest of y[1]
 
 
-def _peak_live(order, outputs) -> int:
-    """Most values alive at once in straight-line code written in ``order`` (a value is
-    alive from its assignment to its last read; the outputs are read at the end)."""
-    last = {}
-    for k, (_, rhs) in enumerate(order):
-        for s in rhs.free_symbols:
-            last[s] = k
-    for a in outputs:
-        for e in a.symbols:
-            for s in se.sympify(e).free_symbols:
-                last[s] = len(order)
-    alive, peak = set(), 0
-    for k, (lhs, rhs) in enumerate(order):
-        alive -= {s for s in rhs.free_symbols if last.get(s) == k}
-        alive.add(lhs)
+def _peak_live(order, outputs, stores_at_end: bool = False) -> int:
+    """Most values alive at once in straight-line code written in ``order``: a value is
+    alive from its assignment to its last read; an output value is stored (reads its
+    operands) once all of them are written, or at the end."""
+    lhs_set = {lhs for lhs, _ in order}
+    pending = [set(se.sympify(e).free_symbols) & lhs_set for a in outputs for e in a.symbols]
+    reads_left = {}
+    for _, rhs in order:
+        for s in rhs.free_symbols & lhs_set:
+            reads_left[s] = reads_left.get(s, 0) + 1
+    for p in pending:
+        for s in p:
+            reads_left[s] = reads_left.get(s, 0) + 1
+    alive, peak, written = set(), 0, set()
+    for lhs, rhs in order:
+        if reads_left.get(lhs):
+            alive.add(lhs)
+        written.add(lhs)
         peak = max(peak, len(alive))
+        read = list(rhs.free_symbols & lhs_set)
+        if not stores_at_end:
+            for p in pending:
+                if p and p <= written:
+                    read.extend(p)
+                    p.clear()
+        for s in read:
+            reads_left[s] -= 1
+            if not reads_left[s]:
+                alive.discard(s)
     return peak
 
 
 def test_fewest_live_order_is_a_valid_schedule_with_fewer_live_values():
     """Random programs: the same assignments as depth-first order, each after all it reads,
-    never more values alive at the peak; on the gymnast's trunk_acc, clearly fewer."""
+    never more values alive at the peak; on the gymnast's trunk_acc, clearly fewer; with
+    each output stored as soon as it can be, body_poses (224 output values) keeps under a sixth
+    of the values alive that it would with the stores at the end."""
     from generator.symbolic.program import depth_first, fewest_live, operands
 
     rng = np.random.default_rng(11)
@@ -253,7 +268,8 @@ def test_fewest_live_order_is_a_valid_schedule_with_fewer_live_values():
             lhs = se.Symbol(f"a{k}")
             assigns.append((lhs, rhs))
             syms.append(lhs)
-        outs = [Array("y", tuple(lhs for lhs, _ in assigns[-int(rng.integers(1, 5)):]))]
+        outs = [Array("y", tuple(lhs for lhs, _ in assigns[-int(rng.integers(1, 5)):])),
+                Array("z", tuple(assigns[int(i)][0] * 2 for i in rng.choice(len(assigns), 3)))]
         order = fewest_live(assigns, outs)
         ref = depth_first(assigns, outs)
         assert sorted(str(s) for s, _ in order) == sorted(str(s) for s, _ in ref)
@@ -263,11 +279,39 @@ def test_fewest_live_order_is_a_valid_schedule_with_fewer_live_values():
             done.add(s)
         assert _peak_live(order, outs) <= _peak_live(ref, outs), trial
 
-    fn = generated("gymnast").functions["trunk_acc"]
+    functions = generated("gymnast").functions
+    fn = functions["trunk_acc"]
     ops = operands(fn.assignments)
     live = _peak_live(fewest_live(fn.assignments, fn.outputs, ops), fn.outputs)
     deep = _peak_live(depth_first(fn.assignments, fn.outputs, ops), fn.outputs)
     assert live < 0.8 * deep, (live, deep)
+    fn = functions["body_poses"]
+    order = fewest_live(fn.assignments, fn.outputs, operands(fn.assignments))
+    assert 6 * _peak_live(order, fn.outputs) < _peak_live(order, fn.outputs, stores_at_end=True)
+
+
+def test_outputs_are_stored_as_soon_as_written():
+    """In the scalar C, each output value is stored right after the last statement it
+    reads; the batch form stores them all at the end (faster there, BENCHMARKS.md)."""
+    text = generated("gymnast").files["gymnast.c"]
+    batch = text[text.index("void gymnast_body_poses_batch("):]
+    lines = batch[:batch.index("\n}\n")].splitlines()
+    stores = [k for k, ln in enumerate(lines) if re.match(r"\s+M0i\[", ln)]
+    assert stores == list(range(stores[0], stores[0] + 224)), "the batch's stores are not together"
+    for fname in ("gymnast_body_poses(",):
+        body = text[text.index("void " + fname):]
+        body = body[:body.index("\n}\n")]
+        lines = body.splitlines()
+        stores = [k for k, ln in enumerate(lines) if re.match(r"\s+M0i\[", ln)]
+        assert len(stores) == 224, fname
+        for k in stores:
+            read = set(re.findall(r"\bt\d+\b", lines[k]))
+            if not read:
+                continue
+            prev = k - 1
+            while re.match(r"\s+M0i\[", lines[prev]) or not lines[prev].lstrip().startswith("const"):
+                prev -= 1
+            assert re.search(r"const double (t\d+)", lines[prev]).group(1) in read, (fname, lines[k])
 
 
 def test_large_integers_are_printed_as_real_literals():
