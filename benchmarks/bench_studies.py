@@ -34,6 +34,7 @@ sys.path.insert(0, str(ROOT))
 from benchfile import host, write_section  # noqa: E402
 from generator import simulate as S  # noqa: E402
 from generator import studies  # noqa: E402
+from generator.build import c_sources  # noqa: E402
 from generator.model import load_model  # noqa: E402
 from generator.studies import flights as F  # noqa: E402
 from generator.studies import runner as R  # noqa: E402
@@ -69,7 +70,7 @@ def motion_of(model, folder: Path):
 
 def study_of(name: str, folder: Path):
     model = load_model(name)
-    study = F.FlightStudy(model, motion_of(model, folder), S.c_sources(model), ("wz",), np.eye(4),
+    study = F.FlightStudy(model, motion_of(model, folder), c_sources(model), ("wz",), np.eye(4),
                           np.array([0.0, 5.0, 0.0, 0.0, 0.0, 4.9]), dt=1e-3)
     study.base_flight()
     return study, studies.make_grid(wz=(0.0, 3.0, FLIGHTS[name]))
