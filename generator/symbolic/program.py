@@ -206,17 +206,16 @@ def fewest_live(assignments, outputs: Sequence[Array], ops: dict | None = None,
         for d in dk:
             users[d].append(k)
     left = [len(u) for u in users]
-    stores = [sorted({pos[s] for s in se.sympify(e).free_symbols if s in pos}) for a in outputs for e in a.symbols]
-    stores = [st for st in stores if st]
-    if not early_stores:   # read after the last assignment: never ends a range here
-        for st in stores:
-            for d in st:
-                left[d] += 1
+    stores = [st for st in (sorted({pos[s] for s in se.sympify(e).free_symbols if s in pos})
+                            for a in outputs for e in a.symbols) if st]
+    for st in stores:
+        for d in st:
+            left[d] += 1
+    if not early_stores:   # read after the last assignment: a store never ends a range here
         stores = []
     stores_of: list[list[int]] = [[] for _ in range(n)]
     for m, st in enumerate(stores):
         for d in st:
-            left[d] += 1
             stores_of[d].append(m)
     store_pending = [len(st) for st in stores]
     pending = [len(dk) for dk in deps]
@@ -305,7 +304,7 @@ def emission_order(fn: Function, schedule: str = "depth-first", prefix: str = "t
     :func:`depth_first`; ``fewest-live``: see :func:`fewest_live`, with ``early_stores``;
     ``program``: as they are), and the names they are written with: ``{symbol name:
     prefix + k}``, numbered in that order."""
-    key = ("order", schedule, prefix, early_stores)
+    key = ("order", schedule, prefix, early_stores if schedule == "fewest-live" else None)
     if key not in fn.memo:
         if schedule == "depth-first":
             assigns = depth_first(fn.assignments, fn.outputs, fn.memo.get("operands"))
