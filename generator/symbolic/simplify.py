@@ -64,7 +64,8 @@ class OpCount:
 
 def _ops(e: se.Basic, acc: list[int]) -> None:
     """Count as :mod:`generator.emit.printer` prints: a Mul is ``c*n1*n2/(d1*d2)``
-    (a coefficient of -1 is a sign), an integer power is repeated products."""
+    (a coefficient of 1 is not written, one of -1 is a sign), an integer power is
+    repeated products."""
     if e.is_Atom:
         return
     if e.is_Add:
@@ -77,7 +78,7 @@ def _ops(e: se.Basic, acc: list[int]) -> None:
         num = den = 0
         for a in e.args:
             if a.is_Atom:
-                if not (a.is_Number and float(a) == -1.0):
+                if not (a.is_Number and abs(float(a)) == 1.0):
                     num += 1
             elif a.is_Pow and a.args[1].is_Number and a.args[1].is_negative:
                 den += 1

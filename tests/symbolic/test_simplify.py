@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 import symengine as se
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from generator.emit import printer
@@ -180,8 +180,9 @@ def _expressions():
         st.tuples(inner, inner).map(_safely(lambda a, b: a / (b * b + 1)))), max_leaves=12)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=300, deadline=None, derandomize=True, database=None)
 @given(_expressions())
+@example(se.RealDouble(1.0) * _x)
 def test_printed_text_computes_the_expression(e):
     """The printer's text, as Python, equals symengine's value of the expression, and
     the operations it writes are the ones counted."""
