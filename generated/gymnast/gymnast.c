@@ -15,6 +15,7 @@
  */
 #include <math.h>
 #include <stddef.h>
+#include <stdint.h>
 
 #include "gymnast.h"
 
@@ -5844,6 +5845,27 @@ void gymnast_body_kinematics(
     H1i[87] = t798;
 }
 
+/* The first block's length: GYMNAST_BATCH_BLOCK, or fewer states so that the blocks after it
+   start their rows of x (n * size bytes apart) on a 64-byte line (see gymnast.h,
+   GYMNAST_BATCH_ALIGN_FROM); shared: also where the rows share cache sets (n * size a multiple of 256). */
+static size_t sg_first_block(size_t n, const void *x, size_t size, int shared)
+{
+    size_t head = 0;
+#if GYMNAST_BATCH_ALIGN_FROM > 0
+    const size_t off = (size_t)((uintptr_t)x % 64u);
+    if (n >= (size_t)GYMNAST_BATCH_ALIGN_FROM && (n * size) % 64u == 0 && off % size == 0
+        && (shared || (n * size) % 256u != 0)) {
+        head = (64u - off) % 64u / size;
+    }
+#else
+    (void)n;
+    (void)x;
+    (void)size;
+    (void)shared;
+#endif
+    return head > 0 && head < GYMNAST_BATCH_BLOCK ? head : GYMNAST_BATCH_BLOCK;
+}
+
 void gymnast_trunk_acc_batch(
     int n,
     const double *restrict M01,
@@ -5855,13 +5877,15 @@ void gymnast_trunk_acc_batch(
     double *restrict dW01)
 {
     const size_t N = n > 0 ? (size_t)n : 0;
-    size_t s0;
+    size_t s0, nb = sg_first_block(N, q, sizeof(double), 1);
     (void)p;
     double sg_x[29 * GYMNAST_BATCH_BLOCK], sg_s[29 * GYMNAST_BATCH_BLOCK];
     double sg_c[29 * GYMNAST_BATCH_BLOCK];
-    for (s0 = 0; s0 < N; s0 += GYMNAST_BATCH_BLOCK) {
-        const size_t nb = N - s0 < GYMNAST_BATCH_BLOCK ? N - s0 : GYMNAST_BATCH_BLOCK;
+    for (s0 = 0; s0 < N; s0 += nb, nb = GYMNAST_BATCH_BLOCK) {
         size_t j;
+        if (nb > N - s0) {
+            nb = N - s0;
+        }
         SG_SIMD
         for (j = 0; j < nb; j++) {
             const size_t s = s0 + j;
@@ -7103,13 +7127,15 @@ void gymnast_trunk_system_batch(
     double *restrict b)
 {
     const size_t N = n > 0 ? (size_t)n : 0;
-    size_t s0;
+    size_t s0, nb = sg_first_block(N, q, sizeof(double), 1);
     (void)p;
     double sg_x[29 * GYMNAST_BATCH_BLOCK], sg_s[29 * GYMNAST_BATCH_BLOCK];
     double sg_c[29 * GYMNAST_BATCH_BLOCK];
-    for (s0 = 0; s0 < N; s0 += GYMNAST_BATCH_BLOCK) {
-        const size_t nb = N - s0 < GYMNAST_BATCH_BLOCK ? N - s0 : GYMNAST_BATCH_BLOCK;
+    for (s0 = 0; s0 < N; s0 += nb, nb = GYMNAST_BATCH_BLOCK) {
         size_t j;
+        if (nb > N - s0) {
+            nb = N - s0;
+        }
         SG_SIMD
         for (j = 0; j < nb; j++) {
             const size_t s = s0 + j;
@@ -8347,13 +8373,15 @@ void gymnast_momentum_batch(
     double *restrict Gamma)
 {
     const size_t N = n > 0 ? (size_t)n : 0;
-    size_t s0;
+    size_t s0, nb = sg_first_block(N, q, sizeof(double), 1);
     (void)p;
     double sg_x[29 * GYMNAST_BATCH_BLOCK], sg_s[29 * GYMNAST_BATCH_BLOCK];
     double sg_c[29 * GYMNAST_BATCH_BLOCK];
-    for (s0 = 0; s0 < N; s0 += GYMNAST_BATCH_BLOCK) {
-        const size_t nb = N - s0 < GYMNAST_BATCH_BLOCK ? N - s0 : GYMNAST_BATCH_BLOCK;
+    for (s0 = 0; s0 < N; s0 += nb, nb = GYMNAST_BATCH_BLOCK) {
         size_t j;
+        if (nb > N - s0) {
+            nb = N - s0;
+        }
         SG_SIMD
         for (j = 0; j < nb; j++) {
             const size_t s = s0 + j;
@@ -8836,13 +8864,15 @@ void gymnast_com_batch(
     double *restrict vcom)
 {
     const size_t N = n > 0 ? (size_t)n : 0;
-    size_t s0;
+    size_t s0, nb = sg_first_block(N, q, sizeof(double), 1);
     (void)p;
     double sg_x[29 * GYMNAST_BATCH_BLOCK], sg_s[29 * GYMNAST_BATCH_BLOCK];
     double sg_c[29 * GYMNAST_BATCH_BLOCK];
-    for (s0 = 0; s0 < N; s0 += GYMNAST_BATCH_BLOCK) {
-        const size_t nb = N - s0 < GYMNAST_BATCH_BLOCK ? N - s0 : GYMNAST_BATCH_BLOCK;
+    for (s0 = 0; s0 < N; s0 += nb, nb = GYMNAST_BATCH_BLOCK) {
         size_t j;
+        if (nb > N - s0) {
+            nb = N - s0;
+        }
         SG_SIMD
         for (j = 0; j < nb; j++) {
             const size_t s = s0 + j;
@@ -9327,13 +9357,15 @@ void gymnast_body_poses_batch(
     double *restrict M0i)
 {
     const size_t N = n > 0 ? (size_t)n : 0;
-    size_t s0;
+    size_t s0, nb = sg_first_block(N, M0i, sizeof(double), 0);
     (void)p;
     double sg_x[29 * GYMNAST_BATCH_BLOCK], sg_s[29 * GYMNAST_BATCH_BLOCK];
     double sg_c[29 * GYMNAST_BATCH_BLOCK];
-    for (s0 = 0; s0 < N; s0 += GYMNAST_BATCH_BLOCK) {
-        const size_t nb = N - s0 < GYMNAST_BATCH_BLOCK ? N - s0 : GYMNAST_BATCH_BLOCK;
+    for (s0 = 0; s0 < N; s0 += nb, nb = GYMNAST_BATCH_BLOCK) {
         size_t j;
+        if (nb > N - s0) {
+            nb = N - s0;
+        }
         SG_SIMD
         for (j = 0; j < nb; j++) {
             const size_t s = s0 + j;

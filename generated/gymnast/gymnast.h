@@ -137,9 +137,21 @@ extern "C" {
  * trig arrays (3 x the number of sin/cos arguments x the block, reals) are on the stack.
  * The results equal the scalar function's state by state (bit for bit when both use
  * the same sin and cos).
+ *
+ * From n = GYMNAST_BATCH_ALIGN_FROM on, where every row of the argument with the most
+ * components starts at the same offset in a 64-byte cache line (n times the size of a
+ * real a multiple of 64), the first block is cut short so that the blocks after it read
+ * and write whole lines (malloc's large blocks start 16 bytes into one: without this,
+ * 11-12% slower at n = 1024 and 4096).  A build may set it; 0 turns it off.  Rows n states
+ * long where n * 8 is a multiple of 4 KB (n = 512, 1024, ...) share cache sets: a caller
+ * who chooses the layout is faster with rows a few states longer, e.g. n + 8 states
+ * (the extras copies of a real one) passed as n + 8, as the Python binding does.
  */
 #ifndef GYMNAST_BATCH_BLOCK
 #define GYMNAST_BATCH_BLOCK 16
+#endif
+#ifndef GYMNAST_BATCH_ALIGN_FROM
+#define GYMNAST_BATCH_ALIGN_FROM 256
 #endif
 
 /*

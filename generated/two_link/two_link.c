@@ -15,6 +15,7 @@
  */
 #include <math.h>
 #include <stddef.h>
+#include <stdint.h>
 
 #include "two_link.h"
 
@@ -499,6 +500,27 @@ void two_link_body_kinematics(
     H1i[17] = t2;
 }
 
+/* The first block's length: TWO_LINK_BATCH_BLOCK, or fewer states so that the blocks after it
+   start their rows of x (n * size bytes apart) on a 64-byte line (see two_link.h,
+   TWO_LINK_BATCH_ALIGN_FROM); shared: also where the rows share cache sets (n * size a multiple of 256). */
+static size_t sg_first_block(size_t n, const void *x, size_t size, int shared)
+{
+    size_t head = 0;
+#if TWO_LINK_BATCH_ALIGN_FROM > 0
+    const size_t off = (size_t)((uintptr_t)x % 64u);
+    if (n >= (size_t)TWO_LINK_BATCH_ALIGN_FROM && (n * size) % 64u == 0 && off % size == 0
+        && (shared || (n * size) % 256u != 0)) {
+        head = (64u - off) % 64u / size;
+    }
+#else
+    (void)n;
+    (void)x;
+    (void)size;
+    (void)shared;
+#endif
+    return head > 0 && head < TWO_LINK_BATCH_BLOCK ? head : TWO_LINK_BATCH_BLOCK;
+}
+
 void two_link_trunk_acc_batch(
     int n,
     const double *restrict M01,
@@ -510,13 +532,15 @@ void two_link_trunk_acc_batch(
     double *restrict dW01)
 {
     const size_t N = n > 0 ? (size_t)n : 0;
-    size_t s0;
+    size_t s0, nb = sg_first_block(N, M01, sizeof(double), 1);
     (void)p;
     double sg_x[1 * TWO_LINK_BATCH_BLOCK], sg_s[1 * TWO_LINK_BATCH_BLOCK];
     double sg_c[1 * TWO_LINK_BATCH_BLOCK];
-    for (s0 = 0; s0 < N; s0 += TWO_LINK_BATCH_BLOCK) {
-        const size_t nb = N - s0 < TWO_LINK_BATCH_BLOCK ? N - s0 : TWO_LINK_BATCH_BLOCK;
+    for (s0 = 0; s0 < N; s0 += nb, nb = TWO_LINK_BATCH_BLOCK) {
         size_t j;
+        if (nb > N - s0) {
+            nb = N - s0;
+        }
         SG_SIMD
         for (j = 0; j < nb; j++) {
             const size_t s = s0 + j;
@@ -621,13 +645,15 @@ void two_link_trunk_system_batch(
     double *restrict b)
 {
     const size_t N = n > 0 ? (size_t)n : 0;
-    size_t s0;
+    size_t s0, nb = sg_first_block(N, A, sizeof(double), 0);
     (void)p;
     double sg_x[1 * TWO_LINK_BATCH_BLOCK], sg_s[1 * TWO_LINK_BATCH_BLOCK];
     double sg_c[1 * TWO_LINK_BATCH_BLOCK];
-    for (s0 = 0; s0 < N; s0 += TWO_LINK_BATCH_BLOCK) {
-        const size_t nb = N - s0 < TWO_LINK_BATCH_BLOCK ? N - s0 : TWO_LINK_BATCH_BLOCK;
+    for (s0 = 0; s0 < N; s0 += nb, nb = TWO_LINK_BATCH_BLOCK) {
         size_t j;
+        if (nb > N - s0) {
+            nb = N - s0;
+        }
         SG_SIMD
         for (j = 0; j < nb; j++) {
             const size_t s = s0 + j;
@@ -735,13 +761,15 @@ void two_link_momentum_batch(
     double *restrict Gamma)
 {
     const size_t N = n > 0 ? (size_t)n : 0;
-    size_t s0;
+    size_t s0, nb = sg_first_block(N, M01, sizeof(double), 1);
     (void)p;
     double sg_x[1 * TWO_LINK_BATCH_BLOCK], sg_s[1 * TWO_LINK_BATCH_BLOCK];
     double sg_c[1 * TWO_LINK_BATCH_BLOCK];
-    for (s0 = 0; s0 < N; s0 += TWO_LINK_BATCH_BLOCK) {
-        const size_t nb = N - s0 < TWO_LINK_BATCH_BLOCK ? N - s0 : TWO_LINK_BATCH_BLOCK;
+    for (s0 = 0; s0 < N; s0 += nb, nb = TWO_LINK_BATCH_BLOCK) {
         size_t j;
+        if (nb > N - s0) {
+            nb = N - s0;
+        }
         SG_SIMD
         for (j = 0; j < nb; j++) {
             const size_t s = s0 + j;
@@ -796,13 +824,15 @@ void two_link_com_batch(
     double *restrict vcom)
 {
     const size_t N = n > 0 ? (size_t)n : 0;
-    size_t s0;
+    size_t s0, nb = sg_first_block(N, M01, sizeof(double), 1);
     (void)p;
     double sg_x[1 * TWO_LINK_BATCH_BLOCK], sg_s[1 * TWO_LINK_BATCH_BLOCK];
     double sg_c[1 * TWO_LINK_BATCH_BLOCK];
-    for (s0 = 0; s0 < N; s0 += TWO_LINK_BATCH_BLOCK) {
-        const size_t nb = N - s0 < TWO_LINK_BATCH_BLOCK ? N - s0 : TWO_LINK_BATCH_BLOCK;
+    for (s0 = 0; s0 < N; s0 += nb, nb = TWO_LINK_BATCH_BLOCK) {
         size_t j;
+        if (nb > N - s0) {
+            nb = N - s0;
+        }
         SG_SIMD
         for (j = 0; j < nb; j++) {
             const size_t s = s0 + j;
@@ -849,13 +879,15 @@ void two_link_body_poses_batch(
     double *restrict M0i)
 {
     const size_t N = n > 0 ? (size_t)n : 0;
-    size_t s0;
+    size_t s0, nb = sg_first_block(N, M0i, sizeof(double), 0);
     (void)p;
     double sg_x[1 * TWO_LINK_BATCH_BLOCK], sg_s[1 * TWO_LINK_BATCH_BLOCK];
     double sg_c[1 * TWO_LINK_BATCH_BLOCK];
-    for (s0 = 0; s0 < N; s0 += TWO_LINK_BATCH_BLOCK) {
-        const size_t nb = N - s0 < TWO_LINK_BATCH_BLOCK ? N - s0 : TWO_LINK_BATCH_BLOCK;
+    for (s0 = 0; s0 < N; s0 += nb, nb = TWO_LINK_BATCH_BLOCK) {
         size_t j;
+        if (nb > N - s0) {
+            nb = N - s0;
+        }
         SG_SIMD
         for (j = 0; j < nb; j++) {
             const size_t s = s0 + j;

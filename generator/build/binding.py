@@ -13,6 +13,7 @@ with float32 arrays: the inputs are converted to float32 and the outputs are flo
 from __future__ import annotations
 
 import ctypes
+import math
 import numbers
 import operator
 import re
@@ -28,6 +29,32 @@ from generator.rotations import check_pose, check_poses
 
 REALS = {"double": (ctypes.c_double, np.float64), "float": (ctypes.c_float, np.float32)}
 """The C real types a library may have, with their ctypes and numpy types."""
+
+
+ROW_PADDING_FROM = 256
+"""From this many states on, :meth:`_Library.call_batch` may lay the component rows out a few
+states longer than n (:func:`row_states`)."""
+
+
+def row_states(n: int, itemsize: int) -> int:
+    """How many states the binding lays out per component row of a batch call for n states.
+
+    Rows of n states lie ``n * itemsize`` bytes apart.  When that is a multiple of 256 bytes
+    (n a multiple of 32 for double, of 64 for float: 256, 512, 1024, ...), the rows the kernel
+    reads side by side fall into a quarter or less of the 64 sets of an L1 cache of 4 KB per
+    way (every x86-64 core of the last decade), at a multiple of 4 KB into one, and evict each
+    other; in L2 likewise.  From :data:`ROW_PADDING_FROM` states on, those counts are raised
+    to the next one whose rows are an odd number of 64-byte lines apart (n + 8 for double),
+    whose rows spread over all the sets.  The extra states are copies of the last one and
+    their results are dropped.  BENCHMARKS.md, "Row stride": trunk_acc 10-17% faster per
+    state at n = 512 to 4096, body_poses up to twice as fast."""
+    row = n * itemsize
+    if n < ROW_PADDING_FROM or row % 64 or math.gcd(row // 64, 64) < 4:
+        return n
+    m = n
+    while (m * itemsize) % 128 != 64:
+        m += 1
+    return m
 
 
 def values(x, n: int, what: str, dtype=np.float64) -> np.ndarray | None:
@@ -152,8 +179,11 @@ class _Library:
         self.flags = tuple(flags)
         """The compiler flags the library was built with (``compile_shared``)."""
         c_real, self.dtype = REALS[real]
+        self.pad_rows = True
+        """Whether :meth:`call_batch` lays the rows out :func:`row_states` long (False: exactly n)."""
         self._pointer = pointer = ctypes.POINTER(c_real)
         self._fns, self._batch = {}, {}
+        self._sizes: dict[tuple, object] = {}
         for entry in registry.ENTRIES:
             if entry.family not in self.family:
                 continue
@@ -162,6 +192,24 @@ class _Library:
             if entry.batch:
                 self._batch[entry.name] = self._bind(f"{model.name}_{entry.name}_batch", entry,
                                                      [ctypes.c_int, *argtypes])
+
+    def _length(self, a: registry.Arg, scalars: dict) -> int:
+        """``a.length`` for this model, memoised where no integer argument enters it."""
+        if scalars:
+            return a.length(self.model, **scalars)
+        key = ("length", a.size)
+        if key not in self._sizes:
+            self._sizes[key] = a.length(self.model)
+        return self._sizes[key]
+
+    def _dims(self, a: registry.Arg, scalars: dict) -> tuple[int, ...]:
+        """``a.dims_of`` for this model, memoised likewise."""
+        if scalars:
+            return a.dims_of(self.model, **scalars)
+        key = ("dims", a.size, a.shape)
+        if key not in self._sizes:
+            self._sizes[key] = a.dims_of(self.model)
+        return self._sizes[key]
 
     def _bind(self, cname: str, entry: registry.Entry, argtypes):
         if not hasattr(self.lib, cname):
@@ -195,9 +243,9 @@ class _Library:
                     raise TypeError(f"{name}() needs {a.name}")
                 scalars[a.name] = c_index(given[a.name], a.name)
         for a in entry.args:
-            if a.is_array and a.length(self.model, **scalars) < 0:
+            if a.is_array and self._length(a, scalars) < 0:
                 raise SpacegenError(", ".join(f"{k} = {v}" for k, v in scalars.items())
-                                    + f": {a.name} of {name} would have {a.length(self.model, **scalars)} values")
+                                    + f": {a.name} of {name} would have {self._length(a, scalars)} values")
         return given, scalars
 
     @staticmethod
@@ -220,14 +268,14 @@ class _Library:
             elif a.kind == "real":
                 c_args.append(self._real(entry, a, given))
             elif a.kind == "out":
-                o = np.zeros(a.length(self.model, **scalars), dtype=self.dtype)
+                o = np.zeros(self._length(a, scalars), dtype=self.dtype)
                 outs.append((a, o))
                 c_args.append(o.ctypes.data_as(self._pointer))
             else:
                 if a.name not in given and not a.optional:
                     raise TypeError(f"{name}() needs {a.name}")
                 x = self._p(given.get("p")) if a.name == "p" else given[a.name]
-                v = values(x, a.length(self.model, **scalars), a.name, self.dtype)
+                v = values(x, self._length(a, scalars), a.name, self.dtype)
                 if v is not None and a.name == "M01" and entry.family == "integrator":
                     check_pose(v, "M01")
                 if v is not None and a.kind == "inout":
@@ -236,7 +284,7 @@ class _Library:
                 keep.append(v)
                 c_args.append(None if v is None or v.size == 0 else v.ctypes.data_as(self._pointer))
         rc = self._fns[name](*c_args)
-        res = [o.reshape(a.dims_of(self.model, **scalars)) for a, o in outs]
+        res = [o.reshape(self._dims(a, scalars)) for a, o in outs]
         if entry.returns != "void":
             res.insert(0, int(rc))
         return res[0] if len(res) == 1 else tuple(res)
@@ -247,50 +295,62 @@ class _Library:
         output it matches (M01 as (n, 4, 4)); ``p`` may also be one vector for all states,
         and scalars (dt, method, nsteps) are shared.  Returns the outputs as stacks
         (n, *shape), an ``int`` status first where the C returns one.  The arrays are
-        transposed to the C's component-major layout (:data:`registry.BATCH_LAYOUT`) and back."""
+        transposed to the C's component-major layout (:data:`registry.BATCH_LAYOUT`) and back,
+        with rows :func:`row_states` long where n would make them share cache sets."""
         entry = registry.get(name)
         if name not in self._batch:
             raise SpacegenError(f"{name} has no batch form (see registry.entries(batch=True))")
         given, scalars = self._given(entry, args, kwargs)
         n, n_from = self._count(entry, given, scalars)
-        c_args, keep, outs = [n], [], []
+        rows = row_states(n, np.dtype(self.dtype).itemsize) if self.pad_rows else n
+        c_args, keep, outs = [rows], [], []
         for a in entry.args:
             if a.kind in ("int", "long"):
                 c_args.append(scalars[a.name])
             elif a.kind == "real":
                 c_args.append(self._real(entry, a, given))
             elif a.kind == "out":
-                o = np.zeros((a.length(self.model, **scalars), n), dtype=self.dtype)
+                o = np.zeros((self._length(a, scalars), rows), dtype=self.dtype)
                 outs.append((a, o))
                 c_args.append(None if o.size == 0 else o.ctypes.data_as(self._pointer))
             else:
                 if a.name not in given and not a.optional:
                     raise TypeError(f"{name}() needs {a.name}")
                 x = self._p(given.get("p")) if a.name == "p" else given[a.name]
-                v = stack(x, n, a.length(self.model, **scalars), a.name, shared=a.name == "p", n_from=n_from,
-                          dims=a.dims_of(self.model, **scalars))
+                v = stack(x, n, self._length(a, scalars), a.name, shared=a.name == "p", n_from=n_from,
+                          dims=self._dims(a, scalars))
                 if a.name == "M01" and entry.family == "integrator" and v is not None:
                     check_poses(v, "M01")
                 # always a copy: for n = 1 the transpose can be the caller's own array, which an inout would change
-                soa = None if v is None else np.array(v.T, dtype=self.dtype, order="C")
+                soa = None if v is None else self._rows(v, rows)
                 if soa is not None and a.kind == "inout":
                     outs.append((a, soa))
                 keep.append(soa)
                 c_args.append(None if soa is None or soa.size == 0 else soa.ctypes.data_as(self._pointer))
         rc = self._batch[name](*c_args)
-        res = [np.ascontiguousarray(o.T).reshape((n, *a.dims_of(self.model, **scalars))) for a, o in outs]
+        res = [np.ascontiguousarray(o[:, :n].T).reshape((n, *self._dims(a, scalars))) for a, o in outs]
         if entry.returns != "void":
             res.insert(0, int(rc))
         return res[0] if len(res) == 1 else tuple(res)
 
+    def _rows(self, v: np.ndarray, rows: int) -> np.ndarray:
+        """The stack ``v`` (n, size) component-major in a new (size, rows) array, the states
+        past n copies of the last one."""
+        n = v.shape[0]
+        soa = np.empty((v.shape[1], rows), dtype=self.dtype)
+        soa[:, :n] = v.T
+        if rows > n:
+            soa[:, n:] = soa[:, n - 1:n]
+        return soa
+
     def _count(self, entry: registry.Entry, given: dict, scalars: dict) -> tuple[int, str]:
         """n, the length of the first array input with values per state (p aside), and its name."""
         for a in entry.inputs:
-            if a.is_array and a.name != "p" and a.length(self.model, **scalars) > 0:
+            if a.is_array and a.name != "p" and self._length(a, scalars) > 0:
                 if a.name not in given:
                     raise TypeError(f"{entry.name}() needs {a.name}")
                 shape = np.shape(given[a.name])
-                size, dims = a.length(self.model, **scalars), a.dims_of(self.model, **scalars)
+                size, dims = self._length(a, scalars), self._dims(a, scalars)
                 if not shape or shape[1:] not in {(size,), dims}:
                     raise SpacegenError(f"{a.name}: {stack_problem(shape, None, size, dims)}")
                 if not 0 <= shape[0] < 2**31:

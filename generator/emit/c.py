@@ -56,6 +56,12 @@ BATCH_BLOCK = 16
 their stack holds the block's trig arrays, 3 x (number of sin/cos arguments) x block doubles."""
 
 
+BATCH_ALIGN_FROM = 256
+"""From this many states on, a batch function cuts its first block short so that the others
+start on a cache line (``<NAME>_BATCH_ALIGN_FROM``, which a build may set; 0: never).  Below
+it, the short block would cost more than the alignment gives."""
+
+
 SCHEDULES = ("fewest-live", "depth-first", "program")
 """The statement orders of :class:`CConfig`."""
 
@@ -196,11 +202,28 @@ def batch_function(cf: CFunction, entry: registry.Entry, real: str = "double") -
         "name": cf.name,
         "entry": entry,
         "unused": cf.unused,
+        "lead": lead_array(cf),
+        "load_bound": load_bound(cf),
         "pre": [assigned(a) for a in cf.pre],
         "trig": [stored(soa_index(TRIG_ARGS, k, "nb", "j"), x) for k, x in enumerate(cf.trig)],
         "pre_in_body": [assigned(a) for a in cf.pre_in_body],
         "body": [assigned(a) for a in cf.body],
     }
+
+
+def lead_array(cf: CFunction) -> str:
+    """The array argument with the most components (the first of them), among the outputs
+    and the inputs the function reads: the batch form aligns its blocks to its rows."""
+    arrays = [p for p in cf.params if not (p["const"] and p["name"] in cf.unused)]
+    return max(arrays, key=lambda p: p["size"])["name"]
+
+
+def load_bound(cf: CFunction) -> bool:
+    """Whether the function reads at least as many components as it writes: aligned to a
+    cache line, such a batch form is faster also where its rows share cache sets, one that
+    writes more is slower there (measured: BENCHMARKS.md, "The row stride")."""
+    read = sum(p["size"] for p in cf.params if p["const"] and p["name"] not in cf.unused)
+    return read >= sum(p["size"] for p in cf.params if not p["const"])
 
 
 def array_sizes(model: Model) -> list[dict]:
@@ -245,6 +268,7 @@ def render(model: Model, functions: dict[str, Function], config: CConfig = CConf
         **real_context(config),
         "batch": batch,
         "batch_block": BATCH_BLOCK,
+        "batch_align_from": BATCH_ALIGN_FROM,
         "dims": registry.dims(model),
     }
     return {

@@ -8,6 +8,7 @@ rad, m/s^2.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import re
@@ -86,11 +87,11 @@ class Model:
     sha256: str = ""
     parent_index: tuple[int, ...] = field(default=(), compare=False)
 
-    @property
+    @functools.cached_property
     def joints(self) -> tuple[Joint, ...]:
         return tuple(j for b in self.bodies for j in b.joints)
 
-    @property
+    @functools.cached_property
     def coordinates(self) -> tuple[str, ...]:
         return tuple(j.name for j in self.joints)
 

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from generator import build, reference, registry
+from generator.build import binding
 from generator import simulate as S
 from generator.emit import c as emit_c
 from generator.errors import SpacegenError
@@ -31,6 +32,7 @@ MACROS = {
     "libmvec-native": ["-march=native", "-fopenmp-simd", "-DSPACEGEN_LIBMVEC"],
     "omp-simd": ["-fopenmp-simd", "-DSPACEGEN_OMP_SIMD"],
     "hook": ['-DSPACEGEN_CONFIG="hook_sincos.h"'],
+    "small-blocks": ["-D{PREFIX}_BATCH_BLOCK=4", "-D{PREFIX}_BATCH_ALIGN_FROM=0"],
 }
 
 
@@ -242,6 +244,53 @@ def test_zero_states_with_null_arrays(name):
         assert rc in (None, 0), e.name
 
 
+def _l1_sets(states: int, itemsize: int, rows: int = 64) -> int:
+    """How many of the 64 sets of a 4 KB-per-way L1 the first line of ``rows`` component rows
+    of ``states`` states falls into (the rows based at a line boundary)."""
+    return len({(r * states * itemsize // 64) % 64 for r in range(rows)})
+
+
+@pytest.mark.parametrize("itemsize", [8, 4])
+def test_rows_are_lengthened_only_where_they_would_share_cache_sets(itemsize):
+    for n in range(0, 5000, 1 if itemsize == 8 else 3):
+        m = binding.row_states(n, itemsize)
+        assert n <= m < n + 128 // itemsize
+        if m != n:
+            assert n >= binding.ROW_PADDING_FROM and _l1_sets(n, itemsize) <= 16 and _l1_sets(m, itemsize) == 64
+            assert all((k * itemsize) % 128 != 64 for k in range(n, m)), n    # the nearest count of odd lines
+        elif n >= binding.ROW_PADDING_FROM and (n * itemsize) % 64 == 0:
+            assert _l1_sets(n, itemsize) > 16, n
+    assert binding.row_states(1024, 8) == 1032 and binding.row_states(1000, 8) == 1000
+
+
+@pytest.mark.parametrize("n", [256, 257])
+def test_lengthened_rows_give_the_scalar_results(n):
+    """n = 256 goes to the C as 264 states (the last one repeated), 257 as it is; either way
+    every state's results are its scalar call's (bit for bit, libm's trig in both), and the
+    same with the padding off."""
+    gen = generated("gymnast")
+    cm, ci = build.load_with_integrators(gen.model, gen.files, fast=False)
+    rng = np.random.default_rng(11)
+    states = [state_inputs(gen.model, reference.random_state(gen.model, rng), rng) for _ in range(n)]
+    seen = []
+    for lib, name in ((cm, "trunk_acc"), (cm, "body_poses"), (ci, "rk4_step")):
+        entry = registry.get(name)
+        per_state = [args_for(entry, s) for s in states]
+        pos = [np.stack(col) if np.ndim(col[0]) else col[0] for col in zip(*(a for a, _ in per_state))]
+        c_fn = lib._batch[name]
+        lib._batch[name] = lambda count, *rest, _f=c_fn: (seen.append(count), _f(count, *rest))[1]
+        try:
+            got = as_list(lib.call_batch(name, *pos))
+            lib.pad_rows = False
+            plain = as_list(lib.call_batch(name, *pos))
+        finally:
+            lib._batch[name], lib.pad_rows = c_fn, True
+        for k in range(0, n, 17):
+            for g, p_, w in zip(got, plain, as_list(lib.call(name, *per_state[k][0]))):
+                assert g.shape[0] == n and rel(g[k], w) == 0.0 and np.array_equal(g, p_), (name, k)
+    assert seen == [binding.row_states(n, 8), n] * 3 and seen[0] == (264 if n == 256 else 257)
+
+
 def _write(gen, folder: Path) -> None:
     for name, text in gen.files.items():
         if name.endswith((".c", ".h")):
@@ -272,8 +321,9 @@ def test_strict_builds_with_and_without_the_macros(cc, macros, name, tmp_path):
             assert {p.strip() for p in pragmas} <= {CLANG_PRAGMA}, file
     if macros.startswith("libmvec") and platform.machine() != "x86_64":
         pytest.skip("glibc's libmvec is an x86-64 route")
+    flags = [f.format(PREFIX=gen.model.name.upper()) for f in MACROS[macros]]
     for src in (f"{gen.model.name}.c", f"{gen.model.name}_integrators.c"):
-        res = subprocess.run([cc, *build.STRICT_FLAGS, "-Wunknown-pragmas", "-O2", *MACROS[macros], "-c",
+        res = subprocess.run([cc, *build.STRICT_FLAGS, "-Wunknown-pragmas", "-O2", *flags, "-c",
                               str(tmp_path / src), "-o", str(tmp_path / "x.o")], capture_output=True, text=True)
         assert res.returncode == 0 and res.stderr == "", res.stderr
 
@@ -362,12 +412,88 @@ def test_the_sincos_hook_is_used(tmp_path):
     assert rel(many, want) < 1e-12
 
 
+def _first_block(n: int, off: int, entry, model) -> int:
+    """The length of the first block that the header documents: from n = 256 on, where the
+    rows n * 8 bytes apart all start ``off`` doubles into a 64-byte line, the states up to
+    the next line, except where the rows share cache sets (8n a multiple of 256) and the
+    function writes more components than it reads."""
+    block = emit_c.BATCH_BLOCK
+    reads = sum(a.length(model) for a in entry.inputs)
+    writes = sum(a.length(model) for a in entry.outputs)
+    head = (8 - off) % 8
+    if n < emit_c.BATCH_ALIGN_FROM or (8 * n) % 64 or ((8 * n) % 256 == 0 and writes > reads) or head == 0:
+        return min(block, n)
+    return head
+
+
+@pytest.mark.parametrize("name", ["two_link", "random:3:8:pg"])
+def test_batch_blocks_start_on_cache_lines(name):
+    """Arrays placed 0 to 7 doubles into a 64-byte line, n below and above the threshold,
+    with rows that share cache sets (512) and rows that do not (264): the first block (seen
+    through a SPACEGEN_SINCOS hook that records each call's count) is as long as the header
+    says, the others BATCH_BLOCK, and every state's results are the scalar call's, bit for bit."""
+    gen = generated(name)
+    model = gen.model
+    files = {k: v for k, v in gen.files.items() if k in (f"{model.name}.c", f"{model.name}.h")}
+    files.update({n: (DATA / n).read_text() for n in ("hook_blocks.h", "hook_blocks.c")})
+    lib = build.compile_shared(files, extra=['-DSPACEGEN_CONFIG="hook_blocks.h"'], fast=False)
+    dll = ctypes.CDLL(str(lib.path))
+    calls = (ctypes.c_int * 4096).in_dll(dll, "hook_blocks_calls")
+    ncalls = ctypes.c_int.in_dll(dll, "hook_blocks_n")
+    rng = np.random.default_rng(5)
+    states = [reference.random_state(model, rng, p_spread=0.2) for _ in range(512)]
+    keep = []
+
+    def placed(values: np.ndarray, off: int) -> np.ndarray:
+        buf = np.zeros(values.size + 16)
+        start = (-(buf.ctypes.data // 8)) % 8 + off
+        view = buf[start:start + values.size]
+        view[:] = values.ravel()
+        keep.append(buf)
+        return view
+
+    def ptr(a):
+        return None if a.size == 0 else a.ctypes.data_as(ctypes.c_void_p)
+
+    def per_state(a, st) -> np.ndarray:
+        v = st.p if a.name == "p" else getattr(st, a.name)
+        return np.zeros(0) if v is None else np.ravel(v)
+
+    for entry in registry.entries("expression", batch=True):
+        scalar = getattr(dll, f"{model.name}_{entry.name}")
+        batch = getattr(dll, f"{model.name}_{entry.name}_batch")
+        scalar.restype = batch.restype = None
+        arrays = [a for a in entry.args if a.is_array]
+        sizes = {a.name: a.length(model) for a in arrays}
+        ncalls.value = 0
+        scalar(*[ptr(per_state(a, states[0]) if a.kind == "in" else np.zeros(sizes[a.name])) for a in arrays])
+        if ncalls.value == 0:
+            continue                                    # no trig in this function
+        trig = calls[0]
+        for n in (100, 264, 512):
+            for off in range(8):
+                ins = {a.name: placed(np.stack([per_state(a, st) for st in states[:n]]).T, off)
+                       for a in arrays if a.kind == "in" and sizes[a.name]}
+                outs = {a.name: placed(np.zeros(sizes[a.name] * n), off) for a in arrays if a.kind == "out"}
+                ncalls.value = 0
+                batch(n, *[ptr(ins.get(a.name, outs.get(a.name, np.zeros(0)))) for a in arrays])
+                got = [calls[k] // trig for k in range(ncalls.value)]
+                first = _first_block(n, off, entry, model)
+                assert got[0] == first and sum(got) == n and set(got[1:-1]) <= {emit_c.BATCH_BLOCK}, \
+                    (entry.name, n, off, got[:3])
+                for s in range(0, n, 37):
+                    one = {a.name: np.zeros(sizes[a.name]) for a in arrays if a.kind == "out"}
+                    scalar(*[ptr(per_state(a, states[s]) if a.kind == "in" else one[a.name]) for a in arrays])
+                    for k, o in one.items():
+                        assert np.array_equal(outs[k].reshape(sizes[k], n)[:, s], o), (entry.name, n, off, s)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["two_link", "random:3:8:pg", str(DATA / "same_axis.toml")])
 @pytest.mark.parametrize("macros", ["plain", "libmvec"])
 def test_sanitizers(name, macros, tmp_path):
-    """Every batch function on n = 0 (NULL arrays), 1, 3, 7, 33 states against the scalar ones,
-    under ASan and UBSan (tests/data/batch_check.c)."""
+    """Every batch function on n = 0 (NULL arrays), 1, 3, 7, 33, 264, 512 states against the
+    scalar ones, under ASan and UBSan (tests/data/batch_check.c)."""
     if macros == "libmvec" and platform.machine() != "x86_64":
         pytest.skip("glibc's libmvec is an x86-64 route")
     gen = generated(name)

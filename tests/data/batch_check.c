@@ -1,8 +1,9 @@
 /*
  * Batch kernels against the scalar functions, for the sanitizer builds of tests/test_batch.py.
  * Every batch function of <model>.h and <model>_integrators.h runs on n = 0 (NULL arrays), 1, 3,
- * 7 and 33 states of seeded pseudo-random inputs and is compared state by state with the scalar
- * function.  Build with -DMODEL=<model> -DMODEL_UP=<MODEL> -DHEADER='"<model>_integrators.h"';
+ * 7, 33, 264 and 512 states (the last two with the first block cut short to a cache line, malloc's
+ * large blocks starting 16 bytes into one) of seeded pseudo-random inputs and is compared state by
+ * state with the scalar function.  Build with -DMODEL=<model> -DMODEL_UP=<MODEL> -DHEADER='"<model>_integrators.h"';
  * run as `batch_check TOL`: exit 0 when every value agrees to TOL (1 + |scalar|), 1 otherwise.
  */
 #include <math.h>
@@ -193,7 +194,7 @@ static void check(size_t n)
 
 int main(int argc, char **argv)
 {
-    static const size_t counts[] = {0, 1, 3, 7, 33};
+    static const size_t counts[] = {0, 1, 3, 7, 33, 264, 512};
     size_t k;
     tol = argc > 1 ? atof(argv[1]) : 0.0;
     for (k = 0; k < sizeof counts / sizeof counts[0]; k++) {
