@@ -9,7 +9,8 @@ Run: .venv/bin/python benchmarks/run_all.py [--quick]
 4. bench_ocp.py: the twisting-somersault optimal control, our F against biorbd_casadi;
 5. diagnose_trunk_acc.py: where the generated C's time goes;
 6. bench_studies.py: flights/s of spacegen sweep in one process and on a LocalCluster of 2.
-7. bench_batch.py: scalar and batch kernels per state, vector trig, against the libraries.
+7. bench_batch.py: scalar and batch kernels per state, vector trig, against the libraries;
+8. bench_rows.py: the batch layout's row stride (rows n states long against the binding's).
 
 A benchmark that fails does not stop the others; the exit status is 1 if any failed.
 """
@@ -37,6 +38,7 @@ def steps(quick: bool) -> list[tuple[str, list[str]]]:
         ("diagnosis of trunk_acc", ["diagnose_trunk_acc.py", *nw] + (["--rounds", "5"] if quick else [])),
         ("studies on Dask", ["bench_studies.py", *nw] + (["--repeats", "1"] if quick else [])),
         ("batch kernels", ["bench_batch.py", *q]),
+        ("row stride of the batch layout", ["bench_rows.py", *q]),
     ]
 
 

@@ -115,7 +115,7 @@ def main_analyze(argv: list[str] | None = None) -> int:
         if args.markers_ref is not None:
             inputs.append(("--markers-ref", args.markers_ref))
         check_outputs([("--series", args.series, "the series", None),
-                       ("--plot", args.plot, "the plot", PLOT_FORMATS)], inputs, make_folders=False)
+                       ("--plot", args.plot, "the plot", PLOT_FORMATS)], inputs)
         if args.plot:
             require_matplotlib()
         if args.plane_normal is not None:
@@ -127,9 +127,9 @@ def main_analyze(argv: list[str] | None = None) -> int:
         figure = render_plot(an, args.plot) if args.plot else None
         with transaction([path for _, path in inputs]) as tx:
             if args.series:
-                tx.add(args.series, lambda fh: write_series(fh, an), "the series")
+                tx.add(args.series, lambda fh: write_series(fh, an), "the series", make_folders=True)
             if figure is not None:
-                tx.add(args.plot, figure, "the plot")
+                tx.add(args.plot, figure, "the plot", make_folders=True)
     except SpacegenError as err:
         print(f"spacegen analyze: error: {'; '.join(err.problems)}", file=sys.stderr)
         return 2

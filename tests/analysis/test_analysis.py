@@ -676,7 +676,7 @@ def test_cli_bad_inputs_exit_2_with_one_line(tmp_path, pose_csv, capsys):
              ([str(pose_csv), "--pair", "femur", "femur"], "poses.csv"),
              ([str(pose_csv), "--pair", "femur", "ulna", "--window", "4"], "poses.csv"),
              ([str(pose_csv), "--pair", "femur", "ulna", "--window", "999"], "poses.csv"),
-             ([str(pose_csv), "--pair", "femur", "ulna", "--plot", str(tmp_path / "no" / "f.png")],
+             ([str(pose_csv), "--pair", "femur", "ulna", "--plot", str(pose_csv / "f.png")],
               "f.png")]
     for argv, name in runs:
         rc = main_analyze(argv)
@@ -757,23 +757,25 @@ def test_cli_series_cannot_overwrite_the_marker_reference(tmp_path, capsys):
     assert ref.read_bytes() == before
 
 
-def test_cli_output_in_a_missing_folder_is_refused_before_the_analysis(tmp_path, pose_csv, capsys,
-                                                                      monkeypatch):
-    keep = tmp_path / "keep.csv"
-    keep.write_text("old\n")
+def test_cli_outputs_in_missing_folders_are_made_as_simulate_does(tmp_path, pose_csv, capsys, monkeypatch):
+    """The folders of --series and --plot are made (as simulate and sweep make theirs); one
+    that cannot be (a file in the way) is refused before the analysis, and nothing is left."""
+    pytest.importorskip("matplotlib")
     base = [str(pose_csv), "--pair", "femur", "ulna"]
+    series, plot = tmp_path / "a" / "b" / "s.csv", tmp_path / "c" / "p.png"
+    assert main_analyze(base + ["--series", str(series), "--plot", str(plot)]) == 0
+    capsys.readouterr()
+    assert series.stat().st_size > 0
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    (tmp_path / "file").write_text("x\n")
     calls = []
     monkeypatch.setattr("generator.analysis.run.relative_motion",
                         lambda *a, **k: calls.append(1) or relative_motion(*a, **k))
-    for extra, name in ((["--series", str(keep), "--plot", str(tmp_path / "nodir" / "x.png")], "x.png"),
-                        (["--series", str(tmp_path / "nodir" / "s.csv")], "s.csv")):
-        assert main_analyze(base + extra) == 2
-        captured = capsys.readouterr()
-        err = captured.err.strip()
-        assert name in err and "does not exist" in err and len(err.splitlines()) == 1, err
-        assert captured.out == ""
-    assert not calls, "the analysis ran"
-    assert keep.read_text() == "old\n" and not (tmp_path / "nodir").exists()
+    assert main_analyze(base + ["--series", str(tmp_path / "file" / "s.csv")]) == 2
+    captured = capsys.readouterr()
+    assert "cannot write the series" in captured.err and len(captured.err.strip().splitlines()) == 1, captured.err
+    assert captured.out == "" and not calls, "the analysis ran"
+    assert (tmp_path / "file").read_text() == "x\n"
 
 
 def test_cli_failed_plot_leaves_old_outputs_as_they_were(tmp_path, pose_csv, capsys, monkeypatch):
