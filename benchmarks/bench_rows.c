@@ -10,8 +10,8 @@
  *   STATES: NSTATES states of 16 + 6 + 3*NQ doubles (M01, W01, q, qd, qdd), state-major;
  *   prints "<function> scalar|batch|rows ns_per_state" lines, REPEATS of each, interleaved (per
  *   state of the n asked for: the extra states of "rows" count as its cost), then
- *   "checksum <function> X"; exits 1 if a batch result differs from the scalar one by more
- *   than 1e-12 relative, or the two batch layouts differ at all.
+ *   "checksum <function> X"; exits 1 if a result of either batch layout differs from the
+ *   scalar one by more than 1e-12 relative to the largest.
  */
 #define _POSIX_C_SOURCE 199309L
 #include <math.h>
@@ -44,7 +44,9 @@ static void lay_out(const double *st, long n, long rows, double *soa)
     }
 }
 
-/* 0 unless batch (rows n) and padded (rows `rows`) are equal and within 1e-12 of scalar (state-major) */
+/* 0 unless batch (rows n) and padded (rows `rows`) are within 1e-12 of scalar (state-major), relative
+   to its largest value (not bit for bit: with the vector trig, a state's sin and cos come from the
+   vector or the scalar routine depending on where its block ends) */
 static int compare(const char *what, const double *scalar, const double *batch, const double *padded,
                    long n, long rows, long m)
 {
@@ -52,17 +54,14 @@ static int compare(const char *what, const double *scalar, const double *batch, 
     double worst = 0.0, big = 0.0;
     for (s = 0; s < n; s++) {
         for (k = 0; k < m; k++) {
-            const double a = scalar[m * s + k], b = batch[k * n + s];
-            if (b != padded[k * rows + s]) {
-                fprintf(stderr, "%s: the two row strides differ at state %ld, component %ld\n", what, s, k);
-                return 1;
-            }
+            const double a = scalar[m * s + k], b = batch[k * n + s], c = padded[k * rows + s];
             worst = fabs(a - b) > worst ? fabs(a - b) : worst;
+            worst = fabs(a - c) > worst ? fabs(a - c) : worst;
             big = fabs(a) > big ? fabs(a) : big;
         }
     }
     if (worst > 1e-12 * (big > 0.0 ? big : 1.0)) {
-        fprintf(stderr, "%s: batch and scalar differ by %g (largest value %g)\n", what, worst, big);
+        fprintf(stderr, "%s: a batch layout and scalar differ by %g (largest value %g)\n", what, worst, big);
         return 1;
     }
     return 0;

@@ -9,8 +9,8 @@ Run: .venv/bin/python benchmarks/bench_rows.py [--quick] [--no-write] [--work DI
    4096; every code with the same flags, -O2 and -O2 -march=native, both with the vector trig
    (-fopenmp-simd -DSPACEGEN_LIBMVEC, -lmvec).  Each run times the codes back to back,
    5 times, keeping each one's best; figures are medians over the rounds, the speed-ups
-   medians of the ratios within a run.  The C checks that both batch layouts give the same
-   results and that they are the scalar ones to 1e-12.
+   medians of the ratios within a run.  The C checks that both batch layouts give the
+   scalar results to 1e-12.
 2. Python: ``CModel.call_batch`` of both functions on n = 1024 and 4096 stacks, the rows
    lengthened (``pad_rows``, the default) and not, with the fast flags of ``build.load``;
    the transposes in and out included.  Medians over rounds of the best of 5 calls;

@@ -97,7 +97,7 @@ extern "C" {
  * components starts at the same offset in a 64-byte cache line (n times the size of a
  * real a multiple of 64), the first block is cut short so that the blocks after it read
  * and write whole lines (malloc's large blocks start 16 bytes into one: without this,
- * 11-12% slower at n = 1024 and 4096).  A build may set it; 0 turns it off.  Rows n states
+ * trunk_acc is 15% slower at n = 1024 and 4096).  A build may set it; 0 turns it off.  Rows n states
  * long where n * 8 is a multiple of 4 KB (n = 512, 1024, ...) share cache sets: a caller
  * who chooses the layout is faster with rows a few states longer, e.g. n + 8 states
  * (the extras copies of a real one) passed as n + 8, as the Python binding does.

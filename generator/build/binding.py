@@ -46,8 +46,9 @@ def row_states(n: int, itemsize: int) -> int:
     other; in L2 likewise.  From :data:`ROW_PADDING_FROM` states on, those counts are raised
     to the next one whose rows are an odd number of 64-byte lines apart (n + 8 for double),
     whose rows spread over all the sets.  The extra states are copies of the last one and
-    their results are dropped.  BENCHMARKS.md, "Row stride": trunk_acc 10-17% faster per
-    state at n = 512 to 4096, body_poses up to twice as fast."""
+    their results are dropped.  BENCHMARKS.md, "The row stride of the batch layout": at
+    n = 1024, -O2 -march=native, the gymnast's trunk_acc kernel 7% faster per state (3.02x
+    the scalar call instead of 2.82x), body_poses 2.1x."""
     row = n * itemsize
     if n < ROW_PADDING_FROM or row % 64 or math.gcd(row // 64, 64) < 4:
         return n
