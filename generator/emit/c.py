@@ -221,7 +221,8 @@ def lead_array(cf: CFunction) -> str:
 def load_bound(cf: CFunction) -> bool:
     """Whether the function reads at least as many components as it writes: aligned to a
     cache line, such a batch form is faster also where its rows share cache sets, one that
-    writes more is slower there (measured: BENCHMARKS.md, "The row stride")."""
+    writes more is slower there (body_poses at n = 1024; BENCHMARKS.md, "The batch target:
+    levers tried")."""
     read = sum(p["size"] for p in cf.params if p["const"] and p["name"] not in cf.unused)
     return read >= sum(p["size"] for p in cf.params if not p["const"])
 
