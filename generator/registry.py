@@ -16,7 +16,6 @@ bodies, ``nx = 18 + 2 nq`` the optimal-control state.
 from __future__ import annotations
 
 import ast
-import functools
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -109,13 +108,8 @@ class Arg:
 
 def evaluate(formula: str, model: Model, **scalars: int) -> int:
     """The formula's value for ``model``; ``scalars``: integer arguments it names (``nsteps``)."""
-    return _value(formula, tuple(dims(model).items()), tuple(sorted(scalars.items())))
-
-
-@functools.lru_cache(maxsize=4096)
-def _value(formula: str, sizes: tuple[tuple[str, int], ...], scalars: tuple[tuple[str, int], ...]) -> int:
-    code = compile(ast.parse(formula, mode="eval"), "<size>", "eval")
-    return int(eval(code, {"__builtins__": {}}, {**dict(sizes), **dict(scalars)}))
+    names = {**dims(model), **scalars}
+    return int(eval(compile(ast.parse(formula, mode="eval"), "<size>", "eval"), {"__builtins__": {}}, names))
 
 
 @dataclass(frozen=True)

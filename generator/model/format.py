@@ -8,7 +8,6 @@ rad, m/s^2.
 
 from __future__ import annotations
 
-import functools
 import json
 import math
 import re
@@ -87,11 +86,11 @@ class Model:
     sha256: str = ""
     parent_index: tuple[int, ...] = field(default=(), compare=False)
 
-    @functools.cached_property
+    @property
     def joints(self) -> tuple[Joint, ...]:
         return tuple(j for b in self.bodies for j in b.joints)
 
-    @functools.cached_property
+    @property
     def coordinates(self) -> tuple[str, ...]:
         return tuple(j.name for j in self.joints)
 
