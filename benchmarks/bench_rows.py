@@ -57,7 +57,7 @@ CONFIGS = {
 }
 
 
-def c_part(folder: Path, gen, states: list, rounds: int, seconds: float) -> dict:
+def c_part(folder: Path, states: list, rounds: int, seconds: float) -> dict:
     np.concatenate([np.concatenate([st.M01.ravel(), st.W01, st.q, st.qd, st.qdd]) for st in states]).tofile(
         folder / "states.bin")
     exes = {}
@@ -170,7 +170,7 @@ def main() -> int:
         for name, text in gen.files.items():
             if name.endswith((".c", ".h")):
                 (folder / name).write_text(text)
-        c = c_part(folder, gen, states, rounds, seconds)
+        c = c_part(folder, states, rounds, seconds)
     py = python_part(model, gen, states, rounds)
     info = host(("numpy",), ("gcc",))
     text = report(c, py, info, rounds)
