@@ -417,19 +417,14 @@ def require_matplotlib(option: str = "--plot") -> None:
                             f" (or leave out {option})") from None
 
 
-def check_output(path: str | Path, what: str, formats: tuple[str, ...] | None = None,
-                 make_folders: bool = True) -> Path:
-    """``path`` if a file can be written there (its folder exists, or can be made when
-    ``make_folders``; it is not a folder; its suffix is one of ``formats``), else a
-    SpacegenError; writes nothing."""
+def check_output(path: str | Path, what: str, formats: tuple[str, ...] | None = None) -> Path:
+    """``path`` if a file can be written there (its folder exists or can be made; it is not
+    a folder; its suffix is one of ``formats``), else a SpacegenError; writes nothing."""
     path = Path(path)
     if path.is_dir():
         raise SpacegenError(f"{path}: is a folder; give a file name for {what}")
     if formats is not None and path.suffix.lower().lstrip(".") not in formats:
         raise SpacegenError(f"{path}: {what} must end with one of .{', .'.join(formats)}")
-    if not make_folders and not path.resolve().parent.is_dir():
-        raise SpacegenError(f"{path}: {what}: the folder {path.resolve().parent} does not exist"
-                            " (this command does not create folders)")
     folder = path.parent
     while not folder.exists() and folder != folder.parent:
         folder = folder.parent
@@ -438,7 +433,7 @@ def check_output(path: str | Path, what: str, formats: tuple[str, ...] | None = 
     return path
 
 
-def check_outputs(outputs, inputs, make_folders: bool = True) -> None:
+def check_outputs(outputs, inputs) -> None:
     """Every output ``(option, path or None, what, formats)`` passes :func:`check_output`,
     names no input ``(option, path)`` and no other output; writes nothing."""
     taken = {Path(path).resolve(): f"the input {opt}" for opt, path in inputs}
@@ -447,7 +442,7 @@ def check_outputs(outputs, inputs, make_folders: bool = True) -> None:
             continue
         if not str(path).strip():
             raise SpacegenError(f"{opt}: an empty file name")
-        check_output(path, f"{what} ({opt})", formats, make_folders)
+        check_output(path, f"{what} ({opt})", formats)
         key = Path(path).resolve()
         if key in taken:
             raise SpacegenError(f"{path}: {opt} names the same file as {taken[key]}")
