@@ -229,7 +229,6 @@ def main(argv=None) -> int:
     N, T = args.intervals, args.duration
     dt = T / N
     Fr, idx, build_s = interval_map(m, N, T, args.directional_ad)
-    nc = len(idx)
 
     def announce(opti):
         print(f"{m.NAME}: {N} intervals of {dt:.4g} s, controls {', '.join(CONTROLLED)}; "
