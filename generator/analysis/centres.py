@@ -32,7 +32,8 @@ class AccelerationCentre:
     ``direction``; also the result of a planar analysis with a given normal.
     kind ``"none"``: no such point (point and direction None).
     condition: ``cond(G)`` (2-norm; of the in-plane 2x2 block for a planar
-    analysis), inf when singular.  Metres.
+    analysis), inf when singular, nan where H is no motion (its G at or below the
+    floor: a ratio of rounding errors) or not finite.  Metres.
     """
 
     kind: str
@@ -87,7 +88,9 @@ def acceleration_centres(H: np.ndarray, cond_max: float = Thresholds.cond_max,
         S2 = np.linalg.svd(G2, compute_uv=False)
         with np.errstate(divide="ignore", invalid="ignore"):
             cond2 = np.where(S2[:, 1] > 0, S2[:, 0] / S2[:, 1], math.inf)
-        ok = (S2[:, 0] > max(floor, 0.0)) & (cond2 <= cond_max)
+        live2 = S2[:, 0] > max(floor, 0.0)
+        ok = live2 & (cond2 <= cond_max)
+        cond2 = np.where(live2, cond2, math.nan)
         P = np.zeros((len(idx), 3))
         if ok.any():
             rhs = np.einsum("ji,nj->ni", Q, a[ok])
@@ -102,6 +105,7 @@ def acceleration_centres(H: np.ndarray, cond_max: float = Thresholds.cond_max,
     tiny = np.maximum(1e-12 * np.maximum(1.0, np.abs(H[idx]).reshape(len(idx), 16).max(axis=1)), floor)
     live = S[:, 0] > tiny
     point = live & (cond <= cond_max)
+    cond = np.where(live, cond, math.nan)
     P = np.zeros((len(idx), 3))
     if point.any():
         P[point] = -np.linalg.solve(G[point], a[point][..., None])[..., 0]

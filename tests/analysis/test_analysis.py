@@ -27,6 +27,7 @@ from generator.analysis import (
     PoseSequence,
     Thresholds,
     acceleration_centre,
+    acceleration_centres,
     analyze_file,
     analyze_motion,
     auto_window,
@@ -1083,3 +1084,18 @@ def test_equal_times_are_reported_short(tmp_path):
     path.write_text(header + "\n" + "\n".join(",".join(repr(x) for x in row) for row in rows) + "\n")
     with pytest.raises(SpacegenError, match=r"line 22: time does not increase \(0\.19 then 0\.19\)"):
         load_poses(path)
+
+
+def test_condition_of_no_motion_is_nan_not_a_ratio_of_rounding_errors():
+    rng = np.random.default_rng(11)
+    w, al = rng.normal(size=3), rng.normal(size=3)
+    G = skew3(al) + skew3(w) @ skew3(w)
+    H = np.zeros((4, 4))
+    H[:3, :3] = G
+    moving = acceleration_centres(np.stack([H, 1e-9 * H, np.zeros((4, 4))]), floor=1e-6)
+    assert moving[0].kind == "point" and math.isclose(moving[0].condition, np.linalg.cond(G))
+    for c in moving[1:]:
+        assert c.kind == "none" and math.isnan(c.condition)
+    planar = acceleration_centres(np.stack([H, 1e-9 * H]), normal=(0, 0, 1), floor=1e-6)
+    assert planar[0].kind == "line" and np.isfinite(planar[0].condition)
+    assert planar[1].kind == "none" and math.isnan(planar[1].condition)
