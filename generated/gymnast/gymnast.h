@@ -135,8 +135,11 @@ extern "C" {
  * (so each array holds n times the scalar size; p is NULL when GYMNAST_NP is 0).
  * n <= 0 does nothing.  No allocation: blocks of GYMNAST_BATCH_BLOCK states, whose
  * trig arrays (3 x the number of sin/cos arguments x the block, reals) are on the stack.
- * The results equal the scalar function's state by state (bit for bit when both use
- * the same sin and cos).
+ * The results equal the scalar function's state by state, bit for bit: with libm's sin
+ * and cos, and with -DSPACEGEN_LIBMVEC too, where every value of the scalar and batch
+ * functions goes through the vector routine (the last ones padded to whole vectors).  A
+ * SPACEGEN_SINCOS of one's own keeps this if a value's sin and cos do not depend on where
+ * the value falls in x.
  *
  * From n = GYMNAST_BATCH_ALIGN_FROM on, where every row of the argument with the most
  * components starts at the same offset in a 64-byte cache line (n times the size of a

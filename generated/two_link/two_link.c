@@ -45,7 +45,7 @@ __attribute__((simd("notinbranch"))) double cos(double);
 #define SG_VECTOR_TRIG
 #endif
 #define SPACEGEN_SINCOS(n, x, s, c) sg_sincos((n), (x), (s), (c))
-static inline void sg_sincos(int n, const double *restrict x, double *restrict s, double *restrict c)
+static inline void sg_sincos_loops(int n, const double *restrict x, double *restrict s, double *restrict c)
 {
     int k;
 #ifdef SG_VECTOR_TRIG
@@ -64,6 +64,44 @@ static inline void sg_sincos(int n, const double *restrict x, double *restrict s
     }
 #endif
 }
+#ifdef SPACEGEN_LIBMVEC
+/* The vector routine and the scalar one may differ in the last bit, so every value goes
+   through the vector loop: the count is cut to a whole number of SG_TRIG_LANES, a multiple
+   of every vector step the compiler may take here (clang may interleave up to 4 vectors),
+   and the rest is computed padded to SG_TRIG_LANES.  A value's sin and cos then do not
+   depend on where it falls in the array: the scalar and batch functions agree bit for bit. */
+#if defined(__AVX512F__)
+#define SG_TRIG_WIDTH 8
+#elif defined(__AVX__)
+#define SG_TRIG_WIDTH 4
+#else
+#define SG_TRIG_WIDTH 2
+#endif
+#ifdef __clang__
+#define SG_TRIG_LANES (4 * SG_TRIG_WIDTH)
+#else
+#define SG_TRIG_LANES SG_TRIG_WIDTH
+#endif
+static inline void sg_sincos(int n, const double *restrict x, double *restrict s, double *restrict c)
+{
+    const int m = n - n % SG_TRIG_LANES;
+    double xt[SG_TRIG_LANES], st[SG_TRIG_LANES], ct[SG_TRIG_LANES];
+    int k;
+    sg_sincos_loops(m, x, s, c);
+    if (m < n) {
+        for (k = 0; k < SG_TRIG_LANES; k++) {
+            xt[k] = m + k < n ? x[m + k] : 0;
+        }
+        sg_sincos_loops(SG_TRIG_LANES, xt, st, ct);
+        for (k = m; k < n; k++) {
+            s[k] = st[k - m];
+            c[k] = ct[k - m];
+        }
+    }
+}
+#else
+#define sg_sincos sg_sincos_loops
+#endif
 #endif
 
 void two_link_trunk_acc(

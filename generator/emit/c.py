@@ -35,7 +35,7 @@ class SpacegenCPrinter(printer.Printer):
         self.suffix = real_context(real)["lsuf"]
 
 
-def real_context(real) -> dict[str, str]:
+def real_context(real) -> dict[str, str | int]:
     """What the C needs of its real type (a name, or a :class:`CConfig`): the name, the
     literal and math-function suffixes, and the largest finite value."""
     real = getattr(real, "real", real)
@@ -43,7 +43,7 @@ def real_context(real) -> dict[str, str]:
         raise SpacegenError(f"unknown C real type {real!r} (expected {' or '.join(REAL_TYPES)})")
     single = real == "float"
     return {"real": real, "lsuf": "f" if single else "", "fsuf": "f" if single else "",
-            "real_max": "FLT_MAX" if single else "DBL_MAX"}
+            "real_max": "FLT_MAX" if single else "DBL_MAX", "lanes_per_double": 2 if single else 1}
 
 
 def math_names(real: str) -> dict[str, str]:

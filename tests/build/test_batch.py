@@ -105,13 +105,12 @@ def rel(a, b) -> float:
 @pytest.mark.parametrize("name", BATCH)
 def test_batch_equals_scalar_state_by_state(gen, libs, name):
     """Any n (0, 1, 3, 7, 33: around and across the vector width and the block), different
-    parameters per state: the batch results are the scalar ones, bit for bit with libm's
-    trig in both, to 1e-12 with the host's vector trig."""
+    parameters per state: the batch results are the scalar ones bit for bit, with libm's
+    trig and with the host's vector trig (every value through the vector routine in both)."""
     kind, cm, ci = libs
     model = gen.model
     entry = registry.get(name)
     lib = ci if entry.family == "integrator" else cm
-    tol = 0.0 if kind == "plain" else 1e-12
     rng = np.random.default_rng(7)
     methods = registry.METHOD_CODE.values() if name == "simulate" else [1]
     for n in COUNTS:
@@ -133,7 +132,7 @@ def test_batch_equals_scalar_state_by_state(gen, libs, name):
                     if np.ndim(w) == 0:
                         assert g == w
                     else:
-                        assert g.shape[1:] == np.shape(w) and rel(g[k], w) <= tol, (name, n, k)
+                        assert g.shape[1:] == np.shape(w) and np.array_equal(g[k], w), (kind, name, n, k)
             for g in got:
                 assert np.ndim(g) == 0 or len(g) == n
 
@@ -203,7 +202,7 @@ def test_batch_calls_leave_the_caller_s_arrays_alone():
         many = S.simulate_many(model, motion, dt=0.02, M01=M01, W01=W01, integrators=ci)
         assert np.array_equal(M01.reshape(4, 4), M) and np.array_equal(W01.reshape(6), W)
         one = S.simulate(model, motion, dt=0.02, M01=M, W01=W, integrators=ci)
-        assert rel(many[0].rows, one.rows) < 1e-12
+        assert np.array_equal(many[0].rows, one.rows)
 
 
 @pytest.mark.parametrize("kw, message", [
@@ -507,7 +506,7 @@ def test_sanitizers(name, macros, tmp_path):
                           str(tmp_path / f"{model.name}_integrators.c"), "-o", str(exe),
                           *(["-lmvec"] if macros != "plain" else []), "-lm"], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
-    run = subprocess.run([str(exe), "0" if macros == "plain" else "1e-12"], capture_output=True, text=True,
+    run = subprocess.run([str(exe), "0"], capture_output=True, text=True,
                          env={"ASAN_OPTIONS": "detect_leaks=1", "UBSAN_OPTIONS": "halt_on_error=1"})
     assert run.returncode == 0, run.stdout + run.stderr
     assert "runtime error" not in run.stderr and "AddressSanitizer" not in run.stderr
@@ -524,7 +523,7 @@ def sinusoid_motion(model, seed, duration=0.4, dt=0.01):
 @pytest.mark.parametrize("fast", [False, True])
 def test_simulate_many_equals_one_flight_at_a_time(fast):
     """Different take-off twists, poses, parameters and motions: each flight of simulate_many
-    is the flight simulate gives alone (bit for bit with libm's trig)."""
+    is the flight simulate gives alone, bit for bit with libm's trig and with the vector trig."""
     gen = generated("random:3:8:pg")
     model = gen.model
     _, ci = build.load_with_integrators(model, gen.files, fast=fast)
@@ -542,7 +541,7 @@ def test_simulate_many_equals_one_flight_at_a_time(fast):
             one = S.simulate(model, motions[k], dt=0.02, method=method, M01=M[k], W01=W[k], p=p[k],
                              integrators=ci)
             assert one.rows.shape == many[k].rows.shape
-            assert rel(many[k].rows, one.rows) <= (1e-12 if fast else 0.0)
+            assert np.array_equal(many[k].rows, one.rows), (fast, method, k)
 
 
 def test_simulate_many_shares_what_is_given_once():
@@ -552,7 +551,7 @@ def test_simulate_many_shares_what_is_given_once():
     W = np.array([[0.0, 1.0, 0.0, 0.0, 0.0, 1.0], [0.5, 2.0, 0.0, 0.1, 0.0, 3.0]])
     many = S.simulate_many(gen.model, motion, dt=0.02, W01=W, integrators=ci)
     for k in range(2):
-        assert rel(many[k].rows, S.simulate(gen.model, motion, dt=0.02, W01=W[k], integrators=ci).rows) < 1e-12
+        assert np.array_equal(many[k].rows, S.simulate(gen.model, motion, dt=0.02, W01=W[k], integrators=ci).rows)
     with pytest.raises(SpacegenError, match="different numbers of flights: motions 3, W01 2"):
         S.simulate_many(gen.model, [motion] * 3, dt=0.02, W01=W, integrators=ci)
     with pytest.raises(SpacegenError, match=r"M01\[1\]: the bottom row"):
