@@ -37,7 +37,8 @@ class SpacegenCPrinter(printer.Printer):
 
 def real_context(real) -> dict[str, str | int]:
     """What the C needs of its real type (a name, or a :class:`CConfig`): the name, the
-    literal and math-function suffixes, and the largest finite value."""
+    literal and math-function suffixes, the largest finite value, and how many of it a
+    vector holds per double (the padding of the vector trig, ``SG_TRIG_WIDTH``)."""
     real = getattr(real, "real", real)
     if real not in REAL_TYPES:
         raise SpacegenError(f"unknown C real type {real!r} (expected {' or '.join(REAL_TYPES)})")
