@@ -102,9 +102,9 @@ static inline void sg_sincos(int n, const double *restrict x, double *restrict s
 #define NP1 (NP > 0 ? NP : 1)
 #define BLOCK GYMNAST_BATCH_BLOCK
 /* Below this squared rotation angle the SE(3) exponential uses its Taylor series. */
-#define EXP_SERIES_TH2 1e-2
-#define POLAR_MAX_ITERATIONS 8
-#define POLAR_TOL 1e-15
+#define SG_EXP_SERIES_TH2 1e-2
+#define SG_POLAR_MAX_ITERATIONS 8
+#define SG_POLAR_TOL 1e-15
 
 /* Component-major arrays (see gymnast.h, "Trig and batches"): component i of state s of
  * an array of N states is at X[i*N + s].  The batch functions copy a block of states into
@@ -218,7 +218,7 @@ static void sg_exp(const double *xi, double *R, double *t)
     const double th2 = phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2];
     double a, b, c, P[9], P2[9], V[9];
     int k;
-    if (th2 < EXP_SERIES_TH2) {
+    if (th2 < SG_EXP_SERIES_TH2) {
         a = 1 - th2 / 6 * (1 - th2 / 20 * (1 - th2 / 42 * (1 - th2 / 72)));
         b = 0.5 * (1 - th2 / 12 * (1 - th2 / 30 * (1 - th2 / 56 * (1 - th2 / 90))));
         c = (1 - th2 / 20 * (1 - th2 / 42 * (1 - th2 / 72 * (1 - th2 / 110)))) / 6;
@@ -277,7 +277,7 @@ static void sg_dexpinv(const double *theta, const double *w, double *out)
 static void sg_polar(double *X)
 {
     int it, k;
-    for (it = 0; it < POLAR_MAX_ITERATIONS; it++) {
+    for (it = 0; it < SG_POLAR_MAX_ITERATIONS; it++) {
         double C[9], det, change = 0.0;
         sg_cross(X + 3, X + 6, C);
         sg_cross(X + 6, X, C + 3);
@@ -289,7 +289,7 @@ static void sg_polar(double *X)
             change = d > change ? d : change;
             X[k] = y;
         }
-        if (!(change >= POLAR_TOL)) {
+        if (!(change >= SG_POLAR_TOL)) {
             break;
         }
     }

@@ -212,6 +212,11 @@ wchar wctype
 """Standard C headers: a model of that name would write ``<name>.h`` over them."""
 
 
+RESERVED_PREFIX = "sg"
+"""The prefix of the generated C's own identifiers (``sg_sincos``, ``SG_SIMD``, the self-test's
+``sg_<function>``): no model name may be it or start with it and '_'."""
+
+
 def _model_name(ck: "_Checker", name: str) -> str | None:
     """The model name's extra rules: it becomes the file names and the prefix of every C and
     CasADi function (casadi accepts only names with a leading letter, no '__' and no
@@ -219,6 +224,11 @@ def _model_name(ck: "_Checker", name: str) -> str | None:
     if not name[0].isalpha() or "__" in name or name.endswith("_"):
         ck.add("model", "name", f"{_fmt(name)}: a model name must start with a letter and have no"
                " '__' and no trailing '_' (it prefixes the generated C and CasADi functions)")
+        return None
+    if name.lower() == RESERVED_PREFIX or name.lower().startswith(RESERVED_PREFIX + "_"):
+        ck.add("model", "name", f"{_fmt(name)}: '{RESERVED_PREFIX}' and names that start '{RESERVED_PREFIX}_' (in any"
+               f" case) are reserved: the generated C names its own helpers {RESERVED_PREFIX}_... and"
+               f" {RESERVED_PREFIX.upper()}_... (the self-test's sg_trunk_acc would be the model's own function)")
         return None
     if len(name) > MAX_MODEL_NAME:
         ck.add("model", "name", f"{_fmt(name)} is longer than {MAX_MODEL_NAME} characters (it prefixes"

@@ -339,3 +339,34 @@ def test_identifiers_of_the_longest_model_name_differ_within_63_characters():
     assert len(functions) > 20 and max(map(len, functions)) <= 63
     for names in (macros, functions):
         assert len({n[:63] for n in names}) == len(names)
+
+
+FILE_SCOPE = re.compile(r"^(?:#define\s+(\w+)|(?:static\s+)?(?:inline\s+)?(?:const\s+)?[A-Za-z_]\w*[\s*]+(\w+)\s*\()",
+                        re.MULTILINE)
+
+
+@pytest.mark.parametrize("name", ["gymnast", "random:4:3:p"])
+def test_file_scope_names_are_the_models_or_reserved(name):
+    """Every function and macro the generated C defines at file scope is the model's own
+    (``<model>_...``, ``<MODEL>_...``), has the prefix no model name may take
+    (``sg_``/``SG_``, format.RESERVED_PREFIX; or ``SPACEGEN_``, the build's hooks), or has no
+    '_' at all: so no valid model name can make a public name of the model equal to one of them
+    (the self-test's ``sg_trunk_acc`` was a model named "sg"'s own function)."""
+    from generator.model.format import RESERVED_PREFIX, check_model_name
+
+    gen = generated(name)
+    prefix = gen.model.name
+    own = (f"{prefix}_", f"{prefix.upper()}_", f"{RESERVED_PREFIX}_", f"{RESERVED_PREFIX.upper()}_", "SPACEGEN_")
+    seen, stray = set(), set()
+    for fname, text in gen.files.items():
+        if not fname.endswith((".c", ".h")):
+            continue
+        for m in FILE_SCOPE.finditer(text):
+            ident = m.group(1) or m.group(2)
+            seen.add(ident)
+            if not ident.startswith(own) and "_" in ident and ident not in ("main", "restrict"):
+                stray.add(f"{fname}: {ident}")
+    assert f"{prefix}_trunk_acc" in seen and f"{RESERVED_PREFIX}_sincos" in seen and "main" in seen
+    assert not stray, sorted(stray)
+    with pytest.raises(SpacegenError, match="reserved"):
+        check_model_name(RESERVED_PREFIX, "test")

@@ -1219,6 +1219,9 @@ def test_random_mutations_of_model_files(tmp_path_factory):
     ("math", "would hide the standard C header <math.h>"),
     ("Stdio", "would hide the standard C header <stdio.h>"),
     ("m" * 41, "is longer than 40 characters"),
+    ("sg", "'sg' and names that start 'sg_' (in any case) are reserved"),
+    ("SG_arm", "are reserved: the generated C names its own helpers sg_"),
+    ("sg_", "no trailing '_'"),
 ])
 def test_model_names_that_cannot_prefix_the_generated_code(tmp_path, name, expect):
     text = (f'name = "{name}"\n[[body]]\nname = "trunk"\nmass = 1.0\ncom = [0.0, 0.0, 0.0]\n'
