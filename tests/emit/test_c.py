@@ -364,7 +364,7 @@ def test_file_scope_names_are_the_models_or_reserved(name):
         for m in FILE_SCOPE.finditer(text):
             ident = m.group(1) or m.group(2)
             seen.add(ident)
-            if not ident.startswith(own) and "_" in ident and ident not in ("main", "restrict"):
+            if not ident.startswith(own) and "_" in ident:
                 stray.add(f"{fname}: {ident}")
     assert f"{prefix}_trunk_acc" in seen and f"{RESERVED_PREFIX}_sincos" in seen and "main" in seen
     assert not stray, sorted(stray)
