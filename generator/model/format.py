@@ -228,7 +228,8 @@ def _model_name(ck: "_Checker", name: str) -> str | None:
     if name.lower() == RESERVED_PREFIX or name.lower().startswith(RESERVED_PREFIX + "_"):
         ck.add("model", "name", f"{_fmt(name)}: '{RESERVED_PREFIX}' and names that start '{RESERVED_PREFIX}_' (in any"
                f" case) are reserved: the generated C names its own helpers {RESERVED_PREFIX}_... and"
-               f" {RESERVED_PREFIX.upper()}_... (the self-test's {RESERVED_PREFIX}_trunk_acc would be the model's own function)")
+               f" {RESERVED_PREFIX.upper()}_... (the self-test's {RESERVED_PREFIX}_trunk_acc would be"
+               " the model's own function)")
         return None
     if len(name) > MAX_MODEL_NAME:
         ck.add("model", "name", f"{_fmt(name)} is longer than {MAX_MODEL_NAME} characters (it prefixes"
