@@ -230,9 +230,8 @@ class OutputTransaction:
         for other in self.outputs:
             if other.target == target:
                 raise SpacegenError(f"{path}: is also {other.path}, given as another output")
-        if st is not None and (not st.st_mode & 0o222 or not os.access(target, os.W_OK)):
-            raise SpacegenError(f"{path}: is write-protected (mode {stat.S_IMODE(st.st_mode):04o});"
-                                f" nothing was written (make it writable to replace it)")
+        if st is not None:
+            _refuse_protected(path, st)
         folder = target.parent
         if not folder.is_dir() and not make_folders:
             raise SpacegenError(f"{path}: the folder {folder} does not exist; nothing was written")
@@ -417,12 +416,28 @@ def require_matplotlib(option: str = "--plot") -> None:
                             f" (or leave out {option})") from None
 
 
+def _refuse_protected(path: Path, st: os.stat_result | None = None) -> None:
+    """A SpacegenError when ``path`` is an existing regular file that may not be replaced
+    (no write permission bit, or not writable by this user), as ``rm`` would ask."""
+    if st is None:
+        try:
+            st = os.stat(path)
+        except OSError:
+            return
+    if not stat.S_ISREG(st.st_mode) or _is_device_path(path):
+        return
+    if not st.st_mode & 0o222 or not os.access(os.path.realpath(path), os.W_OK):
+        raise SpacegenError(f"{path}: is write-protected (mode {stat.S_IMODE(st.st_mode):04o});"
+                            f" nothing was written (make it writable to replace it)")
+
+
 def check_output(path: str | Path, what: str, formats: tuple[str, ...] | None = None) -> Path:
     """``path`` if a file can be written there (its folder exists or can be made; it is not
     a folder; its suffix is one of ``formats``), else a SpacegenError; writes nothing."""
     path = Path(path)
     if path.is_dir():
         raise SpacegenError(f"{path}: is a folder; give a file name for {what}")
+    _refuse_protected(path)
     if formats is not None and path.suffix.lower().lstrip(".") not in formats:
         raise SpacegenError(f"{path}: {what} must end with one of .{', .'.join(formats)}")
     folder = path.parent

@@ -158,6 +158,12 @@ def cmd_sweep(args) -> int:
     study = F.FlightStudy(model, motion, c_sources(model, err), design.names, M01, W01, args.dt, args.method)
     study.base_flight()     # the options as simulate checks them, and the library built once here
 
+    def plot(table):
+        if not args.plot:
+            return []
+        return [(args.plot, P.render_study(table, design, args.plot_value, args.plot,
+                                           title=f"{model.name}: {args.plot_value}"), "the plot")]
+
     console = Console(stderr=True, highlight=False, soft_wrap=True)
     state = {"chunks": 0, "parts": None}
     t0 = time.perf_counter()
@@ -184,7 +190,8 @@ def cmd_sweep(args) -> int:
         try:
             outcome = R.run(F.run_flights, study, design, definition=study.definition(), out=args.out,
                             chunk=args.chunk, workers=args.workers, scheduler=args.scheduler, on_start=on_start,
-                            on_client=on_client, on_chunk=on_chunk, inputs=[p for _, p in inputs])
+                            on_client=on_client, on_chunk=on_chunk, inputs=[p for _, p in inputs],
+                            also=plot)
         except KeyboardInterrupt:
             prog.stop()
             if state["parts"] is None or not state["parts"].exists():
@@ -204,9 +211,6 @@ def cmd_sweep(args) -> int:
           f" {outcome.chunks} chunks computed ({computed} flights), {outcome.reused} reused")
     if failed:
         print(f"  {failed} flight{'s' if failed != 1 else ''} failed: NaN results, the reason in the error column")
-    if args.plot:
-        P.plot_study(outcome.table, design, args.plot_value, args.plot,
-                     title=f"{model.name}: {args.plot_value}")
     print(f"  wrote {args.out} ({outcome.table.num_rows} rows)" + (f" and {args.plot}" if args.plot else ""))
     return 0
 

@@ -28,10 +28,11 @@ from generator.model.load import (
     load_model,
     load_model_text,
     model_from_dict,
+    parameter_problems,
 )
 
 __all__ = [
     "BUNDLED_MODELS", "C_KEYWORDS", "DEFAULT_GRAVITY", "DEFAULT_MODEL", "MAX_ABS", "MAX_MODEL_NAME", "MAX_NAME",
     "Body", "Joint", "Model", "bundled_model_path", "check_inertia", "check_model_name", "load_model",
-    "load_model_text", "model_from_dict",
+    "load_model_text", "model_from_dict", "parameter_problems",
 ]

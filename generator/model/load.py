@@ -302,9 +302,54 @@ MAX_COND = 1e13
 """The largest condition number of the trunk system at the neutral pose a model may have."""
 
 
-def _numeric_problem(model: Model) -> str | None:
+def parameter_problems(model: Model, p) -> list[str]:
+    """What the model's rules say of the parameter values ``p`` (in model order) in place
+    of the defaults (empty when they are fine): each value finite and within
+    :data:`~generator.model.format.MAX_ABS`; the masses, inertias and joint axes that use
+    parameters positive, physical and nonzero; the trunk system at the neutral pose
+    numerically positive definite and well conditioned.  Each problem names the body and
+    field, or the parameter."""
+    values = np.asarray(p, dtype=float).reshape(-1)
+    if values.size != model.n_params:
+        return [f"model '{model.name}' has {model.n_params} parameters, {values.size} values were given"]
+    problems = []
+    for name, x in zip(model.parameter_names, values):
+        why = _number(float(x))[1]
+        if why:
+            problems.append(f"parameter '{name}' {why}")
+    if problems:
+        return problems
+    value = model.resolver(values)
+
+    def given(fields) -> str:
+        return ", ".join(f"{f} = {_fmt(float(value(f)))}" for f in dict.fromkeys(
+            f for f in fields if isinstance(f, str)))
+
+    for b in model.bodies:
+        label = f"body '{b.name}'"
+        if isinstance(b.mass, str) and not value(b.mass) > 0.0:
+            problems.append(f"{label}, field 'mass': must be positive, got {_fmt(float(value(b.mass)))}"
+                            f" (parameter {given([b.mass])})")
+        if any(isinstance(f, str) for f in b.inertia):
+            ixx, iyy, izz, ixy, iyz, ixz = (float(value(f)) for f in b.inertia)
+            why = check_inertia(np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]))
+            if why:
+                problems.append(f"{label}, field 'inertia': {why} (parameters {given(b.inertia)})")
+        for j in b.joints:
+            if any(isinstance(f, str) for f in j.axis) and \
+                    not np.linalg.norm([float(value(f)) for f in j.axis]) > 1e-9:
+                problems.append(f"joint '{j.name}', field 'axis': is zero (parameters {given(j.axis)})")
+    if not problems:
+        why = _numeric_problem(model, values)
+        if why:
+            problems.append(f"model, with the parameters {given(model.parameter_names)}: {why}")
+    return problems
+
+
+def _numeric_problem(model: Model, p=None) -> str | None:
     """None when the whole-body inertia at the neutral pose (what ``spacegen check``
-    prints) is finite and its 6x6 trunk system numerically positive definite, else the reason.
+    prints; the parameters ``p``, default their defaults) is finite and its 6x6 trunk
+    system numerically positive definite, else the reason.
 
     Every field is valid by then; this catches numbers of wildly different
     scales (a centre of mass 1e9 m from the frame of a body of inertia 1, say),
@@ -312,7 +357,7 @@ def _numeric_problem(model: Model) -> str | None:
     """
     with np.errstate(all="ignore"):
         try:
-            J_star = chain.composite_inertia(model, model.resolver(None), np.zeros(model.nq))
+            J_star = chain.composite_inertia(model, model.resolver(p), np.zeros(model.nq))
             system = A.trunk_system_matrix(J_star)
             ok = bool(np.all(np.isfinite(J_star)) and np.all(np.isfinite(system)))
             if ok:

@@ -137,8 +137,11 @@ def parse_lock_spec(model: Model, keep: str | None, lock: str | None) -> dict[st
     locked: dict[str, float] = {}
     joints = f" (the joints are {', '.join(model.coordinates)})" if model.coordinates else " (it has no joints)"
     for item in filter(None, (s.strip() for s in (lock or "").split(","))):
-        name, _, val = item.partition("=")
+        name, eq, val = item.partition("=")
         name = name.strip()
+        if eq and not val.strip():
+            problems.append(f"--lock {item}: no value after '='; give NAME=VALUE, or NAME alone for 0")
+            continue
         if name not in model.coordinates:
             problems.append(f"--lock {item}: {model.source} has no joint '{name}'{joints}")
         if name in locked:

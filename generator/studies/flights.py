@@ -34,7 +34,7 @@ import pyarrow as pa
 from generator import simulate as S
 from generator.build import compiled
 from generator.errors import SpacegenError
-from generator.model import Model
+from generator.model import Model, parameter_problems
 from generator.registry import DEFAULT_METHOD
 from generator.rotations import trunk_angles
 from generator.simulate.flight import MAX_RATE
@@ -46,6 +46,8 @@ IDENTITY = {"motion_scale": 1.0, "motion_delay": 0.0, "motion_speed": 1.0}
 MAX_SPEED = 1e3
 """The largest motion_speed (and 1 / the smallest) accepted."""
 MAX_SCALE = 1e3
+MAX_DELAY = 1e3
+"""The largest motion_delay in magnitude (s); flights last the motion file's span."""
 NOT_WRITTEN = " (nothing was written)"
 """The end of simulate's refusals, which is about its own --out and not a sweep's row."""
 
@@ -78,6 +80,8 @@ def check_varies(model: Model, varies: tuple[Vary, ...]) -> None:
             raise SpacegenError(f"{where}: motion_speed is a time factor from {1 / MAX_SPEED:g} to {MAX_SPEED:g}")
         if v.name == "motion_scale" and max(abs(v.lo), abs(v.hi)) > MAX_SCALE:
             raise SpacegenError(f"{where}: motion_scale must be within +-{MAX_SCALE:g}")
+        if v.name == "motion_delay" and max(abs(v.lo), abs(v.hi)) > MAX_DELAY:
+            raise SpacegenError(f"{where}: motion_delay must be within +-{MAX_DELAY:g} s")
 
 
 @dataclass
@@ -212,6 +216,8 @@ class FlightStudy:
                 transform[name] = x
             else:
                 p[self.model.parameter_names.index(name)] = x
+        if any(name in self.model.parameter_names for name in self.names):
+            self._check_parameters(p, memo)
         motion = self.motion
         if transform != IDENTITY:
             motion = TransformedMotion(self.motion, transform["motion_scale"], transform["motion_delay"],
@@ -220,6 +226,19 @@ class FlightStudy:
             motion = _Remembered(motion, tuple(transform.values()), memo)
         return S.simulate(self.model, motion, dt=self.dt, method=self.method, M01=self.M01, W01=W01, p=p,
                           integrators=integrators or self.integrators())
+
+    def _check_parameters(self, p: np.ndarray, memo: dict | None) -> None:
+        """A SpacegenError when the swept parameter values ``p`` break the model's rules
+        (:func:`generator.model.parameter_problems`); ``memo`` keeps the verdicts of a chunk."""
+        verdicts = memo.setdefault("parameter verdicts", {}) if memo is not None else {}
+        key = tuple(float(x) for x in p)
+        if key not in verdicts:
+            if len(verdicts) >= 4096:
+                verdicts.clear()
+            verdicts[key] = parameter_problems(self.model, p)
+        problems = verdicts[key]
+        if problems:
+            raise SpacegenError(problems)
 
     def base_flight(self) -> S.Trajectory:
         """The flight of the take-off and motion as given, with no --vary: the one

@@ -45,6 +45,12 @@ def check_plot(design: Design, value: str | None, columns, option: str = "--plot
 def plot_study(table: pa.Table, design: Design, value: str, path: str | Path, title: str | None = None) -> None:
     """Draw ``value`` against the varied values of ``design`` into ``path`` (the suffix
     picks the format); the file is replaced in one rename."""
+    write_text(path, render_study(table, design, value, path, title), "the plot")
+
+
+def render_study(table: pa.Table, design: Design, value: str, path: str | Path, title: str | None = None) -> bytes:
+    """The file content of :func:`plot_study`'s plot for ``path`` (its suffix picks the
+    format); writes nothing."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -77,6 +83,6 @@ def plot_study(table: pa.Table, design: Design, value: str, path: str | Path, ti
             fig.savefig(buf, dpi=120, format=path.suffix.lstrip(".").lower() or "png")
         except ValueError as err:
             raise SpacegenError(f"{path}: cannot draw the plot ({err})") from None
-        write_text(path, buf.getvalue(), "the plot")
+        return buf.getvalue()
     finally:
         plt.close(fig)

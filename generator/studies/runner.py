@@ -24,6 +24,7 @@ import json
 import logging
 import math
 import os
+import re
 import shutil
 import signal
 import tempfile
@@ -38,7 +39,7 @@ import pyarrow.parquet as pq
 
 from generator import __version__
 from generator.errors import SpacegenError
-from generator.fileio import atomic_open
+from generator.fileio import Data, OutputTransaction, atomic_open, transaction
 from generator.studies.grid import Design
 
 OUTPUT_FORMATS = ("csv", "parquet")
@@ -49,6 +50,8 @@ WORKER_PRELOAD = "generator.studies.local_worker"
 """The preload of the LocalCluster's worker processes: they ignore SIGINT."""
 CONNECT_TIMEOUT = "10s"
 """How long a client tries to reach --scheduler (``$SPACEGEN_CONNECT_TIMEOUT`` overrides it)."""
+MAX_CONNECT_TIMEOUT = 86400.0
+"""The longest ``$SPACEGEN_CONNECT_TIMEOUT`` taken, in seconds."""
 RETRIES = 2
 """Times Dask runs a chunk again after it raised (a lost worker is handled apart: the
 scheduler reschedules its chunks)."""
@@ -77,6 +80,24 @@ def _dashboard_possible() -> bool:
     return importlib.util.find_spec("bokeh") is not None
 
 
+def connect_timeout() -> float:
+    """Seconds a client tries to reach --scheduler: ``$SPACEGEN_CONNECT_TIMEOUT`` (a Dask
+    time such as ``30s`` or ``2min``, or seconds), else :data:`CONNECT_TIMEOUT`."""
+    from dask.utils import parse_timedelta
+
+    text = os.environ.get("SPACEGEN_CONNECT_TIMEOUT", "").strip() or CONNECT_TIMEOUT
+    seconds = None
+    if re.fullmatch(r"(\d+\.?\d*|\.\d+)([eE][+-]?\d+)? *[a-zA-Z]*", text):
+        try:
+            seconds = parse_timedelta(text, default="seconds")
+        except (KeyError, ValueError, TypeError, OverflowError):
+            pass
+    if seconds is None or not 0 < seconds <= MAX_CONNECT_TIMEOUT:
+        raise SpacegenError(f"SPACEGEN_CONNECT_TIMEOUT={text!r}: not a time from 0 to a day"
+                            " (seconds, or with a unit: 30s, 2m, 1h)")
+    return float(seconds)
+
+
 @contextlib.contextmanager
 def open_client(workers: int | None = None, scheduler: str | None = None):
     """A Dask client: of ``scheduler`` (``tcp://HOST:PORT``) when given, else of a new
@@ -94,8 +115,9 @@ def open_client(workers: int | None = None, scheduler: str | None = None):
     failed = False
     try:
         if scheduler is not None:
+            timeout = connect_timeout()
             try:
-                client = Client(scheduler, timeout=os.environ.get("SPACEGEN_CONNECT_TIMEOUT", CONNECT_TIMEOUT))
+                client = Client(scheduler, timeout=timeout)
             except (OSError, TimeoutError, ValueError, TypeError) as err:
                 raise SpacegenError(f"--scheduler {scheduler}: cannot connect"
                                     f" ({str(err).splitlines()[0] if str(err) else type(err).__name__})") from None
@@ -218,7 +240,8 @@ def run(task: Callable, shared, design: Design, *, definition: dict, out: str | 
         parts: str | Path | None = None, chunk: int | None = None, client=None,
         workers: int | None = None, scheduler: str | None = None,
         on_start: Callable[[int, int, int, Path], None] | None = None, on_client: Callable | None = None,
-        on_chunk: Callable[[int, int], None] | None = None, inputs=()) -> Outcome:
+        on_chunk: Callable[[int, int], None] | None = None, inputs=(),
+        also: Callable[[pa.Table], list[tuple[str | Path, Data, str]]] | None = None) -> Outcome:
     """Compute ``task`` over every chunk of ``design`` not already in the part folder.
 
     ``definition`` (JSON-able) is what the results depend on besides the design; its hash
@@ -228,7 +251,9 @@ def run(task: Callable, shared, design: Design, *, definition: dict, out: str | 
     else one is opened (:func:`open_client`) when there is something to compute.  Hooks:
     ``on_start(chunks, saved chunks, saved rows, parts)`` before anything is submitted,
     ``on_client(client)`` once a client is open, ``on_chunk(i, rows)`` after chunk i is saved.
-    ``inputs``: files the output may not replace.
+    ``inputs``: files the output may not replace.  ``also(table)``: more outputs
+    ``(path, data, what)`` made from the table (a plot), written with ``out`` as one set:
+    if any of them fails, ``out`` stays as it was and the saved chunks are kept.
     """
     n = design.size
     chunk = default_chunk(n) if chunk is None else int(chunk)
@@ -268,7 +293,10 @@ def run(task: Callable, shared, design: Design, *, definition: dict, out: str | 
                 _compute(client, task, shared, design, chunk, todo, parts, key, computed, on_chunk)
         table = combine(parts, nchunks)
         if out is not None:
-            write_table(table, out, inputs=inputs)
+            with transaction(inputs) as tx:
+                write_table(table, out, tx=tx)
+                for path, data, what in (also(table) if also is not None else ()):
+                    tx.add(path, data, what)
     except BaseException:
         if made and not saved_chunks(parts):
             _remove_folders(parts, made)
@@ -341,14 +369,20 @@ def check_output_path(path: str | Path, option: str = "--out") -> str:
     return suffix
 
 
-def write_table(table: pa.Table, path: str | Path, inputs=()) -> None:
+def write_table(table: pa.Table, path: str | Path, inputs=(), tx: OutputTransaction | None = None) -> None:
     """``table`` as CSV (floats as %.17g, as ``spacegen simulate`` writes them) or as
-    Parquet (by the suffix), replacing ``path`` in one rename."""
-    if check_output_path(path) == "parquet":
-        with atomic_open(path, "the results", inputs, binary=True) as fh:
-            pq.write_table(table, fh)
+    Parquet (by the suffix), replacing ``path`` in one rename; staged in ``tx`` when given
+    (it then replaces ``path`` with the transaction's other outputs)."""
+    if tx is None:
+        with transaction(inputs) as own:
+            write_table(table, path, tx=own)
         return
-    with atomic_open(path, "the results", inputs) as fh:
+    if check_output_path(path) == "parquet":
+        with tx.open(path, "the results") as fh:
+            fh.flush()
+            pq.write_table(table, fh.buffer)
+        return
+    with tx.open(path, "the results") as fh:
         fh.write(",".join(table.column_names) + "\n")
         for batch in table.to_batches(max_chunksize=10_000):
             cols = [_csv_cells(batch.column(k)) for k in range(batch.num_columns)]

@@ -134,6 +134,9 @@ def test_lock_errors():
         parse_lock_spec(model, f"{q},{q}", None)
     with pytest.raises(ModelError, match="must be finite and at most 1e\\+12"):
         parse_lock_spec(model, None, f"{q}=1e300")
+    with pytest.raises(ModelError, match=f"--lock {q}=: no value after '='"):
+        parse_lock_spec(model, None, f"{q}=")
+    assert parse_lock_spec(model, None, q) == {q: 0.0}
     with pytest.raises(ModelError, match="must be a finite number, got '0.3'"):
         lock_joints(model, {q: "0.3"})
     for bad in ("for", "", "a b", "m_"):

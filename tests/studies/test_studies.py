@@ -184,6 +184,7 @@ def test_vary_text_errors(text, message):
     (["--vary", "wx=0:1", "--sample", "0"], "--sample 0: must be from 1"),
     (["--vary", "motion_speed=0:1:3"], "motion_speed is a time factor"),
     (["--vary", "wz=0:20000:3"], "a take-off speed must be within"),
+    (["--vary", "motion_delay=-1e300:1e300:2"], "motion_delay must be within +-1000 s"),
     ([], "a study needs at least one --vary"),
     (["--vary", "wx=0:1:3", "--chunk", "0"], "--chunk 0: at least 1"),
     (["--vary", "wx=0:1:3", "--workers", "0"], "--workers 0: at least 1"),
@@ -212,6 +213,13 @@ def test_bad_output_and_unreachable_scheduler(tmp_path, capsys, motion_file, cac
     assert "--out) must end with one of .csv, .parquet" in capsys.readouterr().err
     assert main([*base, "--out", str(motion_file)]) == 2
     assert "names the same file as the input --motion" in capsys.readouterr().err
+    protected = tmp_path / "old.csv"
+    protected.write_text("an older result\n")
+    protected.chmod(0o444)
+    assert main([*base, "--out", str(protected)]) == 2
+    err = capsys.readouterr().err
+    assert f"spacegen: error: {protected}: is write-protected" in err and "swept" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["old.csv"]
     monkeypatch.setenv("SPACEGEN_CONNECT_TIMEOUT", "1s")
     assert main([*base, "--out", str(tmp_path / "r.csv"), "--scheduler", "tcp://127.0.0.1:1"]) == 2
     err = capsys.readouterr().err
@@ -326,6 +334,42 @@ def test_model_parameters_are_varied_in_p(tmp_path, client, motion_file):
         traj = S.simulate(model, motion, W01=W01, p=[row["L"], row["m2"]], files=files)
         assert [row["final_" + c] for c in S.COLUMNS] == traj.rows[-1].tolist()
     assert len({row["final_hx"] for row in rows}) == 4     # p changes the flight
+
+
+def test_a_point_whose_parameters_break_the_model_is_not_flown(tmp_path, motion_file, cache):
+    """A swept parameter value is held to the model file's rules: m2 <= 0 is not flown (NaN
+    and the rule in error); the valid point is the serial flight."""
+    (tmp_path / "arm_p.toml").write_text(PARAMETRIC)
+    model = load_model(tmp_path / "arm_p.toml")
+    motion = S.read_motion(motion_file, model)
+    files = c_sources(model)
+    study = F.FlightStudy(model, motion, files, ("m2",), np.eye(4), np.zeros(6))
+    rows = F.run_flights(study, 0, np.array([[-2.0], [0.0], [3.0]])).to_pylist()
+    for row, m2 in zip(rows[:2], ("-2.0", "0.0")):
+        assert row["error"] == f"body 'arm', field 'mass': must be positive, got {m2} (parameter m2 = {m2})", row
+        assert all(math.isnan(row["final_" + c]) for c in S.COLUMNS)
+    traj = S.simulate(model, motion, W01=np.zeros(6), p=[0.3, 3.0], files=files)
+    assert rows[2]["error"] == "" and [rows[2]["final_" + c] for c in S.COLUMNS] == traj.rows[-1].tolist()
+
+
+def test_a_plot_that_fails_leaves_the_old_results(tmp_path, capsys, motion_file, client, cache, monkeypatch):
+    """--out and --plot are one set: a plot that cannot be drawn after the flights leaves the
+    old --out file as it was (the chunks stay saved for the next run)."""
+    from generator.studies import plot as P
+
+    def fails(*args, **kwargs):
+        raise SpacegenError("p.png: cannot draw the plot (a test)")
+
+    monkeypatch.setattr(P, "render_study", fails)
+    out = tmp_path / "r.csv"
+    out.write_text("an older result\n")
+    rc = main(["sweep", "two_link", "--motion", str(motion_file), "--vary", "wz=0:1:2",
+               "--scheduler", client.scheduler.address, "--out", str(out), "--plot", str(tmp_path / "p.png"), "--plot-value", "final_twist"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "spacegen: error: p.png: cannot draw the plot (a test)" in err, err
+    assert out.read_text() == "an older result\n" and not (tmp_path / "p.png").exists()
+    (parts,) = [p for p in tmp_path.iterdir() if p.name.startswith("r.csv.parts-")]
+    assert R.saved_chunks(parts) == 2
 
 
 def _cubic_motion(path, t, c, t0=0.0):
