@@ -262,7 +262,7 @@ def render(model: Model, functions: dict[str, Function], config: CConfig = CConf
         "symengine_version": se.__version__,
         "functions": cfuncs,
         "coordinates": list(model.coordinates),
-        "parameters": [{"name": n, "default": float_literal(v) + pr.suffix} for n, v in model.parameters],
+        "parameters": [{"name": n, "default": float_literal(v, pr.suffix)} for n, v in model.parameters],
         "bodies": [b.name for b in model.bodies],
         "restrict": "restrict " if config.restrict else "",
         "docs": extra_docs or {},

@@ -31,11 +31,25 @@ INT_MAX = 2**31 - 1
 """The largest integer printed as an integer literal (C's int is at least 32 bits on spacegen's targets)."""
 
 
+FLT_MAX = 3.4028234663852886e38
+FLT_ROUNDS_TO_ZERO = 2.0 ** -150
+"""The magnitudes that single precision cannot hold: above FLT_MAX, and at most half its
+smallest subnormal (which rounds to zero; gcc and clang refuse such a literal)."""
+
+
 def float_literal(x: float, suffix: str = "") -> str:
-    """The shortest text that reads back as ``x`` in double (``1.0``, not ``1``), with ``suffix``."""
+    """The shortest text that reads back as ``x`` in double (``1.0``, not ``1``), with
+    ``suffix``.  With ``f`` (single precision) a value too small for float is written as
+    ``0.0f`` (what the conversion gives), and one too large for it is an error."""
     s = repr(x)
     if s in ("inf", "-inf", "nan"):
         raise SpacegenError(f"non-finite constant {s} in generated code")
+    if suffix == "f":
+        if abs(x) > FLT_MAX:
+            raise SpacegenError(f"the constant {s} is beyond the range of float (at most {FLT_MAX:.8g} in"
+                                " magnitude): generate this model in double precision")
+        if abs(x) <= FLT_ROUNDS_TO_ZERO:
+            s = "0.0"
     if "e" not in s and "." not in s:
         s += ".0"
     return s + suffix
@@ -90,8 +104,8 @@ class Printer:
         """A non-negative number: an integer that fits a C ``int`` as one, else a real literal."""
         if x.is_Integer:
             v = int(x)
-            return str(v) if v <= INT_MAX else float_literal(float(v)) + self.suffix
-        return float_literal(float(x)) + self.suffix
+            return str(v) if v <= INT_MAX else float_literal(float(v), self.suffix)
+        return float_literal(float(x), self.suffix)
 
     def _print(self, e: se.Basic) -> tuple[str, int]:
         if e.is_Symbol:

@@ -370,3 +370,22 @@ def test_file_scope_names_are_the_models_or_reserved(name):
     assert not stray, sorted(stray)
     with pytest.raises(SpacegenError, match="reserved"):
         check_model_name(RESERVED_PREFIX, "test")
+
+
+@pytest.mark.parametrize("cc", cbuild.COMPILERS)
+def test_single_precision_literals_at_the_edges_of_float_compile_and_read_back(cc, tmp_path):
+    """A double constant too small for float is written as 0.0f, which is what C's conversion
+    gives (gcc and clang refuse the literal itself under -Werror); one too large is refused."""
+    cbuild.require(cc)
+    values = [1e-300, -1e-300, 2.0 ** -150, 2.0 ** -149, 1e-40, 1.17549435e-38, 3.4e38, 0.1, -2.5]
+    lines = [f"static const float v{k} = {'-' if x < 0 else ''}{emit_c.float_literal(abs(x), 'f')};"
+             for k, x in enumerate(values)]
+    body = "\n".join(lines) + '\n#include <stdio.h>\nint main(void)\n{\n' + "".join(
+        f'    printf("%a\\n", (double)v{k});\n' for k in range(len(values))) + "    return 0;\n}\n"
+    (tmp_path / "lit.c").write_text(body)
+    exe = cbuild.compile_clean(cc, [tmp_path / "lit.c"], "-O0", out=tmp_path / "lit", link=True)
+    got = [float.fromhex(s) for s in subprocess.run([str(exe)], capture_output=True, text=True).stdout.split()]
+    assert got == [float(np.float32(x)) for x in values]
+    with pytest.raises(SpacegenError, match="beyond the range of float"):
+        emit_c.float_literal(3.5e38, "f")
+    assert emit_c.float_literal(1e-300) == "1e-300"
