@@ -66,6 +66,13 @@ SKIPPED_SEGMENT_WHAT = {
 UNNAMED_BLOCKS = frozenset({"loopconstraint"})
 """Blocks that biorbd reads without a name: the skipped ones are listed by their line."""
 
+MAX_OPERATORS = 100
+"""The most operators and parentheses in one bioMod number: far more than a hand-written
+expression needs, and far from the depth where Python's parser gives up."""
+
+DIRECTIVE = "\0spacegen"
+"""The token that stands for a ``// spacegen: ...`` comment line (its text is the next token)."""
+
 @dataclass
 class Segment:
     name: str
@@ -138,7 +145,7 @@ class _Tokens:
         for lineno, line, comment in _lines_and_comments(text, source):
             m = re.match(r"\s*spacegen:\s*(.*)$", comment) if comment is not None and not line.strip() else None
             if m:
-                self.items.append(("\0spacegen", lineno))
+                self.items.append((DIRECTIVE, lineno))
                 self.items.append((m.group(1).strip(), lineno))
                 continue
             self.items += [(t, lineno) for t in line.split()]
@@ -149,13 +156,27 @@ class _Tokens:
     def more(self) -> bool:
         return self.pos < len(self.items)
 
-    def next(self, what: str) -> tuple[str, int]:
+    def next(self, what: str, directive: bool = False) -> tuple[str, int]:
+        """The next token; a ``// spacegen:`` line is one only where ``directive`` allows it."""
         if not self.more():
             last = self.items[-1][1] if self.items else 1
             raise self.error(last, f"the file ends where {what} was expected")
         tok = self.items[self.pos]
+        if tok[0] == DIRECTIVE and not directive:
+            raise self.error(tok[1], f"{self.shown(self.pos)} comes where {what} was expected")
         self.pos += 1
         return tok
+
+    def shown(self, at: int, line: int | None = None) -> str:
+        """The token at index ``at`` as a message shows it, with its line when that is not ``line``."""
+        if at >= len(self.items):
+            return "the end of the file"
+        tok, ln = self.items[at]
+        if tok == DIRECTIVE and at + 1 < len(self.items):
+            text = f"the '// spacegen: {self.items[at + 1][0]}' line"
+        else:
+            text = _short(tok)
+        return text + (f" (line {ln})" if line is not None and ln != line else "")
 
     def number(self, what: str) -> float:
         tok, line = self.next(what)
@@ -171,32 +192,42 @@ class _Tokens:
             try:
                 got.append(self.number(what))
             except ModelError:
-                if not got or at >= len(self.items):
+                if not got:
                     raise
-                tok, line = self.items[at]
-                raise self.error(start, f"{what}: expected {n} numbers, got {len(got)} and then {tok!r}"
-                                        f"{f' (line {line})' if line != start else ''}") from None
+                raise self.error(start, f"{what}: expected {n} numbers, got {len(got)} and then"
+                                        f" {self.shown(at, start)}") from None
         return got
 
     def evaluate(self, tok: str, line: int, what: str) -> float:
         expr = re.sub(r"\$(\w+)", lambda m: self._var(m.group(1), line), tok)
         if "^" in expr or "**" in expr:
-            raise self.error(line, f"{what}: {tok!r}: powers are not bioMod arithmetic (biorbd reads"
+            raise self.error(line, f"{what}: {_short(tok)}: powers are not bioMod arithmetic (biorbd reads"
                                    " + - * / and parentheses); write the value")
         if "_" in re.sub(r"[A-Za-z]\w*", "", expr):
-            raise self.error(line, f"{what}: {tok!r} is not a number")
+            raise self.error(line, f"{what}: {_short(tok)} is not a number")
+        too_long = (f"{what}: {_short(tok)}: the expression is too long (spacegen reads at most"
+                    f" {MAX_OPERATORS} operators and parentheses in one number)")
+        if sum(expr.count(c) for c in "+-*/()") > MAX_OPERATORS:
+            raise self.error(line, too_long)
         try:
             value = _arith(ast.parse(expr, mode="eval").body)
         except (SyntaxError, ValueError, TypeError, ZeroDivisionError, OverflowError):
-            raise self.error(line, f"{what}: {tok!r} is not a number") from None
+            raise self.error(line, f"{what}: {_short(tok)} is not a number") from None
+        except (RecursionError, MemoryError):
+            raise self.error(line, too_long) from None
         if not math.isfinite(value):
-            raise self.error(line, f"{what}: {tok!r} is not finite")
+            raise self.error(line, f"{what}: {_short(tok)} is not finite")
         return value
 
     def _var(self, name: str, line: int) -> str:
         if name not in self.variables:
             raise self.error(line, f"undefined variable ${name}")
         return repr(self.variables[name])
+
+
+def _short(tok: str) -> str:
+    """A token quoted for a message, cut short when it is long."""
+    return repr(tok) if len(tok) <= 40 else repr(tok[:30]) + f"... ({len(tok)} characters)"
 
 
 _OPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv}
@@ -232,10 +263,11 @@ def _rt(tk: _Tokens, in_matrix: bool, line: int, what: str) -> np.ndarray:
         M[:3, :3] = Rn
         return M
     angles = tk.numbers(3, f"{what} angles")
-    seq, sline = tk.next(f"{what} angle sequence")
+    at = tk.pos
+    seq, sline = tk.next(f"{what} angle sequence", directive=True)
     seq = seq.lower()
     if len(seq) != 3 or any(c not in LETTERS for c in seq):
-        raise tk.error(sline, f"{what}: the angle sequence must be three of x, y, z (like xyz), got {seq!r}")
+        raise tk.error(sline, f"{what}: the angle sequence must be three of x, y, z (like xyz), got {tk.shown(at)}")
     t = tk.numbers(3, f"{what} translation")
     return A.pose(euler_matrix(seq, angles), t)
 
@@ -248,9 +280,9 @@ def parse_biomod(text: str, source: str = "<string>") -> BioMod:
     skipped_blocks: dict[str, list[str]] = {}
     warnings: list[str] = []
     while tk.more():
-        tok, line = tk.next("a keyword")
+        tok, line = tk.next("a keyword", directive=True)
         key = tok.lower()
-        if tok == "\0spacegen":
+        if tok == DIRECTIVE:
             words = tk.next("a directive")[0].split()
             if len(words) == 2 and words[0] == "model":
                 name = words[1]
@@ -264,11 +296,12 @@ def parse_biomod(text: str, source: str = "<string>") -> BioMod:
             gravity = tuple(tk.numbers(3, "gravity"))
         elif key == "variables":
             while True:
-                t, ln = tk.next("endvariables")
+                at = tk.pos
+                t, ln = tk.next("endvariables", directive=True)
                 if t.lower() == "endvariables":
                     break
                 if not t.startswith("$"):
-                    raise tk.error(ln, f"variables: expected a $name, got {t!r}")
+                    raise tk.error(ln, f"variables: expected a $name or 'endvariables', got {tk.shown(at)}")
                 if t[1:] in tk.variables:
                     raise tk.error(ln, f"variable {t} is defined twice")
                 tk.variables[t[1:]] = tk.number(f"variable {t}")
@@ -318,9 +351,9 @@ def _segment(tk: _Tokens, name: str, line: int, in_matrix_default: bool) -> Segm
     given: dict[str, int] = {}
     label = f"segment '{name}'"
     while True:
-        tok, ln = tk.next(f"'endsegment' of {label}")
+        tok, ln = tk.next(f"'endsegment' of {label}", directive=True)
         key = tok.lower()
-        if tok == "\0spacegen":
+        if tok == DIRECTIVE:
             words = tk.next("a directive")[0].split()
             if words and words[0] == "joints":
                 seg.joint_names = words[1:]
@@ -341,10 +374,11 @@ def _segment(tk: _Tokens, name: str, line: int, in_matrix_default: bool) -> Segm
             seg.rt = _rt(tk, in_matrix, ln, f"{label}: RT")
             rt_line = ln
         elif key in ("translations", "rotations"):
-            seq, sl = tk.next(f"{label}: {key}")
-            seq = seq.lower()
+            at = tk.pos
+            seq = tk.next(f"{label}: {key}", directive=True)[0].lower()
             if not seq or any(c not in LETTERS for c in seq):
-                raise tk.error(sl, f"{label}: {key} must be letters among x, y, z (like xyz), got {seq!r}"
+                raise tk.error(ln, f"{label}: {key} must be letters among x, y, z (like xyz), got"
+                                   f" {tk.shown(at, ln)}"
                                    + (" (quaternion rotations are not supported)" if seq == "q" else ""))
             setattr(seg, key, seq)
         elif key in ("mass", "com", "centerofmass"):

@@ -144,6 +144,10 @@ def _check_structure(source: str, root: ET.Element) -> None:
     for k, link in enumerate(links):
         if not link.get("name"):
             problems.append(f"{source}: <link> number {k + 1} has no name attribute")
+        label = f"<link> '{link.get('name')}'" if link.get("name") else f"<link> number {k + 1}"
+        problems += _repeated(source, label, link, "inertial")
+        for inertial in link.findall("inertial"):
+            problems += _repeated(source, f"{label}: its <inertial>", inertial, "origin", "mass", "inertia")
     for k, joint in enumerate(root.findall("joint")):
         label = f"<joint> '{joint.get('name')}'" if joint.get("name") else f"<joint> number {k + 1}"
         if not joint.get("name"):
@@ -154,6 +158,11 @@ def _check_structure(source: str, root: ET.Element) -> None:
             el = joint.find(role)
             if el is None or not el.get("link"):
                 problems.append(f"{source}: {label} has no <{role} link=...>")
+            elif len(joint.findall(role)) > 1:
+                shown = ", ".join(repr(e.get("link")) for e in joint.findall(role))
+                problems.append(f"{source}: {label} has {len(joint.findall(role))} <{role}> elements (links"
+                                f" {shown}): a joint has one {role} link")
+        problems += _repeated(source, label, joint, "origin", "axis", "mimic")
     for top, path, attrs in _REQUIRED:
         for owner in root.findall(top):
             for el in owner.findall(path):
@@ -175,6 +184,13 @@ def _check_structure(source: str, root: ET.Element) -> None:
                 problems.append(f"{source}: {owner}<{el.tag} {attr}=\"{text}\">: expected {n} number(s)")
     if problems:
         raise ModelError(problems)
+
+
+def _repeated(source: str, label: str, el: ET.Element, *tags: str) -> list[str]:
+    """An element that URDF allows once in ``el``, given more often (urdfdom reads the first)."""
+    counts = Counter(child.tag for child in el)
+    return [f"{source}: {label} has {counts[tag]} <{tag}> elements: URDF allows one" for tag in tags
+            if counts[tag] > 1]
 
 
 _REQUIRED = (("link", "inertial/mass", ("value",)),

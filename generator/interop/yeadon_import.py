@@ -84,6 +84,40 @@ MASS_RANGE = (5.0, 400.0)
 """Whole-body masses (kg) outside which an import is flagged as implausible."""
 MAX_EXTENT = 2.5
 """The largest plausible distance (m) of a joint from the hips."""
+MAX_DEPTH = 10
+"""The deepest YAML nesting read (a measurement file is flat: one mapping of numbers)."""
+
+
+def _loader():
+    """PyYAML's safe loader, refusing what a measurement file never needs before it is
+    expanded: anchors and aliases (an alias bomb grows exponentially) and deep nesting."""
+    import yaml
+
+    class Loader(yaml.SafeLoader):
+        depth = 0
+
+        def compose_node(self, parent, index):
+            event = self.peek_event()
+            if isinstance(event, yaml.AliasEvent) or event.anchor is not None:
+                what = f"alias *{event.anchor}" if isinstance(event, yaml.AliasEvent) else f"anchor &{event.anchor}"
+                raise yaml.composer.ComposerError(None, None, f"the {what} is not allowed (a measurement is a"
+                                                  " plain number)", event.start_mark)
+            if self.depth >= MAX_DEPTH:
+                raise yaml.composer.ComposerError(None, None, f"nested more than {MAX_DEPTH} levels deep (a"
+                                                  " measurement is a plain number)", event.start_mark)
+            self.depth += 1
+            try:
+                return super().compose_node(parent, index)
+            finally:
+                self.depth -= 1
+
+    return Loader
+
+
+def _shown(val) -> str:
+    """A value as a message shows it, cut short when it is long."""
+    text = repr(val)
+    return text if len(text) <= 40 else text[:30] + f"... ({len(text)} characters)"
 
 
 def _yaml_problem(err) -> str:
@@ -97,6 +131,13 @@ def _yaml_problem(err) -> str:
     return f"{where}not a yeadon measurement file (YAML `key: value` lines): {problem}"
 
 
+def _finite(val: float) -> bool:
+    try:
+        return math.isfinite(val)
+    except OverflowError:   # an int beyond the largest float
+        return False
+
+
 def _check_measurements(path: Path) -> None:
     """The measurement file as yeadon will read it, checked first: one ``key: number`` per
     key, finite, a positive conversion factor and total mass (yeadon itself ignores a
@@ -106,11 +147,14 @@ def _check_measurements(path: Path) -> None:
     source = str(path)
     try:
         text = path.read_text(encoding="utf-8")
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_loader())
     except (OSError, UnicodeDecodeError) as e:
         raise ModelError(f"{source}: cannot read: {e}") from None
     except yaml.YAMLError as e:
         raise ModelError(f"{source}: {_yaml_problem(e)}") from None
+    except (RecursionError, MemoryError):
+        raise ModelError(f"{source}: not a yeadon measurement file (YAML `key: value` lines): nested too"
+                         " deeply or too large to read") from None
     if not isinstance(data, dict) or not data:
         raise ModelError(f"{source}: not a yeadon measurement file: expected `key: value` lines"
                          " (95 measurements and measurementconversionfactor)")
@@ -126,9 +170,9 @@ def _check_measurements(path: Path) -> None:
     for key, val in data.items():
         where = f"{source}: line {seen.get(str(key), '?')}: {key}"
         if isinstance(val, bool) or not isinstance(val, (int, float)):
-            problems.append(f"{where}: {val!r} is not a number")
-        elif not math.isfinite(val):
-            problems.append(f"{where}: {val!r} is not finite")
+            problems.append(f"{where}: {_shown(val)} is not a number")
+        elif not _finite(val):
+            problems.append(f"{where}: {_shown(val)} is not finite")
         elif key in ("totalmass", "measurementconversionfactor") and not val > 0:
             problems.append(f"{where}: must be positive, got {val!r}")
     if problems:
