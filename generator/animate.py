@@ -29,6 +29,9 @@ from generator.tables import read_table
 
 FORMATS = ("gif", "mp4")
 MAX_FPS = 240.0
+MIN_FPS = 0.002
+"""Fewest frames per second: 500 s a frame, within the longest frame a GIF holds (655.35 s,
+16 bits of hundredths of a second; Pillow fails on a longer one)."""
 MAX_FRAMES = 20_000
 MATCH_TOL = 1e-6
 """How far (m, or relative for the momentum) the trajectory's first centre of mass and
@@ -37,10 +40,15 @@ angular momentum may be from the model's before a warning says they do not match
 
 def check_output(path: str | Path) -> None:
     """A SpacegenError, before anything is drawn, when ``path`` cannot be written by the
-    writers at hand (matplotlib missing; MP4 without ffmpeg; another suffix)."""
+    writers at hand (matplotlib missing; MP4 without ffmpeg; another suffix) or its folder
+    does not exist (it is not made)."""
     suffix = Path(path).suffix.lower().lstrip(".")
     if suffix not in FORMATS:
         raise SpacegenError(f"{path}: the animation must end with .gif or .mp4")
+    folder = Path(path).parent
+    if not folder.is_dir():
+        problem = "is not a folder" if folder.exists() else "does not exist"
+        raise SpacegenError(f"{path}: the folder {folder} {problem}; nothing was written")
     try:
         from matplotlib import animation
     except ImportError:
@@ -48,6 +56,13 @@ def check_output(path: str | Path) -> None:
     if suffix == "mp4" and not animation.writers.is_available("ffmpeg"):
         raise SpacegenError(f"{path}: writing MP4 needs ffmpeg on the PATH (not found); install it, or"
                             " write a .gif")
+
+
+def check_fps(fps: float) -> None:
+    """A SpacegenError unless ``fps`` is from :data:`MIN_FPS` to :data:`MAX_FPS`."""
+    if not MIN_FPS <= fps <= MAX_FPS:
+        raise SpacegenError(f"--fps {fps:g}: must be from {MIN_FPS:g} (a frame lasts at most"
+                            f" {1 / MIN_FPS:g} s) to {MAX_FPS:g}")
 
 
 def read_trajectory(path: str | Path, model: Model) -> S.Trajectory:
@@ -165,6 +180,7 @@ def animate(traj: S.Trajectory, model: Model, path: str | Path, *, motion: S.Mot
     """Write the animation of ``traj`` to ``path`` (.gif or .mp4; replaced in one rename);
     returns the number of frames."""
     check_output(path)
+    check_fps(fps)
     if style not in ("lines", "ellipsoids"):
         raise SpacegenError(f"--style {style!r}: expected lines or ellipsoids")
     import matplotlib

@@ -9,12 +9,46 @@ from __future__ import annotations
 
 import csv
 import math
+import re
+import string
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from generator.errors import SpacegenError
+
+_NUMBER = re.compile(r"[+-]?(?:(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:e[+-]?[0-9]+)?|inf|infinity|nan)",
+                     re.ASCII | re.IGNORECASE)
+_INTEGER = re.compile(r"[+-]?[0-9]+", re.ASCII)
+_PLAIN_BYTES = b"0123456789+-.eEnNaAiIfFtTyY,\t\n "
+"""Rows of these characters only may go through numpy's parser: those of :data:`_NUMBER`,
+commas, blanks and line ends (numpy also takes what :func:`parse_number` refuses, such as
+other Unicode blanks)."""
+
+
+def parse_number(text: str) -> float:
+    """``text`` as a float, written in plain ASCII: an optional sign, decimal digits with an
+    optional point and exponent (``-1.5``, ``.5``, ``2.``, ``1e-3``), or ``nan``, ``inf`` or
+    ``infinity`` in any case; ASCII blanks around it are allowed.
+
+    A ValueError for anything else, also for what Python's ``float`` takes besides: digit
+    separators (``1_000``), non-ASCII digits and blanks (``１.５``, ``١٢``).  Whether NaN and the
+    infinities are allowed is for the caller to decide.  The one number syntax of every
+    file and option: CSV fields, ``--pose`` and ``--twist``, the number options.
+    """
+    s = text.strip(string.whitespace)
+    if not _NUMBER.fullmatch(s):
+        raise ValueError(f"not a number: {s!r}")
+    return float(s)
+
+
+def parse_integer(text: str) -> int:
+    """``text`` as an int, in the syntax of :func:`parse_number` without point, exponent or words."""
+    s = text.strip(string.whitespace)
+    if not _INTEGER.fullmatch(s):
+        raise ValueError(f"not a whole number: {s!r}")
+    return int(s)
 
 
 @dataclass(frozen=True)
@@ -33,7 +67,8 @@ class Table:
 def read_table(path: str | Path, what: str = "data file") -> Table:
     """Read a CSV (header row, ``#`` comments) or NPZ file into named 1-D float columns.
 
-    Empty CSV fields read as NaN; what may be NaN is decided by the caller.
+    Numbers are in the syntax of :func:`parse_number`; empty CSV fields read as NaN; what
+    may be NaN or infinite is decided by the caller.
     """
     src = str(path)
     p = Path(path)
@@ -112,14 +147,16 @@ def _check_header(fields: list[str], src: str, lineno: int) -> list[str]:
 
 def _fast_rows(lines: list[str], header_line: int, ncols: int) -> tuple[np.ndarray, np.ndarray] | None:
     """The rows after the header through numpy's C parser, or None when the plain
-    reader is needed (quotes, empty fields, anything numpy refuses): that reader
-    gives the same numbers where both succeed, and the messages that name the line."""
+    reader is needed (quotes, empty fields, any character :func:`parse_number` has no use
+    for, anything numpy refuses): that reader gives the same numbers where both succeed,
+    and the messages that name the line."""
     numbers = [n for n, line in enumerate(lines[header_line:], start=header_line + 1)
                if (t := line.strip()) and t[0] != "#" and t.replace(",", "").strip()]
     if not numbers:
         return None
     body = [lines[n - 1] for n in numbers]
-    if any('"' in line for line in body):
+    text = "\n".join(body)
+    if not text.isascii() or text.encode("ascii").translate(None, _PLAIN_BYTES):
         return None
     try:
         data = np.loadtxt(body, delimiter=",", comments=None, dtype=float, ndmin=2)
@@ -146,15 +183,13 @@ def _checked_rows(lines: list[str], header: list[str], header_line: int,
                                     f"the header has {len(header)}")
             row = []
             for name, f in zip(header, fields):
-                f = f.strip()
-                if not f:
+                if not f.strip(string.whitespace):
                     row.append(math.nan)
                     continue
                 try:
-                    row.append(float(f))
-                except ValueError:
-                    raise SpacegenError(f"{src}: line {lineno}, column {name}: "
-                                        f"not a number: {f!r}") from None
+                    row.append(parse_number(f))
+                except ValueError as err:
+                    raise SpacegenError(f"{src}: line {lineno}, column {name}: {err}") from None
             rows.append(row)
             numbers.append(lineno)
     except csv.Error as err:

@@ -10,6 +10,7 @@ from scipy.spatial.transform import Rotation
 from generator import animate as A
 from generator.build import compiled
 from generator.cli import main
+from generator.errors import SpacegenError
 from generator.model import load_model
 
 
@@ -86,10 +87,10 @@ def test_a_motion_or_model_that_does_not_match_is_warned_about(tmp_path, capsys,
 
 @pytest.mark.parametrize("setup, args, message", [
     (None, ["-o", "f.png"], "f.png: the animation must end with .gif or .mp4"),
-    (None, ["-o", "f.gif", "--fps", "0"], "--fps 0: must be above 0"),
+    (None, ["-o", "f.gif", "--fps", "0"], "--fps 0: must be "),
     ("bad", ["-o", "f.gif"], "missing columns"),
     ("short", ["-o", "f.gif"], "1 row; a flight needs at least 2"),
-    (None, ["-o", "f.gif", "--fps", "200000"], "--fps 200000: must be above 0 and at most 240"),
+    (None, ["-o", "f.gif", "--fps", "200000"], "--fps 200000: must be "),
 ])
 def test_animate_errors(tmp_path, capsys, flight, setup, args, message):
     traj = flight / "traj.csv"
@@ -120,3 +121,38 @@ def test_without_matplotlib_one_line(tmp_path, capsys, flight, monkeypatch):
     rc = main(["animate", str(flight / "traj.csv"), "--model", "two_link", "-o", str(tmp_path / "f.gif")])
     err = capsys.readouterr().err
     assert rc == 2 and err.strip() == "spacegen: error: spacegen animate needs matplotlib (pip install 'spacegen[plot]')"
+
+
+def test_the_slowest_fps_is_a_frame_that_a_gif_holds(tmp_path, capsys, flight):
+    """A GIF frame lasts at most 65535 hundredths of a second: Pillow raised OverflowError
+    for --fps 0.001 (1000 s); MIN_FPS is written."""
+    assert int(int(1000 / A.MIN_FPS) / 10) <= 0xFFFF
+    model = load_model("two_link")
+    traj = A.read_trajectory(flight / "traj.csv", model)
+    for fps in (A.MIN_FPS / 2, 0.0, -1.0, float("nan"), A.MAX_FPS * 1.01):
+        with pytest.raises(SpacegenError, match=r"--fps .*: must be from 0.002 \(a frame lasts at most 500 s\)"):
+            A.animate(traj, model, tmp_path / "slow.gif", fps=fps)
+    assert not list(tmp_path.iterdir())
+    rc = main(["animate", str(flight / "traj.csv"), "--model", "two_link", "--motion", str(flight / "m.csv"),
+               "-o", str(tmp_path / "slow.gif"), "--fps", "0.001"])
+    err = capsys.readouterr().err
+    assert rc == 2 and err == "spacegen: error: --fps 0.001: must be from 0.002 (a frame lasts at most 500 s) to 240\n"
+    assert not list(tmp_path.iterdir())
+    assert A.animate(traj, model, tmp_path / "slow.gif", fps=A.MIN_FPS) == 1
+    with Image.open(tmp_path / "slow.gif") as im:
+        assert im.format == "GIF" and im.info["duration"] == 1000 / A.MIN_FPS
+
+
+def test_a_missing_output_folder_is_refused_before_the_trajectory_is_read(tmp_path, capsys):
+    """It was refused when the finished animation was written; now before any work, so
+    even a bad trajectory is not read."""
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,M00\n0,1\n0.1,1\n")
+    out = tmp_path / "nope" / "f.gif"
+    rc = main(["animate", str(bad), "--model", "two_link", "-o", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2 and err == f"spacegen: error: {out}: the folder {out.parent} does not exist; nothing was written\n"
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(SpacegenError, match="the folder .*file is not a folder"):
+        A.check_output(tmp_path / "file" / "f.gif")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.csv", "file"]

@@ -28,22 +28,19 @@ def test_plain_file_round_trips_exactly(tmp_path):
     assert t.header_line == 1 and list(t.lines) == list(range(2, 202))
 
 
-@pytest.mark.parametrize("odd", ["quotes", "empty field", "underscore"])
+@pytest.mark.parametrize("odd", ["quotes", "empty field"])
 def test_both_readers_agree_with_comments_and_blank_lines(tmp_path, odd):
     """Comments, blank and all-empty lines are skipped with their line numbers kept;
-    a quoted value, an empty field (NaN) or Python's `1_0` sends the file to the
-    field-by-field reader, which must give the same numbers."""
+    a quoted value or an empty field (NaN) sends the file to the field-by-field reader,
+    which must give the same numbers."""
     rows = ["1.5, 2", "# a comment", "", " , ,", "-3e2,\t4.25 ", "  # indented comment", "inf,-5"]
     expected = [[1.5, 2.0], [-300.0, 4.25], [np.inf, -5.0]]
     if odd == "quotes":
         rows.append('"7","8"')
         expected.append([7.0, 8.0])
-    elif odd == "empty field":
+    else:
         rows.append("7,")
         expected.append([7.0, np.nan])
-    else:
-        rows.append("1_0,8")
-        expected.append([10.0, 8.0])
     text = "# header follows\n\na,b\n" + "\n".join(rows) + "\n"
     t = tables.read_table(write(tmp_path / "b.csv", text))
     got = np.column_stack([t.columns["a"], t.columns["b"]])
@@ -70,6 +67,58 @@ def test_bad_rows_are_named_by_line_and_column(tmp_path, line, problem):
     with pytest.raises(SpacegenError) as err:
         tables.read_table(path)
     assert str(err.value) == f"{path}: {problem}"
+
+
+@pytest.mark.parametrize("text, value", [
+    ("1", 1.0), ("-2.5", -2.5), ("+.5", 0.5), ("3.", 3.0), ("1e3", 1000.0), ("-1.5E-3", -0.0015),
+    (" \t7\t ", 7.0), ("inf", np.inf), ("-Infinity", -np.inf), ("NaN", np.nan), ("1e999", np.inf),
+])
+def test_numbers_are_plain_ascii_decimals(text, value):
+    np.testing.assert_equal(tables.parse_number(text), value)
+
+
+EXTRAS = ["0_1", "1_000.5", "１.５", "١٢", "٣", "1\xa0", "\u20031", "1e", ".", "e5", "--1", "1.5.2",
+          "0x10", "1d5", "nan(1)", "in f", "infinit", "ｉｎｆ", "1 2", ""]
+
+
+@pytest.mark.parametrize("text", EXTRAS)
+def test_what_python_float_adds_is_not_a_number(text):
+    with pytest.raises(ValueError):
+        tables.parse_number(text)
+
+
+def test_whole_numbers_are_plain_ascii_digits():
+    assert [tables.parse_integer(s) for s in ("0", "-7", "+12", " 3 ")] == [0, -7, 12, 3]
+    for text in ("1_0", "١٢", "１", "1.0", "1e2", "nan", ""):
+        with pytest.raises(ValueError):
+            tables.parse_integer(text)
+
+
+@pytest.mark.parametrize("text", [s for s in EXTRAS if s.strip(" \t")])
+def test_a_csv_field_with_python_float_extras_is_named(tmp_path, text):
+    """Both readers refuse them: numpy's is not given a row the field-by-field one refuses."""
+    path = tmp_path / "x.csv"
+    path.write_text(f"a,b\n1,2\n1,{text}\n4,5\n", encoding="utf-8")
+    with pytest.raises(SpacegenError) as err:
+        tables.read_table(path)
+    assert str(err.value) == f"{path}: line 3, column b: not a number: {text.strip(' ' + chr(9))!r}"
+
+
+def test_numpy_reads_no_field_that_the_field_by_field_reader_refuses():
+    """Random fields of the characters numpy's reader is given: where it reads one, the
+    other reads the same number."""
+    rng = np.random.default_rng(3)
+    pieces = ["1", "23", ".", "e", "E", "-", "+", "0", " ", "\t", "nan", "inf", "inity", "INF", "N", "a",
+              "i", "t", "y", "f"]
+    read = 0
+    for _ in range(3000):
+        lines = ["a", "".join(rng.choice(pieces, rng.integers(1, 5)))]
+        fast = tables._fast_rows(lines, 1, 1)
+        if fast is not None:
+            checked, _ = tables._checked_rows(lines, ["a"], 1, "x.csv")
+            np.testing.assert_array_equal(fast[0], checked, err_msg=lines[1])
+            read += 1
+    assert read > 100
 
 
 def test_header_only_gives_empty_columns(tmp_path):

@@ -13,11 +13,21 @@ from generator.analysis.thresholds import Thresholds
 from generator.errors import SpacegenError
 
 
-def plane_normal_vector(normal) -> np.ndarray:
-    """``normal`` as a unit 3-vector; a SpacegenError unless it is 3 finite numbers, not all 0."""
-    nv = np.asarray(normal, float)
-    if nv.shape != (3,) or not np.isfinite(nv).all() or not np.any(nv):
-        raise SpacegenError(f"plane normal: expected a finite non-zero 3-vector, got {normal!r}")
+def plane_normal_vector(normal, what: str = "plane normal") -> np.ndarray:
+    """``normal`` as a unit 3-vector; a SpacegenError (that starts with ``what``) unless it is
+    3 finite numbers, not all 0.  It is divided by its largest component first, so that its
+    norm neither underflows (1e-300) nor overflows (1e300)."""
+    try:
+        nv = np.asarray(normal, float)
+    except (TypeError, ValueError):
+        nv = None
+    if nv is None or nv.shape != (3,):
+        raise SpacegenError(f"{what}: expected 3 numbers, got {normal!r}")
+    if not np.isfinite(nv).all():
+        raise SpacegenError(f"{what}: ({', '.join(f'{x:g}' for x in nv)}) is not finite")
+    if not np.any(nv):
+        raise SpacegenError(f"{what}: (0, 0, 0) is zero; a plane needs a non-zero normal")
+    nv = nv / np.abs(nv).max()
     return nv / np.linalg.norm(nv)
 
 

@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from generator.analysis.poses import MAX_COORD, PoseSequence, check_time
+from generator.analysis.poses import MAX_COORD, PoseSequence, check_time, ignored_columns
 from generator.errors import SpacegenError
-from generator.tables import Table
+from generator.tables import Table, parse_number
 from generator.tables import blank_or_comment as _blank_or_comment
 
 _MARKER_COL = re.compile(r"^(?P<stem>.+)_(?P<axis>[xyz])$")
@@ -73,7 +73,7 @@ def load_marker_reference(path: str | Path) -> dict[str, dict[str, np.ndarray]]:
     for lineno, fields in enumerate(csv.reader(text.splitlines()), start=1):
         if _blank_or_comment(fields):
             continue
-        fields = [f.strip() for f in fields]
+        numbers, fields = fields[2:], [f.strip() for f in fields]
         if header is None:
             header = fields
             if header != ["body", "marker", "x", "y", "z"]:
@@ -82,11 +82,12 @@ def load_marker_reference(path: str | Path) -> dict[str, dict[str, np.ndarray]]:
         if len(fields) != 5:
             raise SpacegenError(f"{src}: line {lineno}: {len(fields)} fields, expected 5")
         body, marker = fields[0], fields[1]
-        try:
-            xyz = np.array([float(f) for f in fields[2:]])
-        except ValueError:
-            raise SpacegenError(f"{src}: line {lineno}: marker coordinates must be "
-                                "numbers") from None
+        xyz = np.zeros(3)
+        for k, (axis, f) in enumerate(zip("xyz", numbers)):
+            try:
+                xyz[k] = parse_number(f)
+            except ValueError as err:
+                raise SpacegenError(f"{src}: line {lineno}, column {axis}: {err}") from None
         if not np.all(np.isfinite(xyz)):
             raise SpacegenError(f"{src}: line {lineno}: marker coordinates must be finite")
         if marker in ref.setdefault(body, {}):
@@ -239,4 +240,7 @@ def markers_from_table(table: Table, reference: dict[str, dict[str, np.ndarray]]
         poses[body] = M
         radius = float(np.sqrt(np.mean(np.sum((ref - ref.mean(axis=0)) ** 2, axis=1))))
         fits[body] = MarkerFit(rms, radius, len(markers))
-    return PoseSequence(t, poses, src, fits)
+    used = [f"{body}_{m}_{a}" for body, markers in layout.items() for m in markers for a in "xyz"]
+    what = ("the marker columns are <body>_<marker>_x/_y/_z" if reference is None
+            else "the marker columns are those of the markers in the reference")
+    return PoseSequence(t, poses, src, fits, ignored_columns(table, used, what))

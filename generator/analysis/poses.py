@@ -90,12 +90,15 @@ class PoseSequence:
     t: (N,) s, increasing and uniform (the loaders check the uniformity).
     poses[name]: (N, 4, 4) ``M_0i``, rotations orthonormal, metres.
     marker_fits[name]: the :class:`MarkerFit` of a body fitted to markers.
+    warnings: see :func:`ignored_columns`.
     """
 
     t: np.ndarray
     poses: dict[str, np.ndarray]
     source: str = "<memory>"
     marker_fits: dict[str, MarkerFit] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+    """What reading the file let pass, one line each (columns it ignored)."""
 
     def __post_init__(self):
         t = np.asarray(self.t, float)
@@ -133,6 +136,20 @@ class PoseSequence:
             raise SpacegenError(f"{self.source}: no body {name!r} "
                                 f"(bodies: {', '.join(self.poses) or 'none'}; 'world' is frame 0)")
         return self.poses[name]
+
+
+def ignored_columns(table: Table, used, what: str) -> list[str]:
+    """One warning line when ``table`` has columns besides ``t`` and ``used`` (the analysis
+    ignores them: a typo, or a column of another format), none otherwise; ``what`` says
+    which columns it reads."""
+    extra = [c for c in table.columns if c != "t" and c not in used]
+    if not extra:
+        return []
+    csv_file = table.lines is not None
+    shown = ", ".join(extra[:6]) + (f" and {len(extra) - 6} more" if len(extra) > 6 else "")
+    kind = ("column" if csv_file else "array") + ("s" if len(extra) > 1 else "")
+    where = f"line {table.header_line}: " if csv_file else ""
+    return [f"{table.source}: {where}ignored {len(extra)} {kind} that the analysis does not read ({what}): {shown}"]
 
 
 def _check_rotations(M: np.ndarray, body: str, table: Table, rot_tol: float) -> np.ndarray:
@@ -184,7 +201,9 @@ def poses_from_table(table: Table, time_tol: float = 0.01, rot_tol: float = 0.01
             M[:, int(e[1]), int(e[2])] = col
         M[:, 3, 3] = 1.0
         poses[body] = _check_rotations(M, body, table, rot_tol)
-    return PoseSequence(t, poses, src)
+    used = [f"{body}_{e}" for body in found for e in ENTRY_NAMES]
+    return PoseSequence(t, poses, src,
+                        warnings=ignored_columns(table, used, "the pose columns are <body>_M00 ... <body>_M23"))
 
 
 def is_pose_table(table: Table) -> bool:

@@ -49,6 +49,8 @@ class Analysis:
     source: str = "<memory>"
     options: dict = field(default_factory=dict)
     marker_fits: dict[str, MarkerFit] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+    """What reading the file let pass (:attr:`PoseSequence.warnings`)."""
 
     def to_dict(self) -> dict:
         """A JSON-ready summary (NaN and inf become null)."""
@@ -153,4 +155,4 @@ def analyze_file(path: str | Path, a: str, b: str, *, marker_ref: str | Path | N
                "plane_normal": None if plane_normal is None else list(plane_normal)}
     an = analyze_motion(motion, thresholds, origin, seq.source, options, plane_normal)
     fits = {n: seq.marker_fits[n] for n in dict.fromkeys((a, b)) if n in seq.marker_fits}
-    return replace(an, marker_fits=fits)
+    return replace(an, marker_fits=fits, warnings=list(seq.warnings))

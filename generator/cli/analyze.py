@@ -17,15 +17,16 @@ from generator.analysis.poses import MAX_COORD
 from generator.analysis.report import fit_warnings, render_plot, text_report, write_series
 from generator.analysis.run import analyze_file
 from generator.analysis.thresholds import MIN_SPREAD, Thresholds
-from generator.cli.parser import OneLineParser, path_arg
+from generator.cli.parser import OneLineParser, float_arg, int_arg, path_arg
 from generator.errors import SpacegenError
 from generator.fileio import PLOT_FORMATS, check_outputs, require_matplotlib, transaction
+from generator.tables import parse_integer
 
 
 def parser() -> argparse.ArgumentParser:
     d = Thresholds()
     p = OneLineParser(
-        prog="spacegen analyze",
+        prog="spacegen analyze", own_prefix=True,
         description="Kinematic analysis of measured motion (4x4 matrix method): ISA of the "
                     "motion of B relative to A in A's frame, revolute and spherical joint "
                     "tests, acceleration centres.  Units: s, m, rad.")
@@ -39,40 +40,40 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--window", default="auto",
                    help="Savitzky-Golay window in samples (odd), 0 for none, or 'auto' "
                         f"(default): the odd number of samples nearest {AUTO_WINDOW_S:g} s")
-    g.add_argument("--polyorder", type=int, default=3, help="Savitzky-Golay order (default 3)")
+    g.add_argument("--polyorder", type=int_arg, default=3, help="Savitzky-Golay order (default 3)")
     g.add_argument("--derivative", choices=("auto", "central", "savgol"), default="auto",
                    help="central differences of the (smoothed) poses, Savitzky-Golay "
                         "derivatives, or auto (default): savgol when smoothing, else central")
     g.add_argument("--ends", choices=("one-sided", "nan"), default="one-sided",
                    help="end samples: one-sided second-order differences (default) or NaN")
-    g.add_argument("--time-tol", type=float, default=0.01,
+    g.add_argument("--time-tol", type=float_arg, default=0.01,
                    help="allowed deviation of a time step, fraction of the step (default 0.01)")
     t = p.add_argument_group("thresholds")
-    t.add_argument("--omega-min", type=float, default=d.omega_min,
+    t.add_argument("--omega-min", type=float_arg, default=d.omega_min,
                    help=f"rad/s; slower samples have no rotation ISA (default {d.omega_min:g})")
-    t.add_argument("--v-min", type=float, default=d.v_min,
+    t.add_argument("--v-min", type=float_arg, default=d.v_min,
                    help=f"m/s; translation below omega-min needs this speed (default {d.v_min:g})")
-    t.add_argument("--eps-max", type=float, default=d.eps_max,
+    t.add_argument("--eps-max", type=float_arg, default=d.eps_max,
                    help=f"revolute when epsilon <= this (default {d.eps_max:g})")
-    t.add_argument("--pitch-max", type=float, default=d.pitch_max,
+    t.add_argument("--pitch-max", type=float_arg, default=d.pitch_max,
                    help=f"m/rad; revolute when |p*| <= this (default {d.pitch_max:g})")
-    t.add_argument("--sphere-tol", type=float, default=d.sphere_tol,
+    t.add_argument("--sphere-tol", type=float_arg, default=d.sphere_tol,
                    help="m; spherical when the RMS ISA distance <= this "
                         f"(default {d.sphere_tol:g})")
-    t.add_argument("--min-spread", type=float, default=d.min_spread,
+    t.add_argument("--min-spread", type=float_arg, default=d.min_spread,
                    help=f"spread of ISA directions a centre needs, at least {MIN_SPREAD:g} "
                         f"(default {d.min_spread:g})")
-    t.add_argument("--cond-max", type=float, default=d.cond_max,
+    t.add_argument("--cond-max", type=float_arg, default=d.cond_max,
                    help=f"acceleration centre when cond(G) <= this (default {d.cond_max:g})")
-    t.add_argument("--omega-frac", type=float, default=d.omega_frac,
+    t.add_argument("--omega-frac", type=float_arg, default=d.omega_frac,
                    help="joint tests use samples with |w| >= this fraction of the peak "
                         f"(default {d.omega_frac:g})")
-    t.add_argument("--length-scale", type=float, default=d.length_scale,
+    t.add_argument("--length-scale", type=float_arg, default=d.length_scale,
                    help=f"m; unit of B in epsilon (default {d.length_scale:g}; 1: plain SI norm)")
-    t.add_argument("--origin", type=float, nargs=3, metavar=("X", "Y", "Z"), default=None,
+    t.add_argument("--origin", type=float_arg, nargs=3, metavar=("X", "Y", "Z"), default=None,
                    help="point (A's frame, m) about which L is taken for epsilon "
                         "(default: the fitted axis point)")
-    t.add_argument("--plane-normal", type=float, nargs=3, metavar=("X", "Y", "Z"), default=None,
+    t.add_argument("--plane-normal", type=float_arg, nargs=3, metavar=("X", "Y", "Z"), default=None,
                    help="planar acceleration-centre analysis with this normal (A's frame)")
     o = p.add_argument_group("output")
     o.add_argument("--json", action="store_true", help="print one JSON object")
@@ -98,7 +99,7 @@ def main_analyze(argv: list[str] | None = None) -> int:
             raise SpacegenError(f"--time-tol must be in [0, 1), got {args.time_tol:g}")
         if args.window != "auto":
             try:
-                window: int | str = int(args.window)
+                window: int | str = parse_integer(args.window)
             except ValueError:
                 raise SpacegenError(f"--window must be 'auto' or a number of samples, "
                                     f"got {args.window!r}") from None
@@ -119,7 +120,7 @@ def main_analyze(argv: list[str] | None = None) -> int:
         if args.plot:
             require_matplotlib()
         if args.plane_normal is not None:
-            plane_normal_vector(args.plane_normal)
+            plane_normal_vector(args.plane_normal, "--plane-normal")
         an = analyze_file(args.poses, args.pair[0], args.pair[1], marker_ref=args.markers_ref,
                           thresholds=th, window=window, polyorder=args.polyorder,
                           derivative=args.derivative, ends=args.ends, time_tol=args.time_tol,
@@ -133,7 +134,7 @@ def main_analyze(argv: list[str] | None = None) -> int:
     except SpacegenError as err:
         print(f"spacegen analyze: error: {'; '.join(err.problems)}", file=sys.stderr)
         return 2
-    for line in fit_warnings(an):
+    for line in an.warnings + fit_warnings(an):
         print(f"spacegen analyze: warning: {line}", file=sys.stderr)
     if args.json:
         print(json.dumps(an.to_dict(), allow_nan=False))

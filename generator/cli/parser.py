@@ -9,6 +9,7 @@ import sys
 import numpy as np
 
 from generator.model import BUNDLED_MODELS, DEFAULT_MODEL
+from generator.tables import parse_integer, parse_number
 
 EXIT_BAD_INPUT = 2
 MODEL_HELP = f"a model file, or a bundled model ({', '.join(BUNDLED_MODELS)}); default {DEFAULT_MODEL}"
@@ -16,12 +17,22 @@ MODEL_HELP = f"a model file, or a bundled model ({', '.join(BUNDLED_MODELS)}); d
 
 class OneLineParser(argparse.ArgumentParser):
     """argparse with the project's error format: one ``spacegen: error:`` line (with the
-    command and a pointer to its help), exit status 2, instead of the usage block."""
+    command and a pointer to its help), exit status 2, instead of the usage block.
+
+    ``own_prefix``: the line starts with the parser's own name instead, as every message of
+    ``spacegen analyze`` does (``spacegen analyze: error: ...``)."""
+
+    def __init__(self, *args, own_prefix: bool = False, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.own_prefix = own_prefix
 
     def error(self, message: str):
-        command = self.prog.removeprefix("spacegen").strip()
-        where = f"{command}: " if command else ""
-        self.exit(EXIT_BAD_INPUT, f"spacegen: error: {where}{message} (see {self.prog} -h)\n")
+        if self.own_prefix:
+            start = f"{self.prog}: error: "
+        else:
+            command = self.prog.removeprefix("spacegen").strip()
+            start = f"spacegen: error: {command}: " if command else "spacegen: error: "
+        self.exit(EXIT_BAD_INPUT, f"{start}{message} (see {self.prog} -h)\n")
 
     def parse_args(self, args=None, namespace=None):
         """As argparse's, but an unknown argument is reported by the subcommand it was given to."""
@@ -56,14 +67,22 @@ def path_arg(text: str) -> str:
 
 
 def float_arg(text: str) -> float:
-    """A finite number, for argparse's ``type=``."""
+    """A finite number (:func:`~generator.tables.parse_number`), for argparse's ``type=``."""
     try:
-        v = float(text)
+        v = parse_number(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
     if not np.isfinite(v):
         raise argparse.ArgumentTypeError(f"{text!r} is not finite")
     return v
+
+
+def int_arg(text: str) -> int:
+    """A whole number (:func:`~generator.tables.parse_integer`), for argparse's ``type=``."""
+    try:
+        return parse_integer(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
 
 
 def console():

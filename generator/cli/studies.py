@@ -14,8 +14,6 @@ raises :class:`~generator.errors.SpacegenError` for bad input.
 
 from __future__ import annotations
 
-import argparse
-import math
 import sys
 import time
 from pathlib import Path
@@ -33,7 +31,7 @@ from generator import animate as A
 from generator import registry
 from generator import simulate as S
 from generator.build import c_sources
-from generator.cli.parser import path_arg
+from generator.cli.parser import float_arg, int_arg, path_arg
 from generator.errors import SpacegenError
 from generator.fileio import PLOT_FORMATS, check_outputs
 from generator.model import BUNDLED_MODELS, DEFAULT_MODEL, load_model
@@ -41,23 +39,6 @@ from generator.studies import flights as F
 from generator.studies import grid as G
 from generator.studies import plot as P
 from generator.studies import runner as R
-
-
-def _number(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(v):
-        raise argparse.ArgumentTypeError(f"{text!r} is not finite")
-    return v
-
-
-def _count(text: str) -> int:
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
 
 
 def register(subparsers) -> None:
@@ -76,22 +57,22 @@ def register(subparsers) -> None:
     s.add_argument("--vary", action="append", metavar="NAME=LO:HI:N",
                    help="a varied name and its range: wx wy wz vx vy vz (take-off twist, trunk frame),"
                         " a model parameter, motion_scale, motion_delay (s) or motion_speed; repeatable")
-    s.add_argument("--sample", type=_count, metavar="N",
+    s.add_argument("--sample", type=int_arg, metavar="N",
                    help="N random points within the ranges instead of the grid (NAME=LO:HI)")
-    s.add_argument("--seed", type=_count, metavar="S", help="the seed of --sample (default 0)")
-    s.add_argument("--dt", type=_number, default=None, metavar="S",
+    s.add_argument("--seed", type=int_arg, metavar="S", help="the seed of --sample (default 0)")
+    s.add_argument("--dt", type=float_arg, default=None, metavar="S",
                    help="step in s (default: the motion file's median sample step)")
     s.add_argument("--method", choices=registry.METHODS, default=registry.DEFAULT_METHOD,
                    help=f"integrator (default {registry.DEFAULT_METHOD})")
     s.add_argument("--pose", metavar="P", help="initial M01: 16 comma-separated numbers (default identity)")
     s.add_argument("--twist", metavar="T", help="take-off W01 wx,wy,wz,vx,vy,vz; --vary replaces components")
-    s.add_argument("--smooth", type=_number, default=0.0, metavar="SIGMA",
+    s.add_argument("--smooth", type=float_arg, default=0.0, metavar="SIGMA",
                    help="noise standard deviation of q for the smoothing spline (default 0)")
     s.add_argument("--out", type=path_arg, required=True, metavar="FILE", help="the results: .csv or .parquet")
-    s.add_argument("--workers", type=_count, metavar="N",
+    s.add_argument("--workers", type=int_arg, metavar="N",
                    help="processes of a local Dask cluster (default: the number of cores)")
     s.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, tcp://HOST:PORT")
-    s.add_argument("--chunk", type=_count, metavar="K",
+    s.add_argument("--chunk", type=int_arg, metavar="K",
                    help="flights per task (default: about 100 tasks, at most 1000 flights each)")
     s.add_argument("--plot", type=path_arg, metavar="FILE", help="also plot --plot-value against the varied names")
     s.add_argument("--plot-value", metavar="NAME", help="the result column to plot (final_twist, ...)")
@@ -106,9 +87,9 @@ def register(subparsers) -> None:
     a.add_argument("--model", type=path_arg, required=True, help="the model of the flight: " + models.split(";")[0])
     a.add_argument("--motion", type=path_arg, metavar="FILE",
                    help="the motion file of the flight, for the limbs (without it they are drawn at q = 0)")
-    a.add_argument("--smooth", type=_number, default=0.0, metavar="SIGMA", help="as for simulate")
+    a.add_argument("--smooth", type=float_arg, default=0.0, metavar="SIGMA", help="as for simulate")
     a.add_argument("-o", "--output", type=path_arg, required=True, help="the animation: .gif or .mp4")
-    a.add_argument("--fps", type=_number, default=30.0, help="frames per second of flight time (default 30)")
+    a.add_argument("--fps", type=float_arg, default=30.0, help="frames per second of flight time (default 30)")
     a.add_argument("--style", choices=("lines", "ellipsoids"), default="lines",
                    help="segments as lines (default) or as the ellipsoids of their inertia")
     a.set_defaults(func=cmd_animate)
@@ -218,10 +199,9 @@ def cmd_sweep(args) -> int:
 def cmd_animate(args) -> int:
 
     A.check_output(args.output)
+    A.check_fps(args.fps)
     check_outputs([("-o", args.output, "the animation", A.FORMATS)],
                     [("TRAJECTORY", args.trajectory), *_inputs(args)])
-    if not 0 < args.fps <= A.MAX_FPS:
-        raise SpacegenError(f"--fps {args.fps:g}: must be above 0 and at most {A.MAX_FPS:g}")
     model = load_model(args.model)
     traj = A.read_trajectory(args.trajectory, model)
     motion = S.read_motion(args.motion, model, smooth=args.smooth) if args.motion else None

@@ -36,6 +36,7 @@ from generator.errors import ModelError
 from generator.model import chain
 from generator.model.format import MAX_ABS, Model, check_model_name
 from generator.model.tree import ImportResult, JointSpec, Node, build
+from generator.tables import parse_number
 
 TOL = 1e-12
 
@@ -147,7 +148,7 @@ def parse_lock_spec(model: Model, keep: str | None, lock: str | None) -> dict[st
         if name in locked:
             problems.append(f"--lock {item}: joint '{name}' is given twice")
         try:
-            v = float(val) if val.strip() else 0.0
+            v = parse_number(val) if val.strip() else 0.0
         except ValueError:
             problems.append(f"--lock {item}: the value '{val}' is not a number")
             continue

@@ -22,6 +22,7 @@ from generator.registry import DEFAULT_METHOD, METHOD_CODE, METHODS, SIM_COLUMNS
 from generator.rotations import ROT_TOL, check_pose, check_poses
 from generator.simulate.integrators import step_samples
 from generator.simulate.motion import Motion
+from generator.tables import parse_number
 
 COLUMNS = (["t"] + [f"M{r}{c}" for r in range(3) for c in range(4)]
            + ["wx", "wy", "wz", "vx", "vy", "vz", "comx", "comy", "comz", "hx", "hy", "hz"])
@@ -96,13 +97,15 @@ def parse_twist(text: str | None) -> np.ndarray:
 
 
 def _numbers(text: str, n: int, what: str) -> np.ndarray:
-    parts = [s.strip() for s in text.replace(";", ",").split(",") if s.strip()]
+    parts = [s for s in text.replace(";", ",").split(",") if s.strip()]
     if len(parts) != n:
         raise SpacegenError(f"{what}: expected {n} comma-separated numbers, got {len(parts)}")
-    try:
-        vals = np.array([float(s) for s in parts])
-    except ValueError:
-        raise SpacegenError(f"{what}: {text!r} is not a list of numbers") from None
+    vals = np.zeros(n)
+    for k, s in enumerate(parts):
+        try:
+            vals[k] = parse_number(s)
+        except ValueError as err:
+            raise SpacegenError(f"{what}: {text!r} is not a list of numbers (number {k + 1}: {err})") from None
     if not np.isfinite(vals).all():
         raise SpacegenError(f"{what}: the values must be finite")
     return vals

@@ -27,6 +27,9 @@ from generator.tables import read_table
 
 MIN_ROWS = 6
 """Samples a motion file needs at least (a quintic spline has 6 coefficients)."""
+MAX_SMOOTH = math.pi
+"""Largest ``smooth`` accepted: a noise standard deviation of q (rad) beyond half a turn
+says nothing about an angle (nor one of pi m about a slide)."""
 
 @dataclass
 class Motion:
@@ -127,8 +130,9 @@ def motion_from_arrays(model: Model, t, q, qd=None, qdd=None, *, source: str = "
         raise SpacegenError(f"{source}: q must be finite")
     qd = None if qd is None else _real(qd, "qd", source, shape)
     qdd = None if qdd is None else _real(qdd, "qdd", source, shape)
-    if not (math.isfinite(smooth) and smooth >= 0):
-        raise SpacegenError(f"--smooth must be a finite number >= 0, got {smooth!r}")
+    if not 0 <= smooth <= MAX_SMOOTH:
+        raise SpacegenError(f"--smooth must be from 0 to pi ({MAX_SMOOTH:.6g}), the noise standard deviation"
+                            f" of q in rad (m for a prismatic joint), got {smooth!r}")
     splines, given = [], {}
     for j, name in enumerate(model.coordinates):
         dj = None if qd is None or np.isnan(qd[:, j]).all() else qd[:, j]

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from generator.errors import SpacegenError
+from generator.tables import parse_integer, parse_number
 
 MAX_POINTS = 10 ** 8
 """The largest number of points a design may have."""
@@ -55,7 +56,7 @@ def parse_vary(text: str, sample: bool = False) -> Vary:
         raise SpacegenError(f"{where}: expected NAME=LO:HI{'[:N]' if sample else ':N'}, got {len(parts)}"
                             f" field{'s' if len(parts) != 1 else ''} after '='")
     try:
-        lo, hi = float(parts[0]), float(parts[1])
+        lo, hi = parse_number(parts[0]), parse_number(parts[1])
     except ValueError:
         raise SpacegenError(f"{where}: LO and HI must be numbers") from None
     if not (math.isfinite(lo) and math.isfinite(hi)):
@@ -65,7 +66,7 @@ def parse_vary(text: str, sample: bool = False) -> Vary:
     if sample:
         return Vary(name, lo, hi, given=text)
     try:
-        n = int(parts[2])
+        n = parse_integer(parts[2])
     except ValueError:
         raise SpacegenError(f"{where}: N must be a whole number, got {parts[2]!r}") from None
     return check_vary(Vary(name, lo, hi, n, given=text), where)

@@ -43,6 +43,7 @@ from generator.analysis import (
     velocity_acceleration,
     write_poses_csv,
 )
+from generator.analysis.centres import plane_normal_vector
 from generator.cli.analyze import main_analyze
 from generator.errors import SpacegenError
 from tests.conftest import ROOT
@@ -1099,3 +1100,132 @@ def test_condition_of_no_motion_is_nan_not_a_ratio_of_rounding_errors():
     planar = acceleration_centres(np.stack([H, 1e-9 * H]), normal=(0, 0, 1), floor=1e-6)
     assert planar[0].kind == "line" and np.isfinite(planar[0].condition)
     assert planar[1].kind == "none" and math.isnan(planar[1].condition)
+
+
+# --- strict numbers, option errors, ignored columns ------------------------------------
+
+def ab_poses(tmp_path, name="ab.csv", extra=None):
+    """30 samples of a hinge B on a moving A; ``extra``: more columns {name: values}."""
+    rng = np.random.default_rng(5)
+    t, _, M = hinge(100.0, 0.3)
+    MA = smooth_path(t, rng)
+    path = write_csv(tmp_path / name, t, {"A": MA, "B": MA @ M})
+    if extra:
+        lines = path.read_text().splitlines()
+        lines = [lines[0] + "," + ",".join(extra)] + [
+            line + "," + ",".join(repr(float(v[k])) for v in extra.values()) for k, line in enumerate(lines[1:])]
+        path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@pytest.mark.parametrize("text", ["0_1", "１.５", "١٢"])
+def test_pose_and_marker_numbers_are_plain_ascii(tmp_path, capsys, text):
+    path = ab_poses(tmp_path)
+    lines = path.read_text().splitlines()
+    row = lines[6].split(",")
+    row[2] = text
+    lines[6] = ",".join(row)
+    path.write_text("\n".join(lines) + "\n")
+    assert main_analyze([str(path), "--pair", "A", "B"]) == 2
+    assert capsys.readouterr().err == f"spacegen analyze: error: {path}: line 7, column A_M01: not a number: {text!r}\n"
+    t, _, M = hinge(100.0, 0.3)
+    write_marker_csv(tmp_path / "m.csv", t, {"B": M}, MARKERS)
+    ref = tmp_path / "ref.csv"
+    ref.write_text(f"body,marker,x,y,z\nB,m0,0.05,0,0\nB,m1,0,{text},0.01\nB,m2,-0.04,-0.02,0.03\n")
+    assert main_analyze([str(tmp_path / "m.csv"), "--markers-ref", str(ref), "--pair", "world", "B"]) == 2
+    assert capsys.readouterr().err == f"spacegen analyze: error: {ref}: line 3, column y: not a number: {text!r}\n"
+
+
+@pytest.mark.parametrize("args, expected", [
+    (["--pair", "A"], "argument --pair: expected 2 arguments"),
+    (["--pair", "A", "B", "--frob"], "unrecognized arguments: --frob"),
+    (["--pair", "A", "B", "--eps-max", "0_1"], "argument --eps-max: '0_1' is not a number"),
+    (["--pair", "A", "B", "--cond-max", "１"], "argument --cond-max: '１' is not a number"),
+    (["--pair", "A", "B", "--origin", "0", "0", "1_0"], "argument --origin: '1_0' is not a number"),
+    (["--pair", "A", "B", "--polyorder", "1_0"], "argument --polyorder: '1_0' is not a whole number"),
+    (["--pair", "A", "B", "--plane-normal", "nan", "0", "1"], "argument --plane-normal: 'nan' is not finite"),
+])
+def test_argument_errors_start_with_spacegen_analyze(tmp_path, capsys, args, expected):
+    """As README.md says (and every other message of analyze does): 'spacegen analyze: error:'."""
+    from generator.cli import main
+    assert main(["analyze", str(ab_poses(tmp_path)), *args]) == 2
+    err = capsys.readouterr().err
+    assert err == f"spacegen analyze: error: {expected} (see spacegen analyze -h)\n", err
+
+
+def test_a_window_in_other_digits_is_refused(tmp_path, capsys):
+    assert main_analyze([str(ab_poses(tmp_path)), "--pair", "A", "B", "--window", "١١"]) == 2
+    assert "--window must be 'auto' or a number of samples, got '١١'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("normal", [(1e-300, 0, 0), (0, 0, 1e-200), (1e300, 1e300, 0), (5e-324, 0, 5e-324),
+                                    (1.7e308, -1.7e308, 1.7e308)])
+def test_a_plane_normal_of_any_size_is_its_direction(normal):
+    unit = np.sign(normal) * (np.abs(normal) == max(np.abs(normal)))
+    unit = unit / np.linalg.norm(unit)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        got = plane_normal_vector(normal)
+        rng = np.random.default_rng(2)
+        H = np.zeros((5, 4, 4))
+        H[:, :3, :] = rng.normal(size=(5, 3, 4))
+        scaled, plain = acceleration_centres(H, normal=normal), acceleration_centres(H, normal=unit)
+    assert np.allclose(got, unit, rtol=0, atol=1e-15)
+    assert [(c.kind, c.condition) for c in scaled] == [(c.kind, c.condition) for c in plain]
+
+
+def test_cli_plane_normal_tiny_huge_or_zero(tmp_path, capsys):
+    path = ab_poses(tmp_path)
+    outs = []
+    for normal in (["1e-300", "0", "0"], ["1e-200", "0", "0"], ["1e300", "1e300", "0"], ["1", "0", "0"]):
+        assert main_analyze([str(path), "--pair", "A", "B", "--json", "--plane-normal", *normal]) == 0
+        captured = capsys.readouterr()
+        assert captured.err == ""
+        outs.append(json.loads(captured.out)["acceleration_centre"])
+    assert outs[0] == outs[1] == outs[3]
+    assert main_analyze([str(path), "--pair", "A", "B", "--plane-normal", "0", "-0", "0"]) == 2
+    assert capsys.readouterr().err == ("spacegen analyze: error: --plane-normal: (0, 0, 0) is zero; a plane"
+                                       " needs a non-zero normal\n")
+    for bad in ([np.inf, 0, 1], [np.nan, 0, 0]):
+        with pytest.raises(SpacegenError, match=r"plane normal: \((inf|nan), 0, \d\) is not finite"):
+            plane_normal_vector(bad)
+
+
+def test_unknown_pose_columns_are_warned_about(tmp_path, capsys):
+    """As simulate warns about the columns it ignores: one line that lists them."""
+    n = 30
+    path = ab_poses(tmp_path, extra={"A_M99": np.ones(n), "junk": np.zeros(n), "B_M30": np.zeros(n)})
+    assert main_analyze([str(path), "--pair", "A", "B", "--json"]) == 0
+    captured = capsys.readouterr()
+    assert captured.err == (f"spacegen analyze: warning: {path}: line 1: ignored 3 columns that the analysis"
+                            " does not read (the pose columns are <body>_M00 ... <body>_M23): A_M99, junk, B_M30\n")
+    clean = ab_poses(tmp_path, "clean.csv")
+    assert json.loads(captured.out)["epsilon"] == pytest.approx(
+        analyze_file(clean, "A", "B").fixed_axis.epsilon, rel=1e-12)
+    assert main_analyze([str(clean), "--pair", "A", "B"]) == 0 and capsys.readouterr().err == ""
+    seq = load_poses(path)
+    np.savez(tmp_path / "p.npz", t=seq.t, odd=seq.t, **{f"{b}_{e}": seq.pose(b)[:, int(e[1]), int(e[2])]
+                                                           for b in seq.bodies for e in ENTRY_NAMES})
+    assert load_poses(tmp_path / "p.npz").warnings == [
+        (f"{tmp_path / 'p.npz'}: ignored 1 array that the analysis does not read (the pose columns are"
+         " <body>_M00 ... <body>_M23): odd")]
+
+
+def test_unknown_marker_columns_are_warned_about(tmp_path, capsys):
+    t, _, M = hinge(100.0, 0.3)
+    path = tmp_path / "m.csv"
+    write_marker_csv(path, t, {"A": np.broadcast_to(np.eye(4), M.shape), "B": M}, MARKERS)
+    lines = path.read_text().splitlines()
+    path.write_text("\n".join([lines[0] + ",A_m9_w,note"] + [ln + ",1,2" for ln in lines[1:]]) + "\n")
+    assert main_analyze([str(path), "--pair", "A", "B"]) == 0
+    assert capsys.readouterr().err == (
+        f"spacegen analyze: warning: {path}: line 1: ignored 2 columns that the analysis does not read"
+        " (the marker columns are <body>_<marker>_x/_y/_z): A_m9_w, note\n")
+    ref = tmp_path / "ref.csv"
+    write_reference(ref, ["B"], MARKERS)
+    assert main_analyze([str(path), "--markers-ref", str(ref), "--pair", "world", "B"]) == 0
+    err = capsys.readouterr().err
+    assert err.startswith(f"spacegen analyze: warning: {path}: line 1: ignored 14 columns that the analysis does"
+                          " not read (the marker columns are those of the markers in the reference): A_m0_x,"
+                          " A_m0_y, A_m0_z, A_m1_x, A_m1_y, A_m1_z and 8 more\n"), err
+    assert len(err.splitlines()) == 1

@@ -125,8 +125,9 @@ def test_lock_errors():
         parse_lock_spec(model, None, None)
     with pytest.raises(ModelError, match="has no joint 'x'"):
         parse_lock_spec(model, "x", None)
-    with pytest.raises(ModelError, match="is not a number"):
-        parse_lock_spec(model, None, f"{model.coordinates[0]}=abc")
+    for bad in ("abc", "1_0", "０.５"):
+        with pytest.raises(ModelError, match="is not a number"):
+            parse_lock_spec(model, None, f"{model.coordinates[0]}={bad}")
     q = model.coordinates[0]
     with pytest.raises(ModelError, match=f"joint '{q}' is given twice"):
         parse_lock_spec(model, None, f"{q}=1,{q}=2")

@@ -534,3 +534,46 @@ def test_columns_of_held_joints_are_ignored_with_one_warning(tmp_path, capsys):
                  "--out", str(tmp_path / "b.csv")]) == 0
     assert "warning" not in capsys.readouterr().err
     assert (tmp_path / "a.csv").read_text() == (tmp_path / "b.csv").read_text()
+
+
+def _motion_fix_num(tmp_path):
+    """The motion of two_link the number checks use: q1 = 0.5 sin(3t) at t = 0, 0.01 .. 0.2."""
+    t = np.round(np.linspace(0.0, 0.2, 21), 2)
+    path = tmp_path / "m.csv"
+    write_motion(path, t, {"q1": 0.5 * np.sin(3 * t)})
+    return path
+
+
+@pytest.mark.parametrize("text", ["0_1", "１.５", "١٢", "0x10"])
+def test_motion_numbers_are_plain_ascii(tmp_path, capsys, text):
+    """Python's float() reads 0_1 as 1.0 and Unicode digits as numbers; a motion file may not."""
+    lines = _motion_fix_num(tmp_path).read_text().splitlines()
+    lines[7] = f"{lines[7].split(',')[0]},{text}"
+    path = _lines(tmp_path, "odd.csv", lines)
+    err = _err(capsys, ["simulate", "two_link", "--motion", str(path), "--out", str(tmp_path / "o.csv")])
+    assert err == f"spacegen: error: {path}: line 8, column q1: not a number: {text!r}"
+    assert not (tmp_path / "o.csv").exists()
+
+
+def test_number_options_are_plain_ascii(tmp_path, capsys):
+    base = ["simulate", "two_link", "--motion", str(_motion_fix_num(tmp_path)), "--out", str(tmp_path / "o.csv")]
+    assert "argument --dt: '0_01' is not a number" in _err(capsys, base + ["--dt", "0_01"])
+    assert "argument --smooth: '٠' is not a number" in _err(capsys, base + ["--smooth", "٠"])
+    assert "--twist: '0_1,0,0,0,0,0' is not a list of numbers (number 1: not a number: '0_1')" in _err(
+        capsys, base + ["--twist", "0_1,0,0,0,0,0"])
+    assert "(number 16: not a number: '１')" in _err(capsys, base + ["--pose", "1,0,0,0,0,1,0,0,0,0,1,0,0,0,0,１"])
+    assert not (tmp_path / "o.csv").exists()
+
+
+@pytest.mark.parametrize("sigma", ["1e300", "1e155", "4"])
+def test_a_smoothing_sigma_beyond_half_a_turn_is_refused(tmp_path, capsys, sigma):
+    """smooth ** 2 overflowed from about 1e155; a noise of q beyond pi rad says nothing."""
+    base = ["simulate", "two_link", "--motion", str(_motion_fix_num(tmp_path)), "--out", str(tmp_path / "o.csv")]
+    err = _err(capsys, base + ["--smooth", sigma])
+    assert err.startswith("spacegen: error: --smooth must be from 0 to pi (3.14159), the noise standard"
+                          f" deviation of q in rad (m for a prismatic joint), got {float(sigma)!r}"), err
+    assert not (tmp_path / "o.csv").exists()
+    from generator.simulate.motion import MAX_SMOOTH
+    t = np.linspace(0, 1, 11)
+    model = load_model("two_link")
+    assert S.motion_from_arrays(model, t, np.sin(t)[:, None], smooth=MAX_SMOOTH).q.shape == (11, 1)

@@ -164,6 +164,9 @@ def test_sample_is_uniform_in_the_ranges_and_fixed_by_the_seed():
     ("wx=0:inf:3", "must be finite"),
     ("wx=1:0:3", "LO (1) is larger than HI (0)"),
     ("wx=0:1:2.5", "N must be a whole number"),
+    ("wx=0_1:1:3", "LO and HI must be numbers"),
+    ("wx=0:１:3", "LO and HI must be numbers"),
+    ("wx=0:1:1_0", "N must be a whole number"),
     ("wx=0:1:0", "N must be at least 1"),
     ("wx=0:1:1", "one value (N = 1) needs LO = HI"),
     ("wx=1:1:4", "use N = 1"),
@@ -204,6 +207,19 @@ def test_bad_input_is_one_error_line_before_anything_runs(tmp_path, capsys, moti
     assert rc == 2, err
     lines = [line for line in err.splitlines() if not line.startswith("spacegen: generating")]
     assert len(lines) == 1 and lines[0].startswith("spacegen: error: ") and message in lines[0], err
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--dt", "1_0e-3"], "argument --dt: '1_0e-3' is not a number"),
+    (["--chunk", "١"], "argument --chunk: '١' is not a whole number"),
+])
+def test_number_options_are_plain_ascii(tmp_path, capsys, motion_file, extra, message):
+    with pytest.raises(SystemExit) as ex:
+        main(["sweep", "two_link", "--motion", str(motion_file), "--vary", "wx=0:1:3", "--out",
+              str(tmp_path / "r.csv"), *extra])
+    err = capsys.readouterr().err
+    assert ex.value.code == 2 and err.startswith("spacegen: error: sweep: ") and message in err, err
     assert list(tmp_path.iterdir()) == []
 
 
