@@ -320,12 +320,15 @@ def test_verify_numeric_options_are_checked_before_any_work(tmp_path, capsys):
         assert err == f"spacegen: error: --seed {seed}: the seed of the states must be a whole number >= 0\n"
     rc, out, err = _verify(["two_link", "--seed", "-1"], capsys)
     assert rc == 2 and out == "" and "generating" not in err and err.count("\n") == 1, err
-    for states in ("-5", "0", "100001", "10" * 30, "2.5"):
+    for states in ("-5", "0", "100001", "10" * 30, "2.5", "1_0", "١٠"):
         with pytest.raises(SystemExit) as e:
             cli.main(["verify", "two_link", "--generated", str(tmp_path), "--states", states])
         assert e.value.code == 2
         err = capsys.readouterr().err
         assert "argument --states" in err and "Traceback" not in err, err
+    with pytest.raises(SystemExit) as e:
+        cli.main(["verify", "two_link", "--generated", str(tmp_path), "--seed", "1_0"])
+    assert e.value.code == 2 and "argument --seed: '1_0' is not a whole number" in capsys.readouterr().err
     from generator.verify import check_options
     check_options(1, 10 ** 30)
     with pytest.raises(SpacegenError, match="--states"):

@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from generator.cli.parser import MODEL_HELP, console, path_arg, text_table
+from generator.cli.parser import MODEL_HELP, console, int_arg, path_arg, text_table
 from generator.model import load_model
 from generator.pipeline import generate
 from generator.verify import EXTERNAL_TOL, LIBRARIES, Report, check_options, read_generated, verify
@@ -16,10 +16,7 @@ EXIT_FAILED = 1
 
 
 def _count(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    n = int_arg(text)
     if not 1 <= n <= 100000:
         raise argparse.ArgumentTypeError(f"{n} is not between 1 and 100000")
     return n
@@ -45,7 +42,7 @@ def register(sub) -> None:
     v.add_argument("--generated", type=path_arg, metavar="DIR",
                    help="the folder of the generated files to check (default: generate them afresh, in memory)")
     v.add_argument("--states", type=_count, default=10, metavar="N", help="seeded states per function (default 10)")
-    v.add_argument("--seed", type=int, default=1, help="seed of the states (default 1)")
+    v.add_argument("--seed", type=int_arg, default=1, help="seed of the states (default 1)")
     v.add_argument("--with", dest="libraries", type=_libraries, default=(), metavar="LIBS",
                    help="also run these libraries where installed: pinocchio, biorbd (comma-separated)")
     v.set_defaults(func=run)
