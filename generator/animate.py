@@ -113,14 +113,16 @@ def check_match(traj: S.Trajectory, model: Model, motion: S.Motion | None) -> li
     q = joint_samples(traj, model, motion, [t0])[0]
     qd = np.zeros(model.nq) if motion is None else motion([t0])[0, 1]
     res = reference.evaluate(model, reference.State(traj.M01[0], traj.W01[0], q, qd, np.zeros(model.nq)))
-    src = "with the limbs at q = 0" if motion is None else f"with {motion.source}"
+    src = "with the limbs at rest at q = 0" if motion is None else f"with {motion.source}"
+    hint = ("the limbs of the flight moved? give its motion file with --motion (or is it another model?)"
+            if motion is None else "another model or motion?")
     if np.abs(res.com - traj.com[0]).max() > MATCH_TOL:
         out.append(f"the trajectory's centre of mass at t = {t0:g} s is {np.linalg.norm(res.com - traj.com[0]):.3g} m"
-                   f" from the one of model '{model.name}' {src}: another model or motion?")
+                   f" from the one of model '{model.name}' {src}: {hint}")
     scale = max(np.linalg.norm(traj.h[0]), 1.0)
     if np.abs(res.h_com - traj.h[0]).max() > MATCH_TOL * scale:
         out.append(f"the trajectory's angular momentum at t = {t0:g} s is not the one of model '{model.name}'"
-                   f" {src}: another model or motion?")
+                   f" {src}: {hint}")
     if motion is not None and (traj.t[0] < motion.t[0] - 1e-9 or traj.t[-1] > motion.t[-1] + 1e-9):
         out.append(f"the trajectory ({traj.t[0]:g} to {traj.t[-1]:g} s) outlasts {motion.source}"
                    f" ({motion.t[0]:g} to {motion.t[-1]:g} s): the limbs are held at its ends")

@@ -81,6 +81,7 @@ def test_a_motion_or_model_that_does_not_match_is_warned_about(tmp_path, capsys,
     assert main(["animate", str(flight / "traj.csv"), "--model", "two_link", "-o", str(out), "--fps", "5"]) == 0
     err = capsys.readouterr().err
     assert "spacegen: warning: the trajectory's angular momentum at t = 0 s is not the one of model" in err
+    assert "with the limbs at rest at q = 0: the limbs of the flight moved? give its motion file with --motion" in err
     with Image.open(out) as im:
         assert im.n_frames == 2
 
