@@ -11,7 +11,7 @@ from generator.errors import SpacegenError
 
 
 def write(path, text):
-    path.write_text(text)
+    path.write_text(text, encoding="utf-8")
     return path
 
 

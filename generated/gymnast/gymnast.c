@@ -45,7 +45,15 @@ __attribute__((simd("notinbranch"))) double cos(double);
 #define SG_VECTOR_TRIG
 #endif
 #define SPACEGEN_SINCOS(n, x, s, c) sg_sincos((n), (x), (s), (c))
-static inline void sg_sincos_loops(int n, const double *restrict x, double *restrict s, double *restrict c)
+#if defined(SPACEGEN_LIBMVEC) && defined(__clang__)
+/* Inlined with a constant count, clang keeps only the lanes in use and calls libm's scalar
+   sincos for them: the loops stay a function of their own, so every value meets the vector
+   routine (see sg_sincos). */
+#define SG_TRIG_LOOPS static __attribute__((noinline)) void
+#else
+#define SG_TRIG_LOOPS static inline void
+#endif
+SG_TRIG_LOOPS sg_sincos_loops(int n, const double *restrict x, double *restrict s, double *restrict c)
 {
     int k;
 #ifdef SG_VECTOR_TRIG

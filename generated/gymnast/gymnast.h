@@ -139,7 +139,10 @@ extern "C" {
  * and cos, and with -DSPACEGEN_LIBMVEC too, where every value of the scalar and batch
  * functions goes through the vector routine (the last ones padded to whole vectors).  A
  * SPACEGEN_SINCOS of one's own keeps this if a value's sin and cos do not depend on where
- * the value falls in x.
+ * the value falls in x.  Exception: gcc 12 with -march=native (FMA) can fuse a multiply and
+ * an add in a scalar function's straight-line code (its SLP vectoriser's vfmaddsub, also
+ * under -std=c99 and -ffp-contract=off), which changes the last bit there; building with
+ * -fno-tree-slp-vectorize restores bit equality.
  *
  * From n = GYMNAST_BATCH_ALIGN_FROM on, where every row of the argument with the most
  * components starts at the same offset in a 64-byte cache line (n times the size of a

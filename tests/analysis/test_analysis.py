@@ -575,7 +575,7 @@ def test_too_few_markers_in_a_sample_names_the_line(tmp_path):
     row = lines[7].split(",")
     row[1:4] = ["", "", ""]   # marker m0 missing: two remain
     lines[7] = ",".join(row)
-    (tmp_path / "m.csv").write_text("\n".join(lines) + "\n")
+    (tmp_path / "m.csv").write_text("\n".join(lines) + "\n", encoding="utf-8")
     with pytest.raises(SpacegenError, match=r"m.csv: line 8: body B: 2 markers present"):
         load_poses(tmp_path / "m.csv")
 
@@ -639,7 +639,7 @@ def _bad_inputs(tmp_path, pose_csv):
 
     def put(name, lines):
         p = tmp_path / name
-        p.write_text("\n".join(lines) + "\n")
+        p.write_text("\n".join(lines) + "\n", encoding="utf-8")
         cases[name] = p
 
     put("short_row.csv", good[:5] + [good[5].rsplit(",", 1)[0]] + good[6:])
@@ -770,7 +770,7 @@ def test_cli_outputs_in_missing_folders_are_made_as_simulate_does(tmp_path, pose
     capsys.readouterr()
     assert series.stat().st_size > 0
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    (tmp_path / "file").write_text("x\n")
+    (tmp_path / "file").write_text("x\n", encoding="utf-8")
     calls = []
     monkeypatch.setattr("generator.analysis.run.relative_motion",
                         lambda *a, **k: calls.append(1) or relative_motion(*a, **k))
@@ -783,7 +783,7 @@ def test_cli_outputs_in_missing_folders_are_made_as_simulate_does(tmp_path, pose
 
 def test_cli_failed_plot_leaves_old_outputs_as_they_were(tmp_path, pose_csv, capsys, monkeypatch):
     series, fig = tmp_path / "s.csv", tmp_path / "f.png"
-    series.write_text("old series\n")
+    series.write_text("old series\n", encoding="utf-8")
     fig.write_bytes(b"old figure")
     from matplotlib.figure import Figure
 
@@ -801,8 +801,8 @@ def test_cli_failed_plot_leaves_old_outputs_as_they_were(tmp_path, pose_csv, cap
 
 def test_cli_plot_and_series_replace_old_files(tmp_path, pose_csv, capsys):
     series, fig = tmp_path / "s.csv", tmp_path / "f.svg"
-    series.write_text("old series\n")
-    fig.write_text("old figure")
+    series.write_text("old series\n", encoding="utf-8")
+    fig.write_text("old figure", encoding="utf-8")
     assert main_analyze([str(pose_csv), "--pair", "femur", "ulna", "--series", str(series),
                          "--plot", str(fig)]) == 0
     assert series.read_text().startswith("t,isa,omega") and "<svg" in fig.read_text()
@@ -814,11 +814,11 @@ def test_cli_series_that_cannot_be_replaced_leaves_the_plot_too(tmp_path, pose_c
     """The series and the plot are one set: when the series cannot be replaced (its rename
     fails, it is write-protected, or a folder took its place), the old plot stays."""
     series, fig = tmp_path / "s.csv", tmp_path / "f.svg"
-    fig.write_text("old figure")
+    fig.write_text("old figure", encoding="utf-8")
     if how == "folder":
         series.mkdir()
     else:
-        series.write_text("old series\n")
+        series.write_text("old series\n", encoding="utf-8")
     if how == "write-protected":
         series.chmod(0o444)
     if how == "rename":
@@ -1114,7 +1114,7 @@ def ab_poses(tmp_path, name="ab.csv", extra=None):
         lines = path.read_text().splitlines()
         lines = [lines[0] + "," + ",".join(extra)] + [
             line + "," + ",".join(repr(float(v[k])) for v in extra.values()) for k, line in enumerate(lines[1:])]
-        path.write_text("\n".join(lines) + "\n")
+        path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
 
 
@@ -1125,13 +1125,13 @@ def test_pose_and_marker_numbers_are_plain_ascii(tmp_path, capsys, text):
     row = lines[6].split(",")
     row[2] = text
     lines[6] = ",".join(row)
-    path.write_text("\n".join(lines) + "\n")
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     assert main_analyze([str(path), "--pair", "A", "B"]) == 2
     assert capsys.readouterr().err == f"spacegen analyze: error: {path}: line 7, column A_M01: not a number: {text!r}\n"
     t, _, M = hinge(100.0, 0.3)
     write_marker_csv(tmp_path / "m.csv", t, {"B": M}, MARKERS)
     ref = tmp_path / "ref.csv"
-    ref.write_text(f"body,marker,x,y,z\nB,m0,0.05,0,0\nB,m1,0,{text},0.01\nB,m2,-0.04,-0.02,0.03\n")
+    ref.write_text(f"body,marker,x,y,z\nB,m0,0.05,0,0\nB,m1,0,{text},0.01\nB,m2,-0.04,-0.02,0.03\n", encoding="utf-8")
     assert main_analyze([str(tmp_path / "m.csv"), "--markers-ref", str(ref), "--pair", "world", "B"]) == 2
     assert capsys.readouterr().err == f"spacegen analyze: error: {ref}: line 3, column y: not a number: {text!r}\n"
 
@@ -1216,7 +1216,7 @@ def test_unknown_marker_columns_are_warned_about(tmp_path, capsys):
     path = tmp_path / "m.csv"
     write_marker_csv(path, t, {"A": np.broadcast_to(np.eye(4), M.shape), "B": M}, MARKERS)
     lines = path.read_text().splitlines()
-    path.write_text("\n".join([lines[0] + ",A_m9_w,note"] + [ln + ",1,2" for ln in lines[1:]]) + "\n")
+    path.write_text("\n".join([lines[0] + ",A_m9_w,note"] + [ln + ",1,2" for ln in lines[1:]]) + "\n", encoding="utf-8")
     assert main_analyze([str(path), "--pair", "A", "B"]) == 0
     assert capsys.readouterr().err == (
         f"spacegen analyze: warning: {path}: line 1: ignored 2 columns that the analysis does not read"

@@ -19,6 +19,7 @@ from generator.build import binding
 from generator import simulate as S
 from generator.emit import c as emit_c
 from generator.errors import SpacegenError
+from tests import cbuild
 from tests.conftest import DATA, generated, model_params
 
 MODELS = model_params("two_link", "gymnast", "random:3:8:pg", str(DATA / "same_axis.toml"))
@@ -47,9 +48,15 @@ def gen(request):
     return generated(request.param)
 
 
-@pytest.fixture(scope="module", params=["plain", "fast"])
+@pytest.fixture(scope="module", params=["plain", "fast", "fast clang"])
 def libs(gen, request):
-    cm, ci = build.load_with_integrators(gen.model, gen.files, fast=request.param == "fast")
+    """The libraries of the default compiler without and with the host's fast flags, and of
+    clang with its fast flags (-fveclib=libmvec): clang inlines and unrolls loops that gcc
+    leaves alone, so the trig must go through the same routine in its build too."""
+    cc = "clang" if request.param == "fast clang" else None
+    if cc:
+        cbuild.require(cc)
+    cm, ci = build.load_with_integrators(gen.model, gen.files, fast=request.param != "plain", cc=cc)
     return request.param, cm, ci
 
 

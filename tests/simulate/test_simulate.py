@@ -193,7 +193,7 @@ def test_motion_header_errors(tmp_path, capsys, case, header, rows, expect):
 
 def _lines(tmp_path, name, lines):
     p = tmp_path / name
-    p.write_text("\n".join(lines) + "\n")
+    p.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return p
 
 
@@ -385,7 +385,7 @@ def test_the_default_model_file_is_an_input_too(tmp_path, capsys, monkeypatch):
     may not overwrite it."""
     monkeypatch.chdir(tmp_path)
     text = (ROOT / "generator" / "models" / "two_link.toml").read_text()
-    (tmp_path / "gymnast").write_text(text)
+    (tmp_path / "gymnast").write_text(text, encoding="utf-8")
     t = np.linspace(0, 0.1, 11)
     write_motion(tmp_path / "m.csv", t, {"q1": t})
     assert "--out names the same file as the input MODEL" in _err(
@@ -398,7 +398,7 @@ def test_the_default_model_file_is_an_input_too(tmp_path, capsys, monkeypatch):
 def _motion_and_old_outputs(tmp_path):
     t = np.linspace(0.0, 1.0, 101)
     write_motion(tmp_path / "m.csv", t, {"q1": q_of_t(t)})
-    (tmp_path / "P.csv").write_text("old trajectory\n")
+    (tmp_path / "P.csv").write_text("old trajectory\n", encoding="utf-8")
     (tmp_path / "P.png").write_bytes(b"old plot")
     return ["simulate", "two_link", "--motion", str(tmp_path / "m.csv"), "--out", str(tmp_path / "P.csv"),
             "--plot", str(tmp_path / "P.png")]
