@@ -48,7 +48,8 @@ def test_each_problem_names_the_body_field_and_values():
     (inertia,) = parameter_problems(model, [2.0, 0.2, 1.0, 0.3])
     assert inertia.startswith("body 'arm', field 'inertia': breaks the triangle inequality") \
         and inertia.endswith("(parameters iz = 0.2)")
-    assert parameter_problems(model, [2.0, 0.05, 0.0, 0.3]) == ["joint 'q1', field 'axis': is zero (parameters ax = 0.0)"]
+    assert parameter_problems(model, [2.0, 0.05, 0.0, 0.3]) == [
+        "joint 'q1', field 'axis': is zero (parameters ax = 0.0)"]
     assert parameter_problems(model, [float("nan"), 0.05, 1.0, 0.3]) == ["parameter 'm2' must be finite, got nan"]
     (scale,) = parameter_problems(model, [2.0, 0.05, 1.0, 1e9])
     assert scale.startswith("model, with the parameters m2 = 2.0, iz = 0.05, ax = 1.0, L = 1000000000.0: ") \

@@ -380,7 +380,8 @@ def test_a_plot_that_fails_leaves_the_old_results(tmp_path, capsys, motion_file,
     out = tmp_path / "r.csv"
     out.write_text("an older result\n")
     rc = main(["sweep", "two_link", "--motion", str(motion_file), "--vary", "wz=0:1:2",
-               "--scheduler", client.scheduler.address, "--out", str(out), "--plot", str(tmp_path / "p.png"), "--plot-value", "final_twist"])
+               "--scheduler", client.scheduler.address, "--out", str(out), "--plot", str(tmp_path / "p.png"),
+               "--plot-value", "final_twist"])
     err = capsys.readouterr().err
     assert rc == 2 and "spacegen: error: p.png: cannot draw the plot (a test)" in err, err
     assert out.read_text() == "an older result\n" and not (tmp_path / "p.png").exists()
