@@ -40,7 +40,7 @@ import numpy as np
 from generator import algebra as A
 from generator.errors import ModelError
 from generator.model import DEFAULT_GRAVITY, Model, chain
-from generator.model.names import comment_text, fresh_names
+from generator.model.names import comment_text, fresh_names, short_repr
 from generator.model.tree import ImportResult, JointSpec, Node, build, fold_massless, number_text
 from generator.rotations import check_sequence, euler_matrix, project_rotation
 
@@ -175,7 +175,7 @@ class _Tokens:
         if tok == DIRECTIVE and at + 1 < len(self.items):
             text = f"the '// spacegen: {self.items[at + 1][0]}' line"
         else:
-            text = _short(tok)
+            text = short_repr(tok)
         return text + (f" (line {ln})" if line is not None and ln != line else "")
 
     def number(self, what: str) -> float:
@@ -201,33 +201,28 @@ class _Tokens:
     def evaluate(self, tok: str, line: int, what: str) -> float:
         expr = re.sub(r"\$(\w+)", lambda m: self._var(m.group(1), line), tok)
         if "^" in expr or "**" in expr:
-            raise self.error(line, f"{what}: {_short(tok)}: powers are not bioMod arithmetic (biorbd reads"
+            raise self.error(line, f"{what}: {short_repr(tok)}: powers are not bioMod arithmetic (biorbd reads"
                                    " + - * / and parentheses); write the value")
         if "_" in re.sub(r"[A-Za-z]\w*", "", expr):
-            raise self.error(line, f"{what}: {_short(tok)} is not a number")
-        too_long = (f"{what}: {_short(tok)}: the expression is too long (spacegen reads at most"
+            raise self.error(line, f"{what}: {short_repr(tok)} is not a number")
+        too_long = (f"{what}: {short_repr(tok)}: the expression is too long (spacegen reads at most"
                     f" {MAX_OPERATORS} operators and parentheses in one number)")
         if sum(expr.count(c) for c in "+-*/()") > MAX_OPERATORS:
             raise self.error(line, too_long)
         try:
             value = _arith(ast.parse(expr, mode="eval").body)
         except (SyntaxError, ValueError, TypeError, ZeroDivisionError, OverflowError):
-            raise self.error(line, f"{what}: {_short(tok)} is not a number") from None
+            raise self.error(line, f"{what}: {short_repr(tok)} is not a number") from None
         except (RecursionError, MemoryError):
             raise self.error(line, too_long) from None
         if not math.isfinite(value):
-            raise self.error(line, f"{what}: {_short(tok)} is not finite")
+            raise self.error(line, f"{what}: {short_repr(tok)} is not finite")
         return value
 
     def _var(self, name: str, line: int) -> str:
         if name not in self.variables:
             raise self.error(line, f"undefined variable ${name}")
         return repr(self.variables[name])
-
-
-def _short(tok: str) -> str:
-    """A token quoted for a message, cut short when it is long."""
-    return repr(tok) if len(tok) <= 40 else repr(tok[:30]) + f"... ({len(tok)} characters)"
 
 
 _OPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv}

@@ -38,6 +38,7 @@ import numpy as np
 
 from generator.errors import ModelError
 from generator.model import load_model
+from generator.model.names import short_repr
 from generator.model.tree import ImportResult, JointSpec, Node, build
 
 #: (body, parent, yeadon solids, where the joint is: a yeadon segment name or "top:<solid>")
@@ -114,12 +115,6 @@ def _loader():
     return Loader
 
 
-def _shown(val) -> str:
-    """A value as a message shows it, cut short when it is long."""
-    text = repr(val)
-    return text if len(text) <= 40 else text[:30] + f"... ({len(text)} characters)"
-
-
 def _yaml_problem(err) -> str:
     """One line for a YAML error: where it is, and what is wrong there."""
     mark = getattr(err, "problem_mark", None)
@@ -170,9 +165,9 @@ def _check_measurements(path: Path) -> None:
     for key, val in data.items():
         where = f"{source}: line {seen.get(str(key), '?')}: {key}"
         if isinstance(val, bool) or not isinstance(val, (int, float)):
-            problems.append(f"{where}: {_shown(val)} is not a number")
+            problems.append(f"{where}: {short_repr(val)} is not a number")
         elif not _finite(val):
-            problems.append(f"{where}: {_shown(val)} is not finite")
+            problems.append(f"{where}: {short_repr(val)} is not finite")
         elif key in ("totalmass", "measurementconversionfactor") and not val > 0:
             problems.append(f"{where}: must be positive, got {val!r}")
     if problems:

@@ -98,6 +98,17 @@ class NameTable:
                 f" {shown}{more}"]
 
 
+def short_repr(value, limit: int = 40) -> str:
+    """``repr(value)`` for a message, cut to its first 30 characters (and its length) when it
+    is longer than ``limit``; a string is cut before it is quoted."""
+    text = repr(value)
+    if len(text) <= limit:
+        return text
+    if isinstance(value, str):
+        return repr(value[:30]) + f"... ({len(value)} characters)"
+    return text[:30] + f"... ({len(text)} characters)"
+
+
 def comment_text(text: str, xml: bool = False) -> str:
     """``text`` (a file path, say) safe inside a one-line comment: control characters and
     line separators escaped as Python writes them; for an XML comment, no ``--``."""
