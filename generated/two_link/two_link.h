@@ -97,7 +97,7 @@ extern "C" {
  * the value falls in x.  Exception: gcc 12 with -march=native (FMA) can fuse a multiply and
  * an add in a scalar function's straight-line code (its SLP vectoriser's vfmaddsub, also
  * under -std=c99 and -ffp-contract=off), which changes the last bit there; building with
- * -fno-tree-slp-vectorize restores bit equality.
+ * -fno-tree-slp-vectorize (as spacegen's own builds do) restores bit equality.
  *
  * From n = TWO_LINK_BATCH_ALIGN_FROM on, where every row of the argument with the most
  * components starts at the same offset in a 64-byte cache line (n times the size of a

@@ -20,6 +20,7 @@ from generator.build.cache import c_sources, compiled, generator_digest
 from generator.build.compile import (
     LIBMVEC,
     LIBMVEC_CLANG,
+    NATIVE_EXACT,
     STRICT_FLAGS,
     Flags,
     Library,
@@ -34,7 +35,7 @@ from generator.build.compile import (
 )
 
 __all__ = [
-    "CIntegrators", "CModel", "Flags", "LIBMVEC", "LIBMVEC_CLANG", "Library", "STRICT_FLAGS", "c_index",
+    "CIntegrators", "CModel", "Flags", "LIBMVEC", "LIBMVEC_CLANG", "Library", "NATIVE_EXACT", "STRICT_FLAGS", "c_index",
     "c_sources", "cache_dir", "check_files_are_for", "compile_driver", "compile_selftest", "compile_shared",
     "compiled", "fast_flags", "find_compiler", "generator_digest", "load", "load_with_integrators",
     "publish_folder", "run_tool", "stack", "values",

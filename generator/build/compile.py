@@ -62,6 +62,11 @@ class Flags:
 
 
 NATIVE = Flags(("-march=native",))
+NATIVE_EXACT = Flags(NATIVE.cflags + ("-fno-tree-slp-vectorize",))
+"""-march=native without the straight-line (SLP) vectoriser, tried first: gcc 12's forms fused
+multiply-adds (``vfmaddsub``) on FMA hosts despite -ffp-contract=off, so a scalar function of
+some models differs from its batch form (loop-vectorised, unaffected) in the last bit; off, the
+gymnast's scalar trunk_acc is about 1% slower."""
 LIBMVEC = Flags(("-fopenmp-simd", "-DSPACEGEN_LIBMVEC"), ("-lmvec",))
 LIBMVEC_CLANG = Flags(LIBMVEC.cflags + ("-fveclib=libmvec", "-fno-math-errno"), LIBMVEC.ldflags)
 """clang's route to libmvec: it vectorises sin and cos only with the vector library named and
@@ -134,10 +139,11 @@ def _probe(cc: str, work: Path, flags: Flags) -> bool:
 
 def fast_flags(cc: str | None = None) -> Flags:
     """The fastest flags that ``cc`` builds the generated C with on this host: -march=native
-    where accepted, and libmvec (vector sin/cos) where it builds and runs; none else.
+    where accepted (without the SLP vectoriser, :data:`NATIVE_EXACT`, where that is accepted
+    too), and libmvec (vector sin/cos) where it builds and runs; none else.
     Probed once per compiler and CPU; the answer is kept in ``cache_dir()/probe``."""
     cc = find_compiler(cc)
-    tried = (NATIVE, *TRIG_ROUTES)
+    tried = (NATIVE_EXACT, NATIVE, *TRIG_ROUTES)
     key = hashlib.sha256(f"{_compiler_id(cc)}\n{host_id()}\n{__version__}\n{tried}".encode()).hexdigest()[:20]
     record = cache_dir() / "probe" / f"{key}.json"
     try:
@@ -148,7 +154,7 @@ def fast_flags(cc: str | None = None) -> Flags:
     record.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=".probe-", dir=record.parent) as tmp:
         work = Path(tmp)
-        base = NATIVE if _probe(cc, work, NATIVE) else Flags()
+        base = next((f for f in (NATIVE_EXACT, NATIVE) if _probe(cc, work, f)), Flags())
         best = base
         for trig in TRIG_ROUTES:
             both = Flags(base.cflags + trig.cflags, base.ldflags + trig.ldflags)

@@ -381,7 +381,7 @@ def test_clang_gets_libmvec_through_its_probe(tmp_path, monkeypatch):
         pytest.skip("no AVX2 here")
     monkeypatch.setenv("SPACEGEN_CACHE", str(tmp_path / "cache"))
     flags = build.fast_flags("clang")
-    assert flags.cflags == ("-march=native", *build.LIBMVEC_CLANG.cflags)
+    assert flags.cflags == (*build.NATIVE_EXACT.cflags, *build.LIBMVEC_CLANG.cflags)
     assert flags.ldflags == build.LIBMVEC_CLANG.ldflags
     gen = generated("two_link")
     _write(gen, tmp_path)
@@ -575,8 +575,13 @@ def fake_compiler(folder: Path, refuse: str) -> Path:
     return script
 
 
+EXACT = build.NATIVE_EXACT.cflags
+
+
 @pytest.mark.parametrize("refuse, want", [("-march=native", ("-fopenmp-simd", "-DSPACEGEN_LIBMVEC")),
-                                          ("-lmvec", ("-march=native",)), ("-fopenmp-simd", ("-march=native",))])
+                                          ("-lmvec", EXACT), ("-fopenmp-simd", EXACT),
+                                          ("-fno-tree-slp-vectorize", ("-march=native", "-fopenmp-simd",
+                                                                       "-DSPACEGEN_LIBMVEC"))])
 def test_fast_flags_probe_falls_back_and_is_remembered(tmp_path, monkeypatch, refuse, want):
     """A compiler that refuses -march=native, or a host without libmvec: the probe keeps what
     builds and runs; the answer is kept on disk, so the next call asks the compiler nothing."""
@@ -613,7 +618,7 @@ def test_fast_flags_probe_reads_a_compiler_s_non_ascii_errors_in_any_locale(tmp_
         flags = build.fast_flags(str(script))
     finally:
         locale.setlocale(locale.LC_CTYPE, saved)
-    assert flags.cflags == ("-march=native", *build.LIBMVEC.cflags)
+    assert flags.cflags == (*build.NATIVE_EXACT.cflags, *build.LIBMVEC.cflags)
 
 
 def test_libraries_record_their_flags_and_are_cached_apart():
@@ -646,3 +651,20 @@ def test_the_batch_kernels_follow_the_registry(monkeypatch):
     q = np.linspace(-2.0, 2.0, 9).reshape(9, 1)
     got = cm.composite_batch(q)
     assert np.array_equal(got, np.stack([cm.composite(x) for x in q]))
+
+
+def test_the_fast_build_keeps_the_batch_equal_where_slp_would_fuse_multiply_adds():
+    """gcc 12 -march=native, SLP-vectorising this model's scalar trunk_system, forms vfmaddsub
+    despite -std=c99 (16 of these 64 states then differed from the batch in the last bit): the
+    fast flags turn the SLP vectoriser off (compile.NATIVE_EXACT)."""
+    gen = generated(str(DATA / "slp_fma.toml"))
+    model = gen.model
+    cm = build.load(model, gen.files, fast=True)
+    rng = np.random.default_rng(3)
+    n = 64
+    args = [np.tile(np.eye(4), (n, 1, 1)), *(rng.normal(size=(n, k)) for k in (6, model.nq, model.nq, model.nq))]
+    p = model.default_parameters() * (1 + 0.1 * rng.normal(size=(n, model.n_params)))
+    A, b = cm.call_batch("trunk_system", *args, p=p)
+    for s in range(n):
+        A1, b1 = cm.call("trunk_system", *(a[s] for a in args), p=p[s])
+        assert np.array_equal(A1, A[s]) and np.array_equal(b1, b[s]), (cm.flags, s)
