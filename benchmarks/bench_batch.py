@@ -222,8 +222,8 @@ def report(r: dict, info: dict, rounds: int) -> str:
              "`ForwardDynamicsFreeFloatingBase` (SX-expanded, CasADi C) compute one state per call, cycling over "
              "the 1024 states. Every result was checked against spacegen's numeric reference (all < "
              f"{CHECK_TOL:g}). \"vector trig\" is `-fopenmp-simd -DSPACEGEN_LIBMVEC`, linked with `-lmvec` "
-             "(glibc's vector sin/cos); spacegen's own builds use `-O2 -march=native` (with "
-             "`-fno-tree-slp-vectorize` since this run: about 1% on the scalar call) and the vector trig where "
+             "(glibc's vector sin/cos); spacegen's own builds use `-O2 -march=native "
+             "-fno-tree-slp-vectorize` (compile.NATIVE_EXACT) and the vector trig where "
              "the host has them.", ""]
     for name, res in r["results"].items():
         t, e = res["times"], res["errors"]
