@@ -61,24 +61,31 @@ def acceleration_floor(M: np.ndarray, dt: float) -> float:
 
 def acceleration_centre(H: np.ndarray, cond_max: float = Thresholds.cond_max,
                         normal: Sequence[float] | None = None,
-                        line_rtol: float = 1e-3, floor: float = 0.0) -> AccelerationCentre:
+                        line_rtol: float = 1e-3, floor: float = 0.0,
+                        length_scale: float = Thresholds.length_scale) -> AccelerationCentre:
     """Acceleration centre of H (4, 4) ``[[G, a], [0, 0]]`` (1/s^2, m/s^2).
 
     normal: (3,) for a planar analysis: only the acceleration components in
     the plane normal to it are set to zero (``Q^T (G P + a) = 0``, Q a basis of
     the plane), which gives a line along ``normal``.  Use it for noisy nearly
     planar motion, whose 3D G is nearly singular.
-    line_rtol: a singular 3D system is taken as consistent when its residual
-    is at most this fraction of ``|a|``.
+    line_rtol, length_scale (m): a singular 3D system is taken as consistent when its
+    residual ``|u3^T a|`` (u3 the left null vector of G: the acceleration along the line,
+    the same at every point and in every frame) is at most line_rtol times
+    ``s1 * length_scale``, the largest acceleration G gives a point length_scale from the
+    line.  (Not a fraction of ``|a|``: that is the acceleration of the frame origin, which
+    grows with the origin's distance from the line, so a screw with an axial acceleration
+    would have had a zero-acceleration line in a far frame and none in a near one.)
     floor: H entries at most this large are rounding (:func:`acceleration_floor`): no centre.
     One sample of :func:`acceleration_centres`.
     """
-    return acceleration_centres(one_4x4(H, "H"), cond_max, normal, line_rtol, floor)[0]
+    return acceleration_centres(one_4x4(H, "H"), cond_max, normal, line_rtol, floor, length_scale)[0]
 
 
 def acceleration_centres(H: np.ndarray, cond_max: float = Thresholds.cond_max,
                          normal: Sequence[float] | None = None, line_rtol: float = 1e-3,
-                         floor: float = 0.0) -> list[AccelerationCentre]:
+                         floor: float = 0.0,
+                         length_scale: float = Thresholds.length_scale) -> list[AccelerationCentre]:
     """The acceleration centre (see :func:`acceleration_centre` for the arguments) of every
     H (N, 4, 4), the decompositions done on the whole array at once."""
     H = stack_4x4(H, "H")
@@ -128,7 +135,7 @@ def acceleration_centres(H: np.ndarray, cond_max: float = Thresholds.cond_max,
         c = np.einsum("nij,ni->nj", U[m][:, :, :2], a[m]) / S[m][:, :2]
         X[m] = -np.einsum("nji,nj->ni", Vt[m][:, :2, :], c)
         resid = np.abs(np.einsum("ni,ni->n", U[m][:, :, 2], a[m]))
-        line[m] = resid <= line_rtol * np.linalg.norm(a[m], axis=1) + tiny[m]
+        line[m] = resid <= line_rtol * S[m][:, 0] * length_scale + tiny[m]
     for j, k in enumerate(idx):
         if point[j]:
             out[k] = AccelerationCentre("point", P[j], None, float(cond[j]))

@@ -109,8 +109,12 @@ def fixed_axis_test(s: ISASeries, eps_max: float = Thresholds.eps_max,
     Lv = np.hstack([sign * U, sign * (B + np.cross(U, o))])
     Lstar = Lv.mean(axis=0)
     diff = Lv - Lstar
-    dev = np.sqrt(np.sum(diff[:, :3] ** 2, axis=1)
-                  + np.sum(diff[:, 3:] ** 2, axis=1) / length_scale**2)
+    # |(dU, dB/length_scale)| as a hypot of the two norms: a sum of squares with
+    # length_scale**2 would underflow (or lose digits) for a tiny length_scale; beyond
+    # the float range it is inf, as it should be
+    with np.errstate(over="ignore"):
+        dev = np.hypot(np.linalg.norm(diff[:, :3], axis=1),
+                       np.linalg.norm(diff[:, 3:], axis=1) / length_scale)
     deviation = np.full(N, np.nan)
     deviation[idx] = dev
     us, bs = Lstar[:3], Lstar[3:] - np.cross(Lstar[:3], o)

@@ -21,6 +21,23 @@ def _fmt(v) -> str:
     return "(" + ", ".join(f"{x:+.4f}" for x in v) + ")"
 
 
+def _fixed_axis_lines(an: Analysis) -> list[str]:
+    """epsilon, p*, the fitted axis and its spread; one line saying they are undefined when
+    there is no fit (fewer than 3 usable rotation samples: at rest, pure translation, too
+    short a record), instead of lines of nan."""
+    fa, th = an.fixed_axis, an.thresholds
+    if fa.n_used < 3 or math.isnan(fa.epsilon):
+        return [f"  epsilon, mean pitch p* and fitted axis: undefined ({fa.reason or 'no fit'})"]
+    return [
+        f"  epsilon = max|L - L*| = {fa.epsilon:.4g}   (eps_max {th.eps_max:g}; B in units of "
+        f"{th.length_scale:g} m, about {_fmt(fa.origin)})",
+        f"  mean pitch p* = {fa.mean_pitch:.4g} m/rad   (pitch_max {th.pitch_max:g})",
+        f"  fitted axis: direction {_fmt(fa.direction)}, point {_fmt(fa.point)} m",
+        f"    ISA spread about it: {math.degrees(fa.rms_angle):.3g} deg RMS, "
+        f"{fa.rms_distance * 1000:.3g} mm RMS",
+    ]
+
+
 def text_report(an: Analysis) -> str:
     m, fa, sp, th = an.motion, an.fixed_axis, an.spherical, an.thresholds
     c = an.isa.counts()
@@ -30,12 +47,7 @@ def text_report(an: Analysis) -> str:
         f"  {len(m.t)} samples, dt = {m.dt:.6g} s; ISA: {c['rotation']} rotation, "
         f"{c['translation']} translation, {c['undefined']} undefined "
         f"(omega_min {th.omega_min:g} rad/s, v_min {th.v_min:g} m/s)",
-        f"  epsilon = max|L - L*| = {fa.epsilon:.4g}   (eps_max {th.eps_max:g}; B in units of "
-        f"{th.length_scale:g} m, about {_fmt(fa.origin)})",
-        f"  mean pitch p* = {fa.mean_pitch:.4g} m/rad   (pitch_max {th.pitch_max:g})",
-        f"  fitted axis: direction {_fmt(fa.direction)}, point {_fmt(fa.point)} m",
-        f"    ISA spread about it: {math.degrees(fa.rms_angle):.3g} deg RMS, "
-        f"{fa.rms_distance * 1000:.3g} mm RMS",
+        *_fixed_axis_lines(an),
         f"  revolute joint: {'yes' if fa.revolute else 'no'}"
         + ("" if fa.revolute else f": {fa.reason}"),
         f"  spherical joint: {'yes' if sp.spherical else 'no'}"

@@ -115,7 +115,8 @@ def analyze_motion(motion: Motion, thresholds: Thresholds = Thresholds(),
                                                th.length_scale, th.omega_frac, motion.centred),
                     spherical_test(s, th.sphere_tol, th.min_spread, th.pitch_max, th.omega_frac,
                                    motion.centred),
-                    acceleration_centres(motion.H, th.cond_max, plane_normal, floor=floor),
+                    acceleration_centres(motion.H, th.cond_max, plane_normal, floor=floor,
+                                         length_scale=th.length_scale),
                     th, source, dict(options or {}))
 
 

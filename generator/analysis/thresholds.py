@@ -23,7 +23,8 @@ class Thresholds:
     omega_frac (-): the joint tests use the rotation samples with
         ``|w| >= omega_frac * max|w|`` (the ISA's noise grows as 1/|w|).
     length_scale (m): the unit of B in epsilon, ``|(dU, dB/length_scale)|``;
-        1 gives the plain 6-vector norm in SI units.
+        1 gives the plain 6-vector norm in SI units.  Also the length of the
+        acceleration centre's line test (:func:`~generator.analysis.centres.acceleration_centres`).
     eps_max (-): revolute when ``eps <= eps_max`` ...
     pitch_max (m/rad): ... and ``|p*| <= pitch_max``; also the RMS pitch bound
         of the spherical test.
