@@ -4,6 +4,7 @@ the console and its tables, and the model argument."""
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 
 import numpy as np
@@ -13,6 +14,13 @@ from generator.tables import parse_integer, parse_number
 
 EXIT_BAD_INPUT = 2
 MODEL_HELP = f"a model file, or a bundled model ({', '.join(BUNDLED_MODELS)}); default {DEFAULT_MODEL}"
+
+
+NEGATIVE_VALUE = re.compile(r"^-(?:\.?[0-9]|inf|nan)", re.ASCII | re.IGNORECASE)
+"""A word that argparse is to take as a value, not as an option: a negative number or a
+list starting with one.  argparse's own pattern knows only ``-2`` and ``-.2``, so
+``--origin 0 -1e-3 0`` and ``--twist -1,0,0,0,0,0`` were "expected 3 arguments" / "expected
+one argument".  No option of spacegen's starts with a digit, ``inf`` or ``nan``."""
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -25,6 +33,7 @@ class OneLineParser(argparse.ArgumentParser):
     def __init__(self, *args, own_prefix: bool = False, **kwargs):
         super().__init__(*args, **kwargs)
         self.own_prefix = own_prefix
+        self._negative_number_matcher = NEGATIVE_VALUE
 
     def error(self, message: str):
         if self.own_prefix:

@@ -89,6 +89,31 @@ def test_argument_errors_are_one_line(capsys, args, expected):
     assert ex.value.code == 2 and err.startswith(expected) and len(err.strip().splitlines()) == 1
 
 
+@pytest.mark.parametrize("args, dest, expected", [
+    (["simulate", "two_link", "--motion", "m.csv", "--out", "o.csv", "--twist", "-1,0,0,0,0,0.5"],
+     "twist", "-1,0,0,0,0,0.5"),
+    (["simulate", "two_link", "--motion", "m.csv", "--out", "o.csv", "--twist", "-.5e-3,0,0,0,0,0"],
+     "twist", "-.5e-3,0,0,0,0,0"),
+    (["simulate", "two_link", "--motion", "m.csv", "--out", "o.csv", "--pose",
+      "-1,0,0,0,0,-1,0,0,0,0,1,0,0,0,0,1"], "pose", "-1,0,0,0,0,-1,0,0,0,0,1,0,0,0,0,1"),
+    (["sweep", "two_link", "--motion", "m.csv", "--out", "o.csv", "--vary", "wx=0:1:2", "--twist",
+      "-2E+1,0,0,0,0,0"], "twist", "-2E+1,0,0,0,0,0"),
+])
+def test_a_value_that_starts_with_a_minus_sign_is_a_value(args, dest, expected):
+    """argparse alone reads ``-1,0,...`` and ``-.5e-3`` as unknown options ("expected one
+    argument"): such words are the option's value."""
+    assert getattr(cli.build_parser().parse_args(args), dest) == expected
+
+
+def test_a_negative_number_gets_the_option_s_own_message(tmp_path, capsys):
+    (tmp_path / "m.csv").write_text("t,q1\n" + "".join(f"{k / 10},{k / 100}\n" for k in range(11)))
+    code = cli.main(["simulate", "two_link", "--motion", str(tmp_path / "m.csv"), "--out", str(tmp_path / "o.csv"),
+                     "--dt", "-1e-3"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.startswith("spacegen: error:") and "--dt" in err and "positive" in err, err
+    assert not (tmp_path / "o.csv").exists()
+
+
 @pytest.mark.slow
 def test_piped_output_is_not_wrapped_and_a_closed_pipe_is_quiet(tmp_path):
     import subprocess
