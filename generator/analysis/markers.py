@@ -216,8 +216,9 @@ def markers_from_table(table: Table, reference: dict[str, dict[str, np.ndarray]]
         with np.errstate(invalid="ignore"):
             big = np.flatnonzero(np.any(np.abs(X) > MAX_COORD, axis=(1, 2)))
         if big.size:
-            raise SpacegenError(f"{src}: {table.where(int(big[0]))}: body {body}: a marker coordinate is"
-                                f" beyond +-{MAX_COORD:g} (m)")
+            what = ("infinite (a missing marker is an empty field or nan)" if np.isinf(X[big[0]]).any()
+                    else f"beyond +-{MAX_COORD:g} (m)")
+            raise SpacegenError(f"{src}: {table.where(int(big[0]))}: body {body}: a marker coordinate is {what}")
         if reference is None:
             full = np.flatnonzero(np.all(np.isfinite(X), axis=(1, 2)))
             if not full.size:

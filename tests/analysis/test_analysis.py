@@ -580,6 +580,22 @@ def test_too_few_markers_in_a_sample_names_the_line(tmp_path):
         load_poses(tmp_path / "m.csv")
 
 
+@pytest.mark.parametrize("value, expected", [
+    ("inf", "a marker coordinate is infinite (a missing marker is an empty field or nan)"),
+    ("-1e7", "a marker coordinate is beyond +-1e+06 (m)"),
+])
+def test_an_infinite_marker_coordinate_is_called_infinite(tmp_path, value, expected):
+    t, _, M = hinge(100.0, 1.0)
+    write_marker_csv(tmp_path / "m.csv", t, {"B": M}, MARKERS[:3])
+    lines = (tmp_path / "m.csv").read_text().splitlines()
+    row = lines[7].split(",")
+    row[2] = value
+    lines[7] = ",".join(row)
+    (tmp_path / "m.csv").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    with pytest.raises(SpacegenError, match=re.escape(f"m.csv: line 8: body B: {expected}")):
+        load_poses(tmp_path / "m.csv")
+
+
 # --- file formats and the command ---------------------------------------------
 
 @pytest.fixture
