@@ -92,7 +92,7 @@ def fixed_axis_test(s: ISASeries, eps_max: float = Thresholds.eps_max,
         return FixedAxisTest(math.nan, math.nan, np.full(6, np.nan), np.full(N, np.nan), nan3, nan3,
                              nan3, nan3, math.nan, math.nan, int(idx.size), o, length_scale,
                              eps_max, pitch_max, False,
-                             f"only {idx.size} {'sample' if idx.size == 1 else 'samples'} with a usable rotation ISA, 3 needed")
+                             _too_few(idx.size))
     w = s.angular_speed[idx] ** 2
     U, P = s.direction[idx], s.point[idx]
     B = np.stack([twist_vector(L)[3:] for L in s.L[idx]])
@@ -169,7 +169,7 @@ def spherical_test(s: ISASeries, tol: float = Thresholds.sphere_tol,
     if idx.size < 3:
         return SphericalTest(None, math.nan, math.nan, math.nan, int(idx.size), tol, min_spread,
                              pitch_max, False,
-                             f"only {idx.size} {'sample' if idx.size == 1 else 'samples'} with a usable rotation ISA, 3 needed")
+                             _too_few(idx.size))
     w = s.angular_speed[idx] ** 2
     U, P = s.direction[idx], s.point[idx]
     Pr = _projectors(U)
@@ -191,3 +191,7 @@ def spherical_test(s: ISASeries, tol: float = Thresholds.sphere_tol,
         fails.append(f"RMS pitch {rms_pitch:.4g} m/rad > {pitch_max:g}")
     return SphericalTest(centre, rms, rms_pitch, spread, int(idx.size), tol, min_spread, pitch_max,
                          not fails, "; ".join(fails))
+
+
+def _too_few(n: int) -> str:
+    return f"only {n} {'sample' if n == 1 else 'samples'} with a usable rotation ISA, 3 needed"
