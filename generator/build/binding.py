@@ -7,7 +7,10 @@ array against the model's sizes before the C reads it, and returns the outputs (
 or a tuple; an ``int`` status first where the C returns one).
 
 A library generated with ``--real float`` (its header's ``<NAME>_REAL`` is ``float``) is called
-with float32 arrays: the inputs are converted to float32 and the outputs are float32.
+with float32 arrays: the inputs are converted to float32 and the outputs are float32; a
+finite input beyond float32's range is refused, not cast to inf.  Arrays must hold real
+numbers: complex, text, booleans and nested sequences of different lengths are refused
+with a SpacegenError naming the argument, whatever their layout (any order or strides).
 """
 
 from __future__ import annotations
@@ -73,32 +76,51 @@ def values(x, n: int, what: str, dtype=np.float64) -> np.ndarray | None:
         raise SpacegenError(f"{what}: expected {n} real numbers ({err})") from None
     if raw.dtype.kind == "O" and all(isinstance(e, numbers.Real) and not isinstance(e, bool)
                                      for e in raw.ravel()):
-        raw = raw.astype(np.float64)            # Fraction, Decimal...
+        try:
+            raw = raw.astype(np.float64)            # Fraction, Decimal, integers beyond int64...
+        except OverflowError:
+            raise SpacegenError(f"{what}: a number is too large for a double (over 1.8e308)") from None
     if raw.dtype.kind not in "iuf":
         raise SpacegenError(f"{what}: expected {n} real numbers, got an array of {raw.dtype}")
-    a = np.ascontiguousarray(raw, dtype=dtype).ravel()
+    with np.errstate(over="ignore"):
+        a = np.ascontiguousarray(raw, dtype=dtype).ravel()
     if a.size != n:
         raise SpacegenError(f"{what}: expected {n} values, got {a.size}")
+    if raw.dtype.kind == "f" and raw.dtype.itemsize > a.dtype.itemsize and a.size \
+            and not np.array_equal(np.isfinite(a), np.isfinite(raw.ravel())):
+        k = int(np.argmax(np.isfinite(raw.ravel()) & ~np.isfinite(a)))
+        raise SpacegenError(f"{what}: value {k} ({float(raw.ravel()[k]):g}) is beyond the range of"
+                            f" {a.dtype} (the library's real type)")
     return a if n else None
 
 
+def shape_of(x, what: str) -> tuple[int, ...]:
+    """``np.shape(x)``; nested sequences of different lengths are a SpacegenError naming ``what``."""
+    try:
+        return np.shape(x)
+    except ValueError:
+        raise SpacegenError(f"{what}: expected an array of real numbers, got nested sequences of"
+                            " different lengths") from None
+
+
 def stack(x, n: int, size: int, what: str, shared: bool = False, n_from: str = "",
-          dims: tuple[int, ...] = ()) -> np.ndarray | None:
-    """``x`` as an (n, size) float64 array of real numbers: a stack of n states, shape
+          dims: tuple[int, ...] = (), dtype=np.float64) -> np.ndarray | None:
+    """``x`` as an (n, size) array of ``dtype`` of real numbers: a stack of n states, shape
     (n, size) or (n, *dims) (``dims``: the shape of one state, M01's (4, 4)), or with
     ``shared`` also one state's values (a vector of ``size``) for all of them; None when
     ``size == 0`` (a NULL pointer).  Anything else is a SpacegenError naming ``what``."""
     if x is None and size == 0:
         return None
-    flat = values(x, int(np.size(x)) if x is not None else n * size, what)
+    shape = shape_of(x, what)
+    flat = values(x, math.prod(shape) if x is not None else n * size, what, dtype)
     if size == 0:
         return None
     got = 0 if flat is None else flat.size
-    if shared and got == size and np.ndim(x) <= 1:
+    if shared and got == size and len(shape) <= 1:
         return np.broadcast_to(flat, (n, size))
-    if np.shape(x) not in {(n, size), (n, *dims)}:
-        raise SpacegenError(f"{what}: {stack_problem(np.shape(x), n, size, dims, n_from)}")
-    return np.zeros((0, size)) if flat is None else flat.reshape(n, size)
+    if shape not in {(n, size), (n, *dims)}:
+        raise SpacegenError(f"{what}: {stack_problem(shape, n, size, dims, n_from)}")
+    return np.zeros((0, size), dtype=dtype) if flat is None else flat.reshape(n, size)
 
 
 def stack_problem(shape: tuple[int, ...], n: int | None, size: int, dims: tuple[int, ...] = (),
@@ -113,13 +135,14 @@ def stack_problem(shape: tuple[int, ...], n: int | None, size: int, dims: tuple[
 
 
 def c_index(i, what: str) -> int:
-    """A body index for a C ``int`` argument (the C itself answers -1 for one out of range)."""
+    """An integer for a C ``int`` argument: a body index (the C itself answers -1 for one out
+    of range), a method code, a number of steps."""
     try:
         k = operator.index(i)
     except TypeError:
-        raise SpacegenError(f"{what}: a body index must be an integer, got {i!r}") from None
+        raise SpacegenError(f"{what}: must be an integer, got {i!r}") from None
     if not -2**31 <= k < 2**31:
-        raise SpacegenError(f"{what}: body index {k} is out of range")
+        raise SpacegenError(f"{what}: {k} is out of range (a C int)")
     return k
 
 
@@ -222,8 +245,9 @@ class _Library:
 
     def _p(self, p):
         if self.model.n_params == 0:
-            if p is not None and np.size(p):
-                raise SpacegenError(f"p: model '{self.model.name}' has no parameters, got {np.size(p)} values")
+            if p is not None and math.prod(shape_of(p, "p")):
+                raise SpacegenError(f"p: model '{self.model.name}' has no parameters, got"
+                                    f" {math.prod(np.shape(p))} values")
             return None
         return self.model.default_parameters() if p is None else p
 
@@ -319,7 +343,7 @@ class _Library:
                     raise TypeError(f"{name}() needs {a.name}")
                 x = self._p(given.get("p")) if a.name == "p" else given[a.name]
                 v = stack(x, n, self._length(a, scalars), a.name, shared=a.name == "p", n_from=n_from,
-                          dims=self._dims(a, scalars))
+                          dims=self._dims(a, scalars), dtype=self.dtype)
                 if a.name == "M01" and entry.family == "integrator" and v is not None:
                     check_poses(v, "M01")
                 # always a copy: for n = 1 the transpose can be the caller's own array, which an inout would change
@@ -350,7 +374,7 @@ class _Library:
             if a.is_array and a.name != "p" and self._length(a, scalars) > 0:
                 if a.name not in given:
                     raise TypeError(f"{entry.name}() needs {a.name}")
-                shape = np.shape(given[a.name])
+                shape = shape_of(given[a.name], a.name)
                 size, dims = self._length(a, scalars), self._dims(a, scalars)
                 if not shape or shape[1:] not in {(size,), dims}:
                     raise SpacegenError(f"{a.name}: {stack_problem(shape, None, size, dims)}")
@@ -383,7 +407,7 @@ class CIntegrators(_Library):
 
     def step(self, method: str, M01, W01, limb, dt: float, p=None):
         """One step; ``limb``: (q, qd, qdd) at t (taylor2) or at t, t + dt/2, t + dt (rk4)."""
-        if method not in registry.METHODS:
+        if not isinstance(method, str) or method not in registry.METHODS:
             raise SpacegenError(f"unknown method {method!r} (expected {' or '.join(registry.METHODS)})")
         return self.call(f"{method}_step", M01, W01, limb, dt, p=p)
 
@@ -394,12 +418,19 @@ class CIntegrators(_Library):
 
         Returns (rows, M01, W01): rows (n + 1, 24) as :data:`registry.SIM_COLUMNS`, the final pose and twist.
         """
-        if method not in registry.METHOD_CODE:
+        if not isinstance(method, str) or method not in registry.METHOD_CODE:
             raise SpacegenError(f"unknown method {method!r} (expected {' or '.join(registry.METHODS)})")
         nq = self.model.nq
-        L = np.ascontiguousarray(np.asarray(limb, dtype=np.float64))
-        if L.ndim != 4 or L.shape[1:] != (3, 3, nq) or L.shape[0] < 1:
-            raise SpacegenError(f"limb samples: expected shape (n >= 1, 3, 3, {nq}), got {L.shape}")
+        try:
+            shape = np.shape(limb)
+        except ValueError:
+            raise SpacegenError("limb samples: expected an array of real numbers, got nested sequences of"
+                                " different lengths") from None
+        # real numbers only (no complex part dropped, no text parsed), then the shape
+        flat = values(limb, math.prod(shape), "limb samples")
+        if len(shape) != 4 or shape[1:] != (3, 3, nq) or shape[0] < 1:
+            raise SpacegenError(f"limb samples: expected shape (n >= 1, 3, 3, {nq}), got {shape}")
+        L = np.zeros(shape) if flat is None else flat.reshape(shape)
         n = L.shape[0]
         rc, M, W, out = self.call("simulate", registry.METHOD_CODE[method], n, dt, L if nq else None,
                                   M01, W01, p=p)

@@ -10,6 +10,7 @@ from generator.simulate.flight import (
     COLUMNS,
     Trajectory,
     momentum_drift,
+    parameter_verdict,
     parse_pose,
     parse_twist,
     same_model,
@@ -19,5 +20,5 @@ from generator.simulate.flight import (
 from generator.simulate.motion import Motion, motion_from_arrays, read_motion
 from generator.simulate.output import plot, write_csv
 
-__all__ = ["COLUMNS", "Motion", "Trajectory", "momentum_drift", "motion_from_arrays", "parse_pose", "parse_twist",
-           "plot", "read_motion", "same_model", "simulate", "simulate_many", "write_csv"]
+__all__ = ["COLUMNS", "Motion", "Trajectory", "momentum_drift", "motion_from_arrays", "parameter_verdict", "parse_pose",
+           "parse_twist", "plot", "read_motion", "same_model", "simulate", "simulate_many", "write_csv"]

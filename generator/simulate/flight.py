@@ -9,7 +9,9 @@ and cached (:mod:`generator.build.cache`).  The result has one row per step
 
 from __future__ import annotations
 
+import functools
 import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,7 +19,7 @@ import numpy as np
 from generator.build import CIntegrators, compiled
 from generator.build.binding import values
 from generator.errors import SpacegenError
-from generator.model import Model
+from generator.model import Model, parameter_problems
 from generator.registry import DEFAULT_METHOD, METHOD_CODE, METHODS, SIM_COLUMNS
 from generator.rotations import ROT_TOL, check_pose, check_poses
 from generator.simulate.integrators import step_samples
@@ -122,10 +124,20 @@ def simulate(model: Model, motion: Motion, *, dt: float | None = None, method: s
              M01=None, W01=None, p=None, files: dict | None = None, integrators: CIntegrators | None = None,
              progress=None) -> Trajectory:
     """Integrate the trunk over ``motion`` from t[0] to t[-1] (whole steps of ``dt``;
-    default: the motion's median sample step)."""
+    default: the motion's median sample step).  ``M01`` (16 real numbers, a pose),
+    ``W01`` (6, finite) and ``p`` (the model's parameters, the defaults when None) are
+    checked before the C is compiled or called; ``p`` against the model file's rules
+    (:func:`generator.model.parameter_problems`: masses positive, inertias physical, axes
+    nonzero, the trunk system well conditioned), each distinct vector once a process."""
     dt, nsteps = _steps(model, [motion], dt, method, 1)
-    M01 = np.eye(4) if M01 is None else check_pose(M01)
-    W01 = np.zeros(6) if W01 is None else np.asarray(W01, dtype=float).reshape(6)
+    M01 = np.eye(4) if M01 is None else check_pose(values(M01, 16, "M01").reshape(4, 4), "M01")
+    W01 = np.zeros(6) if W01 is None else values(W01, 6, "W01")
+    if not np.isfinite(W01).all():
+        raise SpacegenError("W01: the values must be finite")
+    _refuse_parameters_of_none(model, p)
+    if model.n_params and p is not None:
+        p = values(p, model.n_params, "p")
+        _check_parameters(model, p, None)
     integrators = _integrators(model, files, integrators, progress)
     limb = step_samples(motion, nsteps, dt, motion.t[0])
     out, _, _ = integrators.simulate(method, M01, W01, limb, dt, p)
@@ -143,10 +155,13 @@ def simulate_many(model: Model, motions, *, dt: float | None = None, method: str
     (np,) or (N, np), the defaults when None.  N is the number that the per-flight
     arguments give (they must agree).  Every flight takes the same steps: ``dt`` (default:
     the first motion's median sample step) over the whole steps of the shortest motion,
-    each from its own motion's t[0].  Returns one :class:`Trajectory` per flight."""
+    each from its own motion's t[0].  The parameter vectors are held to the model file's
+    rules as in :func:`simulate` (each distinct row checked once); a bad one is refused
+    with the index of its flight.  Returns one :class:`Trajectory` per flight."""
     motion_list = [motions] if isinstance(motions, Motion) else list(motions)
     if not motion_list or not all(isinstance(m, Motion) for m in motion_list):
         raise SpacegenError("motions: expected a Motion or a non-empty sequence of them")
+    _refuse_parameters_of_none(model, p)
     (M, nM), (W, nW), (P, nP) = (_per_flight(M01, (4, 4), "M01"), _per_flight(W01, (6,), "W01"),
                                  _per_flight(p, (model.n_params,), "p"))
     counts = {"motions": len(motion_list) if not isinstance(motions, Motion) else None,
@@ -164,6 +179,8 @@ def simulate_many(model: Model, motions, *, dt: float | None = None, method: str
     W = np.broadcast_to(np.zeros(6) if W is None else W, (n, 6))
     if not np.isfinite(W).all():
         raise SpacegenError("W01: the values must be finite")
+    if model.n_params and P is not None:
+        _check_parameters(model, P, n if nP is not None else None, every=nP is None)
     integrators = _integrators(model, files, integrators, progress)
     if len(motion_list) == 1:
         one = step_samples(motion_list[0], nsteps, dt, motion_list[0].t[0]).reshape(1, -1)
@@ -200,13 +217,74 @@ def _per_flight(x, one: tuple[int, ...], what: str) -> tuple[np.ndarray | None, 
                         f" for N flights, got shape {shape}")
 
 
+def _refuse_parameters_of_none(model: Model, p) -> None:
+    """A SpacegenError when ``p`` holds values for a model without parameters."""
+    if model.n_params or p is None:
+        return
+    try:
+        size = int(np.size(p))
+    except ValueError:
+        size = -1
+    if size != 0:
+        raise SpacegenError(f"p: model '{model.name}' has no parameters, got "
+                            + (f"{size} values" if size > 0 else "nested sequences"))
+
+
+@functools.lru_cache(maxsize=4096)
+def _verdict(model: Model, key: bytes) -> tuple[str, ...]:
+    return tuple(parameter_problems(model, np.frombuffer(key, dtype=np.float64)))
+
+
+def parameter_verdict(model: Model, p) -> tuple[str, ...]:
+    """:func:`generator.model.parameter_problems` of the parameter vector ``p``, kept for the
+    process (4096 vectors; one costs about 1 ms, the trunk system's conditioning), so that
+    a sweep, which flies :func:`simulate` point after point, checks each vector once."""
+    row = np.ascontiguousarray(p, dtype=np.float64).ravel()
+    try:
+        return _verdict(model, row.tobytes())
+    except TypeError:       # a Model built with a list somewhere: not hashable, not kept
+        return tuple(parameter_problems(model, row))
+
+
+def _check_parameters(model: Model, p: np.ndarray, flights: int | None, every: bool = False) -> None:
+    """A SpacegenError when parameter values break the model's rules (mass positive, inertia
+    physical, axis nonzero, trunk system well conditioned: :func:`parameter_problems`):
+    ``p`` one vector (``flights`` None: of :func:`simulate`, or with ``every`` the one
+    :func:`simulate_many` gives every flight) or one row for each of ``flights`` flights.
+    Each distinct row is checked once; the error gives the problems of the first bad flight,
+    then which others are bad."""
+    rows = np.ascontiguousarray(np.reshape(p, (-1, model.n_params)), dtype=np.float64)
+    verdicts: dict[bytes, tuple[str, ...]] = {}
+    bad = []
+    for k, row in enumerate(rows):
+        key = row.tobytes()
+        if key not in verdicts:
+            verdicts[key] = parameter_verdict(model, row)
+        if verdicts[key]:
+            bad.append(k)
+    if not bad:
+        return
+    first = verdicts[rows[bad[0]].tobytes()]
+    if flights is None:
+        who = "p (every flight): " if every else "p: "
+        raise SpacegenError([who + line for line in first])
+    lines = [f"flight {bad[0]}: p: {line}" for line in first]
+    if len(bad) > 1:
+        listed = ", ".join(map(str, bad[:10])) + (", ..." if len(bad) > 10 else "")
+        lines.append(f"the parameters of {len(bad)} of the {flights} flights break the model's rules:"
+                     f" flights {listed}")
+    raise SpacegenError(lines)
+
+
 def _steps(model: Model, motions: list[Motion], dt, method: str, flights: int) -> tuple[float, int]:
     """(dt, number of steps) for flights over ``motions``, after the checks of the command line."""
-    if method not in METHODS:
+    if not isinstance(method, str) or method not in METHODS:
         raise SpacegenError(f"unknown method {method!r} (expected {' or '.join(METHODS)})")
     for motion in motions:
         if tuple(motion.coordinates) != tuple(model.coordinates):
             raise SpacegenError(f"{motion.source}: the motion is not for model {model.name!r}")
+    if dt is not None and (isinstance(dt, bool) or not isinstance(dt, numbers.Real)):
+        raise SpacegenError(f"dt: expected a real number of seconds, got {dt!r}")
     given = dt is not None
     dt = float(dt) if given else motions[0].median_step
     what = f"--dt {dt:g} s" if given else f"the median sample step of {motions[0].source} ({dt:g} s)"

@@ -34,7 +34,7 @@ import pyarrow as pa
 from generator import simulate as S
 from generator.build import compiled
 from generator.errors import SpacegenError
-from generator.model import Model, parameter_problems
+from generator.model import Model
 from generator.registry import DEFAULT_METHOD
 from generator.rotations import trunk_angles
 from generator.simulate.flight import MAX_RATE
@@ -217,7 +217,7 @@ class FlightStudy:
             else:
                 p[self.model.parameter_names.index(name)] = x
         if any(name in self.model.parameter_names for name in self.names):
-            self._check_parameters(p, memo)
+            self._check_parameters(p)
         motion = self.motion
         if transform != IDENTITY:
             motion = TransformedMotion(self.motion, transform["motion_scale"], transform["motion_delay"],
@@ -227,18 +227,13 @@ class FlightStudy:
         return S.simulate(self.model, motion, dt=self.dt, method=self.method, M01=self.M01, W01=W01, p=p,
                           integrators=integrators or self.integrators())
 
-    def _check_parameters(self, p: np.ndarray, memo: dict | None) -> None:
+    def _check_parameters(self, p: np.ndarray) -> None:
         """A SpacegenError when the swept parameter values ``p`` break the model's rules
-        (:func:`generator.model.parameter_problems`); ``memo`` keeps the verdicts of a chunk."""
-        verdicts = memo.setdefault("parameter verdicts", {}) if memo is not None else {}
-        key = tuple(float(x) for x in p)
-        if key not in verdicts:
-            if len(verdicts) >= 4096:
-                verdicts.clear()
-            verdicts[key] = parameter_problems(self.model, p)
-        problems = verdicts[key]
+        (:func:`generator.model.parameter_problems`, through :func:`simulate`'s kept verdicts,
+        so that its own check of the same vector costs nothing)."""
+        problems = S.parameter_verdict(self.model, p)
         if problems:
-            raise SpacegenError(problems)
+            raise SpacegenError(list(problems))
 
     def base_flight(self) -> S.Trajectory:
         """The flight of the take-off and motion as given, with no --vary: the one
