@@ -120,9 +120,18 @@ def _c(model: Model, files: dict) -> tuple[Call, str]:
     return call, cm.real
 
 
-def _casadi(model: Model, text: str) -> Call:
-    mod = load_module(text, f"{model.name}_casadi_verify")
-    fns = mod.functions()
+def _casadi(model: Model, text: str, folder: Path | None = None) -> Call:
+    try:
+        mod = load_module(text, f"{model.name}_casadi_verify")
+        fns = mod.functions()
+    except Exception as e:  # noqa: BLE001 -- whatever a truncated or edited module raises
+        if folder is None:
+            raise
+        # its recorded model hash can still be right (check_model_hash): bad input, not a traceback
+        path = folder / f"{model.name}_casadi.py"
+        where = f" at line {e.lineno}" if isinstance(e, SyntaxError) and e.lineno else ""
+        raise SpacegenError(f"{path}: cannot be loaded{where} ({type(e).__name__}: {e}); regenerate it"
+                            f" with spacegen generate MODEL -o {folder}") from None
 
     def call(entry, ins):
         arr = lambda name: np.asarray(ins[name], float)  # noqa: E731
@@ -215,8 +224,11 @@ def check_options(states: int, seed: int, libraries: tuple[str, ...] = ()) -> No
 
 
 def verify(model: Model, files: dict, *, states: int = 10, seed: int = 1, libraries: tuple[str, ...] = (),
-           selftest: bool = True, progress: Callable[[str], None] | None = None) -> Report:
-    """Run every implementation on ``states`` seeded states of every registry function."""
+           selftest: bool = True, progress: Callable[[str], None] | None = None,
+           folder: Path | None = None) -> Report:
+    """Run every implementation on ``states`` seeded states of every registry function.
+    ``folder``: where ``files`` were read (:func:`read_generated`), for the messages about
+    a file there that cannot be used."""
     say = progress or (lambda msg: None)
     check_options(states, seed, libraries)
     say("compiling the C")
@@ -226,7 +238,7 @@ def verify(model: Model, files: dict, *, states: int = 10, seed: int = 1, librar
     casadi_text = files.get(f"{model.name}_casadi.py")
     if isinstance(casadi_text, str):
         say("building the CasADi functions")
-        impls["CasADi"] = (_casadi(model, casadi_text), None)
+        impls["CasADi"] = (_casadi(model, casadi_text, folder), None)
     else:
         report.skipped["CasADi"] = f"no {model.name}_casadi.py"
     with tempfile.TemporaryDirectory(prefix="spacegen-verify-") as tmp:

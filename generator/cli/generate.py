@@ -10,6 +10,7 @@ from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
 from generator.cli.parser import MODEL_HELP, console, path_arg, warn_unused
 from generator.emit.c import REAL_TYPES
+from generator.errors import SpacegenError
 from generator.fileio import write_files
 from generator.model import DEFAULT_MODEL, load_model
 from generator.pipeline import generate
@@ -43,7 +44,11 @@ def run(args) -> int:
             stage, _, step = msg.partition(": ")
             prog.update(task, stage=stage, description=step)
 
-        gen = generate(model, progress=show, real=args.real)
+        try:
+            gen = generate(model, progress=show, real=args.real)
+        except SpacegenError as e:   # the model cannot be generated (a constant beyond float's range)
+            raise SpacegenError([p if p.startswith(f"{model.source}: ") else f"{model.source}: model: {p}"
+                                 for p in e.problems]) from None
     written = write_files(gen.files, outdir, inputs=[args.model or DEFAULT_MODEL])
     elapsed = time.perf_counter() - t0
     out.print(f"generated {model.name} in {elapsed:.1f} s into {outdir}/")

@@ -85,7 +85,8 @@ def run(args) -> int:
         err(f"generating {model.name} (give --generated DIR to check files already generated)")
         files = generate(model).files
         source = "generated afresh"
-    report = verify(model, files, states=args.states, seed=args.seed, libraries=args.libraries, progress=err)
+    report = verify(model, files, states=args.states, seed=args.seed, libraries=args.libraries, progress=err,
+                    folder=Path(args.generated) if args.generated else None)
     print_report(report, source, out)
     failures = report.failures()
     if failures:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import re
+import unicodedata
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Mapping, Sequence, Union
 
@@ -145,6 +146,26 @@ def _fmt(v: Any, limit: int = 80) -> str:
     return s if len(s) <= limit else s[:limit - 3] + "..."
 
 
+SHOWN_NAME = 80
+"""The longest name shown in full in a problem's item (``body #2 'NAME'``); a longer one is cut."""
+
+
+def _escaped(text: str) -> str:
+    """``text`` with its control characters (but tab) and line separators escaped as Python
+    writes them, so that a problem stays one line and nothing reaches the terminal raw."""
+    return "".join(ch.encode("unicode_escape").decode("ascii")
+                   if ch != "\t" and unicodedata.category(ch) in ("Cc", "Zl", "Zp") else ch for ch in text)
+
+
+def _shown(name: Any) -> str:
+    """A name from the file as shown in a problem: escaped (:func:`_escaped`), and cut to its
+    first 40 characters (and its length) when longer than :data:`SHOWN_NAME`."""
+    text = name if isinstance(name, str) else str(name)
+    if len(text) > SHOWN_NAME:
+        return _escaped(text[:40]) + f"... ({len(text)} characters)"
+    return _escaped(text)
+
+
 def _toml(v: Any, depth: int = 0) -> str:
     if depth > 8:
         return "..."
@@ -153,7 +174,7 @@ def _toml(v: Any, depth: int = 0) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, str):
-        return json.dumps(v, ensure_ascii=False)
+        return _escaped(json.dumps(v, ensure_ascii=False))   # json leaves U+0085, U+2028... raw
     if isinstance(v, int):
         if v.bit_length() < 200:
             return str(v)
@@ -316,7 +337,7 @@ class _Checker:
         for k in d:
             if k not in allowed:
                 hint = _close(k, allowed)
-                self.add(item, k, "unknown key" + (f" (did you mean '{hint}'?)" if hint else "")
+                self.add(item, _shown(k), "unknown key" + (f" (did you mean '{hint}'?)" if hint else "")
                          + f"; allowed: {', '.join(sorted(allowed))}")
 
 

@@ -35,10 +35,12 @@ from generator.model.format import (
     Model,
     _Checker,
     _close,
+    _escaped,
     _fmt,
     _model_name,
     _num,
     _number,
+    _shown,
     check_inertia,
     header_macros,
 )
@@ -101,7 +103,7 @@ def _parameters(ck: _Checker, raw: Any) -> dict[str, float]:
         ck.add("model", "parameters", "must be a table of name = number")
         return params
     for pname, pval in raw.items():
-        item = f"parameter '{pname}'"
+        item = f"parameter '{_shown(pname)}'"
         if ck.name(item, "name", pname) is None:
             continue
         if isinstance(pval, bool) or not isinstance(pval, (int, float)):
@@ -145,7 +147,7 @@ def _bodies(ck: _Checker, raw_bodies: list[dict], params: dict[str, float],
     parent_index: list[int] = []
     coord = 0
     for k, b in enumerate(raw_bodies):
-        label = f"body #{k + 1}" + (f" '{body_names[k]}'" if body_names[k] else "")
+        label = f"body #{k + 1}" + (f" '{_shown(body_names[k])}'" if body_names[k] else "")
         ck.keys(label, b, BODY_KEYS)
         bname = _body_name(ck, label, b, taken)
         parent, pidx = _parent(ck, label, b, k, bname, body_names, raw_bodies)
@@ -199,14 +201,14 @@ def _parent(ck: _Checker, label: str, b: dict, k: int, bname: str | None, body_n
     elif parent in body_names[k + 1:]:
         loop = _cycle(body_names, raw_bodies, k)
         if loop:
-            ck.add(label, "parent", "cycle: " + " -> ".join(loop))
+            ck.add(label, "parent", "cycle: " + " -> ".join(map(_shown, loop)))
         else:
-            ck.add(label, "parent", f"parent '{parent}' is defined after its child;"
+            ck.add(label, "parent", f"parent '{_shown(parent)}' is defined after its child;"
                    " define every body after its parent")
     else:
         hint = _close(parent, [n for n in body_names if n])
-        ck.add(label, "parent", f"unknown parent '{parent}'"
-               + (f" (did you mean '{hint}'?)" if hint else ""))
+        ck.add(label, "parent", f"unknown parent '{_shown(parent)}'"
+               + (f" (did you mean '{_shown(hint)}'?)" if hint else ""))
     return parent, -1
 
 
@@ -224,7 +226,7 @@ def _joints(ck: _Checker, label: str, raw_joints: Any, params: dict[str, float],
             ck.add(jl, None, f"must be a table {{ name, type, axis }}, got {_fmt(j)}")
             continue
         if isinstance(j.get("name"), str):
-            jl += f" '{j['name']}'"
+            jl += f" '{_shown(j['name'])}'"
         ck.keys(jl, j, JOINT_KEYS)
         jname = ck.name(jl, "name", j["name"]) if "name" in j else None
         if "name" not in j:
@@ -296,6 +298,15 @@ def _macro_problems(ck: "_Checker", name: str | None, params, joints, bodies) ->
             if len(macro) > MAX_NAME:
                 ck.add(label, "name", f"'{n}' makes the header macro {macro} {len(macro)} characters long;"
                        f" C99 keeps macro names distinct to {MAX_NAME} (shorten this name or the model name)")
+                continue
+            # the header's own macros can be longer than 63 (a 40-character model name): an index
+            # macro equal to the first 63 characters of one is the same macro to C99
+            twin = next((m for m in own if len(f"{name}_{m}") > MAX_NAME
+                         and f"{name.upper()}_{m}"[:MAX_NAME] == macro), None)
+            if twin is not None:
+                ck.add(label, "name", f"'{n}' makes the header macro {macro}, the first {MAX_NAME} characters of"
+                       f" the header's {name.upper()}_{twin} ({own[twin]}): C99 keeps macro names distinct only"
+                       f" to {MAX_NAME} (shorten this name or the model name)")
 
 
 MAX_COND = 1e13
@@ -468,11 +479,11 @@ def _toml_hint(text: str, msg: str) -> str:
     if not 1 <= n <= len(lines):
         return ""
     line = lines[n - 1].strip()
-    hint = f"; line {n}: {line if len(line) <= 80 else line[:77] + '...'}"
+    hint = f"; line {n}: {_escaped(line if len(line) <= 80 else line[:77] + '...')}"
     if "overwrite" in msg or "twice" in msg:
         k = re.match(r"""^\[*\s*("[^"]*"|'[^']*'|[A-Za-z0-9_.-]+)""", line)
         key = k.group(1).strip("\"'") if k else ""
-        hint += (f" (key '{key}' is given twice" if key else " (a key is given twice") + \
+        hint += (f" (key '{_shown(key)}' is given twice" if key else " (a key is given twice") + \
             ": names of parameters and fields must be unique)"
     return hint
 
