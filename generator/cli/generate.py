@@ -12,7 +12,7 @@ from generator.cli.parser import MODEL_HELP, console, path_arg, warn_unused
 from generator.emit.c import REAL_TYPES
 from generator.errors import SpacegenError
 from generator.fileio import write_files
-from generator.model import DEFAULT_MODEL, load_model
+from generator.model import load_model, model_file
 from generator.pipeline import generate
 
 
@@ -49,7 +49,7 @@ def run(args) -> int:
         except SpacegenError as e:   # the model cannot be generated (a constant beyond float's range)
             raise SpacegenError([p if p.startswith(f"{model.source}: ") else f"{model.source}: model: {p}"
                                  for p in e.problems]) from None
-    written = write_files(gen.files, outdir, inputs=[args.model or DEFAULT_MODEL])
+    written = write_files(gen.files, outdir, inputs=[model_file(args.model)])
     elapsed = time.perf_counter() - t0
     out.print(f"generated {model.name} in {elapsed:.1f} s into {outdir}/")
     stages = {"expand": "expansion", "simplify": "simplification", "emit": "C", "vectors": "test vectors",

@@ -18,7 +18,7 @@ from generator.errors import ModelError, SpacegenError
 from generator.fileio import write_text
 from generator.interop.formats import EXPORT_FORMATS, IMPORT_FORMATS, export_model, import_file
 from generator.interop.yeadon_import import DENSITY_SETS
-from generator.model import DEFAULT_MODEL, load_model
+from generator.model import load_model, model_file
 
 SUFFIXES = {".urdf": "urdf", ".xml": "urdf", ".biomod": "biomod", ".txt": "yeadon", ".yaml": "yeadon",
             ".yml": "yeadon"}
@@ -96,7 +96,7 @@ def cmd_export(args) -> int:
     fmt = _format(args.output, args.format, EXPORT_FORMATS, "output")
     model = load_model(args.model)
     text, warnings = export_model(model, fmt, args.root_rotations)
-    write_text(Path(args.output), text, inputs=[args.model or DEFAULT_MODEL])
+    write_text(Path(args.output), text, inputs=[model_file(args.model)])
     for line in warnings:
         warn(line)
     print(f"exported model '{model.name}' ({len(model.bodies)} bodies, {model.nq} joint coordinates)"

@@ -7,7 +7,7 @@ from pathlib import Path
 from generator.cli.parser import path_arg, warn
 from generator.errors import SpacegenError
 from generator.fileio import write_text
-from generator.model import BUNDLED_MODELS, DEFAULT_MODEL, load_model
+from generator.model import BUNDLED_MODELS, load_model, model_file
 from generator.model.lock import lock_joints, parse_lock_spec
 
 
@@ -34,7 +34,7 @@ def run(args) -> int:
     model = load_model(args.model)
     locked = parse_lock_spec(model, args.keep, args.lock)
     res = lock_joints(model, locked, name=args.name)
-    write_text(Path(args.output), res.toml(), inputs=[args.model or DEFAULT_MODEL])
+    write_text(Path(args.output), res.toml(), inputs=[model_file(args.model)])
     for line in res.warnings:
         warn(line)
     m = res.model

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -12,7 +11,7 @@ from generator import registry
 from generator.build import cache_dir, compiled
 from generator.cli.parser import MODEL_HELP, console, float_arg, path_arg, warn
 from generator.fileio import PLOT_FORMATS, check_outputs, require_matplotlib, transaction
-from generator.model import DEFAULT_MODEL, load_model
+from generator.model import load_model, model_file
 from generator.rotations import trunk_angles
 from generator.simulate.flight import check_steps, momentum_drift, parse_pose, parse_twist, simulate
 from generator.simulate.motion import read_motion
@@ -42,8 +41,8 @@ def register(sub) -> None:
 def run(args) -> int:
     model = load_model(args.model)
     inputs = [("--motion", args.motion)]
-    if Path(args.model or DEFAULT_MODEL).is_file():
-        inputs.append(("MODEL", args.model or DEFAULT_MODEL))
+    if model_file(args.model).is_file():
+        inputs.append(("MODEL", str(model_file(args.model))))
     check_outputs([("--out", args.out, "the trajectory", None), ("--plot", args.plot, "the plot", PLOT_FORMATS)],
                   inputs)
     if args.plot:

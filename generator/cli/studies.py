@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import sys
 import time
-from pathlib import Path
 
 from rich.console import Console
 from rich.progress import (
@@ -34,7 +33,7 @@ from generator.build import c_sources
 from generator.cli.parser import float_arg, int_arg, path_arg
 from generator.errors import SpacegenError
 from generator.fileio import PLOT_FORMATS, check_outputs
-from generator.model import BUNDLED_MODELS, DEFAULT_MODEL, load_model
+from generator.model import BUNDLED_MODELS, DEFAULT_MODEL, load_model, model_file
 from generator.studies import flights as F
 from generator.studies import grid as G
 from generator.studies import plot as P
@@ -98,9 +97,9 @@ def register(subparsers) -> None:
 def _inputs(args) -> list[tuple[str, str]]:
 
     inputs = [("--motion", args.motion)] if args.motion else []
-    model = getattr(args, "model", None) or DEFAULT_MODEL
-    if Path(model).is_file():
-        inputs.append(("MODEL" if args.command == "sweep" else "--model", model))
+    model = model_file(getattr(args, "model", None))
+    if model.is_file():
+        inputs.append(("MODEL" if args.command == "sweep" else "--model", str(model)))
     return inputs
 
 

@@ -27,6 +27,7 @@ from generator.model.load import (
     bundled_model_path,
     load_model,
     load_model_text,
+    model_file,
     model_from_dict,
     parameter_problems,
 )
@@ -34,5 +35,5 @@ from generator.model.load import (
 __all__ = [
     "BUNDLED_MODELS", "C_KEYWORDS", "DEFAULT_GRAVITY", "DEFAULT_MODEL", "MAX_ABS", "MAX_MODEL_NAME", "MAX_NAME",
     "Body", "Joint", "Model", "bundled_model_path", "check_inertia", "check_model_name", "load_model",
-    "load_model_text", "model_from_dict", "parameter_problems",
+    "load_model_text", "model_file", "model_from_dict", "parameter_problems",
 ]

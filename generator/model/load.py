@@ -492,6 +492,22 @@ def bundled_model_path(name: str):
     return resources.files("generator").joinpath("models", f"{name}.toml")
 
 
+def _is_bundled(spec: str | Path) -> bool:
+    """Whether ``spec`` names a bundled model: one of their names, and no such file here."""
+    try:
+        exists = Path(spec).exists()
+    except (OSError, ValueError):
+        exists = False
+    return not exists and str(spec) in BUNDLED_MODELS
+
+
+def model_file(spec: str | Path | None = None) -> Path:
+    """The file that :func:`load_model` reads for ``spec``: the path given, or for the name of
+    a bundled model its file in the package (which no command may write over)."""
+    spec = DEFAULT_MODEL if spec is None else spec
+    return Path(str(bundled_model_path(str(spec)))) if _is_bundled(spec) else Path(spec)
+
+
 def load_model(spec: str | Path | None = None) -> Model:
     """Load a model from a file path, or a bundled model by name (default: gymnast)."""
     if spec is None:

@@ -70,6 +70,9 @@ def lock_joints(model: Model, locked: Mapping[str, float], name: str | None = No
     for j, v in locked.items():
         if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not np.isfinite(v):
             problems.append(f"{model.source}: joint '{j}': the lock value must be a finite number, got {v!r}")
+        elif abs(v) > MAX_ABS:
+            problems.append(f"{model.source}: joint '{j}': the lock value {float(v)!r} is more than {MAX_ABS:g}"
+                            " in magnitude (rad or m), the bound of every number of a model")
     if problems:
         raise ModelError(problems)
     if name is not None:
@@ -163,13 +166,15 @@ def parse_lock_spec(model: Model, keep: str | None, lock: str | None) -> dict[st
         if k in kept[:n]:
             problems.append(f"--keep {k}: joint '{k}' is given twice")
         if k in locked:
-            problems.append(f"joint '{k}' is both kept and locked")
+            problems.append(f"--keep {k}: joint '{k}' is also given to --lock; a joint is either kept or held")
     if problems:
         raise ModelError(problems)
     if kept:
         for c in model.coordinates:
             if c not in kept and c not in locked:
                 locked[c] = 0.0
+    if not locked and kept:
+        raise ModelError([f"--keep {keep.strip()}: keeps every joint of {model.source}: nothing to lock"])
     if not locked:
         raise ModelError([f"{model.source}: nothing to lock: give --lock NAME[=VALUE],... or --keep NAME,..."])
     return locked
