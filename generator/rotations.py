@@ -66,15 +66,20 @@ def clean_zero(x: float, tol: float = 1e-14) -> float:
 
 
 def rpy_from_matrix(R: np.ndarray) -> tuple[float, float, float]:
-    """URDF roll, pitch, yaw with ``R = Rz(yaw) Ry(pitch) Rx(roll)`` (:func:`generator.algebra.rpy_matrix`)."""
+    """URDF roll, pitch, yaw with ``R = Rz(yaw) Ry(pitch) Rx(roll)`` (:func:`generator.algebra.rpy_matrix`).
+
+    Yaw and pitch come from R's first column, and roll from what is left,
+    ``Ry(pitch)^T Rz(yaw)^T R = Rx(roll)``: the angles reproduce R to rounding at any pitch,
+    also within 1e-6 rad of +-pi/2, where roll and yaw turn about one axis and the textbook
+    formula for roll (from R's last row) loses up to half the digits.  Near there, yaw = 0
+    with roll taking the whole turn is kept where it reproduces R as well."""
     R = np.asarray(R, float)
     cp = math.hypot(R[0, 0], R[1, 0])
     pitch = math.atan2(-R[2, 0], cp)
-    # the general formula, and near pitch = +-pi/2 (roll and yaw then turn about one axis)
-    # the one with yaw = 0: whichever reproduces R better
-    candidates = [(math.atan2(-R[1, 2], R[1, 1]), pitch, 0.0)]
-    if cp > 0.0:
-        candidates.append((math.atan2(R[2, 1], R[2, 2]), pitch, math.atan2(R[1, 0], R[0, 0])))
+    candidates = []
+    for yaw in ((math.atan2(R[1, 0], R[0, 0]), 0.0) if cp > 0.0 else (0.0,)):
+        rest = np.asarray(A.rpy_matrix((0.0, pitch, yaw)), float).T @ R
+        candidates.append((math.atan2(rest[2, 1], rest[1, 1]), pitch, yaw))
     best = None
     for c in candidates:
         c = tuple(clean_zero(x) for x in c)

@@ -145,6 +145,23 @@ def test_rpy_from_matrix_near_pitch_90_degrees():
         assert np.max(np.abs(np.asarray(A.rpy_matrix(out), float) - R)) < 1e-9
 
 
+def test_rpy_from_matrix_reproduces_r_to_rounding_near_pitch_90_degrees():
+    """Within 1e-12 to 1e-3 rad of gimbal lock, R itself and R rounded through a product (as
+    lock and the importers make placements): the angles give R back to rounding.  Roll from
+    R's last row was off by up to 1e-9 there, and over it (a refused model) for 1 in 10."""
+    rng = np.random.default_rng(13)
+    worst = 0.0
+    for _ in range(1500):
+        d = rng.choice([-1, 1]) * 10 ** rng.uniform(-12, -3)
+        R = np.asarray(A.rpy_matrix((rng.uniform(-3, 3), rng.choice([-1, 1]) * (math.pi / 2 - d),
+                                     rng.uniform(-3, 3))), float)
+        u = rng.normal(size=3)
+        Rv = np.asarray(A.joint_matrix("revolute", u / np.linalg.norm(u), rng.uniform(-3, 3)), float)[:3, :3]
+        for X in (R, R @ Rv.T @ Rv):
+            worst = max(worst, float(np.max(np.abs(np.asarray(A.rpy_matrix(rpy_from_matrix(X)), float) - X))))
+    assert worst < 1e-14, worst
+
+
 # ----------------------------------------------------------------------------- bioMod
 
 TWO = """version 4
