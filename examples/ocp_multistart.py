@@ -18,7 +18,6 @@ machine need them at the same paths (a shared file system).
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from dataclasses import dataclass
@@ -66,7 +65,8 @@ def main(argv=None) -> int:
 
     import twisting_somersault as ts
 
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    prog = Path(__file__).name
+    ap = ts.OneLineParser(prog=prog, description=__doc__.splitlines()[0])
     ap.add_argument("--starts", type=int, default=8, help="initial guesses (default 8)")
     ap.add_argument("--seed", type=int, default=1, help="seed of the random guesses (default 1)")
     ap.add_argument("--workers", type=int, help="processes of a local Dask cluster (default: the cores)")
@@ -88,7 +88,7 @@ def main(argv=None) -> int:
         except ValueError as err:
             why = str(err)
     if why:
-        return ts.fail(why)
+        return ts.fail(why, prog)
     start = Start(args.module_dir, args.module, args.intervals, args.duration, args.max_iter)
     t0 = time.perf_counter()
     try:
@@ -98,7 +98,7 @@ def main(argv=None) -> int:
                                                          args.duration, args.max_iter],
                                     out=args.out, chunk=1, workers=args.workers, scheduler=args.scheduler)
     except SpacegenError as err:
-        return ts.fail(str(err))
+        return ts.fail(str(err), prog)
     rows = outcome.table.to_pylist()
     ok = [r for r in rows if r["converged"]]
     print(f"{len(rows)} starts (seed {args.seed}) in {time.perf_counter() - t0:.1f} s, {len(outcome.computed)}"

@@ -196,8 +196,16 @@ def solve(Fr, N: int, T: float, *, guess=None, max_iter: int = 1000, exact_hessi
                     np.asarray(value(U)).reshape(nc, N), opti.nx, opti.ng)
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse whose errors are one ``<script>: error: ...`` line and exit status 2 (as
+    :func:`fail`), instead of the usage block; ``prog`` names the script."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} -h)\n")
+
+
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = OneLineParser(prog=Path(__file__).name, description=__doc__.splitlines()[0])
     ap.add_argument("--intervals", type=int, default=30, help="shooting intervals (default 30)")
     ap.add_argument("--duration", type=float, default=1.0, help="flight time, s (default 1.0)")
     ap.add_argument("--max-iter", type=int, default=1000, help="IPOPT iteration limit")
@@ -293,9 +301,12 @@ def load_module(module_dir: str, module: str):
     if module_dir not in sys.path:
         sys.path.insert(0, module_dir)
     try:
+        # not only ImportError: a relative name ('.x') is a TypeError, an empty one a
+        # ValueError, and a broken file raises whatever its code raises (SyntaxError...)
         m = importlib.import_module(module)
-    except ImportError as err:
-        raise ValueError(f"--module {module}: cannot import it from {module_dir} ({err}); make it with"
+    except Exception as err:  # noqa: BLE001 - reported in one line, as every bad option
+        why = str(err) if isinstance(err, ImportError) else f"{type(err).__name__}: {err}"
+        raise ValueError(f"--module {module}: cannot import it from {module_dir} ({why}); make it with"
                          " spacegen generate") from None
     names = list(getattr(m, "COORDINATE_NAMES", ()))
     missing = [c for c in CONTROLLED if c not in names]
@@ -305,8 +316,9 @@ def load_module(module_dir: str, module: str):
     return m
 
 
-def fail(message: str) -> int:
-    print(f"{Path(__file__).name}: error: {message}", file=sys.stderr)
+def fail(message: str, prog: str | None = None) -> int:
+    """Print ``<prog>: error: <message>`` (prog: this script's name by default); 2, the exit status."""
+    print(f"{prog or Path(__file__).name}: error: {message}", file=sys.stderr)
     return 2
 
 
