@@ -10,6 +10,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
+import os
 from importlib import resources
 from pathlib import Path
 from typing import Callable
@@ -76,7 +77,7 @@ def c_sources(model: Model, progress: Callable[[str], None] | None = None) -> di
     key = hashlib.sha256(f"{model.name}\0{model.sha256}\0{generator_digest()}".encode()).hexdigest()[:24]
     folder = cache_dir() / "sources" / f"{model.name}-{key}"
     names = [f"{model.name}.h", f"{model.name}.c", f"{model.name}_integrators.h", f"{model.name}_integrators.c"]
-    damaged = folder.is_dir()
+    damaged = os.path.lexists(folder)
     files = _cached(folder, names)
     if files is not None:
         return files
@@ -87,7 +88,7 @@ def c_sources(model: Model, progress: Callable[[str], None] | None = None) -> di
     gen = generate(model, casadi=False, selftest=False)
     files = {n: gen.files[n] for n in names}
     publish_folder({**files, CHECKSUMS: json.dumps({n: _digest(t) for n, t in files.items()}, indent=1)},
-                   folder, replace=damaged)
+                   folder, replace=damaged, last=(CHECKSUMS,))
     return files
 
 

@@ -2,7 +2,11 @@
 
 The cache lives in ``$SPACEGEN_CACHE`` or ``~/.cache/spacegen``; each build is
 written to a temporary folder and renamed into place, so a failed or
-concurrent build never leaves a half-written library.
+concurrent build never leaves a half-written library.  Each library is kept with
+its sha256 (``lib.so.sha256``) and checked before it is handed out: one cut short
+or changed is built again (a damaged entry gets its files renamed over, so a
+concurrent reader always finds a whole library).  A cache that cannot be written
+is a SpacegenError naming it.
 
 Libraries are built with the fastest flags the host supports (:func:`fast_flags`):
 ``-march=native`` where the compiler accepts it, and glibc's vector sin/cos
@@ -18,6 +22,7 @@ import hashlib
 import json
 import os
 import platform
+import shlex
 import shutil
 import subprocess
 import tempfile
@@ -42,13 +47,41 @@ def run_tool(cmd: Sequence[str], timeout: float | None = None) -> subprocess.Com
 
 
 def cache_dir() -> Path:
-    """``$SPACEGEN_CACHE``, or ``~/.cache/spacegen`` when it is unset or empty."""
-    return Path(os.environ.get("SPACEGEN_CACHE") or Path.home() / ".cache" / "spacegen")
+    """``$SPACEGEN_CACHE``, or ``~/.cache/spacegen`` when it is unset or empty; ``~`` is the
+    home folder, and a relative path is made absolute (from the current folder)."""
+    return Path(os.path.abspath(os.path.expanduser(os.environ.get("SPACEGEN_CACHE")
+                                                   or Path.home() / ".cache" / "spacegen")))
+
+
+def cache_error(path: Path, err: OSError) -> SpacegenError:
+    """The SpacegenError for a cache folder that cannot be made or written."""
+    return SpacegenError(f"{path}: cannot write the spacegen cache there ({err.strerror or err}); set"
+                         " SPACEGEN_CACHE to a writable folder")
+
+
+def compiler_command(cc: str) -> list[str]:
+    """The words that run the compiler ``cc``: the one program when ``cc`` names one (also a
+    path with spaces), else ``cc`` split as a shell would (``CC="ccache gcc"``, ``"gcc -m64"``)."""
+    return [cc] if shutil.which(cc) else shlex.split(cc)
 
 
 def find_compiler(preferred: str | None = None) -> str:
-    for cc in ([preferred] if preferred else []) + [os.environ.get("CC", ""), "cc", "gcc", "clang"]:
-        if cc and shutil.which(cc):
+    """``preferred``, else ``$CC``, else the first of cc, gcc and clang found.  A compiler asked
+    for (``preferred`` or CC) is a program, a name on PATH or a path, and may be followed by
+    words of its own (:func:`compiler_command`); one whose program is not found is a
+    SpacegenError, never silently replaced by another."""
+    for asked, what in ((preferred, repr(preferred)), (os.environ.get("CC"), f"CC={os.environ.get('CC')!r}")):
+        if asked:
+            try:
+                words = compiler_command(asked)
+            except ValueError as err:       # an unclosed quote
+                raise SpacegenError(f"{what}: not a command ({err})") from None
+            if words and shutil.which(words[0]):
+                return asked
+            raise SpacegenError(f"{what}: no such program (give the C compiler: a name on PATH or a path,"
+                                " then any words of its own)")
+    for cc in ("cc", "gcc", "clang"):
+        if shutil.which(cc):
             return cc
     raise SpacegenError("no C compiler found (install gcc or clang, or set CC)")
 
@@ -95,7 +128,7 @@ def host_id() -> str:
 @functools.lru_cache(maxsize=None)
 def _compiler_id(cc: str) -> str:
     try:
-        res = run_tool([cc, "--version"], timeout=60)
+        res = run_tool([*compiler_command(cc), "--version"], timeout=60)
         version = res.stdout
     except (OSError, subprocess.SubprocessError):
         version = ""
@@ -127,8 +160,8 @@ def _probe(cc: str, work: Path, flags: Flags) -> bool:
     src.write_text("#include <math.h>\n#include <stddef.h>\n" + trig + _PROBE_MAIN)
     exe = work / "probe"
     try:
-        res = run_tool([cc, *STRICT_FLAGS, "-O2", *flags.cflags, str(src), "-o", str(exe), *flags.ldflags, "-lm"],
-                       timeout=120)
+        res = run_tool([*compiler_command(cc), *STRICT_FLAGS, "-O2", *flags.cflags, str(src), "-o", str(exe),
+                        *flags.ldflags, "-lm"], timeout=120)
         if res.returncode != 0 or res.stderr.strip():
             return False
         run = run_tool([str(exe)], timeout=60)
@@ -148,11 +181,18 @@ def fast_flags(cc: str | None = None) -> Flags:
     record = cache_dir() / "probe" / f"{key}.json"
     try:
         got = json.loads(record.read_text())
-        return Flags(tuple(got["cflags"]), tuple(got["ldflags"]))
-    except (OSError, ValueError, KeyError, TypeError):
+        cflags, ldflags = got["cflags"], got["ldflags"]
+        if isinstance(cflags, list) and isinstance(ldflags, list) \
+                and all(isinstance(f, str) for f in cflags + ldflags):
+            return Flags(tuple(cflags), tuple(ldflags))
+    except (OSError, ValueError, KeyError, TypeError, UnicodeDecodeError):
         pass
-    record.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix=".probe-", dir=record.parent) as tmp:
+    try:
+        record.parent.mkdir(parents=True, exist_ok=True)
+        work_dir = tempfile.TemporaryDirectory(prefix=".probe-", dir=record.parent)
+    except OSError as err:
+        raise cache_error(record.parent, err) from None
+    with work_dir as tmp:
         work = Path(tmp)
         base = next((f for f in (NATIVE_EXACT, NATIVE) if _probe(cc, work, f)), Flags())
         best = base
@@ -161,10 +201,17 @@ def fast_flags(cc: str | None = None) -> Flags:
             if _probe(cc, work, both):
                 best = both
                 break
-    fd, tmp_name = tempfile.mkstemp(prefix=".probe-", suffix=".json", dir=record.parent)
-    with os.fdopen(fd, "w") as fh:
-        json.dump({"cflags": list(best.cflags), "ldflags": list(best.ldflags)}, fh)
-    os.replace(tmp_name, record)
+    tmp_name = None
+    try:
+        fd, tmp_name = tempfile.mkstemp(prefix=".probe-", suffix=".json", dir=record.parent)
+        with os.fdopen(fd, "w") as fh:
+            json.dump({"cflags": list(best.cflags), "ldflags": list(best.ldflags)}, fh)
+        os.replace(tmp_name, record)
+    except OSError as err:
+        raise cache_error(record.parent, err) from None
+    finally:
+        if tmp_name is not None and os.path.exists(tmp_name):
+            os.unlink(tmp_name)
     return best
 
 
@@ -197,55 +244,101 @@ def compile_shared(files: dict[str, str], *, cc: str | None = None, opt: str = "
     return _shared(files, cc, [*STRICT_FLAGS, opt, "-fPIC", "-shared", *extra], ["-lm"], rebuild)
 
 
+LIB = "lib.so"
+"""The library's file in its cache entry."""
+LIB_SUM = "lib.so.sha256"
+"""The file of a library cache entry that holds the sha256 of :data:`LIB`, written with it."""
+
+
+def _library_ok(folder: Path) -> bool:
+    """Whether the cache entry ``folder`` holds its library as it was built (the sha256 of
+    :data:`LIB` that of :data:`LIB_SUM`): a library cut short, changed or missing is never
+    handed out (dlopen of a truncated one dies of SIGBUS)."""
+    try:
+        want = (folder / LIB_SUM).read_text(encoding="ascii").strip()
+        got = hashlib.sha256((folder / LIB).read_bytes()).hexdigest()
+    except (OSError, ValueError):
+        return False
+    return got == want
+
+
+def _compile_failed(what: str, cc: str, res: subprocess.CompletedProcess, tmp: Path) -> SpacegenError:
+    """The SpacegenError for a compiler that failed: its exit status and everything it said
+    (on stderr or stdout), the files named without the temporary folder ``tmp`` (gone when
+    the message is read)."""
+    said = "\n".join(t.strip() for t in (res.stderr, res.stdout) if t and t.strip()).replace(f"{tmp}{os.sep}", "")
+    return SpacegenError(f"{what} failed ({cc}, exit status {res.returncode})"
+                         + (f":\n{said}" if said else ", and the compiler printed nothing"))
+
+
 def _shared(files: dict[str, str], cc: str, flags: list[str], libs: list[str], rebuild: bool = False) -> Library:
     key = hashlib.sha256()
     for name in sorted(files):
         key.update(name.encode() + b"\0" + files[name].encode() + b"\0")
-    key.update(" ".join([_compiler_id(cc), *flags, *libs]).encode())
+    key.update(json.dumps([_compiler_id(cc), flags, libs]).encode())
     if NATIVE.cflags[0] in flags:
         key.update(host_id().encode())
     target_dir = cache_dir() / key.hexdigest()[:24]
-    lib = target_dir / "lib.so"
-    if rebuild or not lib.exists():
+    lib = target_dir / LIB
+    if rebuild or not _library_ok(target_dir):
         def build(tmp: Path) -> None:
             sources = [str(tmp / n) for n in sorted(files) if n.endswith(".c")]
-            res = run_tool([cc, *flags, *sources, "-o", str(tmp / "lib.so"), *libs])
+            try:
+                res = run_tool([*compiler_command(cc), *flags, *sources, "-o", str(tmp / LIB), *libs])
+            except OSError as err:
+                raise SpacegenError(f"{cc}: the C compiler cannot be run ({err.strerror or err})") from None
             if res.returncode != 0:
-                raise SpacegenError(f"C compilation failed ({cc}):\n{res.stderr.strip()}")
+                raise _compile_failed("C compilation", cc, res, tmp)
+            try:
+                data = (tmp / LIB).read_bytes()
+            except OSError:
+                data = b""
+            if not data:
+                raise SpacegenError(f"C compilation failed ({cc}): it exited 0 but wrote no library;"
+                                    f" is {cc} a C compiler?")
+            (tmp / LIB_SUM).write_text(hashlib.sha256(data).hexdigest() + "\n", encoding="ascii")
 
-        publish_folder(files, target_dir, build, replace=rebuild)
+        publish_folder(files, target_dir, build, replace=rebuild or os.path.lexists(target_dir), last=(LIB_SUM,))
     return Library(lib, cc, (*flags, *libs))
 
 
-def publish_folder(files: dict[str, str], folder: Path, finish=None, replace: bool = False) -> None:
+def publish_folder(files: dict[str, str], folder: Path, finish=None, replace: bool = False,
+                   last: Sequence[str] = ()) -> None:
     """Write ``files`` into a temporary sibling of ``folder``, run ``finish(tmp)`` on it,
     then rename it to ``folder``: readers see all of it or nothing.  A concurrent
     writer that got there first wins; its folder is kept.  With ``replace``, a folder
-    already there (a damaged cache entry) is moved aside and removed, and the new one takes
-    its place.  The files are written by :func:`generator.fileio.write_files`, as every
-    output is."""
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=".stage-", dir=folder.parent))
-    aside = None
+    already there (a damaged cache entry) gets each new file renamed over its own (those
+    named in ``last`` last), so that a reader finds every file whole at any moment, the old
+    or the new; something other than a folder there is removed.  The files are written by
+    :func:`generator.fileio.write_files`, as every output is.  A cache folder that cannot
+    be made or written is a SpacegenError naming it."""
+    try:
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=".stage-", dir=folder.parent))
+    except OSError as err:
+        raise cache_error(folder.parent, err) from None
     try:
         write_files(files, tmp)
         if finish is not None:
             finish(tmp)
-        if replace and folder.is_dir():
-            aside = Path(tempfile.mkdtemp(prefix=".old-", dir=folder.parent))
-            try:
-                folder.rename(aside / folder.name)
-            except FileNotFoundError:
-                pass
         try:
-            tmp.rename(folder)
-        except OSError:
-            if not folder.is_dir():
-                raise
+            if replace and os.path.lexists(folder) and not folder.is_dir():
+                folder.unlink()
+            try:
+                tmp.rename(folder)
+                return
+            except OSError:
+                if not folder.is_dir():
+                    raise
+            if replace:
+                names = sorted((p.name for p in tmp.iterdir()), key=lambda n: (n in last, n))
+                for name in names:
+                    os.replace(tmp / name, folder / name)
+        except OSError as err:
+            raise cache_error(folder, err) from None
     finally:
-        for path in (tmp, aside):
-            if path is not None and path.exists():
-                shutil.rmtree(path, ignore_errors=True)
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
 
 
 def compile_driver(model: Model, files: dict[str, str], outdir: Path, *, cc: str | None = None,
@@ -256,7 +349,7 @@ def compile_driver(model: Model, files: dict[str, str], outdir: Path, *, cc: str
         prefix=model.name, PREFIX=model.name.upper(), version=__version__)
     write_files({**files, "driver.c": driver}, outdir)
     exe = outdir / "driver"
-    res = run_tool([cc, *STRICT_FLAGS, "-O1", "-g", *extra, str(outdir / f"{model.name}.c"),
+    res = run_tool([*compiler_command(cc), *STRICT_FLAGS, "-O1", "-g", *extra, str(outdir / f"{model.name}.c"),
                     str(outdir / "driver.c"), "-o", str(exe), "-lm"])
     if res.returncode != 0:
         raise SpacegenError(f"driver compilation failed ({cc}):\n{res.stderr.strip()}")
@@ -276,7 +369,8 @@ def compile_selftest(model: Model, files: dict, outdir: Path, *, cc: str | None 
             raise SpacegenError(f"no {fname}: the self-test needs the C of {name} and its integrators")
         (outdir / fname).write_text(files[fname])
     exe = outdir / f"{name}_selftest"
-    res = run_tool([cc, *STRICT_FLAGS, opt, *extra, *(str(outdir / s) for s in sources), "-o", str(exe), "-lm"])
+    res = run_tool([*compiler_command(cc), *STRICT_FLAGS, opt, *extra, *(str(outdir / s) for s in sources),
+                    "-o", str(exe), "-lm"])
     if res.returncode != 0:
         raise SpacegenError(f"{name}_selftest.c did not compile ({cc}):\n{res.stderr.strip()}")
     return exe
