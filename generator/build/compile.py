@@ -262,11 +262,13 @@ def _library_ok(folder: Path) -> bool:
     return got == want
 
 
-def _compile_failed(what: str, cc: str, res: subprocess.CompletedProcess, tmp: Path) -> SpacegenError:
+def _compile_failed(what: str, cc: str, res: subprocess.CompletedProcess, tmp: Path | None = None) -> SpacegenError:
     """The SpacegenError for a compiler that failed: its exit status and everything it said
     (on stderr or stdout), the files named without the temporary folder ``tmp`` (gone when
     the message is read)."""
-    said = "\n".join(t.strip() for t in (res.stderr, res.stdout) if t and t.strip()).replace(f"{tmp}{os.sep}", "")
+    said = "\n".join(t.strip() for t in (res.stderr, res.stdout) if t and t.strip())
+    if tmp is not None:
+        said = said.replace(f"{tmp}{os.sep}", "")
     return SpacegenError(f"{what} failed ({cc}, exit status {res.returncode})"
                          + (f":\n{said}" if said else ", and the compiler printed nothing"))
 
@@ -352,7 +354,7 @@ def compile_driver(model: Model, files: dict[str, str], outdir: Path, *, cc: str
     res = run_tool([*compiler_command(cc), *STRICT_FLAGS, "-O1", "-g", *extra, str(outdir / f"{model.name}.c"),
                     str(outdir / "driver.c"), "-o", str(exe), "-lm"])
     if res.returncode != 0:
-        raise SpacegenError(f"driver compilation failed ({cc}):\n{res.stderr.strip()}")
+        raise _compile_failed("driver compilation", cc, res)
     return exe
 
 
@@ -372,5 +374,5 @@ def compile_selftest(model: Model, files: dict, outdir: Path, *, cc: str | None 
     res = run_tool([*compiler_command(cc), *STRICT_FLAGS, opt, *extra, *(str(outdir / s) for s in sources),
                     "-o", str(exe), "-lm"])
     if res.returncode != 0:
-        raise SpacegenError(f"{name}_selftest.c did not compile ({cc}):\n{res.stderr.strip()}")
+        raise _compile_failed(f"compiling {name}_selftest.c", cc, res)
     return exe

@@ -264,6 +264,13 @@ def test_a_compiler_that_fails_silently_gives_its_command_and_exit_status(cache,
     assert not [p for p in cache.iterdir() if p.name != "probe"]
 
 
+def test_the_self_test_s_compiler_failure_gives_its_exit_status_and_stdout(cache, two_link, tmp_path):
+    loud = script(tmp_path, "cc-stdout", 'echo "the error is on stdout"; exit 3\n')
+    with pytest.raises(SpacegenError, match=r"compiling two_link_selftest.c failed \(.*exit status 3\).*\n"
+                                            r".*the error is on stdout"):
+        build.compile_selftest(two_link.model, two_link.files, tmp_path / "st", cc=loud)
+
+
 def test_a_compiler_that_writes_no_library_is_a_clear_error(cache, two_link):
     """/bin/true exits 0 and writes nothing: no entry without a library is cached."""
     with pytest.raises(SpacegenError, match=r"/bin/true.*wrote no library"):
