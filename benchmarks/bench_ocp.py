@@ -63,6 +63,7 @@ from generator.pipeline import generate  # noqa: E402
 def load_example():
     spec = importlib.util.spec_from_file_location("twisting_somersault", ROOT / "examples" / "twisting_somersault.py")
     ex = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = ex    # its dataclasses look their module up there
     spec.loader.exec_module(ex)
     return ex
 
