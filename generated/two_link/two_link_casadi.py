@@ -30,6 +30,8 @@ Integrators (see docs/simulate.md of spacegen):
       W01 (6), q (NQ), qd (NQ); control u = qdd (NQ).
 """
 
+import operator
+
 import casadi as ca
 
 NAME = "two_link"
@@ -615,6 +617,10 @@ def _pair_motion(a, b, q, qd, qdd, p):
     """Twist (6) and [[G, a]] (3x4) of body b relative to body a, in a's frame, as in
     two_link.c: W_ab(1) = W_1b - W_1a, H_ab(1) = H_1b - H_1a - 2 W_1a W_ab(1),
     then X(a) = M_1a^-1 X(1) M_1a."""
+    try:
+        a, b = operator.index(a), operator.index(b)
+    except TypeError:
+        raise ValueError("body indices must be integers, got %r, %r" % (a, b)) from None
     if not (0 <= a < NBODIES and 0 <= b < NBODIES):
         raise ValueError("body indices must be in 0..%d, got %r, %r" % (NBODIES - 1, a, b))
     M, W, H = body_kinematics()(q, qd, qdd, p)

@@ -331,3 +331,15 @@ def test_the_somersault_solution_is_physical(tmp_path):
     assert np.abs(traj.h[0] - h[0]).max() < 1e-9 * np.linalg.norm(h[0])
     c = np.degrees(np.unwrap(Rotation.from_matrix(traj.M01[:, :3, :3]).as_euler("YXZ"), axis=0))
     assert np.abs(c[::10] - np.column_stack([som, tilt, twist])).max() < 0.5
+
+
+@pytest.mark.parametrize("a, b", [(0.5, 1), (0, "1"), (None, 0)])
+def test_a_body_index_that_is_not_an_integer_is_a_clear_error(a, b):
+    """isa and acc_centre take body indices: 0.5 passed the range check and failed inside
+    casadi (NotImplementedError, SX_get)."""
+    gen = generated("two_link")
+    mod = emit_casadi.load_module(gen.files["two_link_casadi.py"], "two_link_index_audit")
+    for make in (mod.isa, mod.acc_centre):
+        with pytest.raises(ValueError, match="body indices must be integers"):
+            make(a, b)
+    assert mod.isa(np.int64(0), np.int64(1)).n_in() == 3
