@@ -2,7 +2,8 @@
 
 Every command writes its outputs through one :class:`OutputTransaction`
 (``with transaction() as tx: tx.add(path, data)``).  Each output is written to a
-temporary file in its target folder (``.NAME.XXXXXXXX.partial``) and checked;
+temporary file in its target folder (``.NAME.XXXXXXXX.partial``, NAME cut short
+where the whole would be too long a file name) and checked;
 only when all of them are ready are they renamed into place.  If a rename
 fails, the files already renamed get their old content back: each old file is
 kept, as a hard link ``.NAME.XXXXXXXX.old``, until the transaction ends.  A
@@ -16,6 +17,9 @@ user's umask, as ``open`` would give it.  A write-protected old file is
 refused, as ``rm`` asks before removing one.  A path that is not a regular
 file (``/dev/null``, ``/dev/stdout``, a named pipe) is written to directly, once
 every regular file is in place: renaming over it would replace the device.
+``/dev/stdout``, ``/dev/stderr`` and ``/dev/fd/N`` are written to the descriptor
+itself, in turn with the command's other output (a ``>> log`` keeps the log).
+An output whose writing failed is never committed, even when the caller goes on.
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ import secrets
 import shutil
 import signal
 import stat
+import sys
 import threading
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
@@ -94,6 +99,7 @@ class _Output:
     backup: Path | None = None
     data: bytes = b""     # a direct output's content
     renamed: bool = False
+    ready: bool = False   # staged whole: only then may it be committed
 
 
 @contextlib.contextmanager
@@ -130,6 +136,36 @@ def _file_above(path: Path) -> Path:
     return above
 
 
+def _beside(target: Path, suffix: str) -> Path:
+    """A new hidden name beside ``target``, ``.NAME.XXXXXXXX<suffix>``: NAME is cut short
+    where the whole would be longer than the folder's longest file name (255 bytes on most
+    file systems), so that every name that can be an output has a temporary beside it."""
+    tag = f".{secrets.token_hex(4)}{suffix}"
+    try:
+        limit = os.pathconf(target.parent, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        limit = 255
+    name = target.name
+    while name and len(os.fsencode(f".{name}{tag}")) > limit:
+        name = name[:-1]
+    return target.with_name(f".{name}{tag}")
+
+
+def _standard_fd(path: Path) -> int | None:
+    """The descriptor that ``/dev/stdout``, ``/dev/stderr``, ``/dev/fd/N`` or
+    ``/proc/self/fd/N`` names: written to as it is (at its offset, appending when opened
+    so), not reopened and truncated."""
+    p = os.path.abspath(path)
+    named = {"/dev/stdin": 0, "/dev/stdout": 1, "/dev/stderr": 2}
+    if p in named:
+        return named[p]
+    for prefix in ("/dev/fd/", "/proc/self/fd/", f"/proc/{os.getpid()}/fd/"):
+        rest = p[len(prefix):] if p.startswith(prefix) else ""
+        if rest.isdigit() and rest.isascii():
+            return int(rest)
+    return None
+
+
 def _is_device_path(path: Path) -> bool:
     """``/dev/stdout`` and its kind: written in place even when they lead to a regular file."""
     return Path(os.path.abspath(path)).parts[1:2] in (("dev",), ("proc",))
@@ -143,6 +179,7 @@ class OutputTransaction:
         self.outputs: list[_Output] = []
         self._folders: list[Path] = []     # made by this transaction, outermost first
         self._kept: list[Path] = []        # backups that could not be put back: never removed
+        self._failed: str | None = None    # the first output whose staging failed: no commit then
         self._closed = False
 
     # ------------------------------------------------------------------ staging
@@ -169,18 +206,30 @@ class OutputTransaction:
         is staged for ``path`` when the block ends without an exception."""
         if self._closed:
             raise RuntimeError("the output transaction is already closed")
-        out = self._plan(Path(path), what, make_folders)
+        try:
+            with self._stage(Path(path), what, make_folders) as fh:
+                yield fh
+        except BaseException:
+            # the set is incomplete: even if the caller goes on, commit() refuses it
+            if self._failed is None:
+                self._failed = f"{path}: {what} was not written"
+            raise
+
+    @contextlib.contextmanager
+    def _stage(self, path: Path, what: str, make_folders: bool) -> Iterator[io.TextIOWrapper]:
+        out = self._plan(path, what, make_folders)
         if out.direct:
             buf = io.BytesIO()
             fh = _text_handle(buf)
             yield fh
             fh.flush()
             out.data = buf.getvalue()
+            out.ready = True
             self.outputs.append(out)
             return
         self._make_folders(out)
         folder = out.target.parent
-        out.tmp = folder / f".{out.target.name}.{secrets.token_hex(4)}.partial"
+        out.tmp = _beside(out.target, ".partial")
         self.outputs.append(out)             # before the file exists: Ctrl-C cannot leak it
         try:
             fd = os.open(out.tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0), 0o666)
@@ -189,16 +238,19 @@ class OutputTransaction:
         raw = _FdWriter(fd)
         fh = _text_handle(raw)
         try:
-            yield fh
-            fh.flush()
-            _fsync(fd)
-            size = os.fstat(fd).st_size
+            try:
+                yield fh
+                fh.flush()
+                _fsync(fd)
+                size = os.fstat(fd).st_size
+            finally:
+                raw.release()
+                try:
+                    fh.close()
+                finally:
+                    os.close(fd)        # close(2) may report a write error too (NFS)
         except OSError as err:
             raise self._error(out, err) from None
-        finally:
-            raw.release()
-            fh.close()
-            os.close(fd)
         if size != raw.count:
             raise SpacegenError(f"{out.path}: cannot write {what}: {size} of {raw.count} bytes"
                                 " reached the disk; nothing was written")
@@ -207,6 +259,7 @@ class OutputTransaction:
                 os.chmod(out.tmp, out.mode)
             except OSError as err:
                 raise self._error(out, err) from None
+        out.ready = True
 
     def _plan(self, path: Path, what: str, make_folders: bool) -> _Output:
         """The checks that need no writing: the path is a file's, not an input, not given
@@ -269,6 +322,10 @@ class OutputTransaction:
         if self._closed:
             raise RuntimeError("the output transaction is already closed")
         try:
+            unready = [out for out in self.outputs if not out.ready]
+            if self._failed is not None or unready:
+                failed = self._failed or f"{unready[0].path}: {unready[0].what} was not written"
+                raise SpacegenError(f"{failed} (its writing failed); nothing was written")
             with _interrupts_held() as caught:
                 for out in self.outputs:
                     if not out.direct:
@@ -281,7 +338,7 @@ class OutputTransaction:
         except BaseException as exc:
             with _interrupts_held():
                 unrestored = self._roll_back()
-                self._clean(failed=True)
+                unrestored += self._clean(failed=True)
             if unrestored:
                 first = str(exc).removesuffix("; nothing was written") if isinstance(exc, SpacegenError) \
                     else f"writing the outputs was {'interrupted' if isinstance(exc, KeyboardInterrupt) else 'stopped'}"
@@ -293,7 +350,7 @@ class OutputTransaction:
 
     def _replace(self, out: _Output) -> None:
         if out.mode is not None:
-            out.backup = out.target.with_name(f".{out.target.name}.{secrets.token_hex(4)}.old")
+            out.backup = _beside(out.target, ".old")
             try:
                 try:
                     os.link(out.target, out.backup)
@@ -307,9 +364,22 @@ class OutputTransaction:
         try:
             os.replace(out.tmp, out.target)
         except OSError as err:
+            out.renamed = False     # a rename that reports an error has changed nothing
             raise self._error(out, err) from None
 
     def _write_direct(self, out: _Output) -> None:
+        std = _standard_fd(out.path)
+        if std is not None:         # the command's own stdout: written in turn with its other lines
+            for stream in (sys.stdout, sys.stderr):
+                with contextlib.suppress(Exception):
+                    stream.flush()
+            try:
+                _FdWriter(std).write(out.data)
+            except BrokenPipeError:
+                raise
+            except OSError as err:
+                raise self._error(out, err) from None
+            return
         try:
             fd = os.open(out.path, os.O_WRONLY | os.O_TRUNC | getattr(os, "O_CLOEXEC", 0))
             try:
@@ -341,23 +411,35 @@ class OutputTransaction:
             out.renamed = False
         return unrestored
 
-    def _clean(self, failed: bool) -> None:
+    def _clean(self, failed: bool) -> list[str]:
+        """Remove the temporary files (and, when ``failed``, the folders made); the ones
+        that could not be removed, one item each: every one is tried."""
         self._closed = True
+        left = []
         for out in self.outputs:
             for leftover in (out.tmp, out.backup):
                 if leftover is not None and leftover not in self._kept:
-                    with contextlib.suppress(FileNotFoundError, NotADirectoryError):
+                    try:
                         os.unlink(leftover)
+                    except (FileNotFoundError, NotADirectoryError):
+                        pass
+                    except OSError as err:
+                        if err.errno != errno.ENAMETOOLONG:       # then it was never made
+                            left.append(f"the temporary file {leftover} could not be removed"
+                                        f" ({err.strerror or err})")
         if failed:
             for folder in reversed(self._folders):
                 with contextlib.suppress(OSError):
                     os.rmdir(folder)
+        return left
 
-    def abort(self) -> None:
-        """Remove every staged file (and the folders made for them); nothing changes."""
-        if not self._closed:
-            with _interrupts_held():
-                self._clean(failed=True)
+    def abort(self) -> list[str]:
+        """Remove every staged file (and the folders made for them); nothing changes.
+        Returns the temporary files that could not be removed, one item each."""
+        if self._closed:
+            return []
+        with _interrupts_held():
+            return self._clean(failed=True)
 
 
 @contextlib.contextmanager
@@ -367,8 +449,10 @@ def transaction(inputs: Iterable[str | Path | None] = ()) -> Iterator[OutputTran
     tx = OutputTransaction(inputs)
     try:
         yield tx
-    except BaseException:
-        tx.abort()
+    except BaseException as exc:
+        left = tx.abort()
+        if left and isinstance(exc, SpacegenError):
+            raise SpacegenError(f"{exc}; and " + "; ".join(left)) from None
         raise
     tx.commit()
 
