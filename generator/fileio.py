@@ -41,6 +41,11 @@ from typing import IO, Union
 
 from generator.errors import SpacegenError
 
+try:
+    import fcntl
+except ImportError:     # not on Windows: there, two commands at once may mix their outputs
+    fcntl = None
+
 Data = Union[str, bytes, Callable[[IO[str]], None]]
 """What an output holds: text (written as UTF-8, ``\\n`` line ends), bytes, or a function
 that writes the text to the handle it is given."""
@@ -169,6 +174,34 @@ def _standard_fd(path: Path) -> int | None:
 def _is_device_path(path: Path) -> bool:
     """``/dev/stdout`` and its kind: written in place even when they lead to a regular file."""
     return Path(os.path.abspath(path)).parts[1:2] in (("dev",), ("proc",))
+
+
+def _lock_folders(folders: Iterable[Path]) -> list[int]:
+    """An exclusive ``flock`` on each of ``folders``, taken in one order (so two holders
+    cannot wait on each other); the descriptors, whose closing releases them.  A folder that
+    cannot be locked is skipped."""
+    fds: list[int] = []
+    if fcntl is None:
+        return fds
+    try:
+        for folder in sorted({os.path.realpath(f) for f in folders}):
+            try:
+                fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0) | getattr(os, "O_CLOEXEC", 0))
+            except OSError:
+                continue
+            fds.append(fd)
+            with contextlib.suppress(OSError):
+                fcntl.flock(fd, fcntl.LOCK_EX)
+    except BaseException:       # a Ctrl-C while waiting for another command's renames
+        _unlock(fds)
+        raise
+    return fds
+
+
+def _unlock(fds: list[int]) -> None:
+    for fd in fds:
+        with contextlib.suppress(OSError):
+            os.close(fd)
 
 
 class OutputTransaction:
@@ -318,35 +351,47 @@ class OutputTransaction:
     def commit(self) -> list[Path]:
         """Rename every staged file into place, then write the direct outputs.  On any
         failure the renamed files get their old content back, and the error names the
-        output that failed."""
+        output that failed.  The renames and any undoing of them hold a lock on each target
+        folder (``flock``), so two commands writing the same outputs at once give one set
+        or the other, never a mix."""
         if self._closed:
             raise RuntimeError("the output transaction is already closed")
         try:
-            unready = [out for out in self.outputs if not out.ready]
-            if self._failed is not None or unready:
-                failed = self._failed or f"{unready[0].path}: {unready[0].what} was not written"
-                raise SpacegenError(f"{failed} (its writing failed); nothing was written")
-            with _interrupts_held() as caught:
-                for out in self.outputs:
-                    if not out.direct:
-                        self._replace(out)
-                if caught:
-                    raise KeyboardInterrupt
-            for out in self.outputs:
-                if out.direct:
-                    self._write_direct(out)
-        except BaseException as exc:
+            locks = _lock_folders(out.target.parent for out in self.outputs if not out.direct)
+        except BaseException:
             with _interrupts_held():
-                unrestored = self._roll_back()
-                unrestored += self._clean(failed=True)
-            if unrestored:
-                first = str(exc).removesuffix("; nothing was written") if isinstance(exc, SpacegenError) \
-                    else f"writing the outputs was {'interrupted' if isinstance(exc, KeyboardInterrupt) else 'stopped'}"
-                raise SpacegenError(f"{first}; and " + "; ".join(unrestored)) from None
+                self._clean(failed=True)
             raise
-        with _interrupts_held():
-            self._clean(failed=False)
-        return [out.path for out in self.outputs]
+        try:
+            try:
+                unready = [out for out in self.outputs if not out.ready]
+                if self._failed is not None or unready:
+                    failed = self._failed or f"{unready[0].path}: {unready[0].what} was not written"
+                    raise SpacegenError(f"{failed} (its writing failed); nothing was written")
+                with _interrupts_held() as caught:
+                    for out in self.outputs:
+                        if not out.direct:
+                            self._replace(out)
+                    if caught:
+                        raise KeyboardInterrupt
+                for out in self.outputs:
+                    if out.direct:
+                        self._write_direct(out)
+            except BaseException as exc:
+                with _interrupts_held():
+                    unrestored = self._roll_back()
+                    unrestored += self._clean(failed=True)
+                if unrestored:
+                    how = "interrupted" if isinstance(exc, KeyboardInterrupt) else "stopped"
+                    first = str(exc).removesuffix("; nothing was written") if isinstance(exc, SpacegenError) \
+                        else f"writing the outputs was {how}"
+                    raise SpacegenError(f"{first}; and " + "; ".join(unrestored)) from None
+                raise
+            with _interrupts_held():
+                self._clean(failed=False)
+            return [out.path for out in self.outputs]
+        finally:
+            _unlock(locks)
 
     def _replace(self, out: _Output) -> None:
         if out.mode is not None:

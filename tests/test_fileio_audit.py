@@ -304,3 +304,47 @@ def test_a_replaced_file_keeps_its_mode(tmp_path, mode):
 def test_odd_characters_in_a_name(tmp_path, name):
     write_text(tmp_path / name, "new\n")
     assert [p.name for p in tmp_path.iterdir()] == [name] and (tmp_path / name).read_text() == "new\n"
+
+
+_WRITER = r"""
+import os, sys, time
+from pathlib import Path
+from generator import fileio
+folder, who, marks = Path(sys.argv[1]), sys.argv[2], Path(sys.argv[3])
+if who == "A":
+    real, calls = os.replace, []
+    def slow_replace(src, dst):
+        real(src, dst)
+        calls.append(dst)
+        if len(calls) == 2:                  # half the set in place: let B try to commit now
+            (marks / "a_paused").touch()
+            while not (marks / "b_started").exists():
+                time.sleep(0.01)
+            time.sleep(2.0)
+    os.replace = slow_replace
+else:
+    while not (marks / "a_paused").exists():
+        time.sleep(0.01)
+    (marks / "b_started").touch()
+fileio.write_files({f"f{k}.txt": who * 3 for k in range(4)}, folder)
+"""
+
+
+def test_two_commands_writing_one_set_at_once_give_one_set_or_the_other(tmp_path):
+    """A has renamed two of its four files when B commits all four: B waits for A's renames
+    (a lock on the folder), so the folder ends as B's whole set, not B's first two files
+    beside A's last two."""
+    folder, marks = tmp_path / "out", tmp_path / "marks"
+    folder.mkdir()
+    marks.mkdir()
+    for k in range(4):
+        (folder / f"f{k}.txt").write_text("old")
+    script = tmp_path / "writer.py"
+    script.write_text(_WRITER)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    a = subprocess.Popen([sys.executable, str(script), str(folder), "A", str(marks)], env=env)
+    b = subprocess.Popen([sys.executable, str(script), str(folder), "B", str(marks)], env=env)
+    assert a.wait(timeout=60) == 0 and b.wait(timeout=60) == 0
+    contents = [(folder / f"f{k}.txt").read_text() for k in range(4)]
+    assert contents in (["AAA"] * 4, ["BBB"] * 4), contents
+    assert sorted(p.name for p in folder.iterdir()) == [f"f{k}.txt" for k in range(4)]
