@@ -100,6 +100,7 @@ class _Output:
     what: str
     direct: bool          # a device or pipe: written at the end, in place
     mode: int | None      # the old file's permission bits; None when there is none
+    owner: tuple[int, int] | None = None   # the old file's uid and gid
     tmp: Path | None = None
     backup: Path | None = None
     data: bytes = b""     # a direct output's content
@@ -289,10 +290,29 @@ class OutputTransaction:
                                 " reached the disk; nothing was written")
         if out.mode is not None:
             try:
-                os.chmod(out.tmp, out.mode)
+                os.chmod(out.tmp, self._kept_mode(out))
             except OSError as err:
                 raise self._error(out, err) from None
         out.ready = True
+
+    @staticmethod
+    def _kept_mode(out: _Output) -> int:
+        """The old file's mode for its replacement, and its owner where this process may give
+        it (root): set-user-ID and set-group-ID bits only on a file of the old owner and
+        group, so that replacing another user's setuid file never makes one of ours."""
+        mode = out.mode
+        if out.owner is None or not hasattr(os, "chown"):
+            return mode
+        st = os.stat(out.tmp)
+        if (st.st_uid, st.st_gid) != out.owner:
+            with contextlib.suppress(OSError):
+                os.chown(out.tmp, *out.owner)
+                st = os.stat(out.tmp)
+        if st.st_uid != out.owner[0]:
+            mode &= ~stat.S_ISUID
+        if st.st_gid != out.owner[1]:
+            mode &= ~stat.S_ISGID
+        return mode
 
     def _plan(self, path: Path, what: str, make_folders: bool) -> _Output:
         """The checks that need no writing: the path is a file's, not an input, not given
@@ -321,7 +341,8 @@ class OutputTransaction:
         folder = target.parent
         if not folder.is_dir() and not make_folders:
             raise SpacegenError(f"{path}: the folder {folder} does not exist; nothing was written")
-        return _Output(path, target, what, False, None if st is None else stat.S_IMODE(st.st_mode))
+        return _Output(path, target, what, False, None if st is None else stat.S_IMODE(st.st_mode),
+                       None if st is None else (st.st_uid, st.st_gid))
 
     def _make_folders(self, out: _Output) -> None:
         missing = []

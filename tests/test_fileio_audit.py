@@ -348,3 +348,24 @@ def test_two_commands_writing_one_set_at_once_give_one_set_or_the_other(tmp_path
     contents = [(folder / f"f{k}.txt").read_text() for k in range(4)]
     assert contents in (["AAA"] * 4, ["BBB"] * 4), contents
     assert sorted(p.name for p in folder.iterdir()) == [f"f{k}.txt" for k in range(4)]
+
+
+@pytest.mark.skipif(not hasattr(os, "chown") or os.geteuid() != 0, reason="needs root to make another user's file")
+def test_a_replaced_setuid_file_keeps_its_owner_or_loses_the_bit(tmp_path, monkeypatch):
+    """As root, replacing uid 1234's 4755 file kept the mode but made the file root's: a
+    setuid-root file.  Now the owner is kept where it can be, else the set-ID bits go."""
+    target = tmp_path / "tool"
+    target.write_text("old")
+    os.chown(target, 1234, 1235)
+    os.chmod(target, 0o6755)
+    write_text(target, "new")
+    st = os.stat(target)
+    assert (st.st_uid, st.st_gid, stat.S_IMODE(st.st_mode)) == (1234, 1235, 0o6755)
+
+    def refused(*args):
+        raise PermissionError(errno.EPERM, "Operation not permitted")
+    monkeypatch.setattr(os, "chown", refused)       # as a user who may not give files away
+    write_text(target, "newer")
+    st = os.stat(target)
+    assert target.read_text() == "newer" and st.st_uid == 0
+    assert stat.S_IMODE(st.st_mode) == 0o755
