@@ -17,6 +17,7 @@ from __future__ import annotations
 import importlib.util
 import math
 import re
+import subprocess
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -94,8 +95,11 @@ class Report:
                              f" ({c.scale}, seed {self.seed}), {c.output}[{c.index}]")
         if self.selftest is not None and self.selftest[0] != 0:
             bad = [ln.split()[0] for ln in self.selftest[1].splitlines() if ln.rstrip().endswith("FAIL")]
+            why = [f"{', '.join(bad)} failed"] if bad else []
+            if self.selftest[0] == TIMED_OUT and self.selftest[1].rstrip().endswith("; killed"):
+                why.append(f"did not finish within {SELFTEST_TIMEOUT:g} s")
             lines.append(f"self-test program: exit status {self.selftest[0]}"
-                         + (f" ({', '.join(bad)} failed)" if bad else ""))
+                         + (f" ({'; '.join(why)})" if why else ""))
         return lines
 
     @property
@@ -204,10 +208,27 @@ def _biorbd(model: Model, folder: Path) -> tuple[Call | None, str]:
     return call, ""
 
 
+SELFTEST_TIMEOUT = 600.0
+"""Seconds the self-test program may run; one that runs longer is killed, and fails."""
+TIMED_OUT = -9
+"""The self-test's exit status when it was killed for running past :data:`SELFTEST_TIMEOUT`
+(that of a process killed by SIGKILL)."""
+
+
+def _text(out) -> str:
+    return out.decode(errors="replace") if isinstance(out, bytes) else (out or "")
+
+
 def run_selftest(model: Model, files: dict, folder: Path) -> tuple[int, str]:
-    """Compile ``<name>_selftest.c`` with the C in ``files`` (strict flags) and run it."""
+    """Compile ``<name>_selftest.c`` with the C in ``files`` (strict flags) and run it.  A
+    program still running after SELFTEST_TIMEOUT seconds is killed: (TIMED_OUT, its output
+    so far and a last line saying so)."""
     exe = compile_selftest(model, files, folder)
-    res = run_tool([str(exe)], timeout=600)
+    try:
+        res = run_tool([str(exe)], timeout=SELFTEST_TIMEOUT)
+    except subprocess.TimeoutExpired as e:
+        return TIMED_OUT, (_text(e.stdout) + _text(e.stderr)
+                           + f"{exe.name}: did not finish within {SELFTEST_TIMEOUT:g} s; killed\n")
     return res.returncode, res.stdout + res.stderr
 
 
@@ -328,4 +349,31 @@ def read_generated(model: Model, folder: Path) -> dict[str, str]:
         except (OSError, UnicodeDecodeError) as err:
             raise SpacegenError(f"{path}: cannot read it ({err})") from None
         check_model_hash(model, path, files[fname])
+    check_real_types(folder, files)
     return files
+
+
+_REAL_DEFINE = re.compile(r"^#define \w+_REAL (float|double)\b", re.MULTILINE)
+
+
+def _real_of(fname: str, text: str) -> str | None:
+    """The C real type of a generated C file: the header's ``<NAME>_REAL``, else double for a
+    file that says ``double`` and float for one that says only ``float`` (nothing in the
+    float files says double, docs/verification.md); None for a CasADi module."""
+    if not fname.endswith((".c", ".h")):
+        return None
+    m = _REAL_DEFINE.search(text)
+    if m:
+        return m.group(1)
+    return "double" if re.search(r"\bdouble\b", text) else ("float" if re.search(r"\bfloat\b", text) else None)
+
+
+def check_real_types(folder: Path, files: dict[str, str]) -> None:
+    """A SpacegenError naming the files if the C files of ``folder`` are not all of one real
+    type (``--real float`` files among double ones), rather than the compiler's errors."""
+    reals = {f: r for f, text in files.items() if (r := _real_of(f, text)) is not None}
+    if len(set(reals.values())) > 1:
+        groups = {r: [f for f in reals if reals[f] == r] for r in ("double", "float")}
+        raise SpacegenError(f"{folder}: the generated C files mix double and float: "
+                            + "; ".join(f"{', '.join(fs)} {r}" for r, fs in groups.items() if fs)
+                            + f"; regenerate them with spacegen generate MODEL [--real float] -o {folder}")

@@ -3,7 +3,7 @@
  * Model: gymnast, sha256 of the model file 2398f753fc748a7ad8a51b5836965d26e1cb041b3e0159cb047f8519c95265ba
  *
  * Self-test of gymnast.c and gymnast_integrators.c (double): every generated function
- * is called on the embedded test vectors, 99 cases of seed 15 at the scales
+ * is called on the embedded test vectors, 100 cases of seed 15 at the scales
  * neutral, small, unit, large, edge, whose expected outputs spacegen's numeric reference computed
  * (not the generated code).  The same vectors are in gymnast_vectors.json.  Every batch
  * kernel (<function>_batch) is then called on its function's cases, those with the same
@@ -3653,13 +3653,13 @@ static int sg_body_kinematics(void)
     return sg_report(&st, "body_kinematics", 7, sg_body_kinematics_scale);
 }
 
-/* isa: 8 cases. */
-static const unsigned char sg_isa_scale[8] = { 0, 1, 1, 2, 2, 3, 3, 4 };
-static const double sg_isa_tol[8] = { 1e-12, 1e-12, 1e-12, 1e-12, 1e-12, 1e-12, 1e-12, 1e-12 };
-static const int sg_isa_status[8] = { 0, 1, 1, 1, 1, 1, 1, -1 };
-static const int sg_isa_a[8] = { 10, 2, 13, 7, 0, 6, 7, 2 };
-static const int sg_isa_b[8] = { 9, 8, 9, 1, 5, 2, 3, 14 };
-static const double sg_isa_q[8][29] = {
+/* isa: 9 cases. */
+static const unsigned char sg_isa_scale[9] = { 0, 1, 1, 2, 2, 3, 3, 4, 4 };
+static const double sg_isa_tol[9] = { 1e-12, 1e-12, 1e-12, 1e-12, 1e-12, 1e-12, 1e-12, 1e-12, 1e-12 };
+static const int sg_isa_status[9] = { 0, 1, 1, 1, 1, 1, 1, -1, 2 };
+static const int sg_isa_a[9] = { 10, 2, 13, 7, 0, 6, 7, 2, 12 };
+static const int sg_isa_b[9] = { 9, 8, 9, 1, 5, 2, 3, 14, 9 };
+static const double sg_isa_q[9][29] = {
     {
         0.0, 0.0, 0.0, 0.0,
         0.0, 0.0, 0.0, 0.0,
@@ -3739,9 +3739,19 @@ static const double sg_isa_q[8][29] = {
         -2.008574245, -1.234278237, 1.489114262, -2.600959987,
         1.239452623, -0.2213486278, -1.993212931, -0.6668553685,
         3.11545752
+    },
+    {
+        0.169428414, -1.556273636, 2.25073011, 1.757573532,
+        -1.148083169, 0.8473613968, 1.397110227, 1.043348805,
+        -2.040454897, 0.4409775643, 0.3997846481, 3.120173059,
+        -2.492675872, -0.2219396238, 0.9246074802, -0.1990498396,
+        -2.335727747, -0.1026848711, -2.032827573, -0.8696470599,
+        -1.316195094, 2.622401422, -2.394249751, -2.760523412,
+        0.04245295532, 0.883768064, -1.296581566, 2.772154226,
+        -2.788237461
     }
 };
-static const double sg_isa_qd[8][29] = {
+static const double sg_isa_qd[9][29] = {
     {
         0.0, 0.0, 0.0, 0.0,
         0.0, 0.0, 0.0, 0.0,
@@ -3821,11 +3831,21 @@ static const double sg_isa_qd[8][29] = {
         2.969273841, -0.03218521899, -3.636107232, 1.710664512,
         -0.7183740575, -1.838582395, -1.716353621, 2.562143132,
         0.03437954951
+    },
+    {
+        2.424131651, 1.954657146, -0.06414627652, -0.5032136122,
+        0.04927233471, 5.747306387, 0.1064307779, 2.646893756,
+        -2.366690788, 0.5160463668, 1.346527336, 1.08013919,
+        3.869422282, 2.124987756, 1.589968657, -0.863145739,
+        0.3739277641, -0.05130897614, -1.487571398, -1.996553102,
+        1.737391725, 0.778733255, 3.606243014, -1.71329134,
+        -1.064860345, 0.3348272589, 0.317529537, -2.220620574,
+        -0.3388878058
     }
 };
-static const double sg_isa_omega_min[8] = { 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1 };
-static const double sg_isa_v_min[8] = { 0.01, 0.01, 0.01, 0.01, 0.01, 0.01, 0.01, 0.01 };
-static const double sg_isa_out_exp[8][8] = {
+static const double sg_isa_omega_min[9] = { 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 3.353041828 };
+static const double sg_isa_v_min[9] = { 0.01, 0.01, 0.01, 0.01, 0.01, 0.01, 0.01, 0.01, 0.01 };
+static const double sg_isa_out_exp[9][8] = {
     {
         (double)NAN, (double)NAN, (double)NAN, (double)NAN,
         (double)NAN, (double)NAN, (double)NAN, 0.0
@@ -3857,6 +3877,10 @@ static const double sg_isa_out_exp[8][8] = {
     {
         (double)NAN, (double)NAN, (double)NAN, (double)NAN,
         (double)NAN, (double)NAN, (double)NAN, (double)NAN
+    },
+    {
+        -0.5006051547671513, 0.37048010344847637, -0.7823931057782672, (double)NAN,
+        (double)NAN, (double)NAN, (double)INFINITY, 1.6265209140242067
     }
 };
 static const unsigned short sg_isa_out_part[8] = {
@@ -3870,7 +3894,7 @@ static int sg_isa(void)
     int c;
     int rc;
     sg_start(&st);
-    for (c = 0; c < 8; c++) {
+    for (c = 0; c < 9; c++) {
         sg_nan(sg_isa_out_buf, 8);
         rc = gymnast_isa(
             sg_isa_a[c],
@@ -3886,7 +3910,7 @@ static int sg_isa(void)
                    sg_isa_out_part, 3, 8);
         sg_close(&st, c, sg_isa_tol[c]);
     }
-    return sg_report(&st, "isa", 8, sg_isa_scale);
+    return sg_report(&st, "isa", 9, sg_isa_scale);
 }
 
 /* acc_centre: 9 cases. */

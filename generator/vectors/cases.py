@@ -215,6 +215,28 @@ def _edge_inputs(entry: Entry, model: Model, rng) -> list[dict]:
     return []
 
 
+def _translation(entry: Entry, model: Model, rng) -> list[Case]:
+    """isa on a pair whose relative twist has |v| >= v_min, with omega_min raised above twice
+    its |w| (by the default omega_min, far above rounding when |w| is 0): the ISA is refused
+    and the direction of v is returned (status 2).  Drawn again while |v| is within MARGIN
+    of v_min; none for a model without such a pair (two_link: its only joint is at the
+    origin of both bodies, so v = 0 in either's frame)."""
+    unit = SCALES[2]
+    for _ in range(TRIES):
+        ins = _inputs(entry, model, unit, rng, 0)
+        if ins["a"] == ins["b"]:
+            continue
+        W, _ = pair_motion(model, ins["a"], ins["b"], ins["q"], ins["qd"], np.zeros(model.nq), parameters(ins))
+        wn, vn = np.linalg.norm(A.unskew3(W[:3, :3])), np.linalg.norm(W[:3, 3])
+        if not vn > (1 + MARGIN) * ins["v_min"]:
+            continue
+        ins["omega_min"] = float(_round(np.array([2.0 * wn + ins["omega_min"]]))[0])
+        case = _case(entry, model, EDGE, ins)
+        if case.returns == 2:
+            return [case]
+    return []
+
+
 def _refused_centre(entry: Entry, model: Model, cases: list[Case]) -> list[Case]:
     """acc_centre on its first found centre again with cond_max = 1 (below any Frobenius
     condition number, which is at least 3): the centre is refused, the condition kept."""
@@ -234,6 +256,8 @@ def entry_cases(entry: Entry, model: Model, seed: int = SEED) -> tuple[Case, ...
             k += 1
     for ins in _edge_inputs(entry, model, rng):
         cases.append(_case(entry, model, EDGE, ins))
+    if entry.name == "isa":
+        cases += _translation(entry, model, rng)
     if entry.name == "acc_centre":
         cases += _refused_centre(entry, model, cases)
     return tuple(cases)
