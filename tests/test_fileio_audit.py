@@ -15,17 +15,7 @@ import pytest
 from generator.errors import SpacegenError
 from generator.fileio import transaction, write_text
 from tests.conftest import ROOT
-
-
-def _olds(folder, names):
-    for n in names:
-        (folder / n).write_text(f"old {n}\n")
-
-
-def _assert_untouched(folder, names):
-    assert sorted(p.name for p in folder.iterdir()) == sorted(names), "a temporary file was left behind"
-    for n in names:
-        assert (folder / n).read_text() == f"old {n}\n", n
+from tests.test_fileio import _assert_untouched, _olds
 
 
 def _name_max(folder) -> int:
