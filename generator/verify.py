@@ -232,11 +232,17 @@ def run_selftest(model: Model, files: dict, folder: Path) -> tuple[int, str]:
     return res.returncode, res.stdout + res.stderr
 
 
+MAX_STATES = 100000
+"""The most seeded states per function that verify takes."""
+
+
 def check_options(states: int, seed: int, libraries: tuple[str, ...] = ()) -> None:
     """A SpacegenError naming the option unless ``states``, ``seed`` and ``libraries`` can
     be verified with."""
     if states < 1:
         raise SpacegenError(f"--states: at least 1 state, got {states}")
+    if states > MAX_STATES:
+        raise SpacegenError(f"--states: at most {MAX_STATES} states, got {states}")
     if seed < 0:
         raise SpacegenError(f"--seed {seed}: the seed of the states must be a whole number >= 0")
     unknown = [lib for lib in libraries if lib not in LIBRARIES]

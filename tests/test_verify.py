@@ -333,6 +333,9 @@ def test_verify_numeric_options_are_checked_before_any_work(tmp_path, capsys):
     check_options(1, 10 ** 30)
     with pytest.raises(SpacegenError, match="--states"):
         check_options(0, 1)
+    check_options(100000, 1)
+    with pytest.raises(SpacegenError, match="--states: at most 100000 states"):
+        check_options(100001, 1)     # the command line's bound, in the library too
 
 
 def test_verify_refuses_files_generated_from_another_model_file(tmp_path, capsys):

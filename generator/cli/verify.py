@@ -10,15 +10,15 @@ from pathlib import Path
 from generator.cli.parser import MODEL_HELP, console, int_arg, path_arg, text_table
 from generator.model import load_model
 from generator.pipeline import generate
-from generator.verify import EXTERNAL_TOL, LIBRARIES, Report, check_options, read_generated, verify
+from generator.verify import EXTERNAL_TOL, LIBRARIES, MAX_STATES, Report, check_options, read_generated, verify
 
 EXIT_FAILED = 1
 
 
 def _count(text: str) -> int:
     n = int_arg(text)
-    if not 1 <= n <= 100000:
-        raise argparse.ArgumentTypeError(f"{n} is not between 1 and 100000")
+    if not 1 <= n <= MAX_STATES:
+        raise argparse.ArgumentTypeError(f"{n} is not between 1 and {MAX_STATES}")
     return n
 
 
