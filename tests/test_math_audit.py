@@ -148,7 +148,8 @@ def test_pseudo_inertia_is_the_mass_distribution():
     moved = pts @ M[:3, :3].T + M[:3, 3]
     E2 = sum(mi * np.outer(x, x) for mi, x in zip(ms, moved))
     c_moved = ms @ moved / m
-    assert np.allclose(A.tensor_to_frame(M, J), np.block([[E2, m * c_moved[:, None]], [m * c_moved[None, :], np.array([[m]])]]),
+    moved = np.block([[E2, m * c_moved[:, None]], [m * c_moved[None, :], np.array([[m]])]])
+    assert np.allclose(A.tensor_to_frame(M, J), moved,
                        atol=1e-12)
 
 
@@ -290,7 +291,8 @@ def test_identities_of_the_4x4_algebra():
         assert np.allclose(A.skew3(w) @ E + E @ A.skew3(w), A.skew3(I_O @ w))
         assert np.allclose(A.unskew3(A.skew3(w)), w) and np.allclose(A.skew3(w) @ v, np.cross(w, v))
         # H's blocks, W^2
-        assert np.allclose(H[:3, :3], A.skew3(wd) + A.skew3(w) @ A.skew3(w)) and np.allclose(H[:3, 3], a + np.cross(w, v))
+        assert np.allclose(H[:3, :3], A.skew3(wd) + A.skew3(w) @ A.skew3(w))
+        assert np.allclose(H[:3, 3], a + np.cross(w, v))
         assert np.allclose(A.twist_square(W), W @ W)
         # momentum and action of one body
         G = A.skew(W @ J)
