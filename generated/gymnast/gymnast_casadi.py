@@ -5194,7 +5194,7 @@ def acc_centre(a, b, cond_max=100.0):
             c = [k for k in range(3) if k != i]
             adj[i, j] = (-1) ** (i + j) * (G[r[0], c[0]] * G[r[1], c[1]] - G[r[0], c[1]] * G[r[1], c[0]])
     cond = ca.if_else(det != 0, ca.norm_fro(G) * ca.norm_fro(adj) / ca.fabs(det), ca.SX(float("inf")))
-    found = cond <= cond_max
+    found = ca.logic_and(cond <= cond_max, det != 0)   # a singular G has no centre, whatever cond_max
     P = ca.if_else(found, -ca.mtimes(adj, acc) / det, ca.repmat(ca.SX(float("nan")), 3, 1))
     return ca.Function("gymnast_acc_centre_%d_%d" % (a, b), [q, qd, qdd, p], [found, P, cond],
                        ["q", "qd", "qdd", "p"], ["found", "P", "cond"])

@@ -1124,7 +1124,8 @@ int two_link_acc_centre(int a, int b, const double *restrict q,
     cond = det != 0.0 ? sqrt(nG) * sqrt(nC) / fabs(det) : (double)INFINITY;
     out[0] = out[1] = out[2] = (double)NAN;
     out[3] = cond;
-    if (!(cond <= cond_max)) {
+    /* a singular G has no centre, even where cond_max = INFINITY accepts its condition */
+    if (!(cond <= cond_max) || det == 0.0) {
         return 0;
     }
     for (i = 0; i < 3; i++) {

@@ -86,7 +86,7 @@ def _acc_centre(H: np.ndarray, cond_max: float) -> tuple[int, np.ndarray]:
     cond = _condition(G)
     out = np.full(4, np.nan)
     out[3] = cond
-    if not cond <= cond_max:
+    if not cond <= cond_max or math.isinf(cond):     # a singular G has no centre, whatever cond_max
         return 0, out
     out[:3] = -np.linalg.solve(G, a)
     return 1, out

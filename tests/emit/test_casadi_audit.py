@@ -343,3 +343,13 @@ def test_a_body_index_that_is_not_an_integer_is_a_clear_error(a, b):
         with pytest.raises(ValueError, match="body indices must be integers"):
             make(a, b)
     assert mod.isa(np.int64(0), np.int64(1)).n_in() == 3
+
+
+def test_acc_centre_of_a_singular_g_is_not_found_even_with_cond_max_infinite():
+    """A body against itself: G = 0, cond = inf, and inf <= inf made it 'found' (as in the C)."""
+    gen = generated("two_link")
+    mod = emit_casadi.load_module(gen.files["two_link_casadi.py"], "two_link_singular_audit")
+    f = mod.acc_centre(0, 0, float("inf"))
+    st = reference.random_state(gen.model, np.random.default_rng(3))
+    found, P, cond = f(st.q, st.qd, st.qdd, np.zeros(0))
+    assert int(found) == 0 and np.isnan(np.asarray(P)).all() and np.isinf(float(cond))

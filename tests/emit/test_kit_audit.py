@@ -8,6 +8,7 @@ generator.reference (its recursions, called directly), never from the generated 
 from generator.vectors.expected.
 """
 
+import importlib
 import json
 import math
 import re
@@ -370,3 +371,9 @@ def test_verify_stops_a_selftest_that_does_not_finish(tmp_path, capsys, monkeypa
     rc, out, err = _verify(["two_link", "--generated", str(folder), "--states", "1"], capsys)
     assert rc == 1 and "Traceback" not in err and "error" not in err, err
     assert "verify: FAILED: self-test program: exit status -9 (did not finish within 2 s)" in out, out
+
+
+def test_the_expected_acc_centre_of_a_singular_g_is_not_found_with_cond_max_infinite():
+    expected = importlib.import_module("generator.vectors.expected")   # the package's expected() hides it
+    rc, out = expected._acc_centre(np.zeros((4, 4)), float("inf"))
+    assert rc == 0 and np.isnan(out[:3]).all() and np.isinf(out[3])
