@@ -493,12 +493,13 @@ def bundled_model_path(name: str):
 
 
 def _is_bundled(spec: str | Path) -> bool:
-    """Whether ``spec`` names a bundled model: one of their names, and no such file here."""
+    """Whether ``spec`` names a bundled model: one of their names, and no such file here (a
+    folder of that name, such as generated output, does not hide the model)."""
     try:
-        exists = Path(spec).exists()
+        a_file = Path(spec).exists() and not Path(spec).is_dir()
     except (OSError, ValueError):
-        exists = False
-    return not exists and str(spec) in BUNDLED_MODELS
+        a_file = False
+    return not a_file and str(spec) in BUNDLED_MODELS
 
 
 def model_file(spec: str | Path | None = None) -> Path:
@@ -517,7 +518,7 @@ def load_model(spec: str | Path | None = None) -> Model:
         exists = path.exists()
     except (OSError, ValueError):
         exists = False
-    if not exists and str(spec) in BUNDLED_MODELS:
+    if _is_bundled(spec):
         res = bundled_model_path(str(spec))
         return load_model_text(res.read_text(encoding="utf-8"), f"{spec} (bundled)")
     if not exists:

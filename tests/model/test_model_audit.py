@@ -6,6 +6,7 @@ Each expected outcome comes from the documented rules, not from the code's own o
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 import pytest
 
@@ -189,3 +190,17 @@ def test_a_huge_name_is_shortened_in_the_problem(where):
         load_model_text(text, "h.toml")
     for line in e.value.problems:
         assert len(line) < 1000, (len(line), line[:200])
+
+
+def test_a_folder_named_like_a_bundled_model_does_not_hide_it(tmp_path, monkeypatch):
+    """`spacegen generate two_link -o two_link` makes a folder two_link/ here; the name still
+    means the bundled model (it was "two_link: is a folder, not a model file")."""
+    from generator.model import load_model, model_file
+    from generator.model.load import bundled_model_path
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "two_link").mkdir()
+    assert load_model("two_link").name == "two_link"
+    assert model_file("two_link") == Path(str(bundled_model_path("two_link")))
+    (tmp_path / "gymnast").write_text("not a model")      # a file of that name is the file
+    with pytest.raises(ModelError, match="gymnast"):
+        load_model("gymnast")
