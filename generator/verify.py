@@ -155,7 +155,10 @@ def _casadi(model: Model, text: str, folder: Path | None = None) -> Call:
 
 
 def _pinocchio(model: Model) -> Call:
-    import pinocchio as pin
+    try:
+        import pinocchio as pin
+    except Exception as e:  # noqa: BLE001 -- found (find_spec) but broken: bad input, not a traceback
+        raise SpacegenError(f"pinocchio is installed but cannot be imported ({type(e).__name__}: {e})") from None
 
     built: dict[bytes, Any] = {}
 

@@ -56,11 +56,38 @@ def _solve_rates(E: np.ndarray, rhs: np.ndarray, th: np.ndarray, seq: str) -> np
     return np.linalg.solve(E, rhs)
 
 
+def root_angles(R, seq: str = "xyz") -> np.ndarray:
+    """The angles (a, b, c) of ``R = R_seq(a, b, c)`` (:func:`euler_angles`, scipy's), that give
+    R back to rounding also next to the singularity.
+
+    Within about 1e-7 of b = +-pi/2, scipy's ``as_euler`` takes its gimbal-lock branch: it
+    sets c = 0, and its angles miss R by about the distance to the singularity.  There, c is
+    taken from the row of R that does not depend on a (``R[i, i] = cos b cos c``,
+    ``R[i, j] = -s cos b sin c``, with s the sign of the permutation (i, j, k)), and a and b
+    from ``R R_k(c)^T = R_i(a) R_j(b)``, whose entries they are read from are of order 1: a
+    rounding error in c is then taken up by a, and the angles keep R.
+    """
+    R = np.asarray(R, float)
+    th = euler_angles(R, seq)
+    miss = np.abs(euler_matrix(seq, th) - R).max()
+    if not miss > 8 * np.finfo(float).eps:
+        return th
+    i, j, k = (_AXES[ch] for ch in seq)
+    s = 1.0 if (i, j, k) in ((0, 1, 2), (1, 2, 0), (2, 0, 1)) else -1.0
+    c = math.atan2(-s * R[i, j], R[i, i])
+    Rp = R @ euler_matrix(seq[2], [c]).T                    # R_i(a) R_j(b)
+    a = math.atan2(s * Rp[k, j], Rp[j, j])
+    X = euler_matrix(seq[0], [a]).T @ Rp                    # R_j(b)
+    b = math.atan2(s * X[i, k], X[k, k])
+    other = np.array([a, b, c])
+    return other if np.abs(euler_matrix(seq, other) - R).max() < miss else th
+
+
 def root_state(M01, W01, seq: str = "xyz") -> tuple[np.ndarray, np.ndarray]:
     """biorbd's root (q, qdot) (6 each) for our trunk pose M01 and twist W01 = (w_b, v_b).
 
     q = (p, a, b, c) with p the trunk origin in frame 0 and R01 = R_seq(a, b, c)
-    (:func:`euler_matrix`); qdot = (p', a', b', c') with p' = R01 v_b and
+    (:func:`euler_matrix`, angles from :func:`root_angles`); qdot = (p', a', b', c') with p' = R01 v_b and
     (a', b', c') = E^-1 w_b.
     """
     M01 = check_pose(M01, "M01")
@@ -68,7 +95,7 @@ def root_state(M01, W01, seq: str = "xyz") -> tuple[np.ndarray, np.ndarray]:
     if W01.shape != (6,):
         raise SpacegenError(f"W01: expected 6 values, got shape {W01.shape}")
     R = M01[:3, :3]
-    th = euler_angles(R, seq)
+    th = root_angles(R, check_sequence(seq))
     q = np.concatenate([M01[:3, 3], th])
     qd = np.concatenate([R @ W01[3:], _solve_rates(euler_rate_matrix(th, seq), W01[:3], th, seq)])
     return q, qd
@@ -111,8 +138,11 @@ def root_acc_from_trunk(M01, W01, dW01, seq: str = "xyz") -> np.ndarray:
 def biorbd_forward_dynamics(path: str | Path):
     """A casadi Function ``(Q, Qdot, QddotJoints) -> Qddot_root`` of biorbd_casadi's
     ``ForwardDynamicsFreeFloatingBase`` for a bioMod file, and the biorbd model."""
-    import biorbd_casadi as biorbd
-    import casadi as ca
+    try:
+        import biorbd_casadi as biorbd
+        import casadi as ca
+    except ImportError as e:   # found but broken (a missing shared library): bad input, not a traceback
+        raise SpacegenError(f"biorbd_casadi is installed but cannot be imported ({type(e).__name__}: {e})") from None
 
     m = biorbd.Model(str(path))
     nq = m.nbQ()

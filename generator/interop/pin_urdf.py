@@ -17,14 +17,23 @@ from generator.reference import State
 
 
 class PinURDF:
-    """Pinocchio's free-flyer model of a URDF file, matched to an imported model."""
+    """Pinocchio's free-flyer model of a URDF file, matched to an imported model.
+
+    URDF has no gravity: a model read from ``path`` gets the gravity of ``model`` (at its
+    default parameters), not Pinocchio's default (0, 0, -9.81).  A ``pin_model`` given
+    is used as it is, gravity included."""
 
     def __init__(self, path: str | Path | None, model: Model, rename: dict[str, str] | None = None,
                  pin_model=None):
         import pinocchio as pin
 
         self.pin = pin
-        self.pm = pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer()) if pin_model is None else pin_model
+        if pin_model is None:
+            self.pm = pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer())
+            value = model.resolver(None)
+            self.pm.gravity = pin.Motion(np.array([float(value(g)) for g in model.gravity]), np.zeros(3))
+        else:
+            self.pm = pin_model
         self.data = self.pm.createData()
         self.model = model
         rename = rename or {}
