@@ -77,9 +77,12 @@ def study_of(name: str, folder: Path):
 
 
 def cpu_now(client) -> float:
-    """CPU seconds used so far by this process, the scheduler and every worker."""
+    """CPU seconds used so far by this process, the scheduler and every worker (a LocalCluster's
+    scheduler runs in this process: its time is this process's, counted once)."""
     workers = client.run(time.process_time)
-    return time.process_time() + client.run_on_scheduler(time.process_time) + sum(workers.values())
+    here = client.run_on_scheduler(os.getpid) == os.getpid()
+    scheduler = 0.0 if here else client.run_on_scheduler(time.process_time)
+    return time.process_time() + scheduler + sum(workers.values())
 
 
 def measure(fn, repeats: int, client=None) -> tuple[float, float]:
