@@ -513,14 +513,14 @@ def load_model(spec: str | Path | None = None) -> Model:
     """Load a model from a file path, or a bundled model by name (default: gymnast)."""
     if spec is None:
         spec = DEFAULT_MODEL
+    if _is_bundled(spec):
+        res = bundled_model_path(str(spec))
+        return load_model_text(res.read_text(encoding="utf-8"), f"{spec} (bundled)")
     path = Path(spec)
     try:
         exists = path.exists()
     except (OSError, ValueError):
         exists = False
-    if _is_bundled(spec):
-        res = bundled_model_path(str(spec))
-        return load_model_text(res.read_text(encoding="utf-8"), f"{spec} (bundled)")
     if not exists:
         raise ModelError(f"{spec}: no such file (bundled models: {', '.join(BUNDLED_MODELS)})")
     if path.is_dir():
