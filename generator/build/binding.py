@@ -103,6 +103,13 @@ def shape_of(x, what: str) -> tuple[int, ...]:
                             " different lengths") from None
 
 
+def refuse_parameters_of_none(model: Model, p) -> None:
+    """A SpacegenError when ``p`` holds values (or ragged sequences) for a model without
+    parameters; None and empty arrays are fine."""
+    if model.n_params == 0 and p is not None and math.prod(shape_of(p, "p")):
+        raise SpacegenError(f"p: model '{model.name}' has no parameters, got {math.prod(np.shape(p))} values")
+
+
 def stack(x, n: int, size: int, what: str, shared: bool = False, n_from: str = "",
           dims: tuple[int, ...] = (), dtype=np.float64) -> np.ndarray | None:
     """``x`` as an (n, size) array of ``dtype`` of real numbers: a stack of n states, shape
@@ -245,9 +252,7 @@ class _Library:
 
     def _p(self, p):
         if self.model.n_params == 0:
-            if p is not None and math.prod(shape_of(p, "p")):
-                raise SpacegenError(f"p: model '{self.model.name}' has no parameters, got"
-                                    f" {math.prod(np.shape(p))} values")
+            refuse_parameters_of_none(self.model, p)
             return None
         return self.model.default_parameters() if p is None else p
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from generator.build import CIntegrators, compiled
-from generator.build.binding import values
+from generator.build.binding import refuse_parameters_of_none, values
 from generator.errors import SpacegenError
 from generator.model import Model, parameter_problems
 from generator.registry import DEFAULT_METHOD, METHOD_CODE, METHODS, SIM_COLUMNS
@@ -134,7 +134,7 @@ def simulate(model: Model, motion: Motion, *, dt: float | None = None, method: s
     W01 = np.zeros(6) if W01 is None else values(W01, 6, "W01")
     if not np.isfinite(W01).all():
         raise SpacegenError("W01: the values must be finite")
-    _refuse_parameters_of_none(model, p)
+    refuse_parameters_of_none(model, p)
     if model.n_params and p is not None:
         p = values(p, model.n_params, "p")
         _check_parameters(model, p, None)
@@ -161,7 +161,7 @@ def simulate_many(model: Model, motions, *, dt: float | None = None, method: str
     motion_list = [motions] if isinstance(motions, Motion) else list(motions)
     if not motion_list or not all(isinstance(m, Motion) for m in motion_list):
         raise SpacegenError("motions: expected a Motion or a non-empty sequence of them")
-    _refuse_parameters_of_none(model, p)
+    refuse_parameters_of_none(model, p)
     (M, nM), (W, nW), (P, nP) = (_per_flight(M01, (4, 4), "M01"), _per_flight(W01, (6,), "W01"),
                                  _per_flight(p, (model.n_params,), "p"))
     counts = {"motions": len(motion_list) if not isinstance(motions, Motion) else None,
@@ -215,19 +215,6 @@ def _per_flight(x, one: tuple[int, ...], what: str) -> tuple[np.ndarray | None, 
         return a, shape[0]
     raise SpacegenError(f"{what}: expected shape {one} for every flight or (N, {', '.join(map(str, one))})"
                         f" for N flights, got shape {shape}")
-
-
-def _refuse_parameters_of_none(model: Model, p) -> None:
-    """A SpacegenError when ``p`` holds values for a model without parameters."""
-    if model.n_params or p is None:
-        return
-    try:
-        size = int(np.size(p))
-    except ValueError:
-        size = -1
-    if size != 0:
-        raise SpacegenError(f"p: model '{model.name}' has no parameters, got "
-                            + (f"{size} values" if size > 0 else "nested sequences"))
 
 
 @functools.lru_cache(maxsize=4096)
