@@ -113,6 +113,7 @@ def open_client(workers: int | None = None, scheduler: str | None = None):
         raise SpacegenError(f"--workers {workers}: at least 1")
     client = cluster = None
     failed = False
+    logging.getLogger("tornado.application").addFilter(SYNC_CANCEL_NOISE)    # kept: the loop may log late
     try:
         if scheduler is not None:
             timeout = connect_timeout()
@@ -142,6 +143,21 @@ def open_client(workers: int | None = None, scheduler: str | None = None):
             if cluster is not None:
                 with contextlib.suppress(Exception):
                     cluster.close()
+
+
+class _SyncCancelNoise(logging.Filter):
+    """Drops tornado's "Exception in callback" record for distributed's ``sync`` cancel: a
+    Ctrl-C while the client waits on the scheduler makes ``sync`` schedule that cancel on the
+    client's event loop, and when the loop is already closing it fails there, printing a
+    traceback after the study has said it was interrupted.  Every other record passes."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        args = record.args if isinstance(record.args, tuple) else ()
+        func = getattr(args[0], "func", args[0]) if args else None
+        return getattr(func, "__qualname__", "") != "sync.<locals>.cancel"
+
+
+SYNC_CANCEL_NOISE = _SyncCancelNoise()
 
 
 @contextlib.contextmanager

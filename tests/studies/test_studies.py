@@ -766,3 +766,26 @@ def test_the_ocp_multistart_example_equals_serial_solves(tmp_path):
         assert int(r["iterations"]) == sol.iterations and r["status"] == sol.status
         assert float(r["objective"]) == pytest.approx(sol.objective, rel=1e-9)
         assert float(r["final_twist"]) == pytest.approx(sol.angles[-1, 2], rel=1e-9, abs=1e-9)
+
+
+def test_the_sync_cancel_noise_after_a_ctrl_c_is_dropped_and_nothing_else():
+    """tornado logs "Exception in callback %r" with the callback as its argument; only the one
+    of distributed's sync() cancel (scheduled by a Ctrl-C) is dropped."""
+    import functools
+    import logging
+
+    from distributed.utils import sync
+
+    def record(callback):
+        return logging.LogRecord("tornado.application", logging.ERROR, __file__, 1, "Exception in callback %r",
+                                 (callback,), None)
+
+    def cancel():
+        pass
+    cancel.__qualname__ = "sync.<locals>.cancel"       # as distributed.utils.sync's own
+    assert sync.__qualname__ == "sync"
+    assert not R.SYNC_CANCEL_NOISE.filter(record(functools.partial(cancel)))
+    assert R.SYNC_CANCEL_NOISE.filter(record(functools.partial(print)))
+    assert R.SYNC_CANCEL_NOISE.filter(logging.LogRecord("x", logging.ERROR, __file__, 1, "no args", None, None))
+    with R.open_client(workers=1):
+        assert R.SYNC_CANCEL_NOISE in logging.getLogger("tornado.application").filters
