@@ -14,6 +14,7 @@ matplotlib's writers make the file: Pillow for GIF, ffmpeg (when on the PATH) fo
 
 from __future__ import annotations
 
+import subprocess
 import tempfile
 from pathlib import Path
 
@@ -32,6 +33,9 @@ MAX_FPS = 240.0
 MIN_FPS = 0.002
 """Fewest frames per second: 500 s a frame, within the longest frame a GIF holds (655.35 s,
 16 bits of hundredths of a second; Pillow fails on a longer one)."""
+MAX_GIF_FPS = 50.0
+"""Most frames per second in a GIF: its frames last whole hundredths of a second, and
+viewers (browsers) play a frame of 0 or 1 hundredth for a tenth of a second."""
 MAX_FRAMES = 20_000
 MATCH_TOL = 1e-6
 """How far (m, or relative for the momentum) the trajectory's first centre of mass and
@@ -58,11 +62,24 @@ def check_output(path: str | Path) -> None:
                             " write a .gif")
 
 
-def check_fps(fps: float) -> None:
-    """A SpacegenError unless ``fps`` is from :data:`MIN_FPS` to :data:`MAX_FPS`."""
+def check_fps(fps: float, path: str | Path | None = None) -> None:
+    """A SpacegenError unless ``fps`` is from :data:`MIN_FPS` to :data:`MAX_FPS` (to
+    :data:`MAX_GIF_FPS` for a ``path`` ending with .gif)."""
     if not MIN_FPS <= fps <= MAX_FPS:
         raise SpacegenError(f"--fps {fps:g}: must be from {MIN_FPS:g} (a frame lasts at most"
                             f" {1 / MIN_FPS:g} s) to {MAX_FPS:g}")
+    if path is not None and Path(path).suffix.lower() == ".gif" and fps > MAX_GIF_FPS:
+        raise SpacegenError(f"--fps {fps:g}: a GIF holds at most {MAX_GIF_FPS:g} frames per second (its frames"
+                            " last whole hundredths of a second, and viewers play shorter ones at 10 per"
+                            " second); use a lower --fps, or write an MP4")
+
+
+def gif_durations(n: int, fps: float) -> list[int]:
+    """The lengths (ms, whole hundredths of a second, as a GIF keeps them) of ``n`` frames
+    at ``fps``: frame k starts at k / fps rounded to a hundredth, so that the animation
+    keeps to the flight's time instead of losing the rounding of every frame."""
+    starts = np.round(100.0 * np.arange(n + 1) / fps)
+    return [int(10 * d) for d in np.diff(starts)]
 
 
 def read_trajectory(path: str | Path, model: Model) -> S.Trajectory:
@@ -182,7 +199,7 @@ def animate(traj: S.Trajectory, model: Model, path: str | Path, *, motion: S.Mot
     """Write the animation of ``traj`` to ``path`` (.gif or .mp4; replaced in one rename);
     returns the number of frames."""
     check_output(path)
-    check_fps(fps)
+    check_fps(fps, path)
     if style not in ("lines", "ellipsoids"):
         raise SpacegenError(f"--style {style!r}: expected lines or ellipsoids")
     import matplotlib
@@ -246,7 +263,7 @@ def animate(traj: S.Trajectory, model: Model, path: str | Path, *, motion: S.Mot
 
     path = Path(path)
     suffix = path.suffix.lower()
-    writer = animation.PillowWriter(fps=fps) if suffix == ".gif" else animation.FFMpegWriter(fps=fps)
+    writer = _gif_writer(animation)(fps=fps) if suffix == ".gif" else animation.FFMpegWriter(fps=fps)
     try:
         # matplotlib's writers want a file name: render in a private folder, then
         # publish the bytes through the one output writer
@@ -255,9 +272,40 @@ def animate(traj: S.Trajectory, model: Model, path: str | Path, *, motion: S.Mot
             anim = animation.FuncAnimation(fig, draw, frames=len(times), blit=False)
             anim.save(str(frames), writer=writer, dpi=80)
             data = frames.read_bytes()
+    except subprocess.CalledProcessError as err:    # ffmpeg failed (no H.264 encoder in its build...)
+        said = err.stderr.decode(errors="replace") if isinstance(err.stderr, bytes) else err.stderr or ""
+        last = said.strip().splitlines()[-1:] or ["it printed nothing"]
+        raise SpacegenError(f"{path}: ffmpeg failed (exit status {err.returncode}): {last[0]}; nothing was"
+                            " written") from None
     except (OSError, RuntimeError, ValueError) as err:
         raise SpacegenError(f"{path}: cannot draw the animation ({err})") from None
     finally:
         plt.close(fig)
     write_text(path, data, "the animation")
     return len(times)
+
+
+def _gif_writer(animation):
+    """matplotlib's PillowWriter, whose frames all last int(1000 / fps) ms, which the GIF
+    cuts to whole hundredths (at 30 fps 30 ms: the animation ran 10% fast); here they
+    last :func:`gif_durations`."""
+    from io import BytesIO
+
+    from PIL import Image
+
+    class GifWriter(animation.AbstractMovieWriter):
+        def setup(self, fig, outfile, dpi=None):
+            super().setup(fig, outfile, dpi=dpi)
+            self.images = []
+
+        def grab_frame(self, **savefig_kwargs):
+            buf = BytesIO()
+            self.fig.savefig(buf, **{**savefig_kwargs, "format": "rgba", "dpi": self.dpi})
+            im = Image.frombuffer("RGBA", self.frame_size, buf.getbuffer(), "raw", "RGBA", 0, 1)
+            self.images.append(im if im.getextrema()[3][0] < 255 else im.convert("RGB"))
+
+        def finish(self):
+            self.images[0].save(self.outfile, save_all=True, append_images=self.images[1:],
+                                duration=gif_durations(len(self.images), self.fps), loop=0)
+
+    return GifWriter

@@ -90,7 +90,9 @@ class _FdWriter(io.BufferedIOBase):
 
 
 def _text_handle(buffer: IO[bytes]) -> io.TextIOWrapper:
-    return io.TextIOWrapper(buffer, encoding="utf-8", newline="\n")
+    # a file name that is not UTF-8 (surrogate escapes), quoted in a file's comment, is written
+    # with '?' for its undecodable bytes: the file stays UTF-8, and the write does not fail
+    return io.TextIOWrapper(buffer, encoding="utf-8", errors="replace", newline="\n")
 
 
 @dataclass

@@ -12,6 +12,7 @@ reaches the user for it.
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import os
 import sys
@@ -51,11 +52,21 @@ def build_parser(command: str | None = None) -> OneLineParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    # a path that is not UTF-8 (surrogate escapes) is printed as its bytes, as ls prints it,
+    # not a UnicodeEncodeError after the outputs are written (stdout is strict in a UTF-8 locale)
+    errors = getattr(sys.stdout, "errors", None)
+    escaping = errors == "strict" and hasattr(sys.stdout, "reconfigure")
+    if escaping:
+        sys.stdout.reconfigure(errors="surrogateescape")
     try:
         return _main(sys.argv[1:] if argv is None else list(argv))
     except KeyboardInterrupt:   # also while the command's modules are imported
         print("spacegen: interrupted", file=sys.stderr)
         return 130
+    finally:
+        if escaping:
+            with contextlib.suppress(Exception):
+                sys.stdout.reconfigure(errors=errors)
 
 
 def _main(argv: list[str]) -> int:

@@ -95,8 +95,10 @@ def int_arg(text: str) -> int:
 
 
 def console():
+    """The console of a command's report on stdout.  What it prints holds paths as given,
+    so no rich markup (``[red]``, a ``[/x]`` that raised MarkupError) and no ``:emoji:`` codes."""
     from rich.console import Console
-    return Console(stderr=False, highlight=False, soft_wrap=True)
+    return Console(stderr=False, highlight=False, soft_wrap=True, markup=False, emoji=False)
 
 
 def warn(line: str) -> None:
