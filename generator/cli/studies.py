@@ -114,9 +114,6 @@ def cmd_sweep(args) -> int:
     if args.seed is not None and not sampled:
         raise SpacegenError("--seed: applies to --sample only (a grid has no randomness)")
     varies = tuple(G.parse_vary(text, sampled) for text in args.vary or ())
-    for v in varies:
-        if sampled and v.given.count(":") == 2:
-            print(f"spacegen: warning: --vary {v.given}: N is not used with --sample", file=sys.stderr)
     design = G.Design(varies, sample=args.sample, seed=(args.seed if args.seed is not None else 0)
                       if sampled else None)
     F.check_varies(model, varies)
@@ -136,7 +133,10 @@ def cmd_sweep(args) -> int:
     motion = S.read_motion(args.motion, model, smooth=args.smooth)
     err = lambda msg: print(f"spacegen: {msg}", file=sys.stderr)   # noqa: E731
     study = F.FlightStudy(model, motion, c_sources(model, err), design.names, M01, W01, args.dt, args.method)
-    study.base_flight()     # the options as simulate checks them, and the library built once here
+    study.prepare()
+    for v in varies:
+        if sampled and v.given.count(":") == 2:
+            print(f"spacegen: warning: --vary {v.given}: N is not used with --sample", file=sys.stderr)
 
     def plot(table):
         if not args.plot:

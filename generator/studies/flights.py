@@ -37,7 +37,7 @@ from generator.errors import SpacegenError
 from generator.model import Model
 from generator.registry import DEFAULT_METHOD
 from generator.rotations import trunk_angles
-from generator.simulate.flight import MAX_RATE
+from generator.simulate.flight import MAX_RATE, check_steps
 from generator.studies.grid import Vary
 
 TWIST_NAMES = ("wx", "wy", "wz", "vx", "vy", "vz")
@@ -74,6 +74,9 @@ def check_varies(model: Model, varies: tuple[Vary, ...]) -> None:
         if v.name in model.parameter_names and v.name in TWIST_NAMES + MOTION_NAMES:
             raise SpacegenError(f"{where}: ambiguous: model '{model.name}' has a parameter named {v.name!r};"
                                 " rename the parameter")
+        if v.name in ("flight", *RESULT_COLUMNS, "error"):
+            raise SpacegenError(f"{where}: model '{model.name}' has a parameter named {v.name!r}, the name of a"
+                                " result column of a sweep; rename the parameter")
         if v.name in TWIST_NAMES and max(abs(v.lo), abs(v.hi)) > MAX_RATE:
             raise SpacegenError(f"{where}: a take-off speed must be within +-{MAX_RATE:g} (rad/s, m/s)")
         if v.name == "motion_speed" and not (1 / MAX_SPEED <= v.lo and v.hi <= MAX_SPEED):
@@ -234,6 +237,13 @@ class FlightStudy:
         problems = S.parameter_verdict(self.model, p)
         if problems:
             raise SpacegenError(list(problems))
+
+    def prepare(self) -> None:
+        """The checks of ``simulate``'s options that hold for every flight (the steps of ``dt``
+        over the motion), and the library built once here.  The take-off as given is not
+        flown: the components that --vary replaces may be values no flight has."""
+        check_steps(self.model, self.motion, self.dt, self.method)
+        self.integrators()
 
     def base_flight(self) -> S.Trajectory:
         """The flight of the take-off and motion as given, with no --vary: the one

@@ -59,10 +59,7 @@ def parse_vary(text: str, sample: bool = False) -> Vary:
         lo, hi = parse_number(parts[0]), parse_number(parts[1])
     except ValueError:
         raise SpacegenError(f"{where}: LO and HI must be numbers") from None
-    if not (math.isfinite(lo) and math.isfinite(hi)):
-        raise SpacegenError(f"{where}: LO and HI must be finite")
-    if lo > hi:
-        raise SpacegenError(f"{where}: LO ({lo:g}) is larger than HI ({hi:g})")
+    _check_range(lo, hi, where)
     if sample:
         return Vary(name, lo, hi, given=text)
     try:
@@ -72,8 +69,18 @@ def parse_vary(text: str, sample: bool = False) -> Vary:
     return check_vary(Vary(name, lo, hi, n, given=text), where)
 
 
+def _check_range(lo: float, hi: float, where: str, ordered: bool = True) -> None:
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise SpacegenError(f"{where}: LO and HI must be finite")
+    if ordered and lo > hi:
+        raise SpacegenError(f"{where}: LO ({lo:g}) is larger than HI ({hi:g})")
+    if not math.isfinite(hi - lo):
+        raise SpacegenError(f"{where}: HI - LO is beyond the largest double ({hi:g} - {lo:g})")
+
+
 def check_vary(v: Vary, where: str | None = None) -> Vary:
     where = where or f"--vary {v.text()}"
+    _check_range(v.lo, v.hi, where, ordered=False)     # make_grid may run a range downwards
     if v.n is not None:
         if v.n < 1:
             raise SpacegenError(f"{where}: N must be at least 1, got {v.n}")
@@ -137,11 +144,16 @@ class Design:
         stop = self.size if stop is None else min(stop, self.size)
         index = np.arange(start, stop)
         if self.is_grid:
-            axes = [v.values() for v in self.varies]
+            axes = self._axes
             sub = np.unravel_index(index, self.shape)
             return np.column_stack([a[i] for a, i in zip(axes, sub)]) if len(index) else \
                 np.zeros((0, len(axes)))
         return self._sampled[start:stop]
+
+    @functools.cached_property
+    def _axes(self) -> tuple[np.ndarray, ...]:
+        """The values of each name, made once: a chunk's points index them."""
+        return tuple(v.values() for v in self.varies)
 
     @functools.cached_property
     def _sampled(self) -> np.ndarray:
@@ -167,5 +179,6 @@ def make_sample(n: int, seed: int, **ranges) -> Design:
     for k, (lo, hi) in ranges.items():
         if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
             raise SpacegenError(f"{k}: the range ({lo}, {hi}) must be finite with lo <= hi")
+        _check_range(float(lo), float(hi), k)
         varies.append(Vary(k, float(lo), float(hi)))
     return Design(tuple(varies), sample=int(n), seed=int(seed))

@@ -245,9 +245,23 @@ def _remove_folders(parts: Path, made: list[Path]) -> None:
             folder.rmdir()
 
 
+def _read_part(path: Path) -> pa.Table:
+    """A part file, its pages checked against the checksums they were written with: a
+    damaged page fails to read instead of giving other numbers."""
+    return pq.read_table(path, page_checksum_verification=True)
+
+
+def _write_part(table: pa.Table, path: Path) -> None:
+    with atomic_open(path, "a part file", binary=True) as fh:
+        pq.write_table(table, fh, write_page_checksum=True)
+
+
 def _part_ok(path: Path, rows: int) -> bool:
+    """Whether the part file reads whole (every page, not only the footer) with ``rows`` rows."""
+    if not path.is_file():
+        return False
     try:
-        return pq.read_metadata(path).num_rows == rows
+        return _read_part(path).num_rows == rows
     except (OSError, pa.ArrowException):
         return False
 
@@ -355,8 +369,7 @@ def _compute(client, task, shared, design, chunk, todo, parts, key, computed, on
                 kept = (f"the {len(computed)} chunks finished in this run are kept in {parts}" if computed
                         else "no chunk was finished in this run")
                 raise SpacegenError(f"chunk {i} failed on a worker ({type(err).__name__}: {first}); {kept}") from None
-            with atomic_open(_part(parts, i), "a part file", binary=True) as fh:
-                pq.write_table(table, fh)
+            _write_part(table, _part(parts, i))
             computed.append(i)
             del futures[fut.key]
             fut.release()
@@ -372,7 +385,13 @@ def _compute(client, task, shared, design, chunk, todo, parts, key, computed, on
 
 def combine(parts: Path, nchunks: int) -> pa.Table:
     """The part files 0..nchunks-1 as one table."""
-    tables = [pq.read_table(_part(parts, i)) for i in range(nchunks)]
+    tables = []
+    for i in range(nchunks):
+        try:
+            tables.append(_read_part(_part(parts, i)))
+        except (OSError, pa.ArrowException) as err:
+            raise SpacegenError(f"{_part(parts, i)}: cannot read the part file ({err}); run the same command"
+                                " again to compute it again") from None
     return pa.concat_tables(tables, promote_options="permissive") if tables else pa.table({})
 
 
@@ -459,6 +478,8 @@ def run_study(fn: Callable[[dict], dict], design: Design, *, key=None, out=None,
     ``parts``, ``chunk``, ``client``, ``workers``, ``scheduler`` and ``on_chunk``: as
     :func:`run`.
     """
+    if "point" in design.names:
+        raise SpacegenError("point: a varied name may not be 'point', the column of the points' index")
     name = f"{getattr(fn, '__module__', '?')}.{getattr(fn, '__qualname__', type(fn).__name__)}"
     return run(_apply, _Mapped(fn, design.names), design, definition={"function": name, "key": key},
                out=out, parts=parts, chunk=chunk, client=client, workers=workers, scheduler=scheduler,
