@@ -12,6 +12,7 @@ derivatives.  :func:`root_state`, :func:`trunk_acc_from_root` and
 
 from __future__ import annotations
 
+import locale
 import math
 from pathlib import Path
 
@@ -144,7 +145,11 @@ def biorbd_forward_dynamics(path: str | Path):
     except ImportError as e:   # found but broken (a missing shared library): bad input, not a traceback
         raise SpacegenError(f"biorbd_casadi is installed but cannot be imported ({type(e).__name__}: {e})") from None
 
-    m = biorbd.Model(str(path))
+    kept = locale.setlocale(locale.LC_ALL)
+    try:
+        m = biorbd.Model(str(path))
+    finally:    # biorbd's reader sets the C locale for its numbers and leaves it: open()'s encoding becomes ASCII
+        locale.setlocale(locale.LC_ALL, kept)
     nq = m.nbQ()
     Q = ca.MX.sym("Q", nq)
     Qd = ca.MX.sym("Qdot", nq)

@@ -159,7 +159,7 @@ def test_root_state_at_the_singularity_is_still_an_error():
 
 
 def test_pinocchio_configuration_against_scipy_and_pin_difference():
-    pin = pytest.importorskip("pinocchio")
+    import pinocchio as pin
     from generator.interop import pinocchio as bridge
 
     m = random_model(5, 6, parametric=True)
@@ -198,7 +198,7 @@ def test_pinocchio_configuration_against_scipy_and_pin_difference():
 def test_pin_urdf_on_an_exported_random_tree(tmp_path):
     """The URDF bridge (Pinocchio's parser, joints matched by name) on a tree with prismatic,
     multi-axis, general-axis and fixed bodies: Pinocchio's trunk_acc is the reference's."""
-    pytest.importorskip("pinocchio")
+    import pinocchio  # noqa: F401
     from generator.interop.pin_urdf import PinURDF
     from generator.interop.urdf import export_urdf
 
@@ -237,8 +237,8 @@ def tree():
 
 
 def test_verify_with_the_libraries_on_a_random_tree(tree):
-    pytest.importorskip("pinocchio")
-    pytest.importorskip("biorbd_casadi")
+    import pinocchio  # noqa: F401
+    import biorbd_casadi  # noqa: F401
     report = _verify(tree)
     cells = _library_cells(report)
     assert set(cells) == {("trunk_acc", "Pinocchio"), ("com", "Pinocchio"), ("momentum", "Pinocchio"),
@@ -248,8 +248,8 @@ def test_verify_with_the_libraries_on_a_random_tree(tree):
 
 
 def test_verify_with_the_libraries_on_a_model_without_joints():
-    pytest.importorskip("pinocchio")
-    pytest.importorskip("biorbd_casadi")
+    import pinocchio  # noqa: F401
+    import biorbd_casadi  # noqa: F401
     m = random_model(1, 1)
     assert m.nq == 0
     report = _verify(m)
@@ -261,8 +261,8 @@ def test_verify_reports_a_changed_inertia_in_the_libraries(tree, monkeypatch):
     """Ixx of the last body changed by 1e-6 of itself in the bioMod that biorbd reads and in
     Pinocchio's model: both fail, on trunk_acc (and Pinocchio on momentum), while the kinematic
     outputs, which do not depend on it, still pass."""
-    pin = pytest.importorskip("pinocchio")
-    pytest.importorskip("biorbd_casadi")
+    import pinocchio as pin
+    import biorbd_casadi  # noqa: F401
     from generator import verify as V
     from generator.interop import pinocchio as bridge
 
@@ -330,3 +330,18 @@ def test_verify_with_a_pinocchio_whose_import_fails(tmp_path):
     errors = [ln for ln in res.stderr.splitlines() if ln.startswith("spacegen: error:")]
     assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr
     assert len(errors) == 1 and "pinocchio" in errors[0] and "libpinocchio.so" in errors[0], res.stderr
+
+
+def test_loading_a_biomod_keeps_the_process_locale(tmp_path):
+    """biorbd's reader calls setlocale(LC_ALL, "C") and leaves it: after verify --with biorbd,
+    open() in the same process (a notebook, the tests) read and wrote ASCII, not UTF-8."""
+    import locale
+
+    from generator.interop.biomod import export_biomod
+    from generator.model import load_model
+    text, _ = export_biomod(load_model("two_link"), "xyz")
+    path = tmp_path / "two_link.bioMod"
+    path.write_text(text, encoding="utf-8")
+    before = locale.setlocale(locale.LC_ALL), locale.getpreferredencoding(False)
+    B.biorbd_forward_dynamics(path)
+    assert (locale.setlocale(locale.LC_ALL), locale.getpreferredencoding(False)) == before
