@@ -221,7 +221,7 @@ def test_flight_conserves_momentum_about_the_centre_of_mass():
 
 @pytest.mark.parametrize("seed", range(12))
 def test_reference_against_pinocchio_on_the_urdf_export(seed):
-    pin = pytest.importorskip("pinocchio")
+    import pinocchio as pin
     from generator.interop.pin_urdf import PinURDF
     from generator.interop.urdf import export_urdf
 

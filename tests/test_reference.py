@@ -10,8 +10,6 @@ from generator.model import load_model, model_from_dict
 from generator.model.random_tree import random_model
 from tests.conftest import rel
 
-pin = pytest.importorskip("pinocchio")
-
 RTOL = 1e-10
 
 

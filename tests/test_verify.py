@@ -264,8 +264,8 @@ def _verify(argv, capsys):
 
 
 def test_verify_passes_on_generated_files_with_the_libraries(tmp_path, capsys):
-    pytest.importorskip("pinocchio")
-    pytest.importorskip("biorbd_casadi")
+    import pinocchio  # noqa: F401
+    import biorbd_casadi  # noqa: F401
     gen = generated("two_link")
     write(gen.files, tmp_path)
     rc, out, err = _verify(["two_link", "--generated", str(tmp_path), "--states", "6", "--with", "pinocchio,biorbd"],

@@ -779,7 +779,7 @@ def test_cli_series_cannot_overwrite_the_marker_reference(tmp_path, capsys):
 def test_cli_outputs_in_missing_folders_are_made_as_simulate_does(tmp_path, pose_csv, capsys, monkeypatch):
     """The folders of --series and --plot are made (as simulate and sweep make theirs); one
     that cannot be (a file in the way) is refused before the analysis, and nothing is left."""
-    pytest.importorskip("matplotlib")
+    import matplotlib  # noqa: F401
     base = [str(pose_csv), "--pair", "femur", "ulna"]
     series, plot = tmp_path / "a" / "b" / "s.csv", tmp_path / "c" / "p.png"
     assert main_analyze(base + ["--series", str(series), "--plot", str(plot)]) == 0

@@ -73,7 +73,7 @@ def test_c_agrees_with_reference(gen, cmodel):
 
 
 def test_c_agrees_with_pinocchio(gen, cmodel):
-    pytest.importorskip("pinocchio")
+    import pinocchio  # noqa: F401
     model = gen.model
     for st in states(model, 2):
         built = pin_bridge.build(model, st.p)

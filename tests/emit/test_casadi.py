@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -14,8 +15,6 @@ from generator import build, reference, registry
 from generator.emit import casadi as emit_casadi
 from generator.symbolic.expand import SYM_MASK
 from tests.conftest import DATA, ROOT, generated, model_params, rel
-
-ca = pytest.importorskip("casadi")
 
 MODELS = model_params("two_link", "gymnast", "random:3:8:pg", str(DATA / "param_axes.toml"))
 N_STATES = 25

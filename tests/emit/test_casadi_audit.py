@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -18,8 +19,6 @@ from generator import reference
 from generator import reference_integrators as RI
 from generator.emit import casadi as emit_casadi
 from tests.conftest import DATA, ROOT, generated, model_params, rel
-
-ca = pytest.importorskip("casadi")
 
 EXAMPLES = ROOT / "examples"
 # small models, with and without parameters (param_axes and random:3:8:pg have them; the

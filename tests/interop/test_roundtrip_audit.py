@@ -131,7 +131,7 @@ def _pin_state(pm, model, st):
 
 @pytest.mark.parametrize("label, model", MODELS, ids=[m[0] for m in MODELS])
 def test_exported_urdf_in_pinocchio(tmp_path, label, model):
-    pin = pytest.importorskip("pinocchio")
+    import pinocchio as pin
     pm = pin.buildModelFromUrdf(str(exported(model, "urdf", tmp_path)), pin.JointModelFreeFlyer())
     data = pm.createData()
     assert pm.nv == 6 + model.nq
@@ -166,8 +166,8 @@ def test_exported_biomod_in_biorbd(tmp_path, seq, label, model):
     """biorbd (biorbd_casadi, the test extra's build, through generator.interop.biorbd's
     bridge) on the exported bioMod: the CoM, the mass and the free-floating base's
     acceleration at rest against the numeric reference."""
-    pytest.importorskip("biorbd_casadi")
-    ca = pytest.importorskip("casadi")
+    import biorbd_casadi  # noqa: F401
+    import casadi as ca
     fd, bm = biorbd_forward_dynamics(exported(model, "biomod", tmp_path, seq))
     assert bm.nbQ() == 6 + model.nq
     Qs = ca.MX.sym("Q", bm.nbQ())

@@ -322,7 +322,7 @@ def test_sanitizers(name, tmp_path):
 def test_casadi_F_is_differentiable_at_rest():
     """At a zero twist the SE(3) exponential takes its series branch; the closed form is
     evaluated at a safe angle, so the derivatives IPOPT needs are finite and right."""
-    ca = pytest.importorskip("casadi")
+    import casadi as ca
     gen = generated("two_link")
     F = emit_casadi.load_module(gen.files["two_link_casadi.py"]).functions()["ode_rk4"]
     nx = registry.nx(gen.model)
