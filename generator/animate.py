@@ -6,8 +6,9 @@ or as the ellipsoid of its inertia (the uniform solid ellipsoid with the segment
 centre of mass and inertia tensor); the trunk frame (x red, y green, z blue); and the
 angular momentum about the centre of mass, drawn from the centre of mass.  The view
 follows the centre of mass.  The trajectory holds the trunk's pose only: the limbs come
-from the flight's motion file (``--motion``), and are drawn at q = 0 without it.  The
-poses of the segments come from the numpy reference (:mod:`generator.reference`).
+from the flight's motion file (``--motion``; held at its ends outside its span), and are
+drawn at q = 0 without it.  The poses of the segments come from the numpy reference
+(:mod:`generator.reference`).
 
 matplotlib's writers make the file: Pillow for GIF, ffmpeg (when on the PATH) for MP4.
 """
@@ -37,6 +38,9 @@ MAX_GIF_FPS = 50.0
 """Most frames per second in a GIF: its frames last whole hundredths of a second, and
 viewers (browsers) play a frame of 0 or 1 hundredth for a tenth of a second."""
 MAX_FRAMES = 20_000
+MAX_GIF_FRAMES = 2_000
+"""Most frames in a GIF: Pillow holds every frame of one in memory until it writes the file
+(about 0.7 MB a frame here, so 1.4 GB; 20000 frames would be 14 GB); an MP4 streams them."""
 MATCH_TOL = 1e-6
 """How far (m, or relative for the momentum) the trajectory's first centre of mass and
 angular momentum may be from the model's before a warning says they do not match."""
@@ -101,10 +105,15 @@ def read_trajectory(path: str | Path, model: Model) -> S.Trajectory:
     bad = np.flatnonzero(~np.isfinite(rows).all(axis=1))
     if bad.size:
         raise SpacegenError(f"{src}: {table.where(int(bad[0]))}: not a finite number")
-    d = np.diff(rows[:, 0])
+    with np.errstate(over="ignore"):
+        d = np.diff(rows[:, 0])
     if (d <= 0).any():
         i = int(np.argmax(d <= 0)) + 1
         raise SpacegenError(f"{src}: {table.where(i)}, column t: time does not increase")
+    if not np.isfinite(d).all():
+        i = int(np.argmax(~np.isfinite(d))) + 1
+        raise SpacegenError(f"{src}: {table.where(i)}, column t: {rows[i, 0]:g} s after {rows[i - 1, 0]:g} s,"
+                            " a time step beyond a double")
     traj = S.Trajectory(model, "?", float(np.median(d)), rows)
     R = traj.M01[:, :3, :3]
     off = np.abs(np.einsum("nki,nkj->nij", R, R) - np.eye(3)).max(axis=(1, 2))
@@ -115,31 +124,48 @@ def read_trajectory(path: str | Path, model: Model) -> S.Trajectory:
 
 
 def joint_samples(traj: S.Trajectory, model: Model, motion: S.Motion | None, times) -> np.ndarray:
-    """(len(times), nq) q of the limbs at ``times`` (within the motion's span), zero without a motion."""
-    times = np.asarray(times, dtype=float)
+    """(len(times), nq) q of the limbs at ``times``, zero without a motion; before the
+    motion's first sample and after its last the limbs are held there (:func:`joint_state`)."""
+    return joint_state(model, motion, times)[0]
+
+
+def joint_state(model: Model, motion: S.Motion | None, times) -> tuple[np.ndarray, np.ndarray]:
+    """(q, qd), each (len(times), nq), of the limbs at ``times``: the motion's within its
+    span; outside it held at its first or last sample, q there and qd = 0 (``simulate``
+    flies a motion over its own span only, and the continuation of its end spline pieces
+    is no motion of the flight); zero without a motion."""
+    times = np.asarray(times, dtype=float).ravel()
     if motion is None:
-        return np.zeros((len(times), model.nq))
-    return motion(np.clip(times, motion.t[0], motion.t[-1]))[:, 0, :]
+        return np.zeros((len(times), model.nq)), np.zeros((len(times), model.nq))
+    inside = np.clip(times, motion.t[0], motion.t[-1])
+    out = motion(inside)
+    q, qd = out[:, 0, :], out[:, 1, :]
+    qd[times != inside] = 0.0
+    return q, qd
 
 
 def check_match(traj: S.Trajectory, model: Model, motion: S.Motion | None) -> list[str]:
     """Warnings when the trajectory's first centre of mass or angular momentum is not the
-    one ``model`` has there (another model or another motion), or outlasts the motion."""
+    one ``model`` has there (another model or another motion), or outlasts the motion.
+    The limbs at the first row are those drawn (:func:`joint_state`)."""
     out = []
     t0 = traj.t[0]
-    q = joint_samples(traj, model, motion, [t0])[0]
-    qd = np.zeros(model.nq) if motion is None else motion([t0])[0, 1]
+    q, qd = (x[0] for x in joint_state(model, motion, [t0]))
     res = reference.evaluate(model, reference.State(traj.M01[0], traj.W01[0], q, qd, np.zeros(model.nq)))
-    src = "with the limbs at rest at q = 0" if motion is None else f"with {motion.source}"
-    hint = ("the limbs of the flight moved? give its motion file with --motion (or is it another model?)"
-            if motion is None else "another model or motion?")
+    if model.nq == 0:    # no limbs, no motion to give
+        src, hint = "", "another model?"
+    elif motion is None:
+        src = " with the limbs at rest at q = 0"
+        hint = "the limbs of the flight moved? give its motion file with --motion (or is it another model?)"
+    else:
+        src, hint = f" with {motion.source}", "another model or motion?"
     if np.abs(res.com - traj.com[0]).max() > MATCH_TOL:
         out.append(f"the trajectory's centre of mass at t = {t0:g} s is {np.linalg.norm(res.com - traj.com[0]):.3g} m"
-                   f" from the one of model '{model.name}' {src}: {hint}")
+                   f" from the one of model '{model.name}'{src}: {hint}")
     scale = max(np.linalg.norm(traj.h[0]), 1.0)
     if np.abs(res.h_com - traj.h[0]).max() > MATCH_TOL * scale:
         out.append(f"the trajectory's angular momentum at t = {t0:g} s is not the one of model '{model.name}'"
-                   f" {src}: {hint}")
+                   f"{src}: {hint}")
     if motion is not None and (traj.t[0] < motion.t[0] - 1e-9 or traj.t[-1] > motion.t[-1] + 1e-9):
         out.append(f"the trajectory ({traj.t[0]:g} to {traj.t[-1]:g} s) outlasts {motion.source}"
                    f" ({motion.t[0]:g} to {motion.t[-1]:g} s): the limbs are held at its ends")
@@ -180,14 +206,22 @@ def body_poses(model: Model, M01: np.ndarray, q: np.ndarray, p=None) -> list[np.
     return [M01 @ M for M in M1]
 
 
-def frame_rows(traj: S.Trajectory, fps: float) -> tuple[np.ndarray, np.ndarray]:
+def frame_rows(traj: S.Trajectory, fps: float, path: str | Path | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(times, row indices) of the frames: t0 + k / fps up to the last row, each drawn
-    from the nearest row."""
+    from the nearest row; at most :data:`MAX_FRAMES` (:data:`MAX_GIF_FRAMES` for a ``path``
+    ending with .gif)."""
     t = traj.t
-    n = int(np.floor((t[-1] - t[0]) * fps + 1e-9)) + 1
-    if n > MAX_FRAMES:
-        raise SpacegenError(f"--fps {fps:g}: {n} frames for {t[-1] - t[0]:g} s of flight; the limit is"
-                            f" {MAX_FRAMES} (use a lower --fps)")
+    with np.errstate(over="ignore"):
+        span = float(t[-1] - t[0])
+        count = np.floor(span * fps + 1e-9) + 1     # inf for a span beyond a double
+    gif = path is not None and Path(path).suffix.lower() == ".gif"
+    limit = MAX_GIF_FRAMES if gif else MAX_FRAMES
+    if not count <= limit:
+        many = f"{int(count)}" if np.isfinite(count) else "too many"
+        raise SpacegenError(f"--fps {fps:g}: {many} frames for {span:g} s of flight; the limit is"
+                            f" {limit}{' for a GIF' if gif else ''} (use a lower --fps"
+                            f"{', or write an MP4' if gif else ''})")
+    n = int(count)
     times = t[0] + np.arange(n) / fps
     idx = np.clip(np.searchsorted(t, times), 1, len(t) - 1)
     idx = np.where(np.abs(t[idx - 1] - times) <= np.abs(t[idx] - times), idx - 1, idx)
@@ -207,7 +241,7 @@ def animate(traj: S.Trajectory, model: Model, path: str | Path, *, motion: S.Mot
     import matplotlib.pyplot as plt
     from matplotlib import animation
 
-    times, idx = frame_rows(traj, fps)
+    times, idx = frame_rows(traj, fps, path)
     q = joint_samples(traj, model, motion, times)
     segs = _segments(model, p)
     poses = [body_poses(model, traj.M01[k], q[f], p) for f, k in enumerate(idx)]

@@ -28,6 +28,9 @@ COMMANDS = {
 }
 """Each command and the module of :mod:`generator.cli` that registers it, in help order."""
 
+DESCRIPTION = "The spacegen command line: generate C and CasADi for a rigid-body chain, and use it."
+"""The description of ``spacegen -h``: plain text (the module's docstring is RST)."""
+
 
 def _module(name: str):
     return importlib.import_module(f"generator.cli.{name}")
@@ -35,7 +38,7 @@ def _module(name: str):
 
 def build_parser(command: str | None = None) -> OneLineParser:
     """The parser of every command, or of ``command`` alone."""
-    ap = OneLineParser(prog="spacegen", description=__doc__.splitlines()[0])
+    ap = OneLineParser(prog="spacegen", description=DESCRIPTION)
     ap.add_argument("--version", action="version", version=f"spacegen {__version__}")
     sub = ap.add_subparsers(dest="command", required=True)
     done = set()

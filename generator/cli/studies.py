@@ -86,7 +86,8 @@ def register(subparsers) -> None:
     a.add_argument("--model", type=path_arg, required=True, help="the model of the flight: " + models.split(";")[0])
     a.add_argument("--motion", type=path_arg, metavar="FILE",
                    help="the motion file of the flight, for the limbs (without it they are drawn at q = 0)")
-    a.add_argument("--smooth", type=float_arg, default=0.0, metavar="SIGMA", help="as for simulate")
+    a.add_argument("--smooth", type=float_arg, default=None, metavar="SIGMA",
+                   help="as for simulate: the noise standard deviation of q in --motion (default 0)")
     a.add_argument("-o", "--output", type=path_arg, required=True, help="the animation: .gif or .mp4")
     a.add_argument("--fps", type=float_arg, default=30.0, help="frames per second of flight time (default 30)")
     a.add_argument("--style", choices=("lines", "ellipsoids"), default="lines",
@@ -197,13 +198,16 @@ def cmd_sweep(args) -> int:
 
 def cmd_animate(args) -> int:
 
+    if args.smooth is not None and not args.motion:
+        raise SpacegenError("--smooth: applies to --motion only (it smooths the motion file's q)")
     A.check_output(args.output)
-    A.check_fps(args.fps)
+    A.check_fps(args.fps, args.output)
     check_outputs([("-o", args.output, "the animation", A.FORMATS)],
-                    [("TRAJECTORY", args.trajectory), *_inputs(args)])
+                  [("TRAJECTORY", args.trajectory), *_inputs(args)])
     model = load_model(args.model)
     traj = A.read_trajectory(args.trajectory, model)
-    motion = S.read_motion(args.motion, model, smooth=args.smooth) if args.motion else None
+    A.frame_rows(traj, args.fps, args.output)    # the frame limit, before any warning
+    motion = S.read_motion(args.motion, model, smooth=args.smooth or 0.0) if args.motion else None
     for line in A.check_match(traj, model, motion):
         print(f"spacegen: warning: {line}", file=sys.stderr)
     t0 = time.perf_counter()
