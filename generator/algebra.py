@@ -30,8 +30,10 @@ __all__ = [
     "twist_matrix", "twist_vector", "action_matrix", "action_vector",
     "momentum_matrix", "momentum_vector", "twist_square", "accel_matrix",
     "screw_revolute", "screw_prismatic", "joint_matrix",
-    "velocity_to_frame", "tensor_to_frame", "twist_vector_to_frame", "twist_vector_from_frame", "action_vector_to_frame", "inertia_tensor", "inertia_entries",
-    "pseudo_inertia", "inertia_from_pseudo", "gravity_matrix", "power",
+    "twist_bracket", "lie_bracket",
+    "velocity_to_frame", "tensor_to_frame", "twist_vector_to_frame", "twist_vector_from_frame",
+    "action_vector_to_frame", "inertia_tensor", "inertia_entries",
+    "pseudo_inertia", "inertia_from_pseudo", "gravity_matrix", "power", "trunk_system_matrix",
 ]
 
 
@@ -48,6 +50,8 @@ def is_symbolic(*xs: Any) -> bool:
 
 def array(rows: Any) -> np.ndarray:
     """An array of the right dtype: float, or object when any entry is symbolic."""
+    if isinstance(rows, np.ndarray) and rows.dtype != object:
+        return rows.astype(float)
     a = np.array(rows, dtype=object)
     if is_symbolic(a):
         return a
@@ -88,8 +92,9 @@ def skew3(v: Sequence[Any]) -> np.ndarray:
 
 
 def unskew3(S: np.ndarray) -> np.ndarray:
-    """The 3-vector of a 3x3 skew matrix (reads the lower triangle)."""
-    return array([S[2, 1], S[0, 2], S[1, 0]])
+    """The 3-vector of a 3x3 skew matrix (reads the lower triangle); of a stack (..., 3, 3), the
+    stack (..., 3)."""
+    return array(np.stack([S[..., 2, 1], S[..., 0, 2], S[..., 1, 0]], axis=-1))
 
 
 def skew(X: np.ndarray) -> np.ndarray:
@@ -98,11 +103,12 @@ def skew(X: np.ndarray) -> np.ndarray:
 
 
 def pose(R: np.ndarray, t: Sequence[Any]) -> np.ndarray:
-    """4x4 position matrix ``[[R, t], [0 0 0 1]]``."""
-    M = zeros((4, 4), symbolic=is_symbolic(R, t))
-    M[:3, :3] = R
-    M[:3, 3] = t
-    M[3, 3] = 1
+    """4x4 position matrix ``[[R, t], [0 0 0 1]]``; of stacks R (..., 3, 3), t (..., 3), the
+    stack (..., 4, 4)."""
+    M = zeros(np.shape(R)[:-2] + (4, 4), symbolic=is_symbolic(R, t))
+    M[..., :3, :3] = R
+    M[..., :3, 3] = t
+    M[..., 3, 3] = 1
     return M
 
 
@@ -115,9 +121,10 @@ def translation(M: np.ndarray) -> np.ndarray:
 
 
 def inv_pose(M: np.ndarray) -> np.ndarray:
-    """Inverse of a position matrix without division: ``[[R^T, -R^T t], [0, 1]]``."""
-    Rt = M[:3, :3].T
-    return pose(Rt, -(Rt @ M[:3, 3]))
+    """Inverse of a position matrix without division: ``[[R^T, -R^T t], [0, 1]]``; of a stack
+    (..., 4, 4), the stack of inverses."""
+    Rt = np.swapaxes(M[..., :3, :3], -1, -2)
+    return pose(Rt, -(Rt @ M[..., :3, 3:])[..., 0])
 
 
 def rot_x(a: Any) -> np.ndarray:
@@ -227,6 +234,20 @@ def joint_matrix(kind: str, u: Sequence[Any], q: Any) -> np.ndarray:
     raise ValueError(f"unknown joint type {kind!r}")
 
 
+def twist_bracket(a: Sequence[Any], b: Sequence[Any]) -> np.ndarray:
+    """The twist of the Lie bracket ``[A, B] = A B - B A`` of the twists a, b (w then v):
+    ``(w_a x w_b, w_a x v_b - w_b x v_a)``."""
+    dtype = object if is_symbolic(a, b) else float
+    wa, va = np.array(a[:3], dtype=dtype), np.array(a[3:6], dtype=dtype)
+    wb, vb = np.array(b[:3], dtype=dtype), np.array(b[3:6], dtype=dtype)
+    return np.concatenate([np.cross(wa, wb), np.cross(wa, vb) - np.cross(wb, va)])
+
+
+def lie_bracket(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    """``[X, Y] = X Y - Y X`` of two velocity-like matrices, through :func:`twist_bracket`."""
+    return twist_matrix(twist_bracket(twist_vector(X), twist_vector(Y)))
+
+
 def velocity_to_frame(M_rs: np.ndarray, X_s: np.ndarray) -> np.ndarray:
     """W, H or L from frame s to frame r: ``M_rs X M_rs^-1``."""
     return M_rs @ X_s @ inv_pose(M_rs)
@@ -317,10 +338,16 @@ def power(W: np.ndarray, Phi: np.ndarray) -> Any:
 
 
 def trunk_system_matrix(J_star: np.ndarray) -> np.ndarray:
-    """The (6, 6) matrix A with ``action_vector(skew(W' J*)) = A (w', a)``."""
-    m = J_star[3, 3]
-    mc = J_star[:3, 3]
+    """The (6, 6) matrix A with ``action_vector(skew(W' J*)) = A (w', a)``:
+    ``[[I_O, skew3(m c)], [-skew3(m c), m 1]]`` with ``I_O = tr(E) 1 - E``."""
     E = J_star[:3, :3]
-    I_O = np.trace(E) * np.eye(3) - E
-    S = skew3(mc)
-    return np.block([[I_O, S], [-S, m * np.eye(3)]])
+    tr = E[0, 0] + E[1, 1] + E[2, 2]
+    S = skew3(J_star[:3, 3])
+    out = zeros((6, 6), symbolic=is_symbolic(J_star))
+    out[:3, :3] = -E
+    out[:3, 3:] = S
+    out[3:, :3] = -S
+    for r in range(3):
+        out[r, r] = tr - E[r, r]
+        out[3 + r, 3 + r] = J_star[3, 3]
+    return out

@@ -8,6 +8,7 @@ It is deliberately plain: it is what the generated code is checked against.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -181,6 +182,52 @@ def evaluate(model: Model, state: State) -> Result:
 def trunk_acc(model: Model, M01, W01, q, qd, qdd, p=None) -> np.ndarray:
     """W01' (6,), trunk frame: shorthand for ``evaluate(...).dW01``."""
     return evaluate(model, State(np.asarray(M01), np.asarray(W01), q, qd, qdd, p)).dW01
+
+
+@dataclass(frozen=True)
+class ScrewAxis:
+    """The instantaneous screw axes of twist matrices W (..., 4, 4), docs/math.md's kinematic
+    analysis, in W's frame; every field has W's leading dimensions.
+
+    kind: 1 rotation (``|w| >= omega_min``), 2 translation (else ``|v| >= v_min``), 0
+    undefined: the statuses of the generated ``isa``.  direction: (..., 3) U, ``w/|w|`` or
+    ``v/|v|``.  point: (..., 3) ``P = U x B`` with ``B = v/|w|``, the point of the axis nearest
+    the origin (m).  pitch: ``U.B`` (m/rad), inf for a translation.  L: (..., 4, 4) ``W/|w|``
+    or ``W/|v|``.  Each is NaN where the kind leaves it undefined.  angular_speed ``|w|``
+    (rad/s), speed ``|v|`` (m/s, the point at the origin).
+    """
+
+    kind: np.ndarray
+    direction: np.ndarray
+    point: np.ndarray
+    pitch: np.ndarray
+    angular_speed: np.ndarray
+    speed: np.ndarray
+    L: np.ndarray
+
+    def isa_output(self) -> tuple[int, np.ndarray]:
+        """The status and the 8 outputs (U, P, pitch, |w|) of the generated ``isa``, for one W."""
+        return int(self.kind), np.concatenate([self.direction, self.point, [self.pitch, self.angular_speed]])
+
+
+def screw_axis(W: np.ndarray, omega_min: float, v_min: float) -> ScrewAxis:
+    """The :class:`ScrewAxis` of the twist matrices W (..., 4, 4) (rad/s, m/s)."""
+    W = np.asarray(W, float)
+    w, v = A.unskew3(W[..., :3, :3]), W[..., :3, 3]
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        wn, vn = np.linalg.norm(w, axis=-1), np.linalg.norm(v, axis=-1)
+        rot = (wn >= omega_min) & (wn > 0)
+        tra = ~rot & (vn >= v_min) & (vn > 0)
+        direction = np.full(w.shape, np.nan)
+        point = np.full(w.shape, np.nan)
+        pitch = np.full(wn.shape, np.nan)
+        L = np.full(W.shape, np.nan)
+        U, B = w[rot] / wn[rot, None], v[rot] / wn[rot, None]
+        direction[rot], point[rot], pitch[rot] = U, np.cross(U, B), np.sum(U * B, axis=-1)
+        L[rot] = W[rot] / wn[rot, None, None]
+        direction[tra], pitch[tra] = v[tra] / vn[tra, None], math.inf
+        L[tra] = W[tra] / vn[tra, None, None]
+    return ScrewAxis(np.where(rot, 1, np.where(tra, 2, 0)), direction, point, pitch, wn, vn, L)
 
 
 def random_state(model: Model, rng: np.random.Generator, p_spread: float = 0.0) -> State:

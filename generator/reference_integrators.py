@@ -23,7 +23,7 @@ def taylor2_step_numpy(acc: Acc, M: np.ndarray, W: np.ndarray, limb: Sequence, d
     """SPACELIB's step with W and H in frame 0 and the SVD projection (U V^T)."""
     q, qd, qdd = limb
     a = acc(M, W, q, qd, qdd)
-    Minv = np.linalg.inv(M)
+    Minv = A.inv_pose(M)
     W0 = M @ A.twist_matrix(W) @ Minv
     dW0 = M @ A.twist_matrix(a) @ Minv
     H0 = dW0 + W0 @ W0
@@ -32,17 +32,15 @@ def taylor2_step_numpy(acc: Acc, M: np.ndarray, W: np.ndarray, limb: Sequence, d
     dm[:3, :3] = U @ Vt
     M1 = dm @ M
     W0n = W0 + dW0 * dt
-    return M1, A.twist_vector(np.linalg.inv(M1) @ W0n @ M1)
+    return M1, A.twist_vector(A.inv_pose(M1) @ W0n @ M1)
 
 
 def rk4_step_numpy(acc: Acc, M: np.ndarray, W: np.ndarray, limbs: Sequence, dt: float):
-    """RKMK4 with scipy's matrix exponential and the commutators as 4x4 products."""
+    """RKMK4 with scipy's matrix exponential and the commutators of :func:`generator.algebra.twist_bracket`."""
     from scipy.linalg import expm   # here: scipy.linalg's import is a third of generate's start-up
     def dexpinv(th, w):
-        T, X = A.twist_matrix(th), A.twist_matrix(w)
-        c1 = T @ X - X @ T
-        c2 = T @ c1 - c1 @ T
-        return w + 0.5 * A.twist_vector(c1) + A.twist_vector(c2) / 12
+        c1 = A.twist_bracket(th, w)
+        return w + 0.5 * c1 + A.twist_bracket(th, c1) / 12
 
     A1 = acc(M, W, *limbs[0])
     K1 = W

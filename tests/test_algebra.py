@@ -1,6 +1,7 @@
 """The identities of docs/math.md, checked numerically, and the algebra run on sympy."""
 
 import numpy as np
+import symengine as se
 import sympy as sp
 from scipy.linalg import expm
 from scipy.spatial.transform import Rotation
@@ -178,3 +179,83 @@ def test_two_link_placement_and_inertia():
     J = chain.body_inertia(model.bodies[1], value)
     m, c, I_G = A.inertia_from_pseudo(J)
     assert m == 10.0 and np.allclose(c, [1, 0, 0]) and np.allclose(I_G, np.eye(3))
+
+
+def _sym_J(prefix):
+    """A symmetric 4x4 of symengine symbols, and their names in row-major upper order."""
+    names = [f"{prefix}{r}{c}" for r in range(4) for c in range(r, 4)]
+    syms = dict(zip(names, se.symbols(names)))
+    J = np.empty((4, 4), dtype=object)
+    for r in range(4):
+        for c in range(r, 4):
+            J[r, c] = J[c, r] = syms[f"{prefix}{r}{c}"]
+    return J, syms
+
+
+def test_trunk_system_matrix_solves_skew_of_acceleration():
+    rng = np.random.default_rng(12)
+    J = rand_J(rng) + rand_J(rng)
+    dW = rng.normal(size=6)
+    assert np.allclose(A.trunk_system_matrix(J) @ dW, A.action_vector(A.skew(A.twist_matrix(dW) @ J)), atol=1e-12)
+
+
+def test_trunk_system_matrix_on_symbols_is_the_numeric_one_without_float_factors():
+    J, syms = _sym_J("j")
+    S = A.trunk_system_matrix(J)
+    assert S.dtype == object
+    assert not any(se.sympify(e).atoms(se.RealDouble) for e in S.flat)
+    assert all(isinstance(S[ix], int) and S[ix] == 0 for ix in ((0, 3), (3, 0), (3, 4), (4, 3), (5, 3)))
+    assert S[0, 1] == -syms["j01"] and S[0, 4] == -syms["j23"]
+    assert S[0, 0] == syms["j11"] + syms["j22"] and S[3, 3] == syms["j33"]
+    rng = np.random.default_rng(13)
+    Jn = rand_J(rng)
+    at = {syms[f"j{r}{c}"]: Jn[r, c] for r in range(4) for c in range(r, 4)}
+    Sn = np.array([[float(se.sympify(e).subs(at)) for e in row] for row in S])
+    assert np.allclose(Sn, A.trunk_system_matrix(Jn), rtol=1e-14, atol=1e-14)
+
+
+def test_twist_bracket_is_the_commutator_of_twist_matrices():
+    rng = np.random.default_rng(14)
+    a, b = rng.normal(size=(2, 6))
+    X, Y = A.twist_matrix(a), A.twist_matrix(b)
+    assert np.allclose(A.twist_matrix(A.twist_bracket(a, b)), X @ Y - Y @ X, atol=1e-14)
+    assert np.allclose(A.lie_bracket(X, Y), X @ Y - Y @ X, atol=1e-14)
+    s = se.symbols("a0:6")
+    br = A.twist_bracket(list(s), [0] * 3 + [1, 0, 0])
+    assert br.dtype == object and list(br[:3]) == [0, 0, 0]
+    assert [se.expand(e) for e in br[3:]] == [0, s[2], -s[1]]
+
+
+def test_inv_pose_pose_and_unskew3_on_stacks_equal_the_loop():
+    rng = np.random.default_rng(15)
+    M = np.stack([np.stack([rand_pose(rng) for _ in range(3)]) for _ in range(4)])
+    Minv = A.inv_pose(M)
+    assert Minv.shape == (4, 3, 4, 4)
+    for i in range(4):
+        for k in range(3):
+            assert np.allclose(Minv[i, k], A.inv_pose(M[i, k]), rtol=0, atol=1e-15)
+            assert np.allclose(Minv[i, k], np.linalg.inv(M[i, k]), atol=1e-13)
+    assert np.array_equal(A.pose(M[..., :3, :3], M[..., :3, 3]), M)
+    w = rng.normal(size=(5, 3))
+    S = np.stack([A.skew3(x) for x in w])
+    assert np.array_equal(A.unskew3(S), w)
+    assert np.array_equal(np.stack([A.unskew3(x) for x in S]), w)
+
+
+def test_screw_axis_of_stacks_equals_each_sample_and_its_axis():
+    rng = np.random.default_rng(16)
+    w = rng.normal(size=(6, 6))
+    w[1, :3] = 0.0
+    w[2] = 0.0
+    W = np.stack([A.twist_matrix(x) for x in w])
+    s = reference.screw_axis(W, 0.1, 0.01)
+    assert list(s.kind) == [1, 2, 0, 1, 1, 1]
+    for k in range(6):
+        one = reference.screw_axis(W[k], 0.1, 0.01)
+        rc, out = one.isa_output()
+        assert rc == s.kind[k] and out.shape == (8,)
+        assert np.array_equal(np.isnan(out[:7]), np.isnan(np.concatenate([s.direction[k], s.point[k], [s.pitch[k]]])))
+    for k in np.flatnonzero(s.kind == 1):
+        U, P = s.direction[k], s.point[k]
+        v_at_P = w[k, 3:] + np.cross(w[k, :3], P)
+        assert np.allclose(v_at_P, s.pitch[k] * w[k, :3], atol=1e-12) and abs(U @ P) < 1e-12

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from generator.algebra import velocity_to_frame
+from generator.algebra import inv_pose, unskew3, velocity_to_frame
 from generator.analysis.poses import MIN_SAMPLES, WORLD, PoseSequence
 from generator.errors import SpacegenError
 from generator.rotations import project_rotation
@@ -127,17 +127,6 @@ def pose_derivatives(M: np.ndarray, dt: float, *, window: int = 0, polyorder: in
     return (smooth_poses(M, window, polyorder) if window else M), dM, ddM
 
 
-def _inv_poses(M: np.ndarray) -> np.ndarray:
-    """(N, 4, 4) inverses of the poses M (N, 4, 4): ``[[R^T, -R^T p], [0, 1]]``."""
-    M = np.asarray(M, float)
-    out = np.zeros_like(M)
-    Rt = np.swapaxes(M[:, :3, :3], 1, 2)
-    out[:, :3, :3] = Rt
-    out[:, :3, 3] = -np.einsum("nij,nj->ni", Rt, M[:, :3, 3])
-    out[:, 3, 3] = 1.0
-    return out
-
-
 def velocity_acceleration(M: np.ndarray, dM: np.ndarray, ddM: np.ndarray):
     """``W = M' M^-1`` and ``H = M'' M^-1``, each (N, 4, 4), in the frame M is written in.
 
@@ -169,7 +158,7 @@ def rigid_twist(F: np.ndarray) -> np.ndarray:
     where w is 0."""
     Om, v = F[:, :3, :3], F[:, :3, 3]
     K = 0.5 * (Om - np.swapaxes(Om, 1, 2))
-    w = np.stack([K[:, 2, 1], K[:, 0, 2], K[:, 1, 0]], axis=1)
+    w = unskew3(K)
     out = np.zeros_like(F)
     out[:, :3, :3] = K
     out[:, :3, 3] = v
@@ -196,7 +185,7 @@ def rigid_twist(F: np.ndarray) -> np.ndarray:
 
 def relative_poses(seq: PoseSequence, a: str, b: str) -> np.ndarray:
     """(N, 4, 4) ``M_AB = M_0A^-1 M_0B``: the pose of B in A's frame."""
-    return _inv_poses(seq.pose(a)) @ seq.pose(b)
+    return inv_pose(seq.pose(a)) @ seq.pose(b)
 
 
 @dataclass(frozen=True)
@@ -247,8 +236,8 @@ def relative_motion(seq: PoseSequence, a: str, b: str, frame: str | None = None,
         Mka = relative_poses(seq, frame, a)
         if window:
             Mka = smooth_poses(Mka, window, polyorder)
-        W = np.stack([velocity_to_frame(m, x) for m, x in zip(Mka, W)])
-        H = np.stack([velocity_to_frame(m, x) for m, x in zip(Mka, H)])
+        W = velocity_to_frame(Mka, W)
+        H = velocity_to_frame(Mka, H)
     centred = np.ones(len(M), bool)
     h = max(1, window // 2)
     centred[:h] = centred[-h:] = False

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -10,6 +9,7 @@ import numpy as np
 from generator.analysis.poses import one_4x4, stack_4x4
 from generator.analysis.thresholds import Thresholds
 from generator.errors import SpacegenError
+from generator.reference import screw_axis
 
 
 @dataclass(frozen=True)
@@ -76,21 +76,7 @@ def isa_series(t: np.ndarray, W: np.ndarray, omega_min: float = Thresholds.omega
     t = np.asarray(t, float).reshape(n)
     finite = np.all(np.isfinite(W.reshape(n, 16)), axis=1)
     Wf = np.where(finite[:, None, None], W, 0.0)
-    w = np.stack([Wf[:, 2, 1], Wf[:, 0, 2], Wf[:, 1, 0]], axis=1)
-    v = Wf[:, :3, 3]
-    wn, vn = np.linalg.norm(w, axis=1), np.linalg.norm(v, axis=1)
-    rot = finite & (wn >= omega_min) & (wn > 0)
-    tra = finite & ~rot & (vn >= v_min) & (vn > 0)
-    direction = np.full((n, 3), np.nan)
-    point = np.full((n, 3), np.nan)
-    pitch = np.full(n, np.nan)
-    L = np.full((n, 4, 4), np.nan)
-    U = w[rot] / wn[rot, None]
-    B = v[rot] / wn[rot, None]
-    direction[rot], point[rot], pitch[rot] = U, np.cross(U, B), np.sum(U * B, axis=1)
-    L[rot] = Wf[rot] / wn[rot, None, None]
-    direction[tra], pitch[tra] = v[tra] / vn[tra, None], math.inf
-    L[tra] = Wf[tra] / vn[tra, None, None]
-    kind = np.where(rot, "rotation", np.where(tra, "translation", "undefined"))
-    return ISASeries(np.asarray(t, float), kind, direction, point, pitch,
-                     np.where(finite, wn, np.nan), np.where(finite, vn, np.nan), L)
+    s = screw_axis(Wf, omega_min, v_min)
+    kind = np.array(["undefined", "rotation", "translation"])[s.kind]
+    return ISASeries(t, kind, s.direction, s.point, s.pitch, np.where(finite, s.angular_speed, np.nan),
+                     np.where(finite, s.speed, np.nan), s.L)

@@ -67,18 +67,6 @@ def let_symmetric(prog: Program, X: np.ndarray, hint: str) -> np.ndarray:
     return out
 
 
-def skew_action(X: np.ndarray) -> np.ndarray:
-    """``skew(X)`` for X = H J or W J, computed from the entries of X - X^T only."""
-    out = A.zeros((4, 4), symbolic=True)
-    for r, c in ((2, 1), (0, 2), (1, 0)):
-        out[r, c] = X[r, c] - X[c, r]
-        out[c, r] = -out[r, c]
-    for r in range(3):
-        out[r, 3] = X[r, 3] - X[3, r]
-        out[3, r] = -out[r, 3]
-    return out
-
-
 @dataclass
 class _Node:
     """A frame of the expanded chain: a joint frame after its motion."""
@@ -217,7 +205,7 @@ class _Expander:
             Wp = let_twist(prog, A.twist_matrix(A.twist_vector_from_frame(n.X, A.twist_vector(par.W))), "Wp")
             n.W = let_twist(prog, Wp + L * n.qd, "W")
             Dp = A.twist_matrix(A.twist_vector_from_frame(n.X, A.twist_vector(par.D)))
-            n.D = let_twist(prog, Dp + L * n.qdd + (Wp @ L - L @ Wp) * n.qd, "D")
+            n.D = let_twist(prog, Dp + L * n.qdd + A.lie_bracket(Wp, L) * n.qd, "D")
 
     def fold_subtrees(self) -> None:
         """J, Phi = skew(H~ J) and Gamma = skew(W J) of each node, folded backward into
@@ -232,8 +220,8 @@ class _Expander:
                 continue
             H_tilde = prog.let_array(n.D + A.twist_square(n.W), "Ht", POSE_MASK)
             Jsub.append(n.J)
-            Phisub.append(skew_action(H_tilde @ n.J))
-            Gamsub.append(skew_action(n.W @ n.J))
+            Phisub.append(A.skew(H_tilde @ n.J))
+            Gamsub.append(A.skew(n.W @ n.J))
         for idx in range(len(nodes) - 1, 0, -1):
             n = nodes[idx]
             Jc = let_symmetric(prog, Jsub[idx], "J")
@@ -252,9 +240,10 @@ class _Expander:
         g0 = sym(chain.gravity(self.model, self.value))
         g1 = list(self.M01[:3, :3].T @ g0)
         Hg = A.gravity_matrix(g1)
-        Phi_star = let_action(prog, skew_action(Hg @ J_star) - self.Phi_bias, "rhs")
+        Phi_star = let_action(prog, A.skew(Hg @ J_star) - self.Phi_bias, "rhs")
         self.out["b"] = list(A.action_vector(Phi_star))
-        self.out["A"] = _system_entries(J_star)
+        system = A.trunk_system_matrix(J_star)
+        self.out["A"] = [system[r, c] for r in range(6) for c in range(r, 6)]
         self.out["dW01"] = _solve_through_com(prog, J_star, A.action_vector(self.Phi_bias), g1)
 
     def momentum_and_com(self) -> None:
@@ -287,7 +276,7 @@ class _Expander:
             L1 = A.twist_vector_to_frame(self.M1[idx], A.twist_vector(sym(chain.joint_screw(n.joint, self.value))))
             Wp, Dp = W1[n.parent], D1[n.parent]
             W1.append([prog.let(Wp[k] + L1[k] * n.qd, "W1") for k in range(6)])
-            br = _bracket(Wp, L1)
+            br = A.twist_bracket(Wp, L1)
             D1.append([prog.let(Dp[k] + L1[k] * n.qdd + br[k] * n.qd, "D1") for k in range(6)])
         rel_M, rel_W, rel_H = [], [], []
         for i in range(len(self.model.bodies)):
@@ -330,13 +319,6 @@ def _value_resolver(model: Model, prog: Program, p_syms, fold_constants: bool):
         return v
 
     return value
-
-
-def _bracket(a, b) -> list:
-    """Twist of ``[A, B] = A B - B A`` for twists a, b (w then v)."""
-    wa, va = np.array(a[:3], dtype=object), np.array(a[3:], dtype=object)
-    wb, vb = np.array(b[:3], dtype=object), np.array(b[3:], dtype=object)
-    return list(np.cross(wa, wb)) + list(np.cross(wa, vb) - np.cross(wb, va))
 
 
 _PLANES = {(1, 0, 0): (1, 2), (0, 1, 0): (2, 0), (0, 0, 1): (0, 1)}
@@ -384,22 +366,6 @@ def _num(e):
             return se.Integer(int(f))
         return se.RealDouble(f)
     return e
-
-
-def _system_entries(J_star: np.ndarray) -> list:
-    m = J_star[3, 3]
-    mc = J_star[:3, 3]
-    E = J_star[:3, :3]
-    tr = E[0, 0] + E[1, 1] + E[2, 2]
-    S = A.skew3(mc)
-    full = A.zeros((6, 6), True)
-    for r in range(3):
-        for c in range(3):
-            full[r, c] = (tr if r == c else 0) - E[r, c]
-            full[r, 3 + c] = S[r, c]
-            full[3 + r, c] = -S[r, c]
-            full[3 + r, 3 + c] = m if r == c else 0
-    return [full[r, c] for r in range(6) for c in range(r, 6)]
 
 
 def _solve_through_com(prog: Program, J_star: np.ndarray, bias, g1) -> list:
