@@ -3,8 +3,8 @@ reference, on seeded states.
 
 Implementations (columns): the generated C (compiled, called through
 :mod:`generator.build.binding`), the CasADi functions of ``<name>_casadi.py``, and, where
-installed and asked for, Pinocchio (``trunk_acc``, ``com``, ``momentum``, ``body_poses``) and
-biorbd (``trunk_acc`` through ForwardDynamicsFreeFloatingBase on the exported bioMod).  The
+installed and asked for, Pinocchio (the functions of :data:`PINOCCHIO`) and biorbd (those of
+:data:`BIORBD`: ``trunk_acc`` through ForwardDynamicsFreeFloatingBase on the exported bioMod).  The
 states are :func:`generator.vectors.seeded_cases`; each cell is the worst relative error
 (:func:`generator.vectors.errors`) of one function in one implementation, and fails above
 the function's tolerance (:data:`generator.vectors.TOLERANCE`; :data:`EXTERNAL_TOL` for the
@@ -139,19 +139,58 @@ def _casadi(model: Model, text: str, folder: Path | None = None) -> Call:
 
     def call(entry, ins):
         arr = lambda name: np.asarray(ins[name], float)  # noqa: E731
-        if entry.name == "isa":
-            r = mod.isa(ins["a"], ins["b"], ins["omega_min"], ins["v_min"])(arr("q"), arr("qd"), arr("p"))
-            out = np.concatenate([np.ravel(np.array(x, float)) for x in r[1:]])
-            return ins, int(float(r[0])), {"out": out}
-        if entry.name == "acc_centre":
-            r = mod.acc_centre(ins["a"], ins["b"], ins["cond_max"])(arr("q"), arr("qd"), arr("qdd"), arr("p"))
-            out = np.concatenate([np.ravel(np.array(x, float)) for x in r[1:]])
-            return ins, int(float(r[0])), {"out": out}
-        if entry.name not in fns:
+        if entry.name in fns:
+            res = fns[entry.name](**{a.name: arr(a.name) for a in entry.inputs})
+            return ins, None, {a.name: np.ravel(np.array(res[a.name], float)) for a in entry.outputs}
+        if entry.family != "pair":
             return None
-        res = fns[entry.name](**{a.name: arr(a.name) for a in entry.inputs})
-        return ins, None, {a.name: np.ravel(np.array(res[a.name], float)) for a in entry.outputs}
+        # the module builds a pair function from its scalar arguments; the status is its first output
+        fn = getattr(mod, entry.name)(*(ins[a.name] for a in entry.inputs if not a.is_array))
+        r = fn(*(arr(a.name) for a in entry.inputs if a.is_array))
+        (out,) = entry.outputs
+        return ins, int(float(r[0])), {out.name: np.concatenate([np.ravel(np.array(x, float)) for x in r[1:]])}
     return call
+
+
+def _pinocchio_trunk_acc(pin, built, model: Model, st: State) -> Outputs:
+    return {"dW01": bridge.trunk_acc(model, st, built)}
+
+
+def _pinocchio_body_poses(pin, built, model: Model, st: State) -> Outputs:
+    pm, frame_of = built
+    data = pm.createData()
+    q, _, _ = bridge.configuration(pm, model, st)
+    pin.forwardKinematics(pm, data, q)
+    return {"M0i": np.concatenate([(data.oMi[j] * pl).homogeneous.ravel() for j, pl in frame_of])}
+
+
+def _pinocchio_centre(pin, built, model: Model, st: State):
+    """Pinocchio's data after centerOfMass, the configuration and velocity, com and its velocity."""
+    pm, _ = built
+    data = pm.createData()
+    q, v, _ = bridge.configuration(pm, model, st)
+    pin.centerOfMass(pm, data, q, v)
+    return data, q, v, np.array(data.com[0]), np.array(data.vcom[0])
+
+
+def _pinocchio_com(pin, built, model: Model, st: State) -> Outputs:
+    _, _, _, com, vcom = _pinocchio_centre(pin, built, model, st)
+    return {"com": com, "vcom": vcom}
+
+
+def _pinocchio_momentum(pin, built, model: Model, st: State) -> Outputs:
+    data, q, v, com, _ = _pinocchio_centre(pin, built, model, st)
+    pin.computeCentroidalMomentum(built[0], data, q, v)
+    lin, ang = np.array(data.hg.linear), np.array(data.hg.angular)
+    return {"Gamma": np.concatenate([ang + np.cross(com, lin), lin])}
+
+
+PINOCCHIO: dict[str, Callable[..., Outputs]] = {
+    "trunk_acc": _pinocchio_trunk_acc, "com": _pinocchio_com, "momentum": _pinocchio_momentum,
+    "body_poses": _pinocchio_body_poses,
+}
+"""Pinocchio's implementation of the registry functions it has, by name: (the pinocchio
+module, :func:`generator.interop.pinocchio.build`'s model, our model, the state) -> outputs."""
 
 
 def _pinocchio(model: Model) -> Call:
@@ -163,30 +202,16 @@ def _pinocchio(model: Model) -> Call:
     built: dict[bytes, Any] = {}
 
     def call(entry, ins):
-        if entry.name not in ("trunk_acc", "com", "momentum", "body_poses"):
+        if entry.name not in PINOCCHIO:
             return None
         p = np.asarray(ins["p"], float)
         key = p.tobytes()
         if key not in built:
             built[key] = bridge.build(model, p if len(p) else None)
-        pm, frame_of = built[key]
         z = np.zeros(model.nq)
         st = State(np.reshape(ins["M01"], (4, 4)), ins.get("W01", np.zeros(6)), ins["q"], ins.get("qd", z),
                    ins.get("qdd", z), p)
-        if entry.name == "trunk_acc":
-            return ins, None, {"dW01": bridge.trunk_acc(model, st, built[key])}
-        data = pm.createData()
-        q, v, _ = bridge.configuration(pm, model, st)
-        if entry.name == "body_poses":
-            pin.forwardKinematics(pm, data, q)
-            return ins, None, {"M0i": np.concatenate([(data.oMi[j] * pl).homogeneous.ravel() for j, pl in frame_of])}
-        pin.centerOfMass(pm, data, q, v)
-        com, vcom = np.array(data.com[0]), np.array(data.vcom[0])
-        if entry.name == "com":
-            return ins, None, {"com": com, "vcom": vcom}
-        pin.computeCentroidalMomentum(pm, data, q, v)
-        lin, ang = np.array(data.hg.linear), np.array(data.hg.angular)
-        return ins, None, {"Gamma": np.concatenate([ang + np.cross(com, lin), lin])}
+        return ins, None, PINOCCHIO[entry.name](pin, built[key], model, st)
     return call
 
 
@@ -201,14 +226,23 @@ def _biorbd(model: Model, folder: Path) -> tuple[Call | None, str]:
     defaults = model.default_parameters()
 
     def call(entry, ins):
-        if entry.name != "trunk_acc":
+        if entry.name not in BIORBD:
             return None
         q6, qd6 = biorbd.root_state(np.reshape(ins["M01"], (4, 4)), ins["W01"])
         if abs(math.cos(q6[4])) < 0.2:      # Euler angles near gimbal lock: ill-conditioned rates
             return None
-        qdd6 = np.array(fd(np.concatenate([q6, ins["q"]]), np.concatenate([qd6, ins["qd"]]), ins["qdd"])).ravel()
-        return dict(ins, p=defaults), None, {"dW01": biorbd.trunk_acc_from_root(q6, qd6, qdd6)}
+        return dict(ins, p=defaults), None, BIORBD[entry.name](fd, q6, qd6, ins)
     return call, ""
+
+
+def _biorbd_trunk_acc(fd, q6, qd6, ins) -> Outputs:
+    qdd6 = np.array(fd(np.concatenate([q6, ins["q"]]), np.concatenate([qd6, ins["qd"]]), ins["qdd"])).ravel()
+    return {"dW01": biorbd.trunk_acc_from_root(q6, qd6, qdd6)}
+
+
+BIORBD: dict[str, Callable[..., Outputs]] = {"trunk_acc": _biorbd_trunk_acc}
+"""biorbd's implementation of the registry functions it has, by name: (forward dynamics,
+root coordinates and rates, inputs) -> outputs, at the model's default parameters."""
 
 
 SELFTEST_TIMEOUT = 600.0

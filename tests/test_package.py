@@ -5,15 +5,19 @@ without the source tree."""
 from __future__ import annotations
 
 import os
+import pkgutil
+import re
 import subprocess
 import sys
 import sysconfig
+import tomllib
 from pathlib import Path
 
 import grimp
 import pytest
 from importlinter import cli as importlinter_cli
 
+import generator
 from tests import cbuild
 from tests.conftest import ROOT
 
@@ -21,6 +25,25 @@ from tests.conftest import ROOT
 def test_import_linter_contracts_are_kept(monkeypatch):
     monkeypatch.chdir(ROOT)
     assert importlinter_cli.lint_imports(no_cache=True, no_logo=True) == 0
+
+
+def _layers() -> list[set[str]]:
+    """The layers of the import-linter contract in pyproject.toml, from the top."""
+    contracts = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]["contracts"]
+    (layers,) = [c["layers"] for c in contracts if c["type"] == "layers"]
+    return [{m.strip() for m in layer.split("|")} for layer in layers]
+
+
+def test_every_module_of_the_package_is_in_a_layer():
+    modules = {f"generator.{m.name}" for m in pkgutil.iter_modules(generator.__path__)}
+    named = set().union(*_layers())
+    assert modules - named == set(), "not in a layer of the import-linter contract"
+    assert named - modules == set(), "in the contract, not in the package"
+
+
+def test_the_package_doc_lists_the_layers_of_the_contract():
+    items = re.split(r"\n\d+\. ", generator.__doc__.split("From the top:", 1)[1])[1:]
+    assert [set(re.findall(r":mod:`(generator\.\w+)`", item)) for item in items] == _layers()
 
 
 def _cycle(graph) -> list[str] | None:

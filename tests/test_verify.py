@@ -20,6 +20,7 @@ import pytest
 
 from generator import build, cli, registry
 from generator import vectors as V
+from generator import verify as VF
 from generator.cli.verify import print_report
 from generator.errors import SpacegenError
 from generator.model import bundled_model_path, load_model
@@ -191,6 +192,8 @@ def test_every_registry_entry_has_vectors_at_every_scale():
             assert list(c.inputs) == [a.name for a in e.inputs]
             assert list(c.outputs) == [a.name for a in V.checked_outputs(e)]
             assert (c.returns is None) == (e.returns == "void")
+        edge = [c for c in cases if c.scale == V.EDGE][:len(e.edge)]
+        assert [c.returns for c in edge] == [-1] * len(e.edge), e.name
         for a in V.checked_outputs(e):
             ids = V.part_ids(e, a.name, model, nsteps=V.NSTEPS)
             assert len(ids) == a.length(model, nsteps=V.NSTEPS) and set(ids) == set(range(ids.max() + 1))
@@ -201,6 +204,22 @@ def test_every_registry_entry_has_vectors_at_every_scale():
     # the pair functions' edge cases: a bad index, a refused centre
     assert [c.returns for c in vec.cases["isa"] if c.scale == V.EDGE] == [-1]
     assert sorted(c.returns for c in vec.cases["simulate"]) [0] == -1
+
+
+def test_the_references_are_the_registry_functions():
+    """One reference per registry entry, by its name: a new entry without one fails here."""
+    assert list(V.REFERENCES) == [e.name for e in registry.ENTRIES]
+
+
+def test_the_libraries_implement_registry_functions():
+    assert set(VF.PINOCCHIO) <= set(registry.BY_NAME) and set(VF.BIORBD) <= set(registry.BY_NAME)
+
+
+def test_only_the_functions_that_solve_the_trunk_system_have_its_condition():
+    model = load_model("two_link")
+    for e in registry.ENTRIES:
+        (case,) = V.seeded_cases(e, model, 1, 1)
+        assert (case.cond is not None) == e.solves_trunk, e.name
 
 
 def test_error_measure():

@@ -7,7 +7,8 @@ acceleration centre, a bad method.  Every case holds the entry's inputs in C ord
 the outputs the reference computes for them, never the generated code's.
 
 - :mod:`~generator.vectors.cases`: the scales, the inputs and the cases (:func:`make`);
-- :mod:`~generator.vectors.expected`: the outputs from the reference (:func:`expected`);
+- :mod:`~generator.vectors.expected`: the outputs from the reference (:func:`expected`),
+  and per function what its cases need of it (:data:`REFERENCES`);
 - :mod:`~generator.vectors.measure`: the parts of each output, :func:`errors` and the
   tolerances.
 
@@ -16,11 +17,9 @@ They feed ``<name>_selftest.c`` (:mod:`generator.emit.selftest`), ``<name>_vecto
 """
 
 from generator.vectors.cases import (
-    COND_LIMIT,
     DIGITS,
     EDGE,
     FORMAT,
-    MARGIN,
     NSTEPS,
     SCALE_NAMES,
     SCALES,
@@ -33,13 +32,12 @@ from generator.vectors.cases import (
     make,
     seeded_cases,
 )
-from generator.vectors.expected import expected
+from generator.vectors.expected import COND_LIMIT, MARGIN, REFERENCES, expected
 from generator.vectors.measure import (
     COND_FACTOR,
+    DOUBLE_TOL,
     EPS,
     FLOOR,
-    LAYOUTS,
-    SOLVES,
     TOLERANCE,
     checked_outputs,
     errors,
@@ -48,7 +46,7 @@ from generator.vectors.measure import (
 )
 
 __all__ = [
-    "COND_FACTOR", "COND_LIMIT", "DIGITS", "EDGE", "EPS", "FLOOR", "FORMAT", "LAYOUTS", "MARGIN", "NSTEPS",
-    "SCALES", "SCALE_NAMES", "SEED", "SOLVES", "STATES_PER_SCALE", "TOLERANCE", "Case", "Scale", "Vectors",
+    "COND_FACTOR", "COND_LIMIT", "DIGITS", "DOUBLE_TOL", "EDGE", "EPS", "FLOOR", "FORMAT", "MARGIN", "NSTEPS",
+    "REFERENCES", "SCALES", "SCALE_NAMES", "SEED", "STATES_PER_SCALE", "TOLERANCE", "Case", "Scale", "Vectors",
     "checked_outputs", "entry_cases", "errors", "expected", "make", "part_ids", "seeded_cases", "tolerance",
 ]

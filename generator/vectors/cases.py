@@ -17,27 +17,21 @@ from generator import registry
 from generator.model import Model
 from generator.reference import State
 from generator.reference_integrators import constant_acceleration
-from generator.registry import Entry
+from generator.registry import ROTATION, Entry
 from generator.rotations import random_rotation
-from generator.vectors.expected import expected, momentum_cancellation, pair_motion, parameters, system_condition
-from generator.vectors.measure import ROTATION, tolerance
+from generator.vectors.expected import TRIES, expected, momentum_cancellation, reference_of, system_condition
+from generator.vectors.measure import tolerance
 
 SEED = 15
 FORMAT = "spacegen-vectors-1"
 NSTEPS = 2
 """Steps of every ``simulate`` case."""
 STATES_PER_SCALE = 2
-"""Random states per scale and function (the neutral scale has one state; ``simulate``, whose
-inputs are largest, one per scale)."""
+"""Random states per scale and function (the neutral scale has one state; a function whose
+arrays grow with its step count, ``simulate``, whose inputs are largest, one per scale)."""
 DIGITS = 10
 """Significant digits of the random inputs (they are exact in the files), but for rotation
 matrices, which keep every digit so that they stay orthonormal to rounding."""
-MARGIN = 1e-3
-"""Random cases whose result would change with a relative change of this size of a
-threshold-compared value (isa's speeds, acc_centre's condition) are drawn again."""
-COND_LIMIT = 50.0
-"""The largest condition number of G in a random acc_centre case: above it the centre
-and the condition number themselves are only known to cond * eps."""
 
 @dataclass(frozen=True)
 class Scale:
@@ -80,7 +74,7 @@ class Case:
     returns: int | None = None
     cond: float | None = None
     """The 2-norm condition number of the trunk system A at the case's (initial) q and p,
-    for the functions of :data:`SOLVES`."""
+    for the functions that solve it (:attr:`generator.registry.Entry.solves_trunk`)."""
     cancel: float | None = None
     """simulate: the angular momentum about the centre of mass in its rows is the
     difference h_O - c x p of terms that can be far larger than it (a heavy body far from
@@ -165,102 +159,58 @@ def _short(name: str, v):
     return r
 
 
-def _near(x: float, limit: float) -> bool:
-    return math.isfinite(x) and abs(x - limit) <= MARGIN * limit
-
-
-def _robust(entry: Entry, model: Model, ins, out: dict) -> bool:
-    """False for a random case whose status a rounding error could flip, or whose outputs
-    are only known to a poor relative accuracy (an ill-conditioned centre)."""
-    if entry.name == "isa":
-        W, _ = pair_motion(model, ins["a"], ins["b"], ins["q"], ins["qd"], np.zeros(model.nq), parameters(ins))
-        wn, vn = np.linalg.norm(A.unskew3(W[:3, :3])), np.linalg.norm(W[:3, 3])
-        return not (_near(wn, ins["omega_min"]) or (wn < ins["omega_min"] and _near(vn, ins["v_min"])))
-    if entry.name == "acc_centre":
-        cond = out["out"][3]
-        return cond <= COND_LIMIT and not _near(cond, ins["cond_max"])
-    return True
-
-
-TRIES = 30
-
-
 def _case(entry: Entry, model: Model, scale: str, ins) -> Case:
     rc, out = expected(entry, model, ins)
     return Case(scale, ins, out, rc, system_condition(entry, model, ins), momentum_cancellation(entry, model, ins, out))
 
 
+def _edge_case(entry: Entry, model: Model, ins) -> Case:
+    """The edge case at ``ins``, to DIGITS digits as the random inputs (which it leaves as they are)."""
+    return _case(entry, model, EDGE, {k: _short(k, v) for k, v in ins.items()})
+
+
 def _random_case(entry: Entry, model: Model, scale: Scale, rng, k: int) -> Case:
+    ref = reference_of(entry)
     for _ in range(TRIES):
         ins = _inputs(entry, model, scale, rng, k)
         case = _case(entry, model, scale.name, ins)
-        if scale.name == "neutral" or _robust(entry, model, ins, case.outputs):
+        if scale.name == "neutral" or ref.robust is None or ref.robust(model, ins, case.outputs):
             return case
-    ins["b"] = ins["a"]         # no well-conditioned pair: the body against itself, exactly zero motion
-    return _case(entry, model, scale.name, ins)
+    if ref.fallback is None:
+        raise ValueError(f"vectors: no robust case of {entry.name} in {TRIES} draws")
+    return _case(entry, model, scale.name, ref.fallback(ins))
 
 
-def _edge_inputs(entry: Entry, model: Model, rng) -> list[dict]:
-    """Inputs of the edge cases of ``entry``: a body index out of range, a centre refused
-    by cond_max, a method that does not exist."""
-    unit = SCALES[2]
-    if entry.name in ("isa", "acc_centre"):
-        bad = _inputs(entry, model, unit, rng, 0)
-        bad["b" if entry.name == "isa" else "a"] = len(model.bodies) if entry.name == "isa" else -1
-        return [bad]
-    if entry.name == "simulate":
-        ins = _inputs(entry, model, unit, rng, 0)
-        ins["method"] = len(registry.METHODS)
-        return [ins]
-    return []
+def _edge_cases(entry: Entry, model: Model, rng, cases: list[Case]) -> list[Case]:
+    """The edge cases of ``entry`` after ``cases``: each of its
+    :attr:`~generator.registry.Entry.edge` values on unit-scale inputs (a body index out of
+    range, a method that does not exist), then its reference's extra ones
+    (:attr:`~generator.vectors.expected.Reference.extra`: isa's translation, a centre refused
+    by cond_max)."""
+    def draw():
+        return _inputs(entry, model, SCALES[2], rng, 0)
 
-
-def _translation(entry: Entry, model: Model, rng) -> list[Case]:
-    """isa on a pair whose relative twist has |v| >= v_min, with omega_min raised above twice
-    its |w| (by the default omega_min, far above rounding when |w| is 0): the ISA is refused
-    and the direction of v is returned (status 2).  Drawn again while |v| is within MARGIN
-    of v_min; none for a model without such a pair (two_link: its only joint is at the
-    origin of both bodies, so v = 0 in either's frame)."""
-    unit = SCALES[2]
-    for _ in range(TRIES):
-        ins = _inputs(entry, model, unit, rng, 0)
-        if ins["a"] == ins["b"]:
-            continue
-        W, _ = pair_motion(model, ins["a"], ins["b"], ins["q"], ins["qd"], np.zeros(model.nq), parameters(ins))
-        wn, vn = np.linalg.norm(A.unskew3(W[:3, :3])), np.linalg.norm(W[:3, 3])
-        if not vn > (1 + MARGIN) * ins["v_min"]:
-            continue
-        ins["omega_min"] = float(_round(np.array([2.0 * wn + ins["omega_min"]]))[0])
-        case = _case(entry, model, EDGE, ins)
-        if case.returns == 2:
-            return [case]
-    return []
-
-
-def _refused_centre(entry: Entry, model: Model, cases: list[Case]) -> list[Case]:
-    """acc_centre on its first found centre again with cond_max = 1 (below any Frobenius
-    condition number, which is at least 3): the centre is refused, the condition kept."""
-    for c in cases:
-        if c.returns == 1:
-            return [_case(entry, model, EDGE, dict(c.inputs, cond_max=1.0))]
-    return []
+    edge = []
+    for name, value in entry.edge:
+        ins = draw()
+        ins[name] = value if isinstance(value, int) else registry.evaluate(value, model)
+        edge.append(_edge_case(entry, model, ins))
+    extra = reference_of(entry).extra
+    if extra is not None:
+        edge += extra(model, draw, lambda ins: _edge_case(entry, model, ins), cases + edge)
+    return edge
 
 
 def entry_cases(entry: Entry, model: Model, seed: int = SEED) -> tuple[Case, ...]:
     """The cases of one registry entry: one neutral, STATES_PER_SCALE per other scale, the edge ones."""
     rng = np.random.default_rng([seed, zlib.crc32(entry.name.encode())])
+    stepped = any("nsteps" in a.size for a in entry.args)
     cases, k = [], 0
     for scale in SCALES:
-        for _ in range(1 if scale.name == "neutral" or entry.name == "simulate" else STATES_PER_SCALE):
+        for _ in range(1 if scale.name == "neutral" or stepped else STATES_PER_SCALE):
             cases.append(_random_case(entry, model, scale, rng, k))
             k += 1
-    for ins in _edge_inputs(entry, model, rng):
-        cases.append(_case(entry, model, EDGE, ins))
-    if entry.name == "isa":
-        cases += _translation(entry, model, rng)
-    if entry.name == "acc_centre":
-        cases += _refused_centre(entry, model, cases)
-    return tuple(cases)
+    return tuple(cases + _edge_cases(entry, model, rng, cases))
 
 
 def seeded_cases(entry: Entry, model: Model, n: int, seed: int) -> tuple[Case, ...]:

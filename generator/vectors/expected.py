@@ -6,12 +6,17 @@ computed by the numeric reference, never by the generated code.
   :func:`generator.reference.kinematics` (docs/math.md, "Composition along a chain")
   and the formulas of docs/math.md's kinematic analysis, in numpy;
 - integrators: :mod:`generator.reference_integrators` over the reference's ``trunk_acc``.
+
+:data:`REFERENCES` holds, per registry function, its reference and what else its test
+vectors need to know of it (:class:`Reference`): the only table of the functions by name.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -27,7 +32,19 @@ from generator.reference_integrators import (
     taylor2_step_numpy,
 )
 from generator.registry import Entry
-from generator.vectors.measure import SOLVES, part_ids, scales
+from generator.vectors.measure import part_ids, scales
+
+Inputs = dict[str, Any]
+Outputs = dict[str, np.ndarray]
+
+MARGIN = 1e-3
+"""Random cases whose result would change with a relative change of this size of a
+threshold-compared value (isa's speeds, acc_centre's condition) are drawn again."""
+COND_LIMIT = 50.0
+"""The largest condition number of G in a random acc_centre case: above it the centre
+and the condition number themselves are only known to cond * eps."""
+TRIES = 30
+"""Draws of a random case's inputs until one is robust (:attr:`Reference.robust`), and of isa's translation case."""
 
 
 def parameters(inputs) -> np.ndarray:
@@ -58,19 +75,8 @@ def pair_motion(model: Model, a: int, b: int, q, qd, qdd, p):
 
 
 def _isa(W: np.ndarray, omega_min: float, v_min: float) -> tuple[int, np.ndarray]:
-    """docs/math.md's ISA of W: U = w/|w|, B = v/|w|, P = U x B, pitch U.B (or the direction of v)."""
-    w, v = A.unskew3(W[:3, :3]), W[:3, 3]
-    wn, vn = float(np.linalg.norm(w)), float(np.linalg.norm(v))
-    out = np.full(8, np.nan)
-    out[7] = wn
-    if wn >= omega_min and wn > 0:
-        U, B = w / wn, v / wn
-        out[:3], out[3:6], out[6] = U, np.cross(U, B), U @ B
-        return 1, out
-    if vn >= v_min and vn > 0:
-        out[:3], out[6] = v / vn, np.inf
-        return 2, out
-    return 0, out
+    """docs/math.md's ISA of W (:func:`generator.reference.screw_axis`): the status and the 8 outputs."""
+    return reference.screw_axis(W, omega_min, v_min).isa_output()
 
 
 def _condition(G: np.ndarray) -> float:
@@ -103,14 +109,14 @@ def _samples(limb: np.ndarray, nq: int, n: int) -> list:
 
 
 def _step(method: str):
-    def run(model: Model, ins) -> dict:
+    def run(entry: Entry, model: Model, ins) -> tuple[None, Outputs]:
         acc = _acc(model, parameters(ins))
         M, W = np.reshape(ins["M01"], (4, 4)), ins["W01"]
         if method == "rk4":
             M1, W1 = rk4_step_numpy(acc, M, W, _samples(ins["limb"], model.nq, 3), ins["dt"])
         else:
             M1, W1 = taylor2_step_numpy(acc, M, W, _samples(ins["limb"], model.nq, 1)[0], ins["dt"])
-        return {"M01_next": M1.ravel(), "W01_next": W1}
+        return None, {"M01_next": M1.ravel(), "W01_next": W1}
     return run
 
 
@@ -121,7 +127,7 @@ def _record(model: Model, p):
     return record
 
 
-def _simulate(model: Model, ins) -> tuple[int, dict]:
+def _simulate(entry: Entry, model: Model, ins) -> tuple[int, Outputs]:
     n, M, W = ins["nsteps"], np.reshape(ins["M01"], (4, 4)), ins["W01"]
     out = np.full((n + 1) * registry.SIM_COLUMNS, np.nan)
     if ins["method"] not in registry.METHOD_CODE.values():
@@ -133,49 +139,87 @@ def _simulate(model: Model, ins) -> tuple[int, dict]:
     return 0, {"M01": M1.ravel(), "W01": W1, "out": rows.ravel()}
 
 
-def expected(entry: Entry, model: Model, ins) -> tuple[int | None, dict]:
-    """(status or None, outputs by name) of ``entry`` at the inputs ``ins`` (by argument
-    name), from the reference."""
-    name = entry.name
-    if name in ("isa", "acc_centre"):
+def _ode(entry: Entry, model: Model, ins) -> tuple[None, Outputs]:
+    return None, {"xdot": ode_numpy(_acc(model, parameters(ins)), ins["x"], ins["u"])}
+
+
+def _ode_rk4(entry: Entry, model: Model, ins) -> tuple[None, Outputs]:
+    return None, {"x_next": ode_rk4_numpy(_acc(model, parameters(ins)), ins["x"], ins["u"], ins["dt"])}
+
+
+def _expression(outputs: Callable[[reference.Result], Outputs]):
+    """The reference of an expression function: ``outputs`` of :func:`generator.reference.evaluate`."""
+    return lambda entry, model, ins: (None, outputs(_evaluate(model, ins)))
+
+
+def _pair(analysis: Callable[[np.ndarray, np.ndarray, Inputs], tuple[int, np.ndarray]]):
+    """The reference of a pair function: ``analysis(W_ab, H_ab, inputs)`` of the relative
+    motion of body b to body a; -1 and NaN for a bad body index."""
+    def run(entry: Entry, model: Model, ins) -> tuple[int, Outputs]:
         a, b, nb = ins["a"], ins["b"], len(model.bodies)
-        size = entry.arg("out").length(model)
         if not (0 <= a < nb and 0 <= b < nb):
-            return -1, {"out": np.full(size, np.nan)}
-        qdd = ins["qdd"] if name == "acc_centre" else np.zeros(model.nq)
-        W, H = pair_motion(model, a, b, ins["q"], ins["qd"], qdd, parameters(ins))
-        rc, out = _isa(W, ins["omega_min"], ins["v_min"]) if name == "isa" else _acc_centre(H, ins["cond_max"])
+            return -1, {"out": np.full(entry.arg("out").length(model), np.nan)}
+        W, H = pair_motion(model, a, b, ins["q"], ins["qd"], ins.get("qdd", np.zeros(model.nq)), parameters(ins))
+        rc, out = analysis(W, H, ins)
         return rc, {"out": out}
-    if name == "simulate":
-        return _simulate(model, ins)
-    if name in ("taylor2_step", "rk4_step"):
-        return None, _step(name.split("_")[0])(model, ins)
-    acc = _acc(model, parameters(ins))
-    if name == "ode":
-        return None, {"xdot": ode_numpy(acc, ins["x"], ins["u"])}
-    if name == "ode_rk4":
-        return None, {"x_next": ode_rk4_numpy(acc, ins["x"], ins["u"], ins["dt"])}
-    r = _evaluate(model, ins)
-    iu6, iu4 = np.triu_indices(6), np.triu_indices(4)
-    table = {
-        "trunk_acc": {"dW01": r.dW01},
-        "trunk_system": {"A": r.system[iu6], "b": r.rhs},
-        "composite": {"Jstar": r.J_star[iu4]},
-        "momentum": {"Gamma": np.concatenate([r.h, r.p_lin])},
-        "com": {"com": r.com, "vcom": r.com_vel},
-        "body_poses": {"M0i": np.concatenate([M.ravel() for M in r.M0i])},
-        "body_kinematics": {"M1i": _rows(r.M1i), "W1i": np.concatenate([A.twist_vector(W) for W in r.W1i]),
-                            "H1i": _rows(r.H1i)},
-    }
-    if name not in table:
-        raise ValueError(f"vectors: no reference for registry entry {name}")
-    return None, table[name]
+    return run
 
 
-def momentum_cancellation(entry: Entry, model: Model, ins, out: dict) -> float | None:
-    """For simulate, :attr:`generator.vectors.cases.Case.cancel`: over the rows, the largest
-    (|h_O| + |c| |p|) / (the scale of h about the centre of mass), at each row's state."""
-    if entry.name != "simulate" or not np.all(np.isfinite(out["out"])):
+def _near(x: float, limit: float) -> bool:
+    return math.isfinite(x) and abs(x - limit) <= MARGIN * limit
+
+
+def _speeds(model: Model, ins) -> tuple[float, float]:
+    """|w| and |v| of the twist of body b relative to body a."""
+    W, _ = pair_motion(model, ins["a"], ins["b"], ins["q"], ins["qd"], np.zeros(model.nq), parameters(ins))
+    return np.linalg.norm(A.unskew3(W[:3, :3])), np.linalg.norm(W[:3, 3])
+
+
+def _isa_robust(model: Model, ins, out: Outputs) -> bool:
+    wn, vn = _speeds(model, ins)
+    return not (_near(wn, ins["omega_min"]) or (wn < ins["omega_min"] and _near(vn, ins["v_min"])))
+
+
+def _centre_robust(model: Model, ins, out: Outputs) -> bool:
+    cond = out["out"][3]
+    return cond <= COND_LIMIT and not _near(cond, ins["cond_max"])
+
+
+def _same_body(ins) -> Inputs:
+    """No well-conditioned pair: the body against itself, exactly zero motion."""
+    return dict(ins, b=ins["a"])
+
+
+def _translation(model: Model, draw: Callable[[], Inputs], case: Callable, cases: list) -> list:
+    """isa on a pair whose relative twist has |v| >= v_min, with omega_min raised above twice
+    its |w| (by the default omega_min, far above rounding when |w| is 0): the ISA is refused
+    and the direction of v is returned (status 2).  Drawn again while |v| is within MARGIN
+    of v_min; none for a model without such a pair (two_link: its only joint is at the
+    origin of both bodies, so v = 0 in either's frame)."""
+    for _ in range(TRIES):
+        ins = draw()
+        if ins["a"] == ins["b"]:
+            continue
+        wn, vn = _speeds(model, ins)
+        if not vn > (1 + MARGIN) * ins["v_min"]:
+            continue
+        found = case(dict(ins, omega_min=2.0 * wn + ins["omega_min"]))
+        if found.returns == 2:
+            return [found]
+    return []
+
+
+def _refused_centre(model: Model, draw: Callable[[], Inputs], case: Callable, cases: list) -> list:
+    """acc_centre on its first found centre again with cond_max = 1 (below any Frobenius
+    condition number, which is at least 3): the centre is refused, the condition kept."""
+    found = next((c for c in cases if c.returns == 1), None)
+    return [] if found is None else [case(dict(found.inputs, cond_max=1.0))]
+
+
+def _momentum_cancellation(entry: Entry, model: Model, ins, out: Outputs) -> float | None:
+    """Over simulate's rows, the largest (|h_O| + |c| |p|) / (the scale of h about the
+    centre of mass), at each row's state."""
+    if not np.all(np.isfinite(out["out"])):
         return None
     n, p = ins["nsteps"], parameters(ins)
     rows = out["out"].reshape(n + 1, registry.SIM_COLUMNS)
@@ -192,10 +236,71 @@ def momentum_cancellation(entry: Entry, model: Model, ins, out: dict) -> float |
 
 
 def system_condition(entry: Entry, model: Model, ins) -> float | None:
-    if entry.name not in SOLVES:
+    """:attr:`generator.vectors.cases.Case.cond`, for a function that solves the trunk system."""
+    if not entry.solves_trunk:
         return None
     nq = model.nq
     q = ins["q"] if "q" in ins else (ins["x"][18:18 + nq] if "x" in ins else ins["limb"][:nq])
     z = np.zeros(nq)
     r = reference.evaluate(model, State(np.eye(4), np.zeros(6), q, z, z, parameters(ins)))
     return float(np.linalg.cond(r.system))
+
+
+@dataclass(frozen=True)
+class Reference:
+    """The numeric reference of one registry function, and what its test vectors need of it."""
+
+    outputs: Callable[[Entry, Model, Inputs], tuple[int | None, Outputs]]
+    """(status or None, outputs by name) at the inputs (by argument name)."""
+    robust: Callable[[Model, Inputs, Outputs], bool] | None = None
+    """False for random inputs (with their outputs) whose status a rounding error could flip,
+    or whose outputs are only known to a poor relative accuracy: they are drawn again, up to
+    TRIES times, and then ``fallback`` of the last is taken.  None: any inputs are."""
+    fallback: Callable[[Inputs], Inputs] | None = None
+    extra: Callable[[Model, Callable[[], Inputs], Callable, list], list] | None = None
+    """More edge cases, ``extra(model, draw, case, cases)``: ``draw()`` gives unit-scale
+    inputs, ``case(inputs)`` the edge case at them, ``cases`` are those made so far."""
+    cancel: Callable[[Entry, Model, Inputs, Outputs], float | None] | None = None
+    """:attr:`generator.vectors.cases.Case.cancel` of a case (its inputs, outputs)."""
+
+
+_IU6, _IU4 = np.triu_indices(6), np.triu_indices(4)
+
+REFERENCES: dict[str, Reference] = {
+    "trunk_acc": Reference(_expression(lambda r: {"dW01": r.dW01})),
+    "trunk_system": Reference(_expression(lambda r: {"A": r.system[_IU6], "b": r.rhs})),
+    "composite": Reference(_expression(lambda r: {"Jstar": r.J_star[_IU4]})),
+    "momentum": Reference(_expression(lambda r: {"Gamma": np.concatenate([r.h, r.p_lin])})),
+    "com": Reference(_expression(lambda r: {"com": r.com, "vcom": r.com_vel})),
+    "body_poses": Reference(_expression(lambda r: {"M0i": np.concatenate([M.ravel() for M in r.M0i])})),
+    "body_kinematics": Reference(_expression(lambda r: {
+        "M1i": _rows(r.M1i), "W1i": np.concatenate([A.twist_vector(W) for W in r.W1i]), "H1i": _rows(r.H1i)})),
+    "isa": Reference(_pair(lambda W, H, ins: _isa(W, ins["omega_min"], ins["v_min"])), _isa_robust, _same_body,
+                     _translation),
+    "acc_centre": Reference(_pair(lambda W, H, ins: _acc_centre(H, ins["cond_max"])), _centre_robust, _same_body,
+                            _refused_centre),
+    "taylor2_step": Reference(_step("taylor2")),
+    "rk4_step": Reference(_step("rk4")),
+    "ode": Reference(_ode),
+    "ode_rk4": Reference(_ode_rk4),
+    "simulate": Reference(_simulate, cancel=_momentum_cancellation),
+}
+"""Every registry entry's, by name (tests/test_verify.py checks the names are the registry's)."""
+
+
+def reference_of(entry: Entry) -> Reference:
+    if entry.name not in REFERENCES:
+        raise ValueError(f"vectors: no reference for registry entry {entry.name}")
+    return REFERENCES[entry.name]
+
+
+def expected(entry: Entry, model: Model, ins) -> tuple[int | None, Outputs]:
+    """(status or None, outputs by name) of ``entry`` at the inputs ``ins`` (by argument
+    name), from the reference."""
+    return reference_of(entry).outputs(entry, model, ins)
+
+
+def momentum_cancellation(entry: Entry, model: Model, ins, out: Outputs) -> float | None:
+    """:attr:`generator.vectors.cases.Case.cancel`, for the functions that have one."""
+    cancel = reference_of(entry).cancel
+    return None if cancel is None else cancel(entry, model, ins, out)

@@ -11,7 +11,6 @@ program (templates/c/selftest.c.jinja, ``sg_compare``) computes the same.
 from __future__ import annotations
 
 import math
-from typing import Any, Callable
 
 import numpy as np
 
@@ -22,77 +21,28 @@ from generator.registry import Entry
 FLOOR = 0.1
 """A part's scale is at least this fraction of the largest expected value of its output."""
 
+DOUBLE_TOL = 1e-12
+"""The largest relative error of every function in double."""
 TOLERANCE: dict[str, dict[str, float]] = {
-    "double": {e.name: 1e-12 for e in registry.ENTRIES},
-    "float": {
-        "trunk_acc": 5e-5, "trunk_system": 2e-5, "composite": 2e-5, "momentum": 2e-5, "com": 1e-5,
-        "body_poses": 1e-5, "body_kinematics": 5e-5, "isa": 5e-5, "acc_centre": 1e-4,
-        "taylor2_step": 1e-4, "rk4_step": 5e-5, "ode": 5e-5, "ode_rk4": 5e-5, "simulate": 2e-4,
-    },
+    "double": {e.name: DOUBLE_TOL for e in registry.ENTRIES},
+    "float": {e.name: e.float_tol for e in registry.ENTRIES},
 }
-"""Largest relative error (as :func:`errors` measures it) per function and real type of the C;
-docs/verification.md gives the measurements they rest on.  A case of a function that solves
-the trunk system may have a larger one, :func:`tolerance`."""
+"""Largest relative error (as :func:`errors` measures it) per function and real type of the C
+(:attr:`generator.registry.Entry.float_tol`).  A case of a function that solves the trunk
+system may have a larger one, :func:`tolerance`."""
 EPS = {"double": 2.0 ** -52, "float": 2.0 ** -23}
 COND_FACTOR = 10.0
 """Solving the 6x6 trunk system loses up to its condition number's worth of digits, in any
 algorithm: a case's tolerance is at least COND_FACTOR * cond(A) * eps."""
-SOLVES = ("trunk_acc", "taylor2_step", "rk4_step", "ode", "ode_rk4", "simulate")
-"""The functions that solve the trunk system, directly or through trunk_acc."""
 
 
 def tolerance(function: str, real: str, cond: float | None = None, cancel: float | None = None) -> float:
     """The tolerance of a case of ``function`` in the C's ``real`` type; ``cond``: the
-    condition number of the case's trunk system, for the functions of :data:`SOLVES`;
-    ``cancel``: how many times larger than an output's scale the terms are that it is the
-    difference of (see :class:`generator.vectors.cases.Case`)."""
+    condition number of the case's trunk system, for the functions that solve it
+    (:attr:`generator.registry.Entry.solves_trunk`); ``cancel``: how many times larger than
+    an output's scale the terms are that it is the difference of (see
+    :class:`generator.vectors.cases.Case`)."""
     return max([TOLERANCE[real][function], *(COND_FACTOR * f * EPS[real] for f in (cond, cancel) if f is not None)])
-
-
-ROTATION = (0, 1, 2, 4, 5, 6, 8, 9, 10)
-"""The rotation block's entries in a pose's 12 or 16 row-major values."""
-_TRA = (3, 7, 11)
-_POSE = (16, (ROTATION, _TRA, (12, 13, 14, 15)))
-_ROWS = (12, (ROTATION, _TRA))
-_TWIST = (6, ((0, 1, 2), (3, 4, 5)))
-_WHOLE = None
-
-
-def _triangle(n: int, group: Callable[[int, int], int], groups: int):
-    iu = list(zip(*np.triu_indices(n)))
-    return (len(iu), tuple(tuple(k for k, (r, c) in enumerate(iu) if group(int(r), int(c)) == g)
-                           for g in range(groups)))
-
-
-_SYSTEM = _triangle(6, lambda r, c: 0 if c < 3 else (1 if r < 3 else 2), 3)
-"""A's upper triangle: the inertia I_O, the coupling m skew3(c), the mass block m 1."""
-_JSTAR = _triangle(4, lambda r, c: 0 if c < 3 else (1 if r < 3 else 2), 3)
-"""J*'s upper triangle: int x x^T dm, m c, m."""
-
-
-def _state_layout(model: Model):
-    """x: the pose's rotation and translation, the twist (one part, as W01'), q, qd."""
-    nq = model.nq
-    return (registry.nx(model), (ROTATION, _TRA, tuple(range(12, 18)), tuple(range(18, 18 + nq)),
-                                 tuple(range(18 + nq, 18 + 2 * nq))))
-
-
-_ROW = (registry.SIM_COLUMNS, (ROTATION, _TRA, (12, 13, 14), (15, 16, 17), (18, 19, 20), (21, 22, 23)))
-
-LAYOUTS: dict[tuple[str, str], Any] = {
-    ("trunk_acc", "dW01"): _WHOLE, ("trunk_system", "A"): _SYSTEM, ("trunk_system", "b"): _TWIST,
-    ("composite", "Jstar"): _JSTAR, ("momentum", "Gamma"): _TWIST, ("com", "com"): _WHOLE,
-    ("com", "vcom"): _WHOLE, ("body_poses", "M0i"): _POSE, ("body_kinematics", "M1i"): _ROWS,
-    ("body_kinematics", "W1i"): _TWIST, ("body_kinematics", "H1i"): _ROWS,
-    ("isa", "out"): (8, ((0, 1, 2), (3, 4, 5, 6), (7,))), ("acc_centre", "out"): (4, ((0, 1, 2), (3,))),
-    ("taylor2_step", "M01_next"): _POSE, ("taylor2_step", "W01_next"): _TWIST,
-    ("rk4_step", "M01_next"): _POSE, ("rk4_step", "W01_next"): _TWIST,
-    ("ode", "xdot"): _state_layout, ("ode_rk4", "x_next"): _state_layout,
-    ("simulate", "M01"): _POSE, ("simulate", "W01"): _TWIST, ("simulate", "out"): _ROW,
-}
-"""How each output splits into parts: (block size, index groups within a block), repeated
-over the blocks (one per body, per row); None: one part.  W01' is one part: its angular
-half comes out of the coupled 6x6 system, whose rounding follows the whole of it."""
 
 
 def checked_outputs(entry: Entry) -> tuple[registry.Arg, ...]:
@@ -101,14 +51,15 @@ def checked_outputs(entry: Entry) -> tuple[registry.Arg, ...]:
 
 
 def part_ids(entry: Entry, arg_name: str, model: Model, **scalars: int) -> np.ndarray:
-    """The part of each element of output ``arg_name`` of ``entry`` (0, 1, ...)."""
-    n = entry.arg(arg_name).length(model, **scalars)
-    layout = LAYOUTS[(entry.name, arg_name)]
-    if callable(layout):
-        layout = layout(model)
-    if layout is None:
+    """The part of each element of output ``arg_name`` of ``entry`` (0, 1, ...), from its
+    :attr:`~generator.registry.Arg.parts`."""
+    arg = entry.arg(arg_name)
+    if arg.parts is None:
+        raise ValueError(f"vectors: {entry.name}.{arg_name} is not an output")
+    n = arg.length(model, **scalars)
+    if not arg.parts.block:
         return np.zeros(n, dtype=int)
-    block, groups = layout
+    block, groups = arg.parts.indices(model)
     groups = [g for g in groups if g]           # q and qd of a model without joints
     ids = np.full(block, -1)
     for g, idx in enumerate(groups):

@@ -237,6 +237,10 @@ def test_vectors_agree_with_the_reference_recomputed(name):
                 assert tol == 1e-12
 
 
+def test_the_registry_marks_the_documented_functions_that_solve_the_trunk_system():
+    assert {e.name for e in registry.ENTRIES if e.solves_trunk} == SOLVES
+
+
 @pytest.mark.parametrize("name", [PARAM_AXES, "random:3:8:pg"])
 def test_isa_vectors_take_its_translation_branch(name):
     """Each of isa's statuses has a case: 1 (an axis), 0 (no motion), -1 (bad index) and 2,
