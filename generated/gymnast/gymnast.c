@@ -121,6 +121,7 @@ void gymnast_trunk_acc(
     const double *restrict p,
     double *restrict dW01)
 {
+    /* 2985 flops: 1319 add/sub, 1663 mul, 3 div, 0 sqrt; 58 sin/cos */
     (void)p;
     double sg_x[29], sg_s[29], sg_c[29];
     sg_x[0] = q[11];
@@ -1350,6 +1351,7 @@ void gymnast_trunk_system(
     double *restrict A,
     double *restrict b)
 {
+    /* 2928 flops: 1297 add/sub, 1631 mul, 0 div, 0 sqrt; 58 sin/cos */
     (void)p;
     double sg_x[29], sg_s[29], sg_c[29];
     sg_x[0] = q[11];
@@ -2569,6 +2571,7 @@ void gymnast_trunk_system(
 
 void gymnast_composite(const double *restrict q, const double *restrict p, double *restrict Jstar)
 {
+    /* 783 flops: 353 add/sub, 430 mul, 0 div, 0 sqrt; 58 sin/cos */
     (void)p;
     double sg_x[29], sg_s[29], sg_c[29];
     sg_x[0] = q[28];
@@ -3052,6 +3055,7 @@ void gymnast_momentum(
     const double *restrict p,
     double *restrict Gamma)
 {
+    /* 1182 flops: 494 add/sub, 688 mul, 0 div, 0 sqrt; 58 sin/cos */
     (void)p;
     double sg_x[29], sg_s[29], sg_c[29];
     sg_x[0] = q[0];
@@ -3521,6 +3525,7 @@ void gymnast_com(
     double *restrict com,
     double *restrict vcom)
 {
+    /* 934 flops: 374 add/sub, 560 mul, 0 div, 0 sqrt; 58 sin/cos */
     (void)p;
     double sg_x[29], sg_s[29], sg_c[29];
     sg_x[0] = q[23];
@@ -3996,6 +4001,7 @@ void gymnast_body_poses(
     const double *restrict p,
     double *restrict M0i)
 {
+    /* 1113 flops: 434 add/sub, 679 mul, 0 div, 0 sqrt; 58 sin/cos */
     (void)p;
     double sg_x[29], sg_s[29], sg_c[29];
     sg_x[0] = q[2];
@@ -4638,6 +4644,7 @@ void gymnast_body_kinematics(
     double *restrict W1i,
     double *restrict H1i)
 {
+    /* 2147 flops: 919 add/sub, 1228 mul, 0 div, 0 sqrt; 58 sin/cos */
     (void)p;
     double sg_x[29], sg_s[29], sg_c[29];
     sg_x[0] = q[2];
@@ -5922,6 +5929,7 @@ void gymnast_trunk_acc_batch(
     const double *restrict p,
     double *restrict dW01)
 {
+    /* per state: 2985 flops: 1319 add/sub, 1663 mul, 3 div, 0 sqrt; 58 sin/cos */
     const size_t N = n > 0 ? (size_t)n : 0;
     size_t s0, nb = sg_first_block(N, q, sizeof(double), 1);
     (void)p;
@@ -7172,6 +7180,7 @@ void gymnast_trunk_system_batch(
     double *restrict A,
     double *restrict b)
 {
+    /* per state: 2928 flops: 1297 add/sub, 1631 mul, 0 div, 0 sqrt; 58 sin/cos */
     const size_t N = n > 0 ? (size_t)n : 0;
     size_t s0, nb = sg_first_block(N, q, sizeof(double), 1);
     (void)p;
@@ -8418,6 +8427,7 @@ void gymnast_momentum_batch(
     const double *restrict p,
     double *restrict Gamma)
 {
+    /* per state: 1182 flops: 494 add/sub, 688 mul, 0 div, 0 sqrt; 58 sin/cos */
     const size_t N = n > 0 ? (size_t)n : 0;
     size_t s0, nb = sg_first_block(N, q, sizeof(double), 1);
     (void)p;
@@ -8909,6 +8919,7 @@ void gymnast_com_batch(
     double *restrict com,
     double *restrict vcom)
 {
+    /* per state: 934 flops: 374 add/sub, 560 mul, 0 div, 0 sqrt; 58 sin/cos */
     const size_t N = n > 0 ? (size_t)n : 0;
     size_t s0, nb = sg_first_block(N, q, sizeof(double), 1);
     (void)p;
@@ -9402,6 +9413,7 @@ void gymnast_body_poses_batch(
     const double *restrict p,
     double *restrict M0i)
 {
+    /* per state: 1113 flops: 434 add/sub, 679 mul, 0 div, 0 sqrt; 58 sin/cos */
     const size_t N = n > 0 ? (size_t)n : 0;
     size_t s0, nb = sg_first_block(N, M0i, sizeof(double), 0);
     (void)p;

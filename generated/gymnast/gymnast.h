@@ -391,8 +391,15 @@ void gymnast_body_poses_batch(
  * (|w| < omega_min, |v| >= v_min: U is the direction of v, P is NaN, pitch is
  * INFINITY), 0 when undefined (all NaN but |w|), -1 for a bad body index.
  */
-int gymnast_isa(int a, int b, const double *restrict q, const double *restrict qd,
-    const double *restrict p, double omega_min, double v_min, double *restrict out);
+int gymnast_isa(
+    int a,
+    int b,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict p,
+    double omega_min,
+    double v_min,
+    double *restrict out);
 
 /*
  * Acceleration centre of body b relative to body a, in a's frame: the point P*
@@ -402,8 +409,14 @@ int gymnast_isa(int a, int b, const double *restrict q, const double *restrict q
  * Returns 1 when the centre exists (condition <= cond_max), 0 otherwise (P* NaN),
  * -1 for a bad body index.
  */
-int gymnast_acc_centre(int a, int b, const double *restrict q,
-    const double *restrict qd, const double *restrict qdd, const double *restrict p, double cond_max,
+int gymnast_acc_centre(
+    int a,
+    int b,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict qdd,
+    const double *restrict p,
+    double cond_max,
     double *restrict out);
 
 #ifdef __cplusplus

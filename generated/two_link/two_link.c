@@ -121,6 +121,7 @@ void two_link_trunk_acc(
     const double *restrict p,
     double *restrict dW01)
 {
+    /* 159 flops: 66 add/sub, 90 mul, 3 div, 0 sqrt; 2 sin/cos */
     (void)p;
     double sg_x[1], sg_s[1], sg_c[1];
     sg_x[0] = q[0];
@@ -216,6 +217,7 @@ void two_link_trunk_system(
     double *restrict A,
     double *restrict b)
 {
+    /* 129 flops: 56 add/sub, 73 mul, 0 div, 0 sqrt; 2 sin/cos */
     (void)p;
     double sg_x[1], sg_s[1], sg_c[1];
     sg_x[0] = q[0];
@@ -308,6 +310,7 @@ void two_link_trunk_system(
 
 void two_link_composite(const double *restrict q, const double *restrict p, double *restrict Jstar)
 {
+    /* 9 flops: 3 add/sub, 6 mul, 0 div, 0 sqrt; 2 sin/cos */
     (void)p;
     double sg_x[1], sg_s[1], sg_c[1];
     sg_x[0] = q[0];
@@ -342,6 +345,7 @@ void two_link_momentum(
     const double *restrict p,
     double *restrict Gamma)
 {
+    /* 94 flops: 41 add/sub, 53 mul, 0 div, 0 sqrt; 2 sin/cos */
     (void)p;
     double sg_x[1], sg_s[1], sg_c[1];
     sg_x[0] = q[0];
@@ -385,6 +389,7 @@ void two_link_com(
     double *restrict com,
     double *restrict vcom)
 {
+    /* 64 flops: 26 add/sub, 38 mul, 0 div, 0 sqrt; 2 sin/cos */
     (void)p;
     double sg_x[1], sg_s[1], sg_c[1];
     sg_x[0] = q[0];
@@ -422,6 +427,7 @@ void two_link_body_poses(
     const double *restrict p,
     double *restrict M0i)
 {
+    /* 18 flops: 6 add/sub, 12 mul, 0 div, 0 sqrt; 2 sin/cos */
     (void)p;
     double sg_x[1], sg_s[1], sg_c[1];
     sg_x[0] = q[0];
@@ -477,6 +483,7 @@ void two_link_body_kinematics(
     double *restrict W1i,
     double *restrict H1i)
 {
+    /* 1 flops: 0 add/sub, 1 mul, 0 div, 0 sqrt; 2 sin/cos */
     (void)p;
     double sg_x[1], sg_s[1], sg_c[1];
     sg_x[0] = q[0];
@@ -577,6 +584,7 @@ void two_link_trunk_acc_batch(
     const double *restrict p,
     double *restrict dW01)
 {
+    /* per state: 159 flops: 66 add/sub, 90 mul, 3 div, 0 sqrt; 2 sin/cos */
     const size_t N = n > 0 ? (size_t)n : 0;
     size_t s0, nb = sg_first_block(N, M01, sizeof(double), 1);
     (void)p;
@@ -690,6 +698,7 @@ void two_link_trunk_system_batch(
     double *restrict A,
     double *restrict b)
 {
+    /* per state: 129 flops: 56 add/sub, 73 mul, 0 div, 0 sqrt; 2 sin/cos */
     const size_t N = n > 0 ? (size_t)n : 0;
     size_t s0, nb = sg_first_block(N, A, sizeof(double), 0);
     (void)p;
@@ -806,6 +815,7 @@ void two_link_momentum_batch(
     const double *restrict p,
     double *restrict Gamma)
 {
+    /* per state: 94 flops: 41 add/sub, 53 mul, 0 div, 0 sqrt; 2 sin/cos */
     const size_t N = n > 0 ? (size_t)n : 0;
     size_t s0, nb = sg_first_block(N, M01, sizeof(double), 1);
     (void)p;
@@ -869,6 +879,7 @@ void two_link_com_batch(
     double *restrict com,
     double *restrict vcom)
 {
+    /* per state: 64 flops: 26 add/sub, 38 mul, 0 div, 0 sqrt; 2 sin/cos */
     const size_t N = n > 0 ? (size_t)n : 0;
     size_t s0, nb = sg_first_block(N, M01, sizeof(double), 1);
     (void)p;
@@ -924,6 +935,7 @@ void two_link_body_poses_batch(
     const double *restrict p,
     double *restrict M0i)
 {
+    /* per state: 18 flops: 6 add/sub, 12 mul, 0 div, 0 sqrt; 2 sin/cos */
     const size_t N = n > 0 ? (size_t)n : 0;
     size_t s0, nb = sg_first_block(N, M0i, sizeof(double), 0);
     (void)p;

@@ -346,8 +346,15 @@ void two_link_body_poses_batch(
  * (|w| < omega_min, |v| >= v_min: U is the direction of v, P is NaN, pitch is
  * INFINITY), 0 when undefined (all NaN but |w|), -1 for a bad body index.
  */
-int two_link_isa(int a, int b, const double *restrict q, const double *restrict qd,
-    const double *restrict p, double omega_min, double v_min, double *restrict out);
+int two_link_isa(
+    int a,
+    int b,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict p,
+    double omega_min,
+    double v_min,
+    double *restrict out);
 
 /*
  * Acceleration centre of body b relative to body a, in a's frame: the point P*
@@ -357,8 +364,14 @@ int two_link_isa(int a, int b, const double *restrict q, const double *restrict 
  * Returns 1 when the centre exists (condition <= cond_max), 0 otherwise (P* NaN),
  * -1 for a bad body index.
  */
-int two_link_acc_centre(int a, int b, const double *restrict q,
-    const double *restrict qd, const double *restrict qdd, const double *restrict p, double cond_max,
+int two_link_acc_centre(
+    int a,
+    int b,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict qdd,
+    const double *restrict p,
+    double cond_max,
     double *restrict out);
 
 #ifdef __cplusplus

@@ -676,11 +676,23 @@ def acc_centre(a, b, cond_max=100.0):
 
 
 def save(folder="."):
-    """Write every function to <folder>/two_link_<name>.casadi (Function.save)."""
+    """Write every function to <folder>/two_link_<name>.casadi (Function.save), as one set:
+    each to a temporary file beside its target, renamed into place once all are written (a
+    failure leaves the old files and no temporary one)."""
     import os
-    paths = []
-    for name, fn in functions().items():
-        path = os.path.join(folder, "two_link_%s.casadi" % name)
-        fn.save(path)
-        paths.append(path)
-    return paths
+    staged = []
+    try:
+        for name, fn in functions().items():
+            path = os.path.join(folder, "two_link_%s.casadi" % name)
+            staged.append((os.path.join(folder, ".two_link_%s.casadi.partial" % name), path))
+            fn.save(staged[-1][0])
+        for _, path in staged:
+            if os.path.isdir(path):
+                raise IsADirectoryError("%s: is a folder" % path)
+        for tmp, path in staged:
+            os.replace(tmp, path)
+    finally:
+        for tmp, _ in staged:
+            if os.path.exists(tmp):
+                os.remove(tmp)
+    return [path for _, path in staged]

@@ -604,7 +604,7 @@ void two_link_ode_rk4_batch(int n, const double *restrict x, const double *restr
                 const double q = x[(18 + (size_t)k) * N + s0 + j], qd = x[(18 + (size_t)NQ + (size_t)k) * N + s0 + j];
                 const double uk = u[(size_t)k * N + s0 + j];
                 for (s = 0; s < 3; s++) {
-                    const double h = 0.5 * dt * s;
+                    const double h = 0.5 * dt * (double)s;
                     const size_t c = 3 * (size_t)NQ * (size_t)s + (size_t)k;
                     lb[c * nb + j] = q + h * qd + 0.5 * h * h * uk;
                     lb[(c + NQ) * nb + j] = qd + h * uk;

@@ -56,40 +56,51 @@ extern "C" {
 #define TWO_LINK_METHOD_RK4 1
 /* Values per row of two_link_simulate's output: M01 top rows (12), W01 (6),
  * centre of mass (3, frame 0), angular momentum about it (3, frame 0). */
-#define TWO_LINK_SIM_COLUMNS 24
-
-/*
+#define TWO_LINK_SIM_COLUMNS 24/*
  * One taylor2 step.
  *   M01[16], W01[6]: trunk pose and twist at t;
  *   limb[3 NQ]: q, qd, qdd at t (may be NULL when NQ is 0);
  *   p[NP]: parameters (may be NULL when NP is 0);  dt: step, s;
  *   M01_next[16] (out), W01_next[6] (out): at t + dt.
  */
-void two_link_taylor2_step(const double *restrict M01, const double *restrict W01,
-    const double *restrict limb, const double *restrict p, double dt,
-    double *restrict M01_next, double *restrict W01_next);
+void two_link_taylor2_step(
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict limb,
+    const double *restrict p,
+    double dt,
+    double *restrict M01_next,
+    double *restrict W01_next);
 
 /*
  * One rk4 step; as two_link_taylor2_step, with limb[9 NQ]: q, qd, qdd at t,
  * at t + dt/2 and at t + dt.
  */
-void two_link_rk4_step(const double *restrict M01, const double *restrict W01,
-    const double *restrict limb, const double *restrict p, double dt,
-    double *restrict M01_next, double *restrict W01_next);
+void two_link_rk4_step(
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict limb,
+    const double *restrict p,
+    double dt,
+    double *restrict M01_next,
+    double *restrict W01_next);
 
 /*
  * f(x, u, p) -> xdot[NX] (out): (top rows of M01 W01, W01', qd, u).  u[NU] may be NULL
  * when NQ is 0 (as for two_link_ode_rk4).
  */
-void two_link_ode(const double *restrict x, const double *restrict u, const double *restrict p,
-    double *restrict xdot);
+void two_link_ode(const double *restrict x, const double *restrict u, const double *restrict p, double *restrict xdot);
 
 /*
  * F(x, u, p, dt) -> x_next[NX] (out): one rk4 step with qdd = u constant, so that
  * q(t + s) = q + s qd + s^2 u / 2 and qd(t + s) = qd + s u exactly.
  */
-void two_link_ode_rk4(const double *restrict x, const double *restrict u, const double *restrict p,
-    double dt, double *restrict x_next);
+void two_link_ode_rk4(
+    const double *restrict x,
+    const double *restrict u,
+    const double *restrict p,
+    double dt,
+    double *restrict x_next);
 
 /*
  * nsteps steps of method (TWO_LINK_METHOD_TAYLOR2 or _RK4) over prescribed limb motion.
@@ -103,16 +114,26 @@ void two_link_ode_rk4(const double *restrict x, const double *restrict u, const 
  * Returns 0, or -1 (nothing done) for an unknown method, nsteps < 1, or a dt that is not a
  * positive finite number.  The inputs' finiteness is the caller's: NaN in, NaN out.
  */
-int two_link_simulate(int method, long nsteps, double dt, const double *limb, const double *p,
-    double *M01, double *W01, double *out);
+int two_link_simulate(
+    int method,
+    long nsteps,
+    double dt,
+    const double *limb,
+    const double *p,
+    double *M01,
+    double *W01,
+    double *out);
 
 /*
  * Batch forms: <function>_batch(int n, ...) advances n states (or flights) at once, in
  * lockstep; the other arguments are the scalar function's, component-major as in
  * two_link.h ("Trig and batches"): component i of state s of every array is at X[i*n + s],
- * and dt, method and nsteps are shared.  The scalar functions are these with n = 1.  No
- * allocation: blocks of TWO_LINK_BATCH_BLOCK states, whose copies (up to 9 NQ + NP + 100
- * reals per state, for two_link_simulate_batch) are on the stack.
+ * and dt, method and nsteps are shared.  The scalar functions are these with n = 1, and use
+ * the same stack.  No allocation: blocks of TWO_LINK_BATCH_BLOCK states, whose copies are on
+ * the stack of each function of the chain (simulate_batch or ode_rk4_batch, rk4_step_batch,
+ * trunk_acc_batch; tens of KB for a full body at the default block).  On a small stack,
+ * build with -DTWO_LINK_BATCH_BLOCK=1 (the same results); docs/verification.md ("Stack
+ * usage") gives measured bytes and how to measure them.
  *   two_link_taylor2_step_batch:
  *     M01[16 n]
  *     W01[6 n]

@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import NamedTuple
 
 import symengine as se
 
 from generator import __version__, registry
 from generator.emit import printer
-from generator.emit.base import environment
+from generator.emit.base import environment, require_inputs_only
 from generator.emit.printer import float_literal
 from generator.errors import SpacegenError
 from generator.model import Model
@@ -81,8 +80,9 @@ class CConfig:
 
 
 class Statement(NamedTuple):
-    """One line of a function body: ``const double lhs = rhs;`` (``rhs`` may hold line breaks),
-    or, with ``output`` (array name, component), the store ``lhs = rhs;`` of an output value."""
+    """One line of a function body, ``const double lhs = rhs;`` or, with ``output`` (array
+    name, component), the store ``lhs = rhs;`` of an output value or a trig argument: the printer's template
+    text in a :class:`CFunction`, the C once :func:`laid_out` (the templates break the lines)."""
 
     lhs: str
     rhs: str
@@ -100,115 +100,87 @@ class CFunction:
     outputs: list[dict]
     pre: list[Statement] = field(default_factory=list)
     """Assignments the trig arguments read, computed before the trig block."""
-    trig: list[str] = field(default_factory=list)
-    """The printed arguments of the trig block, ``sg_x[k]``: ``sg_s[k]``, ``sg_c[k]`` are their sin, cos."""
+    trig: list[Statement] = field(default_factory=list)
+    """The stores of the trig block's arguments, ``sg_x[k]``: ``sg_s[k]``, ``sg_c[k]`` are their sin, cos."""
     pre_in_body: list[Statement] = field(default_factory=list)
     """The ``pre`` assignments that the body reads too (the batch form computes them in both loops)."""
+    names: dict[str, str] = field(default_factory=dict)
+    """The fields of the templates other than the arrays: the temporaries and the math functions."""
+
+
+STATEMENT_PARTS = ("pre", "trig", "pre_in_body", "body")
 
 
 def _c_function(model: Model, fn: Function, pr: printer.Printer,
                 config: CConfig = CConfig(), trig_memo: dict | None = None, early_stores: bool = True) -> CFunction:
-    """The printed function; ``early_stores``: each output value stored right after the
-    last statement it reads (otherwise all at the end), the statement order chosen for it."""
-    free = fn.free_symbols()
-    if free:
-        names = ", ".join(sorted(s.name for s in free))
-        raise SpacegenError(f"{model.source}: function {fn.name} uses symbols that are not inputs: {names}")
+    """The function's statements as template text; ``early_stores``: each output value
+    stored right after the last statement it reads (otherwise all at the end), the
+    statement order chosen for it."""
+    require_inputs_only(fn, model.source)
     if config.schedule not in SCHEDULES:
         raise SpacegenError(f"unknown C statement schedule {config.schedule!r}")
     assignments, _ = emission_order(fn, config.schedule, early_stores=early_stores)
     used = fn.used_symbols()
     params, unused = [], []
     for a in fn.inputs:
-        fixed = a.name in ("M01", "W01")
-        params.append({"name": a.name, "const": True, "size": a.size, "fixed": fixed, "doc": a.doc})
+        params.append({"name": a.name, "const": True, "size": a.size, "doc": a.doc})
         if not any(s in used for s in a.symbols):
             unused.append(a.name)
     outputs = []
     for a in fn.outputs:
         params.append({"name": a.name, "const": False, "size": a.size, "fixed": True, "doc": a.doc})
         outputs.append({"name": a.name, "size": a.size})
-    trig = hoist_trig(assignments, fn.outputs, key=pr, memo=trig_memo)
+    trig = hoist_trig(assignments, fn.outputs, key=pr.sort_key, memo=trig_memo)
     # numbered as written: the assignments the trig arguments read come first
     names = {lhs.name: f"t{k}" for k, (lhs, _) in enumerate([*trig.pre, *trig.assignments])}
-    rename, wrap = printer.renamer({**math_names(config.real), **names}), printer.wrap
 
     def printed(pairs):
-        out = []
-        for lhs, rhs in pairs:
-            name = names[lhs.name]
-            out.append(Statement(name, wrap(f"    const {config.real} " + name + " = ", rename(pr(rhs)))))
-        return out
+        return [Statement(names[lhs.name], pr(rhs)) for lhs, rhs in pairs]
 
     stores: dict[int, list[Statement]] = {}
     for a, points in zip(trig.outputs, store_points(trig.assignments, trig.outputs)):
         for k, (e, at) in enumerate(zip(a.symbols, points)):
             at = at if early_stores else len(trig.assignments) - 1
-            stores.setdefault(at, []).append(
-                Statement(f"{a.name}[{k}]", wrap(f"    {a.name}[{k}] = ", rename(pr(e))), (a.name, k)))
+            stores.setdefault(at, []).append(Statement(printer.element(a.name, k), pr(e), (a.name, k)))
     body = list(stores.get(-1, []))
     for k, st in enumerate(printed(trig.assignments)):
         body.append(st)
         body.extend(stores.get(k, []))
     pre = printed(trig.pre)
     in_body = {names[n] for n in trig.pre_read_by_body()}
-    args = [wrap(f"    {TRIG_ARGS}[{k}] = ", rename(pr(x))) for k, x in enumerate(trig.args)]
+    args = [Statement(printer.element(TRIG_ARGS, k), pr(x), (TRIG_ARGS, k)) for k, x in enumerate(trig.args)]
     return CFunction(fn.name, fn.doc, params, body, unused, count_ops(fn), outputs, pre, args,
-                     [a for a in pre if a.lhs in in_body])
+                     [a for a in pre if a.lhs in in_body], {**math_names(config.real), **names})
 
 
-def soa_index(name: str, i: int, stride: str, lane: str) -> str:
-    """``name[i*stride + lane]``: component i of one state in a component-major array."""
-    if i == 0:
-        return f"{name}[{lane}]"
-    return f"{name}[{stride} + {lane}]" if i == 1 else f"{name}[{i}*{stride} + {lane}]"
+def laid_out(cf: CFunction, arrays: dict[str, printer.Elements] | None = None) -> dict[str, list[Statement]]:
+    """The C of the statements of ``cf``, by part (:data:`STATEMENT_PARTS`), each array's
+    elements written by its ``arrays`` entry (else ``name[k]``)."""
+    rename = printer.renamer({**cf.names, **(arrays or {})})
+    return {part: [Statement(rename(st.lhs), rename(st.rhs), st.output) for st in getattr(cf, part)]
+            for part in STATEMENT_PARTS}
 
 
-def _soa_rewriter(arrays: list[str]):
-    """Rewrite printed math text for the batch loops: the scalar function's ``q[3]`` becomes
-    component 3 of state ``s`` (``q[3*N + s]``), its ``sg_c[2]`` lane ``j`` of the block's
-    trig array (``sg_c[2*nb + j]``); the line breaks of :func:`printer.wrap` are made again
-    for the loops' indent."""
-    state = re.compile(r"\b(" + "|".join(map(re.escape, arrays)) + r")\[(\d+)\]") if arrays else None
-    trig = re.compile(rf"\b({TRIG_SIN}|{TRIG_COS})\[(\d+)\]")
-
-    def rewrite(head: str, text: str) -> str:
-        text = text.replace("\n        ", " ")
-        if state is not None:
-            text = state.sub(lambda m: soa_index(m.group(1), int(m.group(2)), "N", "s"), text)
-        text = trig.sub(lambda m: soa_index(m.group(1), int(m.group(2)), "nb", "j"), text)
-        return printer.wrap(BATCH_INDENT + head, text, indent=BATCH_INDENT + "    ")
-    return rewrite
+def scalar_function(cf: CFunction) -> CFunction:
+    """``cf`` with its statements in C, as the scalar function writes them."""
+    return replace(cf, **laid_out(cf))
 
 
-BATCH_INDENT = " " * 12
-"""The indent of a statement in the batch loops."""
-
-
-def batch_function(cf: CFunction, entry: registry.Entry, real: str = "double") -> dict:
-    """The batch form of a printed function: its statements with every array access
-    rewritten for the component-major layout (:data:`registry.BATCH_LAYOUT`), in two
-    loops over a block of states: the trig arguments, then the algebra."""
-    rewrite = _soa_rewriter([p["name"] for p in cf.params if p["const"]])
-
-    def assigned(a: Statement) -> Statement:
-        if a.output is not None:
-            return stored(soa_index(*a.output, "N", "s"), a.rhs, a.output)
-        return Statement(a.lhs, rewrite(f"const {real} {a.lhs} = ", a.rhs))
-
-    def stored(lhs: str, text: str, output: tuple[str, int] | None = None) -> Statement:
-        return Statement(lhs, rewrite(f"{lhs} = ", text), output)
-
+def batch_function(cf: CFunction, entry: registry.Entry) -> dict:
+    """The batch form of a function: its statements with every array read and written
+    component-major (:data:`registry.BATCH_LAYOUT`): component i of state ``s`` of an
+    argument at ``X[i*N + s]``, that of lane ``j`` of a trig array at ``sg_c[i*nb + j]``,
+    in two loops over a block of states: the trig arguments, then the algebra."""
+    arrays = {p["name"]: printer.Elements(p["name"], "N", "s") for p in cf.params}
+    arrays.update({n: printer.Elements(n, "nb", "j") for n in (TRIG_ARGS, TRIG_SIN, TRIG_COS)})
     return {
         "name": cf.name,
         "entry": entry,
         "unused": cf.unused,
+        "ops": cf.ops,
         "lead": lead_array(cf),
         "load_bound": load_bound(cf),
-        "pre": [assigned(a) for a in cf.pre],
-        "trig": [stored(soa_index(TRIG_ARGS, k, "nb", "j"), x) for k, x in enumerate(cf.trig)],
-        "pre_in_body": [assigned(a) for a in cf.pre_in_body],
-        "body": [assigned(a) for a in cf.body],
+        **laid_out(cf, arrays),
     }
 
 
@@ -245,13 +217,12 @@ def render(model: Model, functions: dict[str, Function], config: CConfig = CConf
     cfuncs, trig_memo = [], {}
     for fn in functions.values():
         say(fn.name)
-        cfuncs.append(_c_function(model, fn, pr, config, trig_memo))
+        cfuncs.append(scalar_function(_c_function(model, fn, pr, config, trig_memo)))
     say("files")
     # the batch forms store their outputs at the end, a store being to a row 8n bytes from
     # the next (stored early, body_poses' batch was 15% slower at n = 1024; the scalar
     # function 9% faster, with a third fewer stack accesses)
-    batch = [batch_function(_c_function(model, functions[e.name], pr, config, trig_memo, early_stores=False),
-                            e, config.real)
+    batch = [batch_function(_c_function(model, functions[e.name], pr, config, trig_memo, early_stores=False), e)
              for e in registry.entries("expression", batch=True) if e.name in functions]
     env = environment()
     ctx = {
@@ -272,6 +243,7 @@ def render(model: Model, functions: dict[str, Function], config: CConfig = CConf
         "batch_block": BATCH_BLOCK,
         "batch_align_from": BATCH_ALIGN_FROM,
         "dims": registry.dims(model),
+        "pairs": registry.entries("pair"),
     }
     return {
         f"{model.name}.h": env.get_template("c/header.h.jinja").render(ctx),

@@ -31,7 +31,7 @@ import symengine as se
 
 from generator import __version__, registry
 from generator.emit import printer
-from generator.emit.base import environment
+from generator.emit.base import environment, require_inputs_only
 from generator.emit.printer import float_literal
 from generator.errors import SpacegenError
 from generator.model import Model
@@ -49,10 +49,7 @@ NAMES = printer.function_names("ca.", pow="ca.power")
 
 
 def _casadi_function(model: Model, fn: Function, pr: printer.Printer) -> dict:
-    free = fn.free_symbols()
-    if free:
-        names = ", ".join(sorted(s.name for s in free))
-        raise SpacegenError(f"{model.source}: function {fn.name} uses symbols that are not inputs: {names}")
+    require_inputs_only(fn, model.source)
     assignments, names = emission_order(fn)
     rename = printer.renamer({**NAMES, **names})
     body = [{"lhs": names[lhs.name], "rhs": rename(pr(rhs))} for lhs, rhs in assignments]

@@ -22,7 +22,8 @@ def render_c(model: Model, config: CConfig = CConfig()) -> dict[str, str]:
     reals = real_context(config)
     ctx = {"model": model, "prefix": model.name, "PREFIX": model.name.upper(), "version": __version__,
            "methods": registry.METHODS, **reals, "polar_tol": POLAR_TOL[config.real] + reals["lsuf"],
-           "batch": registry.entries("integrator", batch=True)}
+           "integrators": registry.entries("integrator"), "batch": registry.entries("integrator", batch=True),
+           "sim_columns": registry.SIM_COLUMNS}
     return {
         f"{model.name}_integrators.h": env.get_template("c/integrators.h.jinja").render(ctx),
         f"{model.name}_integrators.c": env.get_template("c/integrators.c.jinja").render(ctx),

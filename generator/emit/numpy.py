@@ -9,6 +9,7 @@ import math
 import numpy as np
 
 from generator.emit import printer
+from generator.emit.base import require_inputs_only
 from generator.symbolic.program import Function
 
 #: The printer's text as Python arithmetic on floats with the ``math`` module.
@@ -17,6 +18,7 @@ NAMES = printer.function_names("math.", fabs="abs")
 
 def lambdify_function(fn: Function):
     """``f(*inputs) -> tuple of output arrays``, inputs as 1-D float sequences."""
+    require_inputs_only(fn)
     pr = printer.Printer()
     names = {lhs.name: f"v{k}" for k, (lhs, _) in enumerate(fn.assignments)}
     rename = printer.renamer({**NAMES, **names})

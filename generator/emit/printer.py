@@ -2,10 +2,12 @@
 and Python share (``+ - * /``, parentheses, ``sin(x)``, float literals).
 
 One :class:`Printer` writes each distinct expression once, as a template: the
-assigned symbols and the functions are ``{name}`` fields, the inputs (``q[3]``)
-are as they are.  A target fills the fields (:func:`renamer`): the temporaries
-numbered in the order of each function's body, and its names of the functions
-(``sin`` in C, ``ca.sin`` in the CasADi module, ``math.sin`` in Python).
+assigned symbols and the functions are ``{name}`` fields, the array elements
+(``q[3]``) ``{q[3]}`` fields.  A target fills the fields (:func:`renamer`): the
+temporaries numbered in the order of each function's body, its names of the functions
+(``sin`` in C, ``ca.sin`` in the CasADi module, ``math.sin`` in Python), and each
+array's elements as it indexes them (:class:`Elements`: ``q[3]``, or ``q[3*N + s]``
+in the component-major batch loops).
 
 What is printed is what :func:`generator.symbolic.simplify.count_ops` counts: a sum's terms
 joined by ``+`` and ``-``; a product as ``c*n1*n2/(d1*d2)`` (a coefficient of -1
@@ -72,6 +74,12 @@ class Printer:
     def __call__(self, e) -> str:
         return self.text(se.sympify(e))[0]
 
+    def sort_key(self, e) -> str:
+        """What terms, factors and trig arguments are ordered by: the text with each array
+        element written as it is (``q[3]``, not the field ``{q[3]}``), so that the order is
+        the same whatever a target makes of the elements."""
+        return self._entry(se.sympify(e))[2]
+
     def print_all(self, functions) -> None:
         """Print every expression of some functions (:class:`~generator.program.Function`)."""
         for fn in functions:
@@ -95,10 +103,17 @@ class Printer:
 
     def text(self, e: se.Basic) -> tuple[str, int]:
         """(text, precedence) of ``e``."""
+        return self._entry(e)[:2]
+
+    def _entry(self, e: se.Basic) -> tuple[str, int, str]:
         r = self._memo.get(e)
         if r is None:
             r = self._memo[e] = self._print(e)
         return r
+
+    def _pair(self, e: se.Basic) -> tuple[str, str]:
+        t, _, k = self._entry(e)
+        return t, k
 
     def number(self, x: se.Basic) -> str:
         """A non-negative number: an integer that fits a C ``int`` as one, else a real literal."""
@@ -107,16 +122,20 @@ class Printer:
             return str(v) if v <= INT_MAX else float_literal(float(v), self.suffix)
         return float_literal(float(x), self.suffix)
 
-    def _print(self, e: se.Basic) -> tuple[str, int]:
+    def _print(self, e: se.Basic) -> tuple[str, int, str]:
+        """(text, precedence, sort key) of ``e``."""
         if e.is_Symbol:
             name = e.name
-            return (name if "[" in name else "{" + name + "}"), ATOM
+            field = "{" + name + "}"
+            return field, ATOM, (name if "[" in name else field)
         if e.is_Number:
             if e.is_negative:
-                return "-" + self.number(-e), ADD
-            return self.number(e), ATOM
+                t = "-" + self.number(-e)
+                return t, ADD, t
+            t = self.number(e)
+            return t, ATOM, t
         if e.is_Add:
-            return self._add(e), ADD
+            return self._add(e)
         if e.is_Mul:
             return self._mul(e)
         if e.is_Pow:
@@ -124,30 +143,30 @@ class Printer:
         name = self.functions.get(type(e))
         if name is None:
             raise SpacegenError(f"no {type(self).__name__} translation for {type(e).__name__}()")
-        return "{" + name + "}(" + ", ".join(self.text(a)[0] for a in e.args) + ")", ATOM
+        return _with(_cat("{" + name + "}(", _join(", ", [self._pair(a) for a in e.args]), ")"), ATOM)
 
-    def _paren(self, e: se.Basic, prec: int) -> str:
-        t, p = self.text(e)
-        return t if p > prec else f"({t})"
+    def _paren(self, e: se.Basic, prec: int) -> tuple[str, str]:
+        t, p, k = self._entry(e)
+        return (t, k) if p > prec else ("(" + t + ")", "(" + k + ")")
 
-    def add_terms(self, e: se.Basic) -> list[tuple[bool, str, se.Basic]]:
-        """The terms of a sum as written: (negative, text, magnitude), positive ones
-        first, each group by text.  A magnitude may be a sum (symengine keeps
+    def add_terms(self, e: se.Basic) -> list[tuple[bool, tuple[str, str], se.Basic]]:
+        """The terms of a sum as written: (negative, (text, sort key), magnitude), positive
+        ones first, each group by sort key.  A magnitude may be a sum (symengine keeps
         ``a - (b + c)``), written in parentheses."""
         terms = []
         for t in e.args:
             neg = t.is_negative if t.is_Number else t.is_Mul and t.args[0].is_Number and t.args[0].is_negative
             m = -t if neg else t
             terms.append((neg, self._paren(m, ADD), m))
-        terms.sort(key=lambda x: x[:2])
+        terms.sort(key=lambda x: (x[0], x[1][1]))
         return terms
 
     def mul_parts(self, args) -> tuple[bool, se.Basic | None, list, list]:
         """A product as written, ``[-]c*n1*n2/(d1*d2)``: (negative, the coefficient's
         magnitude or None, numerator factors, denominator factors), factors as
-        (text, expression) by text.  An integer power is written as a product of its
-        base: spliced into the numerator's (``c*x*x``), in parentheses in the
-        denominator (``1.0/(x*x)``)."""
+        ((text, sort key), expression) by sort key.  An integer power is written as a
+        product of its base: spliced into the numerator's (``c*x*x``), in parentheses in
+        the denominator (``1.0/(x*x)``)."""
         c = args[0] if args[0].is_Number else None
         factors = args[1:] if c is not None else args
         num, den = [], []
@@ -159,51 +178,72 @@ class Printer:
                     den.append((self._paren(d, MUL), d))
                     continue
                 if x.is_Integer:
-                    num.append((self.text(f)[0], f))
+                    num.append((self._pair(f), f))
                     continue
             num.append((self._paren(f, MUL), f))
-        num.sort(key=lambda x: x[0])
-        den.sort(key=lambda x: x[0])
+        num.sort(key=lambda x: x[0][1])
+        den.sort(key=lambda x: x[0][1])
         neg = c is not None and c.is_negative
         if neg:
             c = -c
         return neg, (c if c is not None and float(c) != 1.0 else None), num, den
 
-    def _add(self, e: se.Basic) -> str:
+    def _add(self, e: se.Basic) -> tuple[str, int, str]:
         terms = self.add_terms(e)
         self._layout[e] = [(neg, m) for neg, _, m in terms]
         neg, first, _ = terms[0]
-        out = ["-" + first if neg else first]
+        out = ["-" if neg else "", first]
         for neg, t, _ in terms[1:]:
             out.append(" - " if neg else " + ")
             out.append(t)
-        return "".join(out)
+        return _with(_cat(*out), ADD)
 
-    def _mul(self, e: se.Basic) -> tuple[str, int]:
+    def _mul(self, e: se.Basic) -> tuple[str, int, str]:
         neg, c, num, den = self.mul_parts(e.args)
         self._layout[e] = neg, c, [f for _, f in num], [f for _, f in den]
         num = [t for t, _ in num]
         if c is not None:
             num.insert(0, self.number(c))
-        text = "*".join(num) if num else "1.0" + self.suffix
+        text = _join("*", num) if num else "1.0" + self.suffix
         if den:
             d = [t for t, _ in den]
-            text += "/" + (d[0] if len(d) == 1 else "(" + "*".join(d) + ")")
-        return ("-" if neg else "") + text, MUL
+            text = _cat(text, "/", d[0] if len(d) == 1 else _cat("(", _join("*", d), ")"))
+        return _with(_cat("-" if neg else "", text), MUL)
 
-    def _pow(self, e: se.Basic) -> tuple[str, int]:
+    def _pow(self, e: se.Basic) -> tuple[str, int, str]:
         b, x = e.args
         if x.is_Integer:
             k = int(x)
             base = self._paren(b, MUL)
             if k > 0:
-                return "*".join([base] * k), MUL
-            return "1.0" + self.suffix + "/" + (base if k == -1 else "(" + "*".join([base] * -k) + ")"), MUL
+                return _with(_join("*", [base] * k), MUL)
+            one = "1.0" + self.suffix + "/"
+            return _with(_cat(one, base if k == -1 else _cat("(", _join("*", [base] * -k), ")")), MUL)
         if x == _HALF:
-            return "{" + self.sqrt + "}(" + self.text(b)[0] + ")", ATOM
+            return _with(_cat("{" + self.sqrt + "}(", self._pair(b), ")"), ATOM)
         if x == _MHALF:
-            return "1.0" + self.suffix + "/{" + self.sqrt + "}(" + self.text(b)[0] + ")", MUL
-        return "{" + self.pow + "}(" + self.text(b)[0] + ", " + self.text(x)[0] + ")", ATOM
+            return _with(_cat("1.0" + self.suffix + "/{" + self.sqrt + "}(", self._pair(b), ")"), MUL)
+        return _with(_cat("{" + self.pow + "}(", self._pair(b), ", ", self._pair(x), ")"), ATOM)
+
+
+def _cat(*pieces) -> tuple[str, str]:
+    """(text, sort key) of pieces written one after the other: a piece is the same in
+    both (str) or a (text, sort key) pair."""
+    return ("".join(p if isinstance(p, str) else p[0] for p in pieces),
+            "".join(p if isinstance(p, str) else p[1] for p in pieces))
+
+
+def _join(sep: str, pieces) -> tuple[str, str]:
+    out = []
+    for k, p in enumerate(pieces):
+        if k:
+            out.append(sep)
+        out.append(p)
+    return _cat(*out)
+
+
+def _with(pair: tuple[str, str], prec: int) -> tuple[str, int, str]:
+    return pair[0], prec, pair[1]
 
 
 def function_names(prefix: str, **special: str) -> dict[str, str]:
@@ -214,14 +254,42 @@ def function_names(prefix: str, **special: str) -> dict[str, str]:
     return out
 
 
+class Elements:
+    """How a target writes the elements of one array, the ``{name[k]}`` fields of the
+    template text: ``name[k]``; with ``stride`` and ``lane``, element k of one state of
+    a component-major array, ``name[k*stride + lane]`` (``name[lane]``, ``name[stride +
+    lane]`` for k = 0, 1)."""
+
+    def __init__(self, name: str, stride: str = "", lane: str = ""):
+        self.name, self.stride, self.lane = name, stride, lane
+
+    def __getitem__(self, k) -> str:
+        if not self.stride:
+            return self.name + "[" + str(k) + "]"
+        k = int(k)
+        if k == 0:
+            return self.name + "[" + self.lane + "]"
+        scaled = self.stride if k == 1 else str(k) + "*" + self.stride
+        return self.name + "[" + scaled + " + " + self.lane + "]"
+
+    def __format__(self, spec: str) -> str:
+        return self.name
+
+
+def element(name: str, k: int) -> str:
+    """The template text of element k of the array ``name`` (what a target writes a store to)."""
+    return "{" + name + "[" + str(k) + "]}"
+
+
 class _Fields(dict):
     def __missing__(self, key):
-        return key
+        return Elements(key)
 
 
-def renamer(names: dict[str, str]):
-    """Template text -> text, each ``{field}`` filled from ``names`` (a field not in
-    ``names`` is its own name)."""
+def renamer(names: dict[str, str | Elements]):
+    """Template text -> text, each ``{field}`` filled from ``names``: a name, or the
+    :class:`Elements` of an array (a field not in ``names`` is its own name, an array
+    element ``name[k]``)."""
     fields = _Fields(names)
     return lambda text: text.format_map(fields)
 

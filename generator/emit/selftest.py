@@ -40,7 +40,10 @@ def _rows(cases, key: str, name: str, lit) -> list[list[str]]:
 
 def _function(entry: registry.Entry, model: Model, vec: Vectors, reals: dict) -> dict:
     """The template's view of one entry: its data tables (``sg_<function>_<arg>``, the
-    expected ones ``..._exp``), how each argument is passed, and its checked outputs."""
+    expected ones ``..._exp``), how each argument is passed to the scalar function
+    (``row``: case c's, ``buffer``: the output buffer, ``null``) and to the batch one
+    (``first``: the first case's scalar, ``soa``: the component-major copy, ``null``),
+    and its checked outputs."""
     cases = vec.cases[entry.name]
     lit = lambda x: real_literal(x, reals["real"], reals["lsuf"])  # noqa: E731
     data, args = [], []
@@ -63,16 +66,13 @@ def _function(entry: registry.Entry, model: Model, vec: Vectors, reals: dict) ->
             data.append({"name": a.name + "_exp", "scalar": False, "ctype": reals["real"], "size": n,
                          "rows": _rows(cases, "outputs", a.name, lit)})
             args.append({"name": a.name, "pass": "buffer"})
-    tables = f"sg_{entry.name}"
-    for a in args:
-        a["text"] = {"null": "NULL", "buffer": f"{tables}_{a['name']}_buf"}.get(a["pass"], f"{tables}_{a['name']}[c]")
-    soa, offset = [], 0
+    soa, offset, batch_args = [], 0, []
     for a in entry.args:
-        if a.is_array and a.length(model, nsteps=NSTEPS):
-            soa.append({"name": a.name, "kind": a.kind, "size": a.length(model, nsteps=NSTEPS), "offset": offset})
-            offset += a.length(model, nsteps=NSTEPS) * len(cases)
-    batch_args = [f"{tables}_{a.name}[c0]" if not a.is_array
-                  else (f"{tables}_{a.name}_soa" if a.length(model, nsteps=NSTEPS) else "NULL") for a in entry.args]
+        n = a.length(model, nsteps=NSTEPS) if a.is_array else 0
+        if n:
+            soa.append({"name": a.name, "kind": a.kind, "size": n, "offset": offset})
+            offset += n * len(cases)
+        batch_args.append({"name": a.name, "pass": "soa" if n else "null" if a.is_array else "first"})
     outs = []
     for a in checked_outputs(entry):
         parts = part_ids(entry, a.name, model, nsteps=NSTEPS)

@@ -181,13 +181,18 @@ def test_same_up_to_rounding():
 
 @pytest.mark.parametrize("name", model_params("two_link", "gymnast"))
 def test_checked_in_files_are_up_to_date(name, update_golden):
-    """Regenerate into memory and diff against generated/<name>/ (pytest --update-golden rewrites)."""
+    """Regenerate into memory and diff against generated/<name>/, which holds those files and no
+    others (pytest --update-golden rewrites them and removes the ones no longer generated)."""
     gen = generated(name)
     golden = ROOT / "generated" / name
     if update_golden:
         from generator.fileio import write_files as write_atomically
         write_atomically(gen.files, golden)
-    problems = []
+        for path in golden.iterdir():
+            if path.is_file() and path.name not in gen.files:
+                path.unlink()
+    problems = [f"{golden / f} is not generated any more" for f in sorted(p.name for p in golden.iterdir())
+                if f not in gen.files]
     for fname, text in gen.files.items():
         path = golden / fname
         if not path.exists():
@@ -198,7 +203,8 @@ def test_checked_in_files_are_up_to_date(name, update_golden):
             diff = "".join(difflib.unified_diff(old.splitlines(True), text.splitlines(True),
                                                 str(path), "regenerated", n=1))
             problems.append(diff[:4000])
-    assert not problems, "generated/ is stale; run `pytest tests/emit/test_c.py -k checked_in --update-golden`:\n" + "\n".join(problems)
+    assert not problems, ("generated/ is stale; run `pytest tests/emit/test_c.py -k checked_in --update-golden`:\n"
+                          + "\n".join(problems))
 
 
 def test_depth_first_order_is_a_valid_schedule():
