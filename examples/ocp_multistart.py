@@ -60,10 +60,13 @@ class Start:
 
 
 def main(argv=None) -> int:
+    import twisting_somersault as ts
+
     from generator import studies
     from generator.errors import SpacegenError
-
-    import twisting_somersault as ts
+    from generator.fileio import check_outputs
+    from generator.studies.grid import MAX_POINTS as MAX_STARTS
+    from generator.studies.runner import OUTPUT_FORMATS
 
     prog = Path(__file__).name
     ap = ts.OneLineParser(prog=prog, description=__doc__.splitlines()[0])
@@ -80,19 +83,26 @@ def main(argv=None) -> int:
     ap.add_argument("--out", required=True, help="the table: .csv or .parquet")
     args = ap.parse_args(argv)
     why = ts.option_problem(args.intervals, args.duration, args.max_iter)
-    if why is None and args.starts < 1:
-        why = f"--starts {args.starts}: at least 1"
+    if why is None and not 1 <= args.starts <= MAX_STARTS:
+        why = f"--starts {args.starts}: " + ("at least 1" if args.starts < 1 else f"at most {MAX_STARTS:g}")
     if why is None:
         try:
             ts.load_module(args.module_dir, args.module)
         except ValueError as err:
+            why = str(err)
+    if why is None:
+        try:
+            # before any solve, as spacegen sweep: a write-protected table, an unwritable folder, an input
+            check_outputs([("--out", args.out, "the table", OUTPUT_FORMATS)],
+                          [("--module", str(Path(args.module_dir) / f"{args.module}.py")),
+                           ("the example", str(Path(ts.__file__))), ("the example", str(Path(__file__)))])
+        except SpacegenError as err:
             why = str(err)
     if why:
         return ts.fail(why, prog)
     start = Start(args.module_dir, args.module, args.intervals, args.duration, args.max_iter)
     t0 = time.perf_counter()
     try:
-        studies.runner.check_output_path(args.out)
         design = studies.make_sample(args.starts, args.seed, **RANGES)
         outcome = studies.run_study(start, design, key=[args.module_dir, args.module, args.intervals,
                                                          args.duration, args.max_iter],

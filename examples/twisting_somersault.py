@@ -230,8 +230,9 @@ def main(argv=None) -> int:
     except ValueError as err:
         return fail(str(err))
     names = list(m.COORDINATE_NAMES)
-    if args.motion:
-        why = motion_path_problem(Path(args.motion), [Path(m.__file__), Path(__file__)])
+    if args.motion is not None:     # an empty --motion is refused, not taken as "no motion file"
+        why = motion_path_problem(Path(args.motion), [Path(m.__file__), Path(__file__)]) if args.motion.strip() \
+            else "an empty file name"
         if why:
             return fail(f"--motion {args.motion}: {why}")
     N, T = args.intervals, args.duration
@@ -273,7 +274,7 @@ def main(argv=None) -> int:
     print(f"check with {sub} rk4 steps per interval: somersault {check[0]:.2f} deg, tilt {check[1]:.2f} deg, "
           f"twist {check[2]:.2f} deg")
 
-    if args.motion:
+    if args.motion is not None:
         write_motion(args.motion, names, idx, up, Us, dt, sub)
         model = "gymnast" if m.NAME == "gymnast" else f"<the model file of {m.NAME}>"
         unsolved = "" if sol.success else " (IPOPT's last iterate: the problem is not solved)"
