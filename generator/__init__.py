@@ -23,8 +23,9 @@ functions).  From the top:
 10. :mod:`generator.model`: the model type, its file format and validation, trees, locking;
 11. :mod:`generator.rotations`: poses and angle conventions as numbers;
 12. :mod:`generator.algebra`, :mod:`generator.registry`, :mod:`generator.fileio`,
-    :mod:`generator.tables` (independent of each other): the 4x4 algebra, the
-    registry of generated functions, writing outputs, reading tables;
+    :mod:`generator.tables`, :mod:`generator.plotting` (independent of each other): the
+    4x4 algebra, the registry of generated functions, writing outputs, reading tables,
+    figures as image bytes;
 13. :mod:`generator.errors`.
 """
 

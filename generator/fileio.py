@@ -554,20 +554,6 @@ def write_bytes(path: str | Path, data: bytes, what: str = "the output",
         fh.buffer.write(data)
 
 
-PLOT_FORMATS = ("png", "pdf", "svg", "svgz", "eps", "ps", "jpg", "jpeg", "tif", "tiff", "webp")
-"""File types that --plot writes (matplotlib's, chosen by the suffix)."""
-
-
-def require_matplotlib(option: str = "--plot") -> None:
-    """A SpacegenError when plots cannot be drawn (matplotlib is an optional extra): a
-    command checks it before doing any work."""
-    try:
-        import matplotlib.figure  # noqa: F401
-    except ImportError:
-        raise SpacegenError(f"{option} needs matplotlib, which is not installed: pip install 'spacegen[plot]'"
-                            f" (or leave out {option})") from None
-
-
 def _refuse_protected(path: Path, st: os.stat_result | None = None) -> None:
     """A SpacegenError when ``path`` is an existing regular file that may not be replaced
     (no write permission bit, or not writable by this user), as ``rm`` would ask."""

@@ -64,7 +64,7 @@ from generator.analysis.poses import (
     write_poses_csv,
 )
 from generator.analysis.report import plot_analysis, write_series_csv
-from generator.analysis.run import Analysis, analyze_file, analyze_motion, load_poses
+from generator.analysis.run import Analysis, analyze_file, analyze_motion, check_options, load_poses
 from generator.analysis.thresholds import MIN_SPREAD, Thresholds
 from generator.rotations import project_rotation
 from generator.tables import Table, read_table
@@ -78,5 +78,5 @@ __all__ = [
     "project_rotation", "auto_window", "smooth_poses", "pose_derivatives", "velocity_acceleration", "rigid_twist",
     "relative_poses", "relative_motion", "isa", "isa_series", "used_samples", "fixed_axis_test",
     "spherical_test", "acceleration_centre", "acceleration_centres", "analyze_motion", "analyze_file",
-    "write_series_csv", "plot_analysis",
+    "check_options", "write_series_csv", "plot_analysis",
 ]

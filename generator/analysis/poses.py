@@ -48,11 +48,18 @@ def _distinct(a: float, b: float) -> tuple[str, str]:
     return sa, sb
 
 
+def check_time_tol(time_tol: float, name: str = "time_tol") -> float:
+    """``time_tol``, the allowed deviation of a time step as a fraction of the step; a
+    SpacegenError (that starts with ``name``) unless it is a number in [0, 1)."""
+    number = isinstance(time_tol, (int, float, np.integer, np.floating)) and not isinstance(time_tol, bool)
+    if not (number and math.isfinite(time_tol) and 0 <= time_tol < 1):
+        raise SpacegenError(f"{name} must be in [0, 1), got {f'{time_tol:g}' if number else repr(time_tol)}")
+    return float(time_tol)
+
+
 def check_time(table: Table, time_tol: float) -> tuple[np.ndarray, float]:
     src = table.source
-    if isinstance(time_tol, bool) or not (isinstance(time_tol, (int, float, np.integer, np.floating))
-                                          and math.isfinite(time_tol) and time_tol >= 0):
-        raise SpacegenError(f"time_tol: a finite number >= 0, got {time_tol!r}")
+    check_time_tol(time_tol)
     if "t" not in table.columns:
         raise SpacegenError(f"{src}: no time column 't'")
     t = table.columns["t"]

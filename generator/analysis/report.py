@@ -4,15 +4,14 @@ marker-fit warnings, the per-sample series CSV and the figure."""
 from __future__ import annotations
 
 import csv
-import io
 import math
 from pathlib import Path
 
 import numpy as np
 
 from generator.analysis.run import Analysis
-from generator.errors import SpacegenError
 from generator.fileio import atomic_open, write_bytes
+from generator.plotting import figure_bytes, require_matplotlib
 
 
 def _fmt(v) -> str:
@@ -108,11 +107,10 @@ def plot_analysis(an: Analysis, path: str | Path) -> None:
 
 def render_plot(an: Analysis, path: str | Path) -> bytes:
     """The figure of :func:`plot_analysis` in the format of ``path``'s suffix."""
-    try:
-        import mpl_toolkits.mplot3d  # noqa: F401  (registers the 3d projection)
-        from matplotlib.figure import Figure
-    except ImportError:
-        raise SpacegenError("--plot needs matplotlib (pip install 'spacegen[plot]')") from None
+    require_matplotlib()
+    import mpl_toolkits.mplot3d  # noqa: F401  (registers the 3d projection)
+    from matplotlib.figure import Figure
+
     s, fa, th = an.isa, an.fixed_axis, an.thresholds
     fig = Figure(figsize=(11, 5), layout="constrained")
     ax = fig.add_subplot(1, 2, 1, projection="3d")
@@ -152,9 +150,4 @@ def render_plot(an: Analysis, path: str | Path) -> bytes:
     a2.set_ylabel("pitch (m/rad)")
     a2.set_xlabel("t (s)")
     a2.set_title(f"p* = {fa.mean_pitch:.4g} m/rad")
-    buf = io.BytesIO()
-    try:
-        fig.savefig(buf, format=Path(path).suffix.lower().lstrip(".") or None, dpi=110)
-    except (OSError, ValueError) as err:
-        raise SpacegenError(f"{path}: cannot write the plot ({err})") from None
-    return buf.getvalue()
+    return figure_bytes(fig, path, dpi=110)

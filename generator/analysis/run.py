@@ -6,19 +6,79 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
 from generator.analysis.centres import AccelerationCentre, acceleration_centres, acceleration_floor, plane_normal_vector
-from generator.analysis.derivatives import Motion, auto_window, relative_motion
+from generator.analysis.derivatives import MAX_POLYORDER, Motion, auto_window, relative_motion
 from generator.analysis.isa import ISASeries, isa_series
 from generator.analysis.joints import FixedAxisTest, SphericalTest, fixed_axis_test, spherical_test
 from generator.analysis.markers import MarkerFit, load_marker_reference, markers_from_table
-from generator.analysis.poses import WORLD, PoseSequence, is_pose_table, poses_from_table
+from generator.analysis.poses import (
+    MAX_COORD,
+    WORLD,
+    PoseSequence,
+    check_time_tol,
+    is_pose_table,
+    poses_from_table,
+)
 from generator.analysis.thresholds import Thresholds
 from generator.errors import SpacegenError
-from generator.tables import read_table
+from generator.tables import parse_integer, read_table
+
+OPTION_NAMES = {"window": "window", "polyorder": "polyorder", "time_tol": "time_tol", "origin": "origin",
+                "plane_normal": "plane normal"}
+"""How the errors of :func:`check_options` name each option (``spacegen analyze`` names its flags)."""
+
+
+def _whole(x) -> int | None:
+    if isinstance(x, (float, np.floating)) and float(x).is_integer():
+        return int(x)
+    if isinstance(x, (int, np.integer)) and not isinstance(x, bool):
+        return int(x)
+    return None
+
+
+def check_options(window: int | str = 0, polyorder: int = 3, time_tol: float = 0.01,
+                  origin: Sequence[float] | None = None, plane_normal: Sequence[float] | None = None,
+                  names: Mapping[str, str] = OPTION_NAMES) -> tuple[int | str, int]:
+    """(window, polyorder) as :func:`analyze_file` uses them, or a SpacegenError for the first
+    bad option (named as in ``names``): ``time_tol`` outside [0, 1), a ``window`` that is
+    neither ``"auto"`` nor a whole number of samples >= 0 (also as text), a ``polyorder``
+    outside 0 to :data:`~generator.analysis.derivatives.MAX_POLYORDER`, an ``origin`` that is
+    not 3 finite numbers within +-:data:`~generator.analysis.poses.MAX_COORD` m, a
+    ``plane_normal`` that :func:`~generator.analysis.centres.plane_normal_vector` refuses."""
+    check_time_tol(time_tol, names["time_tol"])
+    if window != "auto":
+        given = window
+        if isinstance(window, str):
+            try:
+                window = parse_integer(window)
+            except ValueError:
+                window = None
+        else:
+            window = _whole(window)
+        if window is None:
+            raise SpacegenError(f"{names['window']} must be 'auto' or a number of samples, got {given!r}")
+        if window < 0:
+            raise SpacegenError(f"{names['window']} must be >= 0, got {window}")
+    if origin is not None:
+        try:
+            o = np.asarray(origin, float)
+        except (TypeError, ValueError):
+            o = None
+        if o is None or o.shape != (3,):
+            raise SpacegenError(f"{names['origin']} must be 3 numbers (m, in A's frame), got {origin!r}")
+        if not (np.isfinite(o).all() and np.abs(o).max() <= MAX_COORD):
+            raise SpacegenError(f"{names['origin']} must be finite and within +-{MAX_COORD:g} m")
+    order = _whole(polyorder)
+    if order is None or not 0 <= order <= MAX_POLYORDER:
+        raise SpacegenError(f"{names['polyorder']} must be from 0 to {MAX_POLYORDER} (higher Savitzky-Golay"
+                            f" orders are ill-conditioned), got {polyorder}")
+    if plane_normal is not None:
+        plane_normal_vector(plane_normal, names["plane_normal"])
+    return window, order
 
 
 def load_poses(path: str | Path, marker_ref: str | Path | None = None,
@@ -127,19 +187,10 @@ def analyze_file(path: str | Path, a: str, b: str, *, marker_ref: str | Path | N
                  plane_normal: Sequence[float] | None = None) -> Analysis:
     """Load ``path`` and analyse the motion of b relative to a, in a's frame.
 
-    window: samples, 0 for none, or ``"auto"`` (:func:`auto_window`).
+    window: samples, 0 for none, or ``"auto"`` (:func:`auto_window`); the options are
+    checked by :func:`check_options`.
     """
-    if isinstance(window, (float, np.floating)) and float(window).is_integer():
-        window = int(window)
-    if not (window == "auto" or (isinstance(window, (int, np.integer)) and not isinstance(window, bool)
-                                 and window >= 0)):
-        raise SpacegenError(f"window: a number of samples >= 0 or 'auto', got {window!r}")
-    if origin is not None:
-        o = np.asarray(origin, float)
-        if o.shape != (3,) or not np.isfinite(o).all():
-            raise SpacegenError(f"origin: expected 3 finite numbers (m, in A's frame), got {origin!r}")
-    if plane_normal is not None:
-        plane_normal_vector(plane_normal)
+    window, polyorder = check_options(window, polyorder, time_tol, origin, plane_normal)
     seq = load_poses(path, marker_ref, time_tol)
     for name in (a, b):
         seq.pose(name)

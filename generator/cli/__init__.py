@@ -7,7 +7,8 @@ One module per subcommand, each with ``register(subparsers)`` and ``run(args)``;
 given is imported (``spacegen generate`` does not pay for the analysis, studies or
 interop imports); ``spacegen -h`` and a command line without a known command import all.  Bad input is reported as
 ``spacegen: error: ...`` lines on stderr with exit status 2; no Python traceback
-reaches the user for it.
+reaches the user for it.  A command may set its own prefix (``prefix`` among its parser's
+defaults): ``spacegen analyze: error: ...``.
 """
 
 from __future__ import annotations
@@ -46,11 +47,7 @@ def build_parser(command: str | None = None) -> OneLineParser:
         if module in done or (command is not None and cmd != command):
             continue
         done.add(module)
-        if module == "analyze":
-            sub.add_parser("analyze", help="kinematic analysis of measured poses (see 'spacegen analyze -h')",
-                           add_help=False)
-        else:
-            _module(module).register(sub)
+        _module(module).register(sub)
     return ap
 
 
@@ -74,16 +71,13 @@ def main(argv: list[str] | None = None) -> int:
 
 def _main(argv: list[str]) -> int:
     command = argv[0] if argv and argv[0] in COMMANDS else None
-    if command == "analyze":
-        run = lambda: _module("analyze").main_analyze(argv[1:])  # noqa: E731
-    else:
-        args = build_parser(command).parse_args(argv)
-        run = lambda: args.func(args)  # noqa: E731
+    args = build_parser(command).parse_args(argv)
+    prefix = getattr(args, "prefix", "spacegen")
     try:
-        return run()
+        return args.func(args)
     except SpacegenError as e:
         for line in e.problems:
-            print(f"spacegen: error: {line}", file=sys.stderr)
+            print(f"{prefix}: error: {line}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except BrokenPipeError:   # stdout closed early (spacegen ... | head): stop quietly
         devnull = os.open(os.devnull, os.O_WRONLY)
@@ -91,5 +85,5 @@ def _main(argv: list[str]) -> int:
         return 1   # as rich does for its own output
     except OSError as e:   # an output path that cannot be created or written
         where = e.filename if e.filename is not None else "output"
-        print(f"spacegen: error: {where}: {e.strerror or e}", file=sys.stderr)
+        print(f"{prefix}: error: {where}: {e.strerror or e}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -1,32 +1,31 @@
 """``spacegen analyze``: kinematic analysis of measured poses (docs/analysis.md).
 
-It has its own argument parser (prefix ``spacegen analyze: error:``), so the main
-parser hands it the rest of the command line.
+Every message of this command starts with ``spacegen analyze:`` (``spacegen analyze: error: ...``),
+as README.md and docs/analysis.md say.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
-import math
 import sys
 
-from generator.analysis.centres import plane_normal_vector
-from generator.analysis.derivatives import AUTO_WINDOW_S, MAX_POLYORDER
-from generator.analysis.poses import MAX_COORD
+from generator.analysis.derivatives import AUTO_WINDOW_S
 from generator.analysis.report import fit_warnings, render_plot, text_report, write_series
-from generator.analysis.run import analyze_file
+from generator.analysis.run import analyze_file, check_options
 from generator.analysis.thresholds import MIN_SPREAD, Thresholds
-from generator.cli.parser import OneLineParser, float_arg, int_arg, path_arg
-from generator.errors import SpacegenError
-from generator.fileio import PLOT_FORMATS, check_outputs, require_matplotlib, transaction
-from generator.tables import parse_integer
+from generator.cli.parser import float_arg, int_arg, path_arg
+from generator.fileio import check_outputs, transaction
+from generator.plotting import PLOT_FORMATS, require_matplotlib
+
+PROG = "spacegen analyze"
+OPTIONS = {"window": "--window", "polyorder": "--polyorder", "time_tol": "--time-tol", "origin": "--origin",
+           "plane_normal": "--plane-normal"}
 
 
-def parser() -> argparse.ArgumentParser:
+def register(sub) -> None:
     d = Thresholds()
-    p = OneLineParser(
-        prog="spacegen analyze", own_prefix=True,
+    p = sub.add_parser(
+        "analyze", own_prefix=True, help="kinematic analysis of measured poses (see 'spacegen analyze -h')",
         description="Kinematic analysis of measured motion (4x4 matrix method): ISA of the "
                     "motion of B relative to A in A's frame, revolute and spherical joint "
                     "tests, acceleration centres.  Units: s, m, rad.")
@@ -80,65 +79,36 @@ def parser() -> argparse.ArgumentParser:
     o.add_argument("--plot", type=path_arg, metavar="FIG", help="save a figure (e.g. fig.png)")
     o.add_argument("--series", type=path_arg, metavar="CSV",
                    help="write the per-sample ISA and acceleration centres")
-    return p
+    p.set_defaults(func=run, prefix=PROG)
 
 
-def main_analyze(argv: list[str] | None = None) -> int:
-    """``spacegen analyze``: 0 on success, 2 on bad input (one line on stderr)."""
-    ap = parser()
-    try:
-        args = ap.parse_args(argv)
-    except SystemExit as exc:
-        return exc.code if isinstance(exc.code, int) else 2
-    try:
-        th = Thresholds(omega_min=args.omega_min, v_min=args.v_min, omega_frac=args.omega_frac,
-                        length_scale=args.length_scale, eps_max=args.eps_max,
-                        pitch_max=args.pitch_max, sphere_tol=args.sphere_tol,
-                        min_spread=args.min_spread, cond_max=args.cond_max)
-        if not (math.isfinite(args.time_tol) and 0 <= args.time_tol < 1):
-            raise SpacegenError(f"--time-tol must be in [0, 1), got {args.time_tol:g}")
-        if args.window != "auto":
-            try:
-                window: int | str = parse_integer(args.window)
-            except ValueError:
-                raise SpacegenError(f"--window must be 'auto' or a number of samples, "
-                                    f"got {args.window!r}") from None
-            if window < 0:
-                raise SpacegenError(f"--window must be >= 0, got {window}")
-        else:
-            window = "auto"
-        if args.origin is not None and not all(math.isfinite(x) and abs(x) <= MAX_COORD for x in args.origin):
-            raise SpacegenError(f"--origin must be finite and within +-{MAX_COORD:g} m")
-        if not 0 <= args.polyorder <= MAX_POLYORDER:
-            raise SpacegenError(f"--polyorder must be from 0 to {MAX_POLYORDER} (higher Savitzky-Golay"
-                                f" orders are ill-conditioned), got {args.polyorder}")
-        inputs = [("POSES", args.poses)]
-        if args.markers_ref is not None:
-            inputs.append(("--markers-ref", args.markers_ref))
-        check_outputs([("--series", args.series, "the series", None),
-                       ("--plot", args.plot, "the plot", PLOT_FORMATS)], inputs)
-        if args.plot:
-            require_matplotlib()
-        if args.plane_normal is not None:
-            plane_normal_vector(args.plane_normal, "--plane-normal")
-        an = analyze_file(args.poses, args.pair[0], args.pair[1], marker_ref=args.markers_ref,
-                          thresholds=th, window=window, polyorder=args.polyorder,
-                          derivative=args.derivative, ends=args.ends, time_tol=args.time_tol,
-                          origin=args.origin, plane_normal=args.plane_normal)
-        figure = render_plot(an, args.plot) if args.plot else None
-        with transaction([path for _, path in inputs]) as tx:
-            if args.series:
-                tx.add(args.series, lambda fh: write_series(fh, an), "the series", make_folders=True)
-            if figure is not None:
-                tx.add(args.plot, figure, "the plot", make_folders=True)
-    except SpacegenError as err:
-        print(f"spacegen analyze: error: {'; '.join(err.problems)}", file=sys.stderr)
-        return 2
+def run(args) -> int:
+    th = Thresholds(omega_min=args.omega_min, v_min=args.v_min, omega_frac=args.omega_frac,
+                    length_scale=args.length_scale, eps_max=args.eps_max, pitch_max=args.pitch_max,
+                    sphere_tol=args.sphere_tol, min_spread=args.min_spread, cond_max=args.cond_max)
+    window, polyorder = check_options(args.window, args.polyorder, args.time_tol, args.origin,
+                                      args.plane_normal, names=OPTIONS)
+    inputs = [("POSES", args.poses)]
+    if args.markers_ref is not None:
+        inputs.append(("--markers-ref", args.markers_ref))
+    check_outputs([("--series", args.series, "the series", None),
+                   ("--plot", args.plot, "the plot", PLOT_FORMATS)], inputs)
+    if args.plot:
+        require_matplotlib()
+    an = analyze_file(args.poses, args.pair[0], args.pair[1], marker_ref=args.markers_ref,
+                      thresholds=th, window=window, polyorder=polyorder,
+                      derivative=args.derivative, ends=args.ends, time_tol=args.time_tol,
+                      origin=args.origin, plane_normal=args.plane_normal)
+    figure = render_plot(an, args.plot) if args.plot else None
+    with transaction([path for _, path in inputs]) as tx:
+        if args.series:
+            tx.add(args.series, lambda fh: write_series(fh, an), "the series", make_folders=True)
+        if figure is not None:
+            tx.add(args.plot, figure, "the plot", make_folders=True)
     for line in an.warnings + fit_warnings(an):
-        print(f"spacegen analyze: warning: {line}", file=sys.stderr)
+        print(f"{PROG}: warning: {line}", file=sys.stderr)
     if args.json:
         print(json.dumps(an.to_dict(), allow_nan=False))
     else:
         print(text_report(an))
     return 0
-

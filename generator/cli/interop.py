@@ -18,7 +18,7 @@ from generator.errors import ModelError, SpacegenError
 from generator.fileio import write_text
 from generator.interop.formats import EXPORT_FORMATS, IMPORT_FORMATS, export_model, import_file
 from generator.interop.yeadon_import import DENSITY_SETS
-from generator.model import load_model, model_file
+from generator.model import load_model, mass_summary, model_file
 
 SUFFIXES = {".urdf": "urdf", ".xml": "urdf", ".biomod": "biomod", ".txt": "yeadon", ".yaml": "yeadon",
             ".yml": "yeadon"}
@@ -88,7 +88,7 @@ def cmd_import(args) -> int:
         warn(line)
     m = res.model
     print(f"imported {args.file} ({fmt}) as model '{m.name}': {len(m.bodies)} bodies, {m.nq} joint"
-          f" coordinates, {sum(float(m.resolver()(b.mass)) for b in m.bodies):.6g} kg -> {args.output}")
+          f" coordinates, {mass_summary(m).mass:.6g} kg -> {args.output}")
     return 0
 
 

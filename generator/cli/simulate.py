@@ -10,8 +10,9 @@ import numpy as np
 from generator import registry
 from generator.build import cache_dir, compiled
 from generator.cli.parser import MODEL_HELP, console, float_arg, path_arg, warn
-from generator.fileio import PLOT_FORMATS, check_outputs, require_matplotlib, transaction
+from generator.fileio import check_outputs, transaction
 from generator.model import load_model, model_file
+from generator.plotting import PLOT_FORMATS, require_matplotlib
 from generator.rotations import trunk_angles
 from generator.simulate.flight import check_steps, momentum_drift, parse_pose, parse_twist, simulate
 from generator.simulate.motion import read_motion

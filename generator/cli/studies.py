@@ -32,8 +32,9 @@ from generator import simulate as S
 from generator.build import c_sources
 from generator.cli.parser import float_arg, int_arg, path_arg
 from generator.errors import SpacegenError
-from generator.fileio import PLOT_FORMATS, check_outputs
+from generator.fileio import check_outputs
 from generator.model import BUNDLED_MODELS, DEFAULT_MODEL, load_model, model_file
+from generator.plotting import PLOT_FORMATS
 from generator.studies import flights as F
 from generator.studies import grid as G
 from generator.studies import plot as P
@@ -105,38 +106,22 @@ def _inputs(args) -> list[tuple[str, str]]:
 
 
 def cmd_sweep(args) -> int:
-
-
     model = load_model(args.model)
     inputs = _inputs(args)
     check_outputs([("--out", args.out, "the results", R.OUTPUT_FORMATS),
-                     ("--plot", args.plot, "the plot", PLOT_FORMATS)], inputs)
-    sampled = args.sample is not None
-    if args.seed is not None and not sampled:
-        raise SpacegenError("--seed: applies to --sample only (a grid has no randomness)")
-    varies = tuple(G.parse_vary(text, sampled) for text in args.vary or ())
-    design = G.Design(varies, sample=args.sample, seed=(args.seed if args.seed is not None else 0)
-                      if sampled else None)
-    F.check_varies(model, varies)
-    if args.chunk is not None and args.chunk < 1:
-        raise SpacegenError(f"--chunk {args.chunk}: at least 1 flight per chunk")
-    if args.workers is not None and args.scheduler is not None:
-        raise SpacegenError("--workers and --scheduler: give one (the workers of a scheduler are started with it)")
-    if args.workers is not None and args.workers < 1:
-        raise SpacegenError(f"--workers {args.workers}: at least 1")
-    columns = ("flight", *design.names, *F.RESULT_COLUMNS, "error")
-    if args.plot or args.plot_value:
-        if not args.plot:
-            raise SpacegenError("--plot-value: give the plot's file with --plot")
-        P.check_plot(design, args.plot_value, columns)
+                   ("--plot", args.plot, "the plot", PLOT_FORMATS)], inputs)
+    design = G.parse_design(args.vary or (), sample=args.sample, seed=args.seed)
+    F.check_varies(model, design.varies)
+    R.check_cluster(args.chunk, args.workers, args.scheduler)
+    P.check_plot(design, args.plot, args.plot_value, F.columns(design.names))
     M01 = S.parse_pose(args.pose)
     W01 = S.parse_twist(args.twist)
     motion = S.read_motion(args.motion, model, smooth=args.smooth)
     err = lambda msg: print(f"spacegen: {msg}", file=sys.stderr)   # noqa: E731
     study = F.FlightStudy(model, motion, c_sources(model, err), design.names, M01, W01, args.dt, args.method)
     study.prepare()
-    for v in varies:
-        if sampled and v.given.count(":") == 2:
+    for v in design.varies:
+        if not design.is_grid and v.given.count(":") == 2:
             print(f"spacegen: warning: --vary {v.given}: N is not used with --sample", file=sys.stderr)
 
     def plot(table):

@@ -9,6 +9,7 @@ per-body matrices, locking joints, and building models in code.
 - :mod:`~generator.model.random_tree`: seeded random trees for tests and benchmarks.
 """
 
+from generator.model.chain import MassSummary, mass_summary
 from generator.model.format import (
     BUNDLED_MODELS,
     C_KEYWORDS,
@@ -34,6 +35,6 @@ from generator.model.load import (
 
 __all__ = [
     "BUNDLED_MODELS", "C_KEYWORDS", "DEFAULT_GRAVITY", "DEFAULT_MODEL", "MAX_ABS", "MAX_MODEL_NAME", "MAX_NAME",
-    "Body", "Joint", "Model", "bundled_model_path", "check_inertia", "check_model_name", "load_model",
-    "load_model_text", "model_file", "model_from_dict", "parameter_problems",
+    "Body", "Joint", "MassSummary", "Model", "bundled_model_path", "check_inertia", "check_model_name", "load_model",
+    "load_model_text", "mass_summary", "model_file", "model_from_dict", "parameter_problems",
 ]

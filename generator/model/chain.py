@@ -9,6 +9,7 @@ position matrix, and the pseudo-inertia ``J_i`` in the body frame.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
@@ -74,3 +75,22 @@ def composite_inertia(model: Model, value: Resolve, q) -> np.ndarray:
     """J*: the whole body's pseudo-inertia at ``q``, in the trunk frame."""
     M1 = body_poses(model, value, q)
     return sum(A.tensor_to_frame(M, body_inertia(b, value)) for M, b in zip(M1, model.bodies))
+
+
+@dataclass(frozen=True)
+class MassSummary:
+    """The whole body at one pose, in the trunk frame: ``mass`` (kg), centre of mass ``com``
+    (3,) (m) and the inertia about it ``inertia`` (3, 3) (kg m^2, symmetric)."""
+
+    mass: float
+    com: np.ndarray
+    inertia: np.ndarray
+
+
+def mass_summary(model: Model, p=None, q=None) -> MassSummary:
+    """The :class:`MassSummary` of ``model`` at ``q`` (default: the neutral pose, q = 0), with
+    the parameters ``p`` (default: their defaults)."""
+    J_star = composite_inertia(model, model.resolver(p), np.zeros(model.nq) if q is None else q)
+    m, c, I_G = A.inertia_from_pseudo(J_star)
+    return MassSummary(float(m), c, 0.5 * (I_G + I_G.T))
+

@@ -8,14 +8,13 @@ replaced or neither is.
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 from typing import IO
 
 import numpy as np
 
-from generator.errors import SpacegenError
-from generator.fileio import require_matplotlib, write_text
+from generator.fileio import write_text
+from generator.plotting import figure_bytes, require_matplotlib
 from generator.rotations import trunk_angles
 from generator.simulate.flight import COLUMNS, Trajectory, momentum_drift
 
@@ -57,12 +56,7 @@ def render_plot(traj: Trajectory, path: str | Path, title: str | None = None) ->
     a2.set_ylabel("|h - h(0)| / |h(0)|")
     a2.set_xlabel("t (s)")
     a2.grid(True, alpha=0.3)
-    buf = io.BytesIO()
-    try:
-        fig.savefig(buf, format=Path(path).suffix.lower().lstrip(".") or None, dpi=120)
-    except (OSError, ValueError) as err:
-        raise SpacegenError(f"{path}: cannot draw the plot ({err})") from None
-    return buf.getvalue()
+    return figure_bytes(fig, path, dpi=120)
 
 
 def plot(traj: Trajectory, path: str | Path, title: str | None = None) -> None:

@@ -58,6 +58,11 @@ RESULT_COLUMNS = (("final_t",) + tuple(f"final_{c}" for c in STATE_COLUMNS)
 its column name), the final trunk angles in degrees and the final relative momentum drift."""
 
 
+def columns(names) -> tuple[str, ...]:
+    """The columns of a sweep's table over the varied ``names``: flight, the names, the results, error."""
+    return ("flight", *names, *RESULT_COLUMNS, "error")
+
+
 def check_varies(model: Model, varies: tuple[Vary, ...]) -> None:
     """A SpacegenError for a --vary name that is neither a twist component, a parameter of
     ``model`` nor a motion transform, or whose range is not allowed for it."""
@@ -203,7 +208,7 @@ class FlightStudy:
                 "method": self.method}
 
     def columns(self) -> tuple[str, ...]:
-        return ("flight", *self.names, *RESULT_COLUMNS, "error")
+        return columns(self.names)
 
     def flight(self, values, integrators=None, memo: dict | None = None) -> S.Trajectory:
         """The flight of one point (``values`` in the order of ``names``); ``memo``, a dict

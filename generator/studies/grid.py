@@ -12,6 +12,7 @@ from __future__ import annotations
 import functools
 import math
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -166,6 +167,16 @@ class Design:
         """What fixes the points (for a study's hash)."""
         return {"varies": [[v.name, v.lo.hex(), v.hi.hex(), v.n] for v in self.varies],
                 "sample": self.sample, "seed": self.seed}
+
+
+def parse_design(texts: Sequence[str], sample: int | None = None, seed: int | None = None) -> Design:
+    """The :class:`Design` of the ``--vary`` ``texts`` (:func:`parse_vary`): a grid, or
+    ``sample`` random points drawn with ``seed`` (default 0); a seed without a sample is an error."""
+    if seed is not None and sample is None:
+        raise SpacegenError("--seed: applies to --sample only (a grid has no randomness)")
+    sampled = sample is not None
+    varies = tuple(parse_vary(text, sampled) for text in texts)
+    return Design(varies, sample=sample, seed=(0 if seed is None else seed) if sampled else None)
 
 
 def make_grid(**ranges) -> Design:

@@ -4,7 +4,6 @@ matplotlib (``pip install 'spacegen[plot]'``)."""
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +11,7 @@ import pyarrow as pa
 
 from generator.errors import SpacegenError
 from generator.fileio import write_text
+from generator.plotting import figure_bytes, require_matplotlib
 from generator.studies.grid import Design
 
 UNITS = {"final_somersault": "deg", "final_tilt": "deg", "final_twist": "deg", "final_t": "s"}
@@ -22,15 +22,13 @@ def label(column: str) -> str:
     return f"{column} ({UNITS[column]})" if column in UNITS else column
 
 
-def require_matplotlib(option: str = "--plot") -> None:
-    try:
-        import matplotlib  # noqa: F401
-    except ImportError:
-        raise SpacegenError(f"{option} needs matplotlib (pip install 'spacegen[plot]')") from None
-
-
-def check_plot(design: Design, value: str | None, columns, option: str = "--plot") -> None:
-    """A SpacegenError, before the study runs, for a plot that cannot be drawn."""
+def check_plot(design: Design, plot: str | Path | None, value: str | None, columns, option: str = "--plot") -> None:
+    """A SpacegenError, before the study runs, for a plot that cannot be drawn, or for a
+    ``value`` to draw without a ``plot`` to draw it in."""
+    if not plot:
+        if value:
+            raise SpacegenError("--plot-value: give the plot's file with --plot")
+        return
     if value is None:
         raise SpacegenError(f"{option}: name the result column to draw with --plot-value")
     numeric = [c for c in columns if c not in ("error", "flight", "point") and c not in design.names]
@@ -77,12 +75,6 @@ def render_study(table: pa.Table, design: Design, value: str, path: str | Path, 
             ax.set_xlabel(design.names[0])
             ax.set_ylabel(design.names[1])
         ax.set_title(title or value)
-        path = Path(path)
-        buf = io.BytesIO()
-        try:
-            fig.savefig(buf, dpi=120, format=path.suffix.lstrip(".").lower() or "png")
-        except ValueError as err:
-            raise SpacegenError(f"{path}: cannot draw the plot ({err})") from None
-        return buf.getvalue()
+        return figure_bytes(fig, path, dpi=120)
     finally:
         plt.close(fig)

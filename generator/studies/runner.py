@@ -67,6 +67,18 @@ def default_chunk(n: int) -> int:
     return max(1, min(MAX_CHUNK, math.ceil(n / CHUNKS_TARGET)))
 
 
+def check_cluster(chunk: int | None = None, workers: int | None = None, scheduler: str | None = None) -> None:
+    """A SpacegenError for a ``chunk`` or a number of ``workers`` below 1, or for ``workers``
+    given with a ``scheduler``; :func:`run` and :func:`open_client` check it, a command
+    before its work starts."""
+    if chunk is not None and int(chunk) < 1:
+        raise SpacegenError(f"--chunk {chunk}: at least 1 point per chunk")
+    if workers is not None and scheduler is not None:
+        raise SpacegenError("--workers and --scheduler: give one (the workers of a scheduler are started with it)")
+    if workers is not None and workers < 1:
+        raise SpacegenError(f"--workers {workers}: at least 1")
+
+
 def study_key(definition: dict) -> str:
     """A short hash of a study's definition (JSON with sorted keys)."""
     text = json.dumps(definition, sort_keys=True, separators=(",", ":"))
@@ -106,11 +118,7 @@ def open_client(workers: int | None = None, scheduler: str | None = None):
     process stops them), quietly when the block failed or was interrupted."""
     from distributed import Client, LocalCluster
 
-    if scheduler is not None and workers is not None:
-        raise SpacegenError("--workers and --scheduler: give one (the workers of a scheduler are started"
-                            " with it)")
-    if workers is not None and workers < 1:
-        raise SpacegenError(f"--workers {workers}: at least 1")
+    check_cluster(workers=workers, scheduler=scheduler)
     client = cluster = None
     failed = False
     logging.getLogger("tornado.application").addFilter(SYNC_CANCEL_NOISE)    # kept: the loop may log late
@@ -286,9 +294,8 @@ def run(task: Callable, shared, design: Design, *, definition: dict, out: str | 
     if any of them fails, ``out`` stays as it was and the saved chunks are kept.
     """
     n = design.size
+    check_cluster(chunk)
     chunk = default_chunk(n) if chunk is None else int(chunk)
-    if chunk < 1:
-        raise SpacegenError(f"--chunk {chunk}: at least 1 point per chunk")
     nchunks = math.ceil(n / chunk)
     full = {"spacegen": __version__, "design": design.definition(), "chunk": chunk, "study": definition}
     key = study_key(full)

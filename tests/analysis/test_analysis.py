@@ -31,6 +31,7 @@ from generator.analysis import (
     analyze_file,
     analyze_motion,
     auto_window,
+    check_options,
     fit_marker_poses,
     fit_pose,
     isa,
@@ -44,9 +45,17 @@ from generator.analysis import (
     write_poses_csv,
 )
 from generator.analysis.centres import plane_normal_vector
-from generator.cli.analyze import main_analyze
+from generator.cli import main
 from generator.errors import SpacegenError
 from tests.conftest import ROOT
+
+
+def main_analyze(argv: list[str]) -> int:
+    """The exit status of ``spacegen analyze ARGV`` (argparse exits on its own errors)."""
+    try:
+        return main(["analyze", *argv])
+    except SystemExit as exit_:
+        return exit_.code
 
 # --- motion builders ---------------------------------------------------------
 
@@ -751,8 +760,8 @@ def test_cli_bad_option_values(pose_csv, capsys):
 
 
 def test_cli_subprocess_bad_file(tmp_path):
-    code = ("from generator.cli.analyze import main_analyze; "
-            f"raise SystemExit(main_analyze([{str(tmp_path / 'nope.csv')!r}, '--pair', 'a', 'b']))")
+    code = ("from generator.cli import main; "
+            f"raise SystemExit(main(['analyze', {str(tmp_path / 'nope.csv')!r}, '--pair', 'a', 'b']))")
     proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
                           timeout=60)
     assert proc.returncode == 2
@@ -810,7 +819,7 @@ def test_cli_failed_plot_leaves_old_outputs_as_they_were(tmp_path, pose_csv, cap
     rc = main_analyze([str(pose_csv), "--pair", "femur", "ulna", "--series", str(series),
                        "--plot", str(fig)])
     err = capsys.readouterr().err.strip()
-    assert rc == 2 and "f.png: cannot write the plot" in err and len(err.splitlines()) == 1
+    assert rc == 2 and "f.png: cannot draw the plot" in err and len(err.splitlines()) == 1
     assert series.read_text() == "old series\n" and fig.read_bytes() == b"old figure"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["f.png", "poses.csv", "s.csv"]
 
@@ -1059,8 +1068,8 @@ def test_library_arguments_are_checked(tmp_path):
     path = tmp_path / "p.csv"
     write_csv(path, t, {"B": M})
     assert analyze_file(path, "world", "B", window=11.0).options["window"] == 11
-    for kw, msg in [({"origin": [0.5, 0.2]}, "origin: expected 3"), ({"window": 5.5}, "window: a number"),
-                    ({"window": "big"}, "window: a number"), ({"time_tol": float("nan")}, "time_tol"),
+    for kw, msg in [({"origin": [0.5, 0.2]}, "origin must be 3 numbers"), ({"window": 5.5}, "window must be 'auto'"),
+                    ({"window": "big"}, "window must be 'auto'"), ({"time_tol": float("nan")}, "time_tol"),
                     ({"plane_normal": [0, 0, 0]}, "plane normal")]:
         with pytest.raises(SpacegenError, match=msg):
             analyze_file(path, "world", "B", **kw)
@@ -1163,8 +1172,7 @@ def test_pose_and_marker_numbers_are_plain_ascii(tmp_path, capsys, text):
 ])
 def test_argument_errors_start_with_spacegen_analyze(tmp_path, capsys, args, expected):
     """As README.md says (and every other message of analyze does): 'spacegen analyze: error:'."""
-    from generator.cli import main
-    assert main(["analyze", str(ab_poses(tmp_path)), *args]) == 2
+    assert main_analyze([str(ab_poses(tmp_path)), *args]) == 2
     err = capsys.readouterr().err
     assert err == f"spacegen analyze: error: {expected} (see spacegen analyze -h)\n", err
 
@@ -1245,3 +1253,60 @@ def test_unknown_marker_columns_are_warned_about(tmp_path, capsys):
                           " not read (the marker columns are those of the markers in the reference): A_m0_x,"
                           " A_m0_y, A_m0_z, A_m1_x, A_m1_y, A_m1_z and 8 more\n"), err
     assert len(err.splitlines()) == 1
+
+
+# --- the options: one check for the library and the command ---------------------
+
+@pytest.mark.parametrize("kw, flags, library, command", [
+    ({"time_tol": 1.0}, ["--time-tol", "1"], "time_tol must be in [0, 1), got 1",
+     "--time-tol must be in [0, 1), got 1"),
+    ({"time_tol": -0.5}, ["--time-tol", "-0.5"], "time_tol must be in [0, 1), got -0.5",
+     "--time-tol must be in [0, 1), got -0.5"),
+    ({"window": -3}, ["--window", "-3"], "window must be >= 0, got -3", "--window must be >= 0, got -3"),
+    ({"window": "3x"}, ["--window", "3x"], "window must be 'auto' or a number of samples, got '3x'",
+     "--window must be 'auto' or a number of samples, got '3x'"),
+    ({"polyorder": 11}, ["--polyorder", "11"], "polyorder must be from 0 to 10", "--polyorder must be from 0 to 10"),
+    ({"polyorder": -1}, ["--polyorder", "-1"], "polyorder must be from 0 to 10", "--polyorder must be from 0 to 10"),
+    ({"origin": [2e6, 0, 0]}, ["--origin", "2e6", "0", "0"], "origin must be finite and within +-1e+06 m",
+     "--origin must be finite and within +-1e+06 m"),
+    ({"plane_normal": [0, 0, 0]}, ["--plane-normal", "0", "0", "0"], "plane normal: (0, 0, 0) is zero",
+     "--plane-normal: (0, 0, 0) is zero"),
+])
+def test_library_callers_get_the_checks_of_the_command(tmp_path, capsys, kw, flags, library, command):
+    """analyze_file and check_options refuse what the command refuses, with the same message
+    (the option named as the library's argument); --time-tol 1 was refused by the command
+    only, --polyorder 11 and --origin 2e6 were accepted by the library."""
+    path = ab_poses(tmp_path)
+    with pytest.raises(SpacegenError) as err:
+        analyze_file(path, "A", "B", **kw)
+    assert str(err.value).startswith(library), str(err.value)
+    with pytest.raises(SpacegenError) as err:
+        check_options(**kw)
+    assert str(err.value).startswith(library), str(err.value)
+    assert main_analyze([str(path), "--pair", "A", "B", *flags]) == 2
+    out = capsys.readouterr().err
+    assert out.startswith(f"spacegen analyze: error: {command}") and len(out.splitlines()) == 1, out
+
+
+def test_a_time_tol_of_a_whole_step_is_refused_by_the_pose_readers(tmp_path):
+    with pytest.raises(SpacegenError, match=r"time_tol must be in \[0, 1\), got 1"):
+        load_poses(ab_poses(tmp_path), time_tol=1)
+
+
+def test_check_options_gives_the_window_and_order_as_used():
+    assert check_options("auto", 3) == ("auto", 3)
+    assert check_options(" 11 ", 2.0) == (11, 2)
+    assert check_options(np.int64(0), np.int32(0), time_tol=0, origin=[1e6, 0, -1e6]) == (0, 0)
+
+
+def test_an_os_error_of_analyze_has_its_prefix(tmp_path, capsys, monkeypatch):
+    """Every error line of analyze starts with 'spacegen analyze: error:' (an OSError that
+    reached the command line read 'spacegen: error:')."""
+    import generator.cli.analyze as command
+
+    def broken(*args, **kwargs):
+        raise OSError(5, "Input/output error", str(tmp_path / "ab.csv"))
+
+    monkeypatch.setattr(command, "analyze_file", broken)
+    assert main_analyze([str(ab_poses(tmp_path)), "--pair", "A", "B"]) == 2
+    assert capsys.readouterr().err == f"spacegen analyze: error: {tmp_path / 'ab.csv'}: Input/output error\n"

@@ -23,7 +23,7 @@ from generator.analysis import (
     relative_motion,
     write_poses_csv,
 )
-from generator.cli.analyze import main_analyze
+from tests.analysis.test_analysis import main_analyze
 
 
 def screw(u, c, theta, pitch=0.0):

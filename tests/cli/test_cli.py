@@ -269,3 +269,22 @@ def test_an_empty_path_is_refused(argv, what, tmp_path, capsys, monkeypatch):
     assert code == 2
     assert f"argument {what}: an empty path" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_check_and_import_print_the_mass_of_one_summary(tmp_path, capsys):
+    """check's mass, centre of mass and inertia and import's total mass come from
+    generator.model.mass_summary (the neutral pose, the default parameters)."""
+    from generator.model import load_model, mass_summary
+
+    model = load_model(str(ROOT / "tests" / "data" / "param_axes.toml"))
+    mass = mass_summary(model)
+    assert mass.mass == sum(float(model.resolver()(b.mass)) for b in model.bodies)
+    assert (mass.inertia == mass.inertia.T).all() and mass.com.shape == (3,)
+    assert cli.main(["check", str(ROOT / "tests" / "data" / "param_axes.toml")]) == 0
+    out = capsys.readouterr().out
+    assert f"total mass: {mass.mass:.6g} kg" in out
+    assert f"centre of mass: [{', '.join(f'{x:.6g}' for x in mass.com)}] m" in out
+    urdf = tmp_path / "m.urdf"
+    assert cli.main(["export", "gymnast", "-o", str(urdf)]) == 0
+    assert cli.main(["import", str(urdf), "-o", str(tmp_path / "m.toml")]) == 0
+    assert f", {mass_summary(load_model('gymnast')).mass:.6g} kg -> " in capsys.readouterr().out
