@@ -10131,8 +10131,15 @@ static void gymnast_pair_motion(int a, int b, const double *q, const double *qd,
     }
 }
 
-int gymnast_isa(int a, int b, const double *restrict q, const double *restrict qd,
-    const double *restrict p, double omega_min, double v_min, double *restrict out)
+int gymnast_isa(
+    int a,
+    int b,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict p,
+    double omega_min,
+    double v_min,
+    double *restrict out)
 {
     double zero[GYMNAST_NQ > 0 ? GYMNAST_NQ : 1] = {0.0};
     double w[6], h[12], wn, vn;
@@ -10168,8 +10175,14 @@ int gymnast_isa(int a, int b, const double *restrict q, const double *restrict q
     return 0;
 }
 
-int gymnast_acc_centre(int a, int b, const double *restrict q,
-    const double *restrict qd, const double *restrict qdd, const double *restrict p, double cond_max,
+int gymnast_acc_centre(
+    int a,
+    int b,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict qdd,
+    const double *restrict p,
+    double cond_max,
     double *restrict out)
 {
     double w[6], h[12], G[9], C[9], det, nG = 0.0, nC = 0.0, cond;

@@ -1066,8 +1066,15 @@ static void two_link_pair_motion(int a, int b, const double *q, const double *qd
     }
 }
 
-int two_link_isa(int a, int b, const double *restrict q, const double *restrict qd,
-    const double *restrict p, double omega_min, double v_min, double *restrict out)
+int two_link_isa(
+    int a,
+    int b,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict p,
+    double omega_min,
+    double v_min,
+    double *restrict out)
 {
     double zero[TWO_LINK_NQ > 0 ? TWO_LINK_NQ : 1] = {0.0};
     double w[6], h[12], wn, vn;
@@ -1103,8 +1110,14 @@ int two_link_isa(int a, int b, const double *restrict q, const double *restrict 
     return 0;
 }
 
-int two_link_acc_centre(int a, int b, const double *restrict q,
-    const double *restrict qd, const double *restrict qdd, const double *restrict p, double cond_max,
+int two_link_acc_centre(
+    int a,
+    int b,
+    const double *restrict q,
+    const double *restrict qd,
+    const double *restrict qdd,
+    const double *restrict p,
+    double cond_max,
     double *restrict out)
 {
     double w[6], h[12], G[9], C[9], det, nG = 0.0, nC = 0.0, cond;

@@ -377,9 +377,15 @@ static void sg_taylor2_update(const double *M01, const double *W01, const double
     sg_mulTv(R1, tmp, W01_next + 3);
 }
 
-void two_link_taylor2_step_batch(int n, const double *restrict M01, const double *restrict W01,
-    const double *restrict limb, const double *restrict p, double dt,
-    double *restrict M01_next, double *restrict W01_next)
+void two_link_taylor2_step_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict limb,
+    const double *restrict p,
+    double dt,
+    double *restrict M01_next,
+    double *restrict W01_next)
 {
     const size_t N = n > 0 ? (size_t)n : 0;
     double Mb[16 * BLOCK], Wb[6 * BLOCK], lb[3 * NQ1 * BLOCK], pb[NP1 * BLOCK], ab[6 * BLOCK];
@@ -404,9 +410,14 @@ void two_link_taylor2_step_batch(int n, const double *restrict M01, const double
     }
 }
 
-void two_link_taylor2_step(const double *restrict M01, const double *restrict W01,
-    const double *restrict limb, const double *restrict p, double dt,
-    double *restrict M01_next, double *restrict W01_next)
+void two_link_taylor2_step(
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict limb,
+    const double *restrict p,
+    double dt,
+    double *restrict M01_next,
+    double *restrict W01_next)
 {
     two_link_taylor2_step_batch(1, M01, W01, limb, p, dt, M01_next, W01_next);
 }
@@ -460,9 +471,15 @@ static void sg_rk4_finish(const double *Mn, const double *theta, double *M01_nex
 static const double RK4_C[4] = {0.0, 0.5, 0.5, 1.0};
 static const int RK4_SAMPLE[4] = {0, 1, 1, 2};
 
-void two_link_rk4_step_batch(int n, const double *restrict M01, const double *restrict W01,
-    const double *restrict limb, const double *restrict p, double dt,
-    double *restrict M01_next, double *restrict W01_next)
+void two_link_rk4_step_batch(
+    int n,
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict limb,
+    const double *restrict p,
+    double dt,
+    double *restrict M01_next,
+    double *restrict W01_next)
 {
     const size_t N = n > 0 ? (size_t)n : 0;
     double Mb[16 * BLOCK], Ms[16 * BLOCK], Ws[6 * BLOCK], th[6 * BLOCK];
@@ -527,14 +544,23 @@ void two_link_rk4_step_batch(int n, const double *restrict M01, const double *re
     }
 }
 
-void two_link_rk4_step(const double *restrict M01, const double *restrict W01,
-    const double *restrict limb, const double *restrict p, double dt,
-    double *restrict M01_next, double *restrict W01_next)
+void two_link_rk4_step(
+    const double *restrict M01,
+    const double *restrict W01,
+    const double *restrict limb,
+    const double *restrict p,
+    double dt,
+    double *restrict M01_next,
+    double *restrict W01_next)
 {
     two_link_rk4_step_batch(1, M01, W01, limb, p, dt, M01_next, W01_next);
 }
 
-void two_link_ode_batch(int n, const double *restrict x, const double *restrict u, const double *restrict p,
+void two_link_ode_batch(
+    int n,
+    const double *restrict x,
+    const double *restrict u,
+    const double *restrict p,
     double *restrict xdot)
 {
     const size_t N = n > 0 ? (size_t)n : 0;
@@ -581,14 +607,18 @@ void two_link_ode_batch(int n, const double *restrict x, const double *restrict 
     }
 }
 
-void two_link_ode(const double *restrict x, const double *restrict u, const double *restrict p,
-    double *restrict xdot)
+void two_link_ode(const double *restrict x, const double *restrict u, const double *restrict p, double *restrict xdot)
 {
     two_link_ode_batch(1, x, u, p, xdot);
 }
 
-void two_link_ode_rk4_batch(int n, const double *restrict x, const double *restrict u,
-    const double *restrict p, double dt, double *restrict x_next)
+void two_link_ode_rk4_batch(
+    int n,
+    const double *restrict x,
+    const double *restrict u,
+    const double *restrict p,
+    double dt,
+    double *restrict x_next)
 {
     const size_t N = n > 0 ? (size_t)n : 0;
     double Mb[16 * BLOCK], Wb[6 * BLOCK], Mn[16 * BLOCK], Wn[6 * BLOCK], lb[9 * NQ1 * BLOCK], pb[NP1 * BLOCK];
@@ -633,8 +663,12 @@ void two_link_ode_rk4_batch(int n, const double *restrict x, const double *restr
     }
 }
 
-void two_link_ode_rk4(const double *restrict x, const double *restrict u, const double *restrict p,
-    double dt, double *restrict x_next)
+void two_link_ode_rk4(
+    const double *restrict x,
+    const double *restrict u,
+    const double *restrict p,
+    double dt,
+    double *restrict x_next)
 {
     two_link_ode_rk4_batch(1, x, u, p, dt, x_next);
 }
@@ -666,8 +700,16 @@ static void sg_record(size_t nb, const double *Mb, const double *Wb, const doubl
     }
 }
 
-int two_link_simulate_batch(int n, int method, long nsteps, double dt, const double *restrict limb,
-    const double *restrict p, double *restrict M01, double *restrict W01, double *restrict out)
+int two_link_simulate_batch(
+    int n,
+    int method,
+    long nsteps,
+    double dt,
+    const double *restrict limb,
+    const double *restrict p,
+    double *restrict M01,
+    double *restrict W01,
+    double *restrict out)
 {
     const size_t N = n > 0 ? (size_t)n : 0;
     double Mb[16 * BLOCK], Wb[6 * BLOCK], Mn[16 * BLOCK], Wn[6 * BLOCK], lb[9 * NQ1 * BLOCK], pb[NP1 * BLOCK];
@@ -718,8 +760,15 @@ int two_link_simulate_batch(int n, int method, long nsteps, double dt, const dou
     return 0;
 }
 
-int two_link_simulate(int method, long nsteps, double dt, const double *limb, const double *p,
-    double *M01, double *W01, double *out)
+int two_link_simulate(
+    int method,
+    long nsteps,
+    double dt,
+    const double *limb,
+    const double *p,
+    double *M01,
+    double *W01,
+    double *out)
 {
     return two_link_simulate_batch(1, method, nsteps, dt, limb, p, M01, W01, out);
 }

@@ -56,7 +56,9 @@ extern "C" {
 #define TWO_LINK_METHOD_RK4 1
 /* Values per row of two_link_simulate's output: M01 top rows (12), W01 (6),
  * centre of mass (3, frame 0), angular momentum about it (3, frame 0). */
-#define TWO_LINK_SIM_COLUMNS 24/*
+#define TWO_LINK_SIM_COLUMNS 24
+
+/*
  * One taylor2 step.
  *   M01[16], W01[6]: trunk pose and twist at t;
  *   limb[3 NQ]: q, qd, qdd at t (may be NULL when NQ is 0);

@@ -291,28 +291,16 @@ class _Library:
         """Call the entry ``name`` with its inputs (see the module doc) and return its outputs."""
         entry = registry.get(name)
         given, scalars = self._given(entry, args, kwargs)
-        c_args, keep, outs = [], [], []
-        for a in entry.args:
-            if a.kind in ("int", "long"):
-                c_args.append(scalars[a.name])
-            elif a.kind == "real":
-                c_args.append(self._real(entry, a, given))
-            elif a.kind == "out":
-                o = np.zeros(self._length(a, scalars), dtype=self.dtype)
-                outs.append((a, o))
-                c_args.append(o.ctypes.data_as(self._pointer))
-            else:
-                if a.name not in given and not a.optional:
-                    raise TypeError(f"{name}() needs {a.name}")
-                x = self._p(given.get("p")) if a.name == "p" else given[a.name]
-                v = values(x, self._length(a, scalars), a.name, self.dtype)
-                if v is not None and a.name == "M01" and entry.family == "integrator":
-                    check_pose(v, "M01")
-                if v is not None and a.kind == "inout":
-                    v = v.copy()
-                    outs.append((a, v))
-                keep.append(v)
-                c_args.append(None if v is None or v.size == 0 else v.ctypes.data_as(self._pointer))
+
+        def array(a: registry.Arg, x) -> np.ndarray | None:
+            if a.kind == "out":
+                return np.zeros(self._length(a, scalars), dtype=self.dtype)
+            v = values(x, self._length(a, scalars), a.name, self.dtype)
+            if v is not None and a.name == "M01" and entry.family == "integrator":
+                check_pose(v, "M01")
+            return v.copy() if v is not None and a.kind == "inout" else v
+
+        c_args, _keep, outs = self._marshal(entry, given, scalars, array)
         rc = self._fns[name](*c_args)
         res = [o.reshape(self._dims(a, scalars)) for a, o in outs]
         if entry.returns != "void":
@@ -333,35 +321,48 @@ class _Library:
         given, scalars = self._given(entry, args, kwargs)
         n, n_from = self._count(entry, given, scalars)
         rows = row_states(n, np.dtype(self.dtype).itemsize) if self.pad_rows else n
-        c_args, keep, outs = [rows], [], []
-        for a in entry.args:
-            if a.kind in ("int", "long"):
-                c_args.append(scalars[a.name])
-            elif a.kind == "real":
-                c_args.append(self._real(entry, a, given))
-            elif a.kind == "out":
-                o = np.zeros((self._length(a, scalars), rows), dtype=self.dtype)
-                outs.append((a, o))
-                c_args.append(None if o.size == 0 else o.ctypes.data_as(self._pointer))
-            else:
-                if a.name not in given and not a.optional:
-                    raise TypeError(f"{name}() needs {a.name}")
-                x = self._p(given.get("p")) if a.name == "p" else given[a.name]
-                v = stack(x, n, self._length(a, scalars), a.name, shared=a.name == "p", n_from=n_from,
-                          dims=self._dims(a, scalars), dtype=self.dtype)
-                if a.name == "M01" and entry.family == "integrator" and v is not None:
-                    check_poses(v, "M01")
-                # always a copy: for n = 1 the transpose can be the caller's own array, which an inout would change
-                soa = None if v is None else self._rows(v, rows)
-                if soa is not None and a.kind == "inout":
-                    outs.append((a, soa))
-                keep.append(soa)
-                c_args.append(None if soa is None or soa.size == 0 else soa.ctypes.data_as(self._pointer))
-        rc = self._batch[name](*c_args)
+
+        def array(a: registry.Arg, x) -> np.ndarray | None:
+            if a.kind == "out":
+                return np.zeros((self._length(a, scalars), rows), dtype=self.dtype)
+            v = stack(x, n, self._length(a, scalars), a.name, shared=a.name == "p", n_from=n_from,
+                      dims=self._dims(a, scalars), dtype=self.dtype)
+            if a.name == "M01" and entry.family == "integrator" and v is not None:
+                check_poses(v, "M01")
+            # always a copy: for n = 1 the transpose can be the caller's own array, which an inout would change
+            return None if v is None else self._rows(v, rows)
+
+        c_args, _keep, outs = self._marshal(entry, given, scalars, array)
+        rc = self._batch[name](rows, *c_args)
         res = [np.ascontiguousarray(o[:, :n].T).reshape((n, *self._dims(a, scalars))) for a, o in outs]
         if entry.returns != "void":
             res.insert(0, int(rc))
         return res[0] if len(res) == 1 else tuple(res)
+
+    def _marshal(self, entry: registry.Entry, given: dict, scalars: dict, array) -> tuple[list, list, list]:
+        """The C arguments of ``entry``, the arrays they point into (to keep alive over the
+        call), and the (arg, array) of each output and in/out.  ``array(a, x)``: the array
+        passed for the array argument ``a`` given ``x`` (None for an output), None for NULL;
+        an empty one is passed as NULL too."""
+        c_args, keep, outs = [], [], []
+        for a in entry.args:
+            if a.kind in ("int", "long"):
+                c_args.append(scalars[a.name])
+                continue
+            if a.kind == "real":
+                c_args.append(self._real(entry, a, given))
+                continue
+            x = None
+            if a.kind != "out":
+                if a.name not in given and not a.optional:
+                    raise TypeError(f"{entry.name}() needs {a.name}")
+                x = self._p(given.get("p")) if a.name == "p" else given[a.name]
+            v = array(a, x)
+            if v is not None and a.kind in ("out", "inout"):
+                outs.append((a, v))
+            keep.append(v)
+            c_args.append(None if v is None or v.size == 0 else v.ctypes.data_as(self._pointer))
+        return c_args, keep, outs
 
     def _rows(self, v: np.ndarray, rows: int) -> np.ndarray:
         """The stack ``v`` (n, size) component-major in a new (size, rows) array, the states

@@ -34,7 +34,7 @@ from generator import __version__
 from generator.emit.base import environment
 from generator.emit.c import real_context
 from generator.errors import SpacegenError
-from generator.fileio import write_files
+from generator.fileio import atomic_open, write_files
 from generator.model import Model
 
 STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic")
@@ -53,9 +53,14 @@ def cache_dir() -> Path:
                                                    or Path.home() / ".cache" / "spacegen")))
 
 
-def cache_error(path: Path, err: OSError) -> SpacegenError:
-    """The SpacegenError for a cache folder that cannot be made or written."""
-    return SpacegenError(f"{path}: cannot write the spacegen cache there ({err.strerror or err}); set"
+def cache_error(path: Path, err: OSError | SpacegenError) -> SpacegenError:
+    """The SpacegenError for a cache folder that cannot be made or written: ``err``, the
+    OSError, or the SpacegenError of :mod:`generator.fileio` (whose OSError, where it had
+    one, gives the reason)."""
+    if isinstance(err, SpacegenError) and isinstance(err.__context__, OSError):
+        err = err.__context__
+    reason = (err.strerror or err) if isinstance(err, OSError) else err
+    return SpacegenError(f"{path}: cannot write the spacegen cache there ({reason}); set"
                          " SPACEGEN_CACHE to a writable folder")
 
 
@@ -201,17 +206,11 @@ def fast_flags(cc: str | None = None) -> Flags:
             if _probe(cc, work, both):
                 best = both
                 break
-    tmp_name = None
     try:
-        fd, tmp_name = tempfile.mkstemp(prefix=".probe-", suffix=".json", dir=record.parent)
-        with os.fdopen(fd, "w") as fh:
+        with atomic_open(record, "the probe record") as fh:
             json.dump({"cflags": list(best.cflags), "ldflags": list(best.ldflags)}, fh)
-        os.replace(tmp_name, record)
-    except OSError as err:
+    except SpacegenError as err:
         raise cache_error(record.parent, err) from None
-    finally:
-        if tmp_name is not None and os.path.exists(tmp_name):
-            os.unlink(tmp_name)
     return best
 
 
@@ -365,11 +364,11 @@ def compile_selftest(model: Model, files: dict, outdir: Path, *, cc: str | None 
     cc = find_compiler(cc)
     name = model.name
     sources = [f"{name}.c", f"{name}_integrators.c", f"{name}_selftest.c"]
-    outdir.mkdir(parents=True, exist_ok=True)
-    for fname in [*sources, f"{name}.h", f"{name}_integrators.h"]:
+    needed = [*sources, f"{name}.h", f"{name}_integrators.h"]
+    for fname in needed:
         if not isinstance(files.get(fname), str):
             raise SpacegenError(f"no {fname}: the self-test needs the C of {name} and its integrators")
-        (outdir / fname).write_text(files[fname])
+    write_files({fname: files[fname] for fname in needed}, outdir)
     exe = outdir / f"{name}_selftest"
     res = run_tool([*compiler_command(cc), *STRICT_FLAGS, opt, *extra, *(str(outdir / s) for s in sources),
                     "-o", str(exe), "-lm"])

@@ -128,7 +128,7 @@ def _c_function(model: Model, fn: Function, pr: printer.Printer,
             unused.append(a.name)
     outputs = []
     for a in fn.outputs:
-        params.append({"name": a.name, "const": False, "size": a.size, "fixed": True, "doc": a.doc})
+        params.append({"name": a.name, "const": False, "size": a.size, "doc": a.doc})
         outputs.append({"name": a.name, "size": a.size})
     trig = hoist_trig(assignments, fn.outputs, key=pr.sort_key, memo=trig_memo)
     # numbered as written: the assignments the trig arguments read come first
@@ -244,6 +244,7 @@ def render(model: Model, functions: dict[str, Function], config: CConfig = CConf
         "batch_align_from": BATCH_ALIGN_FROM,
         "dims": registry.dims(model),
         "pairs": registry.entries("pair"),
+        "entry": registry.get,
     }
     return {
         f"{model.name}.h": env.get_template("c/header.h.jinja").render(ctx),

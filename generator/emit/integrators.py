@@ -23,6 +23,7 @@ def render_c(model: Model, config: CConfig = CConfig()) -> dict[str, str]:
     ctx = {"model": model, "prefix": model.name, "PREFIX": model.name.upper(), "version": __version__,
            "methods": registry.METHODS, **reals, "polar_tol": POLAR_TOL[config.real] + reals["lsuf"],
            "integrators": registry.entries("integrator"), "batch": registry.entries("integrator", batch=True),
+           "entry": registry.get,
            "sim_columns": registry.SIM_COLUMNS}
     return {
         f"{model.name}_integrators.h": env.get_template("c/integrators.h.jinja").render(ctx),

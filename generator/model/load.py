@@ -166,16 +166,25 @@ def _body_name(ck: _Checker, label: str, b: dict, taken: _Taken) -> str | None:
     if "name" not in b:
         ck.add(label, "name", "missing")
     if bname is not None:
-        if bname in taken.bodies:
-            ck.add(label, "name", f"duplicate body name '{bname}' (also {taken.bodies[bname]})")
-        elif bname.upper() in taken.body_folded:
-            other, where = taken.body_folded[bname.upper()]
-            ck.add(label, "name", f"body name '{bname}' differs from '{other}' ({where}) only in"
-                   " case (the generated C macros are upper case)")
-        else:
-            taken.bodies[bname] = label
-            taken.body_folded[bname.upper()] = (bname, label)
+        _claim(ck, label, "body", bname, taken.bodies, taken.body_folded)
     return bname
+
+
+def _claim(ck: _Checker, label: str, kind: str, name: str, names: dict[str, str],
+           folded: dict[str, tuple[str, str]]) -> bool:
+    """Take ``name`` (of a ``kind``, body or joint) for ``label``, unless ``names`` has it or
+    ``folded`` its upper-case form: then report the clash and return False."""
+    if name in names:
+        ck.add(label, "name", f"duplicate {kind} name '{name}' (also {names[name]})")
+        return False
+    if name.upper() in folded:
+        other, where = folded[name.upper()]
+        ck.add(label, "name", f"{kind} name '{name}' differs from '{other}' ({where}) only in"
+               " case (the generated C macros are upper case)")
+        return False
+    names[name] = label
+    folded[name.upper()] = (name, label)
+    return True
 
 
 def _parent(ck: _Checker, label: str, b: dict, k: int, bname: str | None, body_names: list,
@@ -231,18 +240,9 @@ def _joints(ck: _Checker, label: str, raw_joints: Any, params: dict[str, float],
         jname = ck.name(jl, "name", j["name"]) if "name" in j else None
         if "name" not in j:
             ck.add(jl, "name", "missing")
-        if jname is not None:
-            if jname in taken.joints:
-                ck.add(jl, "name", f"duplicate joint name '{jname}' (also {taken.joints[jname]})")
-            elif jname.upper() in taken.joint_folded:
-                other, where = taken.joint_folded[jname.upper()]
-                ck.add(jl, "name", f"joint name '{jname}' differs from '{other}' ({where}) only in"
-                       " case (the generated C macros are upper case)")
-            else:
-                if jname in params:
-                    ck.add(jl, "name", f"joint name '{jname}' is also a parameter name")
-                taken.joints[jname] = jl
-                taken.joint_folded[jname.upper()] = (jname, jl)
+        claimed = jname is not None and _claim(ck, jl, "joint", jname, taken.joints, taken.joint_folded)
+        if claimed and jname in params:
+            ck.add(jl, "name", f"joint name '{jname}' is also a parameter name")
         jtype = j.get("type")
         if "type" not in j:
             ck.add(jl, "type", f"missing (one of {', '.join(JOINT_TYPES)})")

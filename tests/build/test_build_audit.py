@@ -6,6 +6,7 @@ and the cache key tells apart everything that changes the library."""
 import ctypes
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -293,6 +294,16 @@ def test_a_probe_record_of_the_wrong_shape_is_probed_again(cache):
         record.write_text(json.dumps(bad))
         assert build.fast_flags("gcc") == flags
     assert json.loads(record.read_text()) == {"cflags": list(flags.cflags), "ldflags": list(flags.ldflags)}
+    assert not [p.name for p in (cache / "probe").iterdir() if p.name.startswith(".")]
+
+
+def test_a_probe_record_that_cannot_be_written_is_a_cache_error(cache):
+    build.fast_flags("gcc")
+    (record,) = (cache / "probe").iterdir()
+    record.unlink()
+    record.mkdir()
+    with pytest.raises(SpacegenError, match=re.escape(f"{cache / 'probe'}: cannot write the spacegen cache there")):
+        build.fast_flags("gcc")
     assert not [p.name for p in (cache / "probe").iterdir() if p.name.startswith(".")]
 
 
