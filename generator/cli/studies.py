@@ -8,7 +8,7 @@ raises :class:`~generator.errors.SpacegenError` for bad input.
                    [--dt S] [--method taylor2|rk4] [--pose P] [--twist T] [--smooth SIGMA]
                    --out results.csv|results.parquet [--workers N | --scheduler ADDRESS] [--chunk K]
                    [--plot FILE --plot-value NAME]
-    spacegen animate TRAJECTORY.csv --model MODEL [--motion FILE] -o flight.gif|flight.mp4
+    spacegen animate TRAJECTORY.csv --model MODEL [--motion FILE [--smooth SIGMA]] -o flight.gif|flight.mp4
                    [--fps 30] [--style lines|ellipsoids]
 """
 
