@@ -66,13 +66,17 @@ def check_output(path: str | Path) -> None:
                             " write a .gif")
 
 
+def _is_gif(path: str | Path | None) -> bool:
+    return path is not None and Path(path).suffix.lower() == ".gif"
+
+
 def check_fps(fps: float, path: str | Path | None = None) -> None:
     """A SpacegenError unless ``fps`` is from :data:`MIN_FPS` to :data:`MAX_FPS` (to
     :data:`MAX_GIF_FPS` for a ``path`` ending with .gif)."""
     if not MIN_FPS <= fps <= MAX_FPS:
         raise SpacegenError(f"--fps {fps:g}: must be from {MIN_FPS:g} (a frame lasts at most"
                             f" {1 / MIN_FPS:g} s) to {MAX_FPS:g}")
-    if path is not None and Path(path).suffix.lower() == ".gif" and fps > MAX_GIF_FPS:
+    if _is_gif(path) and fps > MAX_GIF_FPS:
         raise SpacegenError(f"--fps {fps:g}: a GIF holds at most {MAX_GIF_FPS:g} frames per second (its frames"
                             " last whole hundredths of a second, and viewers play shorter ones at 10 per"
                             " second); use a lower --fps, or write an MP4")
@@ -214,7 +218,7 @@ def frame_rows(traj: S.Trajectory, fps: float, path: str | Path | None = None) -
     with np.errstate(over="ignore"):
         span = float(t[-1] - t[0])
         count = np.floor(span * fps + 1e-9) + 1     # inf for a span beyond a double
-    gif = path is not None and Path(path).suffix.lower() == ".gif"
+    gif = _is_gif(path)
     limit = MAX_GIF_FRAMES if gif else MAX_FRAMES
     if not count <= limit:
         many = f"{int(count)}" if np.isfinite(count) else "too many"
@@ -297,7 +301,7 @@ def animate(traj: S.Trajectory, model: Model, path: str | Path, *, motion: S.Mot
 
     path = Path(path)
     suffix = path.suffix.lower()
-    writer = _gif_writer(animation)(fps=fps) if suffix == ".gif" else animation.FFMpegWriter(fps=fps)
+    writer = _gif_writer(animation)(fps=fps) if _is_gif(path) else animation.FFMpegWriter(fps=fps)
     try:
         # matplotlib's writers want a file name: render in a private folder, then
         # publish the bytes through the one output writer
