@@ -37,6 +37,7 @@ from generator import studies  # noqa: E402
 from generator.build import c_sources  # noqa: E402
 from generator.model import load_model  # noqa: E402
 from generator.studies import flights as F  # noqa: E402
+from generator.studies import cluster as C  # noqa: E402
 from generator.studies import runner as R  # noqa: E402
 
 BEGIN, END = "<!-- studies:begin -->", "<!-- studies:end -->"
@@ -105,7 +106,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     info = machine()
     rows = []
-    with tempfile.TemporaryDirectory() as tmp, R.open_client(workers=2) as client:
+    with tempfile.TemporaryDirectory() as tmp, C.open_client(workers=2) as client:
         folder = Path(tmp)
         for name in FLIGHTS:
             study, design = study_of(name, folder)

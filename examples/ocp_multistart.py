@@ -66,7 +66,7 @@ def main(argv=None) -> int:
     from generator.errors import SpacegenError
     from generator.fileio import check_outputs
     from generator.studies.grid import MAX_POINTS as MAX_STARTS
-    from generator.studies.runner import OUTPUT_FORMATS
+    from generator.studies.table import OUTPUT_FORMATS
 
     prog = Path(__file__).name
     ap = ts.OneLineParser(prog=prog, description=__doc__.splitlines()[0])

@@ -38,7 +38,10 @@ from generator.plotting import PLOT_FORMATS
 from generator.studies import flights as F
 from generator.studies import grid as G
 from generator.studies import plot as P
+from generator.studies import cluster as C
 from generator.studies import runner as R
+from generator.studies import table as T
+from generator.studies.parts import saved_chunks
 
 
 def register(subparsers) -> None:
@@ -108,11 +111,11 @@ def _inputs(args) -> list[tuple[str, str]]:
 def cmd_sweep(args) -> int:
     model = load_model(args.model)
     inputs = _inputs(args)
-    check_outputs([("--out", args.out, "the results", R.OUTPUT_FORMATS),
+    check_outputs([("--out", args.out, "the results", T.OUTPUT_FORMATS),
                    ("--plot", args.plot, "the plot", PLOT_FORMATS)], inputs)
     design = G.parse_design(args.vary or (), sample=args.sample, seed=args.seed)
     F.check_varies(model, design.varies)
-    R.check_cluster(args.chunk, args.workers, args.scheduler)
+    C.check_cluster(args.chunk, args.workers, args.scheduler)
     P.check_plot(design, args.plot, args.plot_value, F.columns(design.names))
     M01 = S.parse_pose(args.pose)
     W01 = S.parse_twist(args.twist)
@@ -144,7 +147,7 @@ def cmd_sweep(args) -> int:
             prog.update(bar, completed=saved_rows)
 
         def on_client(client):
-            link = R.dashboard(client)
+            link = C.dashboard(client)
             if link:
                 prog.console.print(f"spacegen: Dask dashboard at {link}")
 
@@ -163,7 +166,7 @@ def cmd_sweep(args) -> int:
             if state["parts"] is None or not state["parts"].exists():
                 print("spacegen: interrupted before any chunk was saved (nothing was written)", file=sys.stderr)
                 return 130
-            saved = R.saved_chunks(state["parts"])
+            saved = saved_chunks(state["parts"])
             print(f"spacegen: interrupted: {saved} of {state['chunks']} chunks are saved in"
                   f" {state['parts']}; run the same command again to compute the others", file=sys.stderr)
             return 130

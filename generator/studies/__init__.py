@@ -11,15 +11,10 @@ finished chunk saved, a re-run computing only what is missing (docs/studies.md).
 (``examples/ocp_multistart.py`` is a multi-start of the twisting-somersault OCP.)
 """
 
+from generator.studies.cluster import dashboard, open_client
 from generator.studies.grid import Design, Vary, make_grid, make_sample, parse_vary
-from generator.studies.runner import (
-           Outcome,
-           dashboard,
-           open_client,
-           run,
-           run_study,
-           write_table,
-)
+from generator.studies.runner import Outcome, run, run_study
+from generator.studies.table import write_table
 
 __all__ = ["Design", "Vary", "make_grid", "make_sample", "parse_vary", "Outcome", "dashboard", "open_client", "run",
            "run_study", "write_table"]

@@ -12,21 +12,18 @@ chunk is replaced by the scheduler, which runs the chunk again elsewhere.  At th
 parts are combined into the output file in one rename, and the part folder is removed.
 A run that fails or is interrupted before any chunk is saved removes the part folder it
 made, so it leaves nothing behind.
+
+The cluster is opened by :mod:`generator.studies.cluster`, the part folder kept by
+:mod:`generator.studies.parts`, the output written by :mod:`generator.studies.table`.
 """
 
 from __future__ import annotations
 
 import contextlib
-import csv
 import hashlib
-import io
 import json
-import logging
 import math
-import os
-import re
 import shutil
-import signal
 import tempfile
 import uuid
 from dataclasses import dataclass, field
@@ -35,23 +32,18 @@ from typing import Callable
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from generator import __version__
 from generator.errors import SpacegenError
-from generator.fileio import Data, OutputTransaction, atomic_open, transaction
+from generator.fileio import Data, atomic_open, transaction
+from generator.studies.cluster import check_cluster, open_client
 from generator.studies.grid import Design
+from generator.studies.parts import combine, part, part_ok, parts_folder, remove_folders, saved_chunks, write_part
+from generator.studies.table import write_table
 
-OUTPUT_FORMATS = ("csv", "parquet")
 CHUNKS_TARGET = 100
 """How many chunks a study is cut into by default (fewer when it has fewer points)."""
 MAX_CHUNK = 1000
-WORKER_PRELOAD = "generator.studies.local_worker"
-"""The preload of the LocalCluster's worker processes: they ignore SIGINT."""
-CONNECT_TIMEOUT = "10s"
-"""How long a client tries to reach --scheduler (``$SPACEGEN_CONNECT_TIMEOUT`` overrides it)."""
-MAX_CONNECT_TIMEOUT = 86400.0
-"""The longest ``$SPACEGEN_CONNECT_TIMEOUT`` taken, in seconds."""
 RETRIES = 2
 """Times Dask runs a chunk again after it raised (a lost worker is handled apart: the
 scheduler reschedules its chunks)."""
@@ -67,150 +59,11 @@ def default_chunk(n: int) -> int:
     return max(1, min(MAX_CHUNK, math.ceil(n / CHUNKS_TARGET)))
 
 
-def check_cluster(chunk: int | None = None, workers: int | None = None, scheduler: str | None = None) -> None:
-    """A SpacegenError for a ``chunk`` or a number of ``workers`` below 1, or for ``workers``
-    given with a ``scheduler``; :func:`run` and :func:`open_client` check it, a command
-    before its work starts."""
-    if chunk is not None and int(chunk) < 1:
-        raise SpacegenError(f"--chunk {chunk}: at least 1 point per chunk")
-    if workers is not None and scheduler is not None:
-        raise SpacegenError("--workers and --scheduler: give one (the workers of a scheduler are started with it)")
-    if workers is not None and workers < 1:
-        raise SpacegenError(f"--workers {workers}: at least 1")
-
-
 def study_key(definition: dict) -> str:
     """A short hash of a study's definition (JSON with sorted keys)."""
     text = json.dumps(definition, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
-
-# ---------------------------------------------------------------- the cluster
-
-def _dashboard_possible() -> bool:
-    import importlib.util
-    return importlib.util.find_spec("bokeh") is not None
-
-
-def connect_timeout() -> float:
-    """Seconds a client tries to reach --scheduler: ``$SPACEGEN_CONNECT_TIMEOUT`` (a Dask
-    time such as ``30s`` or ``2min``, or seconds), else :data:`CONNECT_TIMEOUT`."""
-    from dask.utils import parse_timedelta
-
-    text = os.environ.get("SPACEGEN_CONNECT_TIMEOUT", "").strip() or CONNECT_TIMEOUT
-    seconds = None
-    if re.fullmatch(r"(\d+\.?\d*|\.\d+)([eE][+-]?\d+)? *[a-zA-Z]*", text):
-        try:
-            seconds = parse_timedelta(text, default="seconds")
-        except (KeyError, ValueError, TypeError, OverflowError):
-            pass
-    if seconds is None or not 0 < seconds <= MAX_CONNECT_TIMEOUT:
-        raise SpacegenError(f"SPACEGEN_CONNECT_TIMEOUT={text!r}: not a time from 0 to a day"
-                            " (seconds, or with a unit: 30s, 2m, 1h)")
-    return float(seconds)
-
-
-@contextlib.contextmanager
-def open_client(workers: int | None = None, scheduler: str | None = None):
-    """A Dask client: of ``scheduler`` (``tcp://HOST:PORT``) when given, else of a new
-    LocalCluster of ``workers`` processes (default: the number of cores) with one thread
-    each.  The cluster is closed on leaving (its workers ignore SIGINT: on a Ctrl-C this
-    process stops them), quietly when the block failed or was interrupted."""
-    from distributed import Client, LocalCluster
-
-    check_cluster(workers=workers, scheduler=scheduler)
-    client = cluster = None
-    failed = False
-    logging.getLogger("tornado.application").addFilter(SYNC_CANCEL_NOISE)    # kept: the loop may log late
-    try:
-        if scheduler is not None:
-            timeout = connect_timeout()
-            try:
-                client = Client(scheduler, timeout=timeout)
-            except (OSError, TimeoutError, ValueError, TypeError) as err:
-                raise SpacegenError(f"--scheduler {scheduler}: cannot connect"
-                                    f" ({str(err).splitlines()[0] if str(err) else type(err).__name__})") from None
-        else:
-            import dask
-
-            n = workers or os.cpu_count() or 1
-            with _sigint_held():
-                cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                       dashboard_address=":0", silence_logs=logging.ERROR,
-                                       preload=[*dask.config.get("distributed.worker.preload"), WORKER_PRELOAD])
-            client = Client(cluster)
-        yield client
-    except BaseException:
-        failed = True
-        raise
-    finally:
-        with _distributed_quiet() if failed else contextlib.nullcontext():
-            if client is not None:
-                with contextlib.suppress(Exception):
-                    client.close()
-            if cluster is not None:
-                with contextlib.suppress(Exception):
-                    cluster.close()
-
-
-class _SyncCancelNoise(logging.Filter):
-    """Drops tornado's "Exception in callback" record for distributed's ``sync`` cancel: a
-    Ctrl-C while the client waits on the scheduler makes ``sync`` schedule that cancel on the
-    client's event loop, and when the loop is already closing it fails there, printing a
-    traceback after the study has said it was interrupted.  Every other record passes."""
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        args = record.args if isinstance(record.args, tuple) else ()
-        func = getattr(args[0], "func", args[0]) if args else None
-        return getattr(func, "__qualname__", "") != "sync.<locals>.cancel"
-
-
-SYNC_CANCEL_NOISE = _SyncCancelNoise()
-
-
-@contextlib.contextmanager
-def _sigint_held():
-    """SIGINT held back from this thread until the block ends (where the platform can): a
-    Ctrl-C while a LocalCluster starts comes once it is there to be closed, and the
-    threads it starts never take the signal from the main thread."""
-    if not hasattr(signal, "pthread_sigmask"):
-        yield
-        return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
-
-
-@contextlib.contextmanager
-def _distributed_quiet():
-    """No log lines from ``distributed`` in the block: a study that failed or was
-    interrupted has said so in one line, and what the cluster reports while it is closed
-    after that (the lost tasks and data of the workers it stops) is no news."""
-    loggers = [log for name, log in logging.root.manager.loggerDict.items()
-               if isinstance(log, logging.Logger) and not log.disabled
-               and (name == "distributed" or name.startswith("distributed."))]
-    for log in loggers:
-        log.disabled = True
-    try:
-        yield
-    finally:
-        for log in loggers:
-            log.disabled = False
-
-
-def dashboard(client) -> str | None:
-    """The dashboard address of the client's scheduler, when it serves one (it needs bokeh
-    where the scheduler runs)."""
-    with contextlib.suppress(Exception):
-        if ("dashboard" in client.scheduler_info().get("services", {})
-                and client.run_on_scheduler(_dashboard_possible)):
-            return client.dashboard_link
-    return None
-
-
-# ---------------------------------------------------------------- the study
 
 @dataclass
 class Outcome:
@@ -228,50 +81,6 @@ class Outcome:
     def reused(self) -> int:
         return self.chunks - len(self.computed)
 
-
-def parts_folder(out: str | Path, key: str) -> Path:
-    """The part folder of a study writing ``out``: beside it, named by the study's key."""
-    out = Path(out)
-    return out.with_name(f"{out.name}.parts-{key}")
-
-
-def _part(parts: Path, i: int) -> Path:
-    return parts / f"chunk-{i:06d}.parquet"
-
-
-def saved_chunks(parts: Path) -> int:
-    """How many chunks the part folder holds."""
-    return len(list(Path(parts).glob("chunk-*.parquet")))
-
-
-def _remove_folders(parts: Path, made: list[Path]) -> None:
-    """Undo the part folder of a run that saved no chunk: its study.json, then the folders
-    ``made`` (innermost first) while they are empty."""
-    with contextlib.suppress(OSError):
-        (parts / "study.json").unlink(missing_ok=True)
-        for folder in made:
-            folder.rmdir()
-
-
-def _read_part(path: Path) -> pa.Table:
-    """A part file, its pages checked against the checksums they were written with: a
-    damaged page fails to read instead of giving other numbers."""
-    return pq.read_table(path, page_checksum_verification=True)
-
-
-def _write_part(table: pa.Table, path: Path) -> None:
-    with atomic_open(path, "a part file", binary=True) as fh:
-        pq.write_table(table, fh, write_page_checksum=True)
-
-
-def _part_ok(path: Path, rows: int) -> bool:
-    """Whether the part file reads whole (every page, not only the footer) with ``rows`` rows."""
-    if not path.is_file():
-        return False
-    try:
-        return _read_part(path).num_rows == rows
-    except (OSError, pa.ArrowException):
-        return False
 
 
 def run(task: Callable, shared, design: Design, *, definition: dict, out: str | Path | None = None,
@@ -318,7 +127,7 @@ def run(task: Callable, shared, design: Design, *, definition: dict, out: str | 
             with atomic_open(info, "the study definition") as fh:
                 json.dump(full, fh, indent=1, sort_keys=True)
         rows = lambda i: min(chunk, n - i * chunk)   # noqa: E731
-        todo = [i for i in range(nchunks) if not _part_ok(_part(parts, i), rows(i))]
+        todo = [i for i in range(nchunks) if not part_ok(part(parts, i), rows(i))]
         if on_start is not None:
             on_start(nchunks, nchunks - len(todo), n - sum(rows(i) for i in todo), parts)
         if todo:
@@ -336,7 +145,7 @@ def run(task: Callable, shared, design: Design, *, definition: dict, out: str | 
                     tx.add(path, data, what)
     except BaseException:
         if made and not saved_chunks(parts):
-            _remove_folders(parts, made)
+            remove_folders(parts, made)
         raise
     finally:
         if temporary:
@@ -376,7 +185,7 @@ def _compute(client, task, shared, design, chunk, todo, parts, key, computed, on
                 kept = (f"the {len(computed)} chunks finished in this run are kept in {parts}" if computed
                         else "no chunk was finished in this run")
                 raise SpacegenError(f"chunk {i} failed on a worker ({type(err).__name__}: {first}); {kept}") from None
-            _write_part(table, _part(parts, i))
+            write_part(table, part(parts, i))
             computed.append(i)
             del futures[fut.key]
             fut.release()
@@ -388,65 +197,6 @@ def _compute(client, task, shared, design, chunk, todo, parts, key, computed, on
                 client.cancel([f for _, f in futures.values()])
         with contextlib.suppress(Exception):
             client.cancel([shared_f])
-
-
-def combine(parts: Path, nchunks: int) -> pa.Table:
-    """The part files 0..nchunks-1 as one table."""
-    tables = []
-    for i in range(nchunks):
-        try:
-            tables.append(_read_part(_part(parts, i)))
-        except (OSError, pa.ArrowException) as err:
-            raise SpacegenError(f"{_part(parts, i)}: cannot read the part file ({err}); run the same command"
-                                " again to compute it again") from None
-    return pa.concat_tables(tables, promote_options="permissive") if tables else pa.table({})
-
-
-# ---------------------------------------------------------------- output
-
-def check_output_path(path: str | Path, option: str = "--out") -> str:
-    suffix = Path(path).suffix.lower().lstrip(".")
-    if suffix not in OUTPUT_FORMATS:
-        raise SpacegenError(f"{path}: {option} must end with .csv or .parquet")
-    return suffix
-
-
-def write_table(table: pa.Table, path: str | Path, inputs=(), tx: OutputTransaction | None = None) -> None:
-    """``table`` as CSV (floats as %.17g, as ``spacegen simulate`` writes them) or as
-    Parquet (by the suffix), replacing ``path`` in one rename; staged in ``tx`` when given
-    (it then replaces ``path`` with the transaction's other outputs)."""
-    if tx is None:
-        with transaction(inputs) as own:
-            write_table(table, path, tx=own)
-        return
-    if check_output_path(path) == "parquet":
-        with tx.open(path, "the results") as fh:
-            fh.flush()
-            pq.write_table(table, fh.buffer)
-        return
-    with tx.open(path, "the results") as fh:
-        fh.write(",".join(table.column_names) + "\n")
-        for batch in table.to_batches(max_chunksize=10_000):
-            cols = [_csv_cells(batch.column(k)) for k in range(batch.num_columns)]
-            fh.writelines(",".join(row) + "\n" for row in zip(*cols))
-
-
-def _csv_cells(col: pa.Array) -> list[str]:
-    t = col.type
-    vals = col.to_pylist()
-    if pa.types.is_floating(t):
-        return ["" if v is None else "%.17g" % v for v in vals]
-    if pa.types.is_boolean(t):
-        return ["" if v is None else "true" if v else "false" for v in vals]
-    if pa.types.is_integer(t):
-        return ["" if v is None else str(v) for v in vals]
-    return ["" if v is None else _quoted(str(v)) for v in vals]
-
-
-def _quoted(text: str) -> str:
-    buf = io.StringIO()
-    csv.writer(buf, lineterminator="").writerow([text])
-    return buf.getvalue()
 
 
 # ---------------------------------------------------------------- any function

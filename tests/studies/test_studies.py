@@ -26,9 +26,11 @@ from generator.cli import main
 from generator.errors import SpacegenError
 from generator.model import load_model
 from generator.rotations import trunk_angles
+from generator.studies import cluster as C
 from generator.studies import flights as F
 from generator.studies import grid as G
 from generator.studies import runner as R
+from generator.studies.parts import saved_chunks
 
 ROOT = Path(__file__).resolve().parents[2]
 TESTS = Path(__file__).resolve().parent
@@ -46,7 +48,7 @@ def cache():
 @pytest.fixture(scope="module")
 def client(cache):
     """A LocalCluster of 2 worker processes, shared by the tests of this module."""
-    with R.open_client(workers=2) as c:
+    with C.open_client(workers=2) as c:
         yield c
 
 
@@ -264,7 +266,7 @@ def _interrupted(*args, **kwargs):
 
 
 def test_ctrl_c_before_any_chunk_is_saved_leaves_nothing_behind(tmp_path, capsys, motion_file, cache, monkeypatch):
-    monkeypatch.setattr(R, "open_client", _interrupted)
+    monkeypatch.setattr(R, "open_client", _interrupted)     # the name runner.run calls
     rc = main(["sweep", "two_link", "--motion", str(motion_file), "--vary", "wx=0:1:2",
                "--out", str(tmp_path / "r.csv"),
                "--workers", "1"])
@@ -386,7 +388,7 @@ def test_a_plot_that_fails_leaves_the_old_results(tmp_path, capsys, motion_file,
     assert rc == 2 and "spacegen: error: p.png: cannot draw the plot (a test)" in err, err
     assert out.read_text() == "an older result\n" and not (tmp_path / "p.png").exists()
     (parts,) = [p for p in tmp_path.iterdir() if p.name.startswith("r.csv.parts-")]
-    assert R.saved_chunks(parts) == 2
+    assert saved_chunks(parts) == 2
 
 
 def _cubic_motion(path, t, c, t0=0.0):
@@ -784,8 +786,8 @@ def test_the_sync_cancel_noise_after_a_ctrl_c_is_dropped_and_nothing_else():
         pass
     cancel.__qualname__ = "sync.<locals>.cancel"       # as distributed.utils.sync's own
     assert sync.__qualname__ == "sync"
-    assert not R.SYNC_CANCEL_NOISE.filter(record(functools.partial(cancel)))
-    assert R.SYNC_CANCEL_NOISE.filter(record(functools.partial(print)))
-    assert R.SYNC_CANCEL_NOISE.filter(logging.LogRecord("x", logging.ERROR, __file__, 1, "no args", None, None))
-    with R.open_client(workers=1):
-        assert R.SYNC_CANCEL_NOISE in logging.getLogger("tornado.application").filters
+    assert not C.SYNC_CANCEL_NOISE.filter(record(functools.partial(cancel)))
+    assert C.SYNC_CANCEL_NOISE.filter(record(functools.partial(print)))
+    assert C.SYNC_CANCEL_NOISE.filter(logging.LogRecord("x", logging.ERROR, __file__, 1, "no args", None, None))
+    with C.open_client(workers=1):
+        assert C.SYNC_CANCEL_NOISE in logging.getLogger("tornado.application").filters

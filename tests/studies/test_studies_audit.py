@@ -17,13 +17,14 @@ from generator.cli import main
 from generator.errors import SpacegenError
 from generator.model import load_model
 from generator.rotations import trunk_angles
+from generator.studies import cluster as C
 from generator.studies import grid as G
-from generator.studies import runner as R
+from generator.studies.parts import combine
 
 
 @pytest.fixture(scope="module")
 def client():
-    with R.open_client(workers=1) as c:
+    with C.open_client(workers=1) as c:
         yield c
 
 
@@ -214,4 +215,4 @@ def test_a_part_that_cannot_be_combined_is_named_in_one_error(tmp_path, client):
     data[4:12] = b"\xff" * 8
     part.write_bytes(bytes(data))
     with pytest.raises(SpacegenError, match=r"chunk-000002\.parquet: cannot read the part file"):
-        R.combine(parts, 3)
+        combine(parts, 3)

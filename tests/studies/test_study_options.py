@@ -6,6 +6,7 @@ from __future__ import annotations
 import pytest
 
 from generator.errors import SpacegenError
+from generator.studies import cluster as C
 from generator.studies import flights as F
 from generator.studies import grid as G
 from generator.studies import plot as P
@@ -31,14 +32,14 @@ def test_parse_design():
 ])
 def test_check_cluster(kw, message):
     with pytest.raises(SpacegenError, match=f"^{message}"):
-        R.check_cluster(**kw)
+        C.check_cluster(**kw)
     if "chunk" in kw:
         with pytest.raises(SpacegenError, match=f"^{message}"):
             R.run(lambda *a: None, None, G.make_grid(wx=(0, 1, 2)), definition={}, **kw)
     else:
-        with pytest.raises(SpacegenError, match=f"^{message}"), R.open_client(**kw):
+        with pytest.raises(SpacegenError, match=f"^{message}"), C.open_client(**kw):
             pass
-    R.check_cluster(chunk=1, workers=1)
+    C.check_cluster(chunk=1, workers=1)
 
 
 def test_check_plot_without_a_plot():
