@@ -18,7 +18,6 @@ import numpy as np
 import pytest
 
 from generator import cli, reference, registry
-from generator import verify as VF
 from generator.reference import State
 from generator.reference_integrators import (
     ode_numpy,
@@ -27,6 +26,7 @@ from generator.reference_integrators import (
     simulate_numpy,
     taylor2_step_numpy,
 )
+from generator.verify import selftest as VF
 from tests import cbuild
 from tests.conftest import DATA, generated
 

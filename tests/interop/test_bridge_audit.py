@@ -263,8 +263,8 @@ def test_verify_reports_a_changed_inertia_in_the_libraries(tree, monkeypatch):
     outputs, which do not depend on it, still pass."""
     import pinocchio as pin
     import biorbd_casadi  # noqa: F401
-    from generator import verify as V
     from generator.interop import pinocchio as bridge
+    from generator.verify import implementations as V
 
     export, build = V.export_biomod, bridge.build
 
