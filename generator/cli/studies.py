@@ -30,7 +30,7 @@ from generator import animate as A
 from generator import registry
 from generator import simulate as S
 from generator.build import c_sources
-from generator.cli.parser import float_arg, int_arg, path_arg
+from generator.cli.parser import float_arg, int_arg, path_arg, warn
 from generator.errors import SpacegenError
 from generator.fileio import check_outputs
 from generator.model import BUNDLED_MODELS, DEFAULT_MODEL, load_model, model_file
@@ -115,6 +115,8 @@ def cmd_sweep(args) -> int:
                    ("--plot", args.plot, "the plot", PLOT_FORMATS)], inputs)
     design = G.parse_design(args.vary or (), sample=args.sample, seed=args.seed)
     F.check_varies(model, design.varies)
+    for line in F.vary_warnings(model, design.varies):
+        warn(line)
     C.check_cluster(args.chunk, args.workers, args.scheduler)
     P.check_plot(design, args.plot, args.plot_value, F.columns(design.names))
     M01 = S.parse_pose(args.pose)

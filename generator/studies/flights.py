@@ -92,6 +92,14 @@ def check_varies(model: Model, varies: tuple[Vary, ...]) -> None:
             raise SpacegenError(f"{where}: motion_delay must be within +-{MAX_DELAY:g} s")
 
 
+def vary_warnings(model: Model, varies: tuple[Vary, ...]) -> list[str]:
+    """Warnings for --vary names that cannot change a flight: parameters of ``model`` that no
+    field refers to (every flight of the sweep then has the same result)."""
+    unused = set(model.unused_parameters())
+    return [f"--vary {v.text()}: parameter {v.name!r} is used by no field of model '{model.name}':"
+            " the flights do not depend on it" for v in varies if v.name in unused]
+
+
 @dataclass
 class TransformedMotion:
     """``motion`` scaled, delayed and sped up (see the module's docstring); it keeps the
