@@ -431,3 +431,25 @@ def test_float_selftest_runs_on_a_cortex_m4_in_qemu(tmp_path):
     write(files, tmp_path)
     res = subprocess.run([str(script), str(tmp_path), "two_link"], capture_output=True, text=True, timeout=600)
     assert res.returncode == 1 and "FAILED" in res.stdout, (old, new, res.stdout)
+
+
+@pytest.mark.parametrize("gimbal_min, compared", [(0.0, 6), (1.01, 0)])
+def test_states_biorbd_leaves_out_are_counted_and_said(tmp_path, capsys, monkeypatch, gimbal_min, compared):
+    """biorbd cannot take a state near its root's gimbal lock: the report says on how many of
+    the states it compared, and a cell with none compared shows '-' (not an error of 0)."""
+    import biorbd_casadi  # noqa: F401
+    from generator.verify import implementations
+
+    monkeypatch.setattr(implementations, "GIMBAL_MIN", gimbal_min)
+    gen = generated("two_link")
+    write(gen.files, tmp_path)
+    rc, out, _ = _verify(["two_link", "--generated", str(tmp_path), "--states", "6", "--with", "biorbd"], capsys)
+    assert rc == 0, out
+    row = next(ln.split() for ln in out.splitlines() if ln.startswith("trunk_acc"))
+    line = "biorbd: trunk_acc on 0 of 6 states (left out: its root's Euler angles near gimbal lock, |cos b| < 0.2)"
+    if compared:
+        assert row[3] != "-" and float(row[3]) <= 1e-9
+        assert "left out" not in out
+    else:
+        assert row[3] == "-"
+        assert line in out.splitlines()

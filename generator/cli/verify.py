@@ -10,7 +10,16 @@ from pathlib import Path
 from generator.cli.parser import MODEL_HELP, console, int_arg, path_arg, text_table
 from generator.model import load_model
 from generator.pipeline import generate
-from generator.verify import EXTERNAL_TOL, LIBRARIES, MAX_STATES, Report, check_options, read_generated, verify
+from generator.verify import (
+    EXTERNAL_TOL,
+    LIBRARIES,
+    MAX_STATES,
+    WHY_LEFT_OUT,
+    Report,
+    check_options,
+    read_generated,
+    verify,
+)
 
 EXIT_FAILED = 1
 
@@ -58,13 +67,17 @@ def print_report(report: Report, source: str, out) -> None:
         cells = []
         for col in report.columns:
             c = report.cells.get((fn, col))
-            cells.append("-" if c is None else ("FAIL " if c.failed else "") + f"{c.rel:.1e}")
+            cells.append("-" if c is None or not c.n else ("FAIL " if c.failed else "") + f"{c.rel:.1e}")
         tol = report.cells[(fn, "C")].tol if (fn, "C") in report.cells else float("nan")
         rows.append([fn, *cells, f"{tol:.0e}"])
     for line in text_table(rows):
         out.print(line)
     if any(c in report.columns for c in ("Pinocchio", "biorbd")):
         out.print(f"(Pinocchio and biorbd within {EXTERNAL_TOL:g}; CasADi as the C in double)")
+    for (fn, col), c in report.cells.items():
+        if c.n < c.offered:
+            why = WHY_LEFT_OUT.get(col, "states it cannot take")
+            out.print(f"{col}: {fn} on {c.n} of {c.offered} states (left out: {why})")
     for col, why in report.skipped.items():
         out.print(f"skipped {col}: {why}")
     if report.selftest is not None:

@@ -19,13 +19,22 @@ present, is compiled and run as well.
 """
 
 from generator.verify.folder import check_model_hash, check_real_types, read_generated
-from generator.verify.implementations import BIORBD, EXTERNAL_TOL, LIBRARIES, PINOCCHIO, Call, Outputs
+from generator.verify.implementations import (
+    BIORBD,
+    EXTERNAL_TOL,
+    LEFT_OUT,
+    LIBRARIES,
+    PINOCCHIO,
+    WHY_LEFT_OUT,
+    Call,
+    Outputs,
+)
 from generator.verify.report import Cell, Report
 from generator.verify.run import MAX_STATES, check_options, verify
 from generator.verify.selftest import SELFTEST_TIMEOUT, TIMED_OUT, run_selftest
 
 __all__ = [
-    "BIORBD", "Call", "Cell", "EXTERNAL_TOL", "LIBRARIES", "MAX_STATES", "Outputs", "PINOCCHIO", "Report",
-    "SELFTEST_TIMEOUT", "TIMED_OUT", "check_model_hash", "check_options", "check_real_types", "read_generated",
-    "run_selftest", "verify",
+    "BIORBD", "Call", "Cell", "EXTERNAL_TOL", "LEFT_OUT", "LIBRARIES", "MAX_STATES", "Outputs", "PINOCCHIO",
+    "Report", "SELFTEST_TIMEOUT", "TIMED_OUT", "WHY_LEFT_OUT", "check_model_hash", "check_options",
+    "check_real_types", "read_generated", "run_selftest", "verify",
 ]

@@ -29,9 +29,16 @@ MODULES = {"pinocchio": "pinocchio", "biorbd": "biorbd_casadi"}
 """The Python module of each of :data:`LIBRARIES`."""
 
 Outputs = dict[str, np.ndarray]
-Call = Callable[[registry.Entry, dict], "tuple[dict, int | None, Outputs] | None"]
-"""An implementation: (entry, inputs) -> (the inputs it used, status, outputs), or None
-where it has no such function (or cannot take this state)."""
+LEFT_OUT = "left out"
+"""What a :data:`Call` returns for a state it cannot take (its function exists)."""
+Call = Callable[[registry.Entry, dict], "tuple[dict, int | None, Outputs] | str | None"]
+"""An implementation: (entry, inputs) -> (the inputs it used, status, outputs); None where
+it has no such function; :data:`LEFT_OUT` for a state it cannot take."""
+GIMBAL_MIN = 0.2
+"""biorbd takes the states whose root's second Euler angle b has |cos b| at least this
+(nearer gimbal lock its Euler-angle rates are ill-conditioned)."""
+WHY_LEFT_OUT = {"biorbd": f"its root's Euler angles near gimbal lock, |cos b| < {GIMBAL_MIN:g}"}
+"""Why an implementation leaves states out, by column."""
 
 
 def load_c(model: Model, files: dict) -> tuple[Call, str]:
@@ -160,8 +167,8 @@ def load_biorbd(model: Model, folder: Path) -> tuple[Call | None, str]:
         if entry.name not in BIORBD:
             return None
         q6, qd6 = biorbd.root_state(np.reshape(ins["M01"], (4, 4)), ins["W01"])
-        if abs(math.cos(q6[4])) < 0.2:      # Euler angles near gimbal lock: ill-conditioned rates
-            return None
+        if abs(math.cos(q6[4])) < GIMBAL_MIN:
+            return LEFT_OUT
         return dict(ins, p=defaults), None, BIORBD[entry.name](fd, q6, qd6, ins)
     return call, ""
 

@@ -17,6 +17,9 @@ class Cell:
     tol: float = 0.0
     rel: float = 0.0
     n: int = 0
+    """The states compared."""
+    offered: int = 0
+    """The states the implementation was given (it may leave some out)."""
     state: int = -1
     scale: str = ""
     output: str = ""

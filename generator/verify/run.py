@@ -16,6 +16,7 @@ from generator.errors import SpacegenError
 from generator.model import Model
 from generator.verify.implementations import (
     EXTERNAL_TOL,
+    LEFT_OUT,
     LIBRARIES,
     MODULES,
     Call,
@@ -97,6 +98,9 @@ def _check_entry(report: Report, entry, model: Model, impls, states: int, seed: 
             got = call(entry, case.inputs)
             if got is None:
                 continue
+            cell.offered += 1
+            if got is LEFT_OUT:
+                continue
             used, status, outs = got
             want_status, want = (case.returns, case.outputs) if used is case.inputs else \
                 vectors.expected(entry, model, used)
@@ -109,5 +113,5 @@ def _check_entry(report: Report, entry, model: Model, impls, states: int, seed: 
                 parts = vectors.part_ids(entry, name, model, **({"nsteps": used["nsteps"]} if "nsteps" in used else {}))
                 rel, _, i = vectors.errors(value, want[name], parts)
                 cell.add(rel, case_tol, k, case.scale, name, i)
-        if cell.n:
+        if cell.offered:
             report.cells[(entry.name, col)] = cell
