@@ -107,6 +107,12 @@ def plot_analysis(an: Analysis, path: str | Path) -> None:
 
 def render_plot(an: Analysis, path: str | Path) -> bytes:
     """The figure of :func:`plot_analysis` in the format of ``path``'s suffix."""
+    return figure_bytes(analysis_figure(an), path, dpi=110)
+
+
+def analysis_figure(an: Analysis):
+    """The matplotlib Figure of :func:`plot_analysis`: the ISA locus in a cube of equal
+    scales around the fitted axis, ``|L - L*|`` and the pitch over time."""
     require_matplotlib()
     import mpl_toolkits.mplot3d  # noqa: F401  (registers the 3d projection)
     from matplotlib.figure import Figure
@@ -116,10 +122,12 @@ def render_plot(an: Analysis, path: str | Path) -> bytes:
     ax = fig.add_subplot(1, 2, 1, projection="3d")
     idx = np.flatnonzero(np.isfinite(fa.deviation))
     centre = fa.point if np.all(np.isfinite(fa.point)) else np.zeros(3)
+    reach = 0.02
     if idx.size:
         U, P = s.direction[idx], s.point[idx]
         Q = P + U * np.sum((centre - P) * U, axis=1, keepdims=True)
         half = max(0.02, 2.0 * float(np.percentile(np.linalg.norm(Q - centre, axis=1), 90)))
+        reach = 1.25 * half
         colours = (s.t[idx] - s.t[0]) / max(s.t[-1] - s.t[0], 1e-12)
         from matplotlib import colormaps
 
@@ -133,9 +141,16 @@ def render_plot(an: Analysis, path: str | Path) -> bytes:
             ax.legend(loc="upper left")
     if an.spherical.centre is not None:
         ax.scatter(*an.spherical.centre, color="r", s=30)
+        reach = max(reach, 1.1 * float(np.max(np.abs(an.spherical.centre - centre))))
+    # a cube of equal scales around the axis: the locus in proportion, ticks without offsets
+    for lim, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):
+        lim(c - reach, c + reach)
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        axis.get_major_formatter().set_useOffset(False)
+    ax.set_box_aspect((1, 1, 1), zoom=0.8)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_zlabel("z (m)")
+    ax.set_zlabel("z (m)", labelpad=10)
     ax.set_title(f"ISA of {an.motion.b} in {an.motion.a}, used samples (colour: time)")
     a1 = fig.add_subplot(2, 2, 2)
     a1.plot(s.t, fa.deviation, lw=1)
@@ -150,4 +165,4 @@ def render_plot(an: Analysis, path: str | Path) -> bytes:
     a2.set_ylabel("pitch (m/rad)")
     a2.set_xlabel("t (s)")
     a2.set_title(f"p* = {fa.mean_pitch:.4g} m/rad")
-    return figure_bytes(fig, path, dpi=110)
+    return fig

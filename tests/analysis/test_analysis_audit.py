@@ -177,3 +177,25 @@ def test_text_report_of_a_body_at_rest_says_undefined_not_nan(tmp_path, capsys):
     assert "nan" not in out.lower(), out
     assert "undefined" in out
     assert "revolute joint: no" in out and "spherical joint: no" in out
+
+
+# --- the ISA panel of --plot ---------------------------------------------------------------
+
+@pytest.mark.parametrize("distance", [0.0, 0.4, 30.0])
+def test_the_isa_panel_is_a_cube_of_equal_scales_around_the_fitted_axis(distance):
+    """Exact hinge data put every ISA on the axis: the panel shows it in proportion (equal
+    ranges on x, y, z around the axis, at least a few cm) with plain tick labels, not a
+    sheet of rounding noise on axes 1e-15 wide read through an offset."""
+    import matplotlib  # noqa: F401
+    from generator.analysis.report import analysis_figure
+
+    t = np.arange(0, 2, 0.01)
+    an = analyse(t, screw([0, 1, 0], [distance, 0.0, -0.4], 0.8 * np.sin(3 * t)))
+    assert an.fixed_axis.revolute
+    ax = analysis_figure(an).axes[0]
+    ranges = [ax.get_xlim(), ax.get_ylim(), ax.get_zlim()]
+    widths = [hi - lo for lo, hi in ranges]
+    assert widths[0] >= 0.04 and np.allclose(widths, widths[0])
+    for (lo, hi), c in zip(ranges, an.fixed_axis.point):
+        assert np.isclose((lo + hi) / 2, c)
+    assert not any(a.get_major_formatter().get_useOffset() for a in (ax.xaxis, ax.yaxis, ax.zaxis))
