@@ -122,7 +122,7 @@ def analysis_figure(an: Analysis):
     ax = fig.add_subplot(1, 2, 1, projection="3d")
     idx = np.flatnonzero(np.isfinite(fa.deviation))
     centre = fa.point if np.all(np.isfinite(fa.point)) else np.zeros(3)
-    reach = 0.02
+    reach = 0.025
     if idx.size:
         U, P = s.direction[idx], s.point[idx]
         Q = P + U * np.sum((centre - P) * U, axis=1, keepdims=True)

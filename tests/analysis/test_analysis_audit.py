@@ -195,7 +195,7 @@ def test_the_isa_panel_is_a_cube_of_equal_scales_around_the_fitted_axis(distance
     ax = analysis_figure(an).axes[0]
     ranges = [ax.get_xlim(), ax.get_ylim(), ax.get_zlim()]
     widths = [hi - lo for lo, hi in ranges]
-    assert widths[0] >= 0.04 and np.allclose(widths, widths[0])
+    assert widths[0] >= 0.05 - 1e-9 and np.allclose(widths, widths[0])
     for (lo, hi), c in zip(ranges, an.fixed_axis.point):
         assert np.isclose((lo + hi) / 2, c)
     assert not any(a.get_major_formatter().get_useOffset() for a in (ax.xaxis, ax.yaxis, ax.zaxis))
