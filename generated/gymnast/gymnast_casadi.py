@@ -5167,7 +5167,9 @@ def isa(a, b, omega_min=0.1, v_min=0.01):
     2 translation (U the direction of v, P NaN, pitch inf), 0 undefined (NaN)."""
     q, qd, p = ca.SX.sym("q", NQ), ca.SX.sym("qd", NQ), ca.SX.sym("p", NP)
     w, _, _ = _pair_motion(a, b, q, qd, ca.SX.zeros(NQ), p)
-    wn, vn = ca.norm_2(w[:3]), ca.norm_2(w[3:])
+    # |w| with the derivative 0 where w = 0 (norm_2's is NaN there, which stops a solver)
+    w2 = ca.dot(w[:3], w[:3])
+    wn, vn = ca.if_else(w2 > 0, ca.sqrt(ca.if_else(w2 > 0, w2, 1.0)), 0.0), ca.norm_2(w[3:])
     rot = ca.logic_and(wn >= omega_min, wn > 0)
     tra = ca.logic_and(ca.logic_not(rot), ca.logic_and(vn >= v_min, vn > 0))
     nan = ca.SX(float("nan"))
