@@ -66,6 +66,15 @@ SKIPPED_SEGMENT_WHAT = {
 UNNAMED_BLOCKS = frozenset({"loopconstraint"})
 """Blocks that biorbd reads without a name: the skipped ones are listed by their line."""
 
+HEADER_FLAGS = ("root_actuated", "external_forces")
+"""Top-level keywords of one 0/1 value that biorbd reads (bioptim's example models have
+them): they say nothing about the body, and are skipped with a warning."""
+
+GROUND_NAMES = ("root", "base")
+"""Parent names that mean the ground when no segment has them: biorbd's ``root``, and the
+``base`` of the models converted from OpenSim (biorbd itself hangs a segment whose parent
+it does not know from the ground, which spacegen does not do for other names)."""
+
 MAX_OPERATORS = 100
 """The most operators and parentheses in one bioMod number: far more than a hand-written
 expression needs, and far from the depth where Python's parser gives up."""
@@ -289,6 +298,13 @@ def parse_biomod(text: str, source: str = "<string>") -> BioMod:
             version = int(v)
         elif key == "gravity":
             gravity = tuple(tk.numbers(3, "gravity"))
+        elif key in HEADER_FLAGS:
+            v = tk.number(key)
+            if v not in (0, 1):
+                raise tk.error(line, f"{tok} must be 0 or 1, got {v:g}")
+            warnings.append(f"{source}: line {line}: ignored '{tok} {v:g}': not part of a spacegen model"
+                            + (" (the trunk is free-floating, never actuated)" if key == "root_actuated"
+                               else " (spacegen has no external forces)"))
         elif key == "variables":
             while True:
                 at = tk.pos
@@ -444,6 +460,40 @@ def _dof_names(segment: str, kind: str, axes: str) -> list[str]:
             for k, c in enumerate(axes)]
 
 
+def _split_root(root: Segment, segments: list[Segment], parent: dict, source: str):
+    """``(trunk, segments above it)`` when the root's free joint is written over a chain of
+    segments (``pelvis_translation`` with translations xyz, then ``pelvis_rotation_transform``
+    with rotations xyz, as the OpenSim converters write it), else None.
+
+    The segments above the trunk must be massless, with one child each, and the chain must
+    give three translations and three rotations, each about three different axes, the
+    translations in segments above the rotations or below them. Whatever fixed RT lies between
+    them, the trunk's pose is then free: spacegen's trunk pose M01 replaces them all.
+    """
+    if root.ndof == 0 or root.ndof == 6:
+        return None
+    children: dict[str, list[Segment]] = {}
+    for s in segments:
+        if parent.get(s.name) is not None:
+            children.setdefault(parent[s.name], []).append(s)
+    chain_, s = [], root
+    while True:
+        kids = children.get(s.name, [])
+        trans = "".join(c.translations for c in chain_ + [s])
+        rots = "".join(c.rotations for c in chain_ + [s])
+        if sorted(trans) == ["x", "y", "z"] and sorted(rots) == ["x", "y", "z"]:
+            break
+        if s.mass != 0.0 or len(kids) != 1 or len(trans) > 3 or len(rots) > 3:
+            return None
+        chain_.append(s)
+        s = kids[0]
+    # translations all above or all below the rotations: kinds in at most two runs
+    kinds = "".join("t" * len(c.translations) + "r" * len(c.rotations) for c in chain_ + [s])
+    if kinds not in ("tttrrr", "rrrttt"):
+        return None
+    return s, chain_
+
+
 def model_from_biomod(bm: BioMod, source: str, name: str, free_root: bool = False) -> ImportResult:
     warnings = list(bm.warnings)
     problems: list[str] = []
@@ -451,13 +501,14 @@ def model_from_biomod(bm: BioMod, source: str, name: str, free_root: bool = Fals
     segs = {s.name: s for s in bm.segments}
 
     def ground(s: Segment) -> bool:
-        return s.parent is None or (s.parent.lower() == "root" and s.parent not in names)
+        return s.parent is None or (s.parent.lower() in GROUND_NAMES and s.parent not in names)
 
     for s in bm.segments:
         if s.parent == s.name:
             problems.append(f"{source}: segment '{s.name}' (line {s.line}) is its own parent")
         elif not ground(s) and s.parent not in names:
-            problems.append(f"{source}: segment '{s.name}' (line {s.line}): unknown parent '{s.parent}'")
+            problems.append(f"{source}: segment '{s.name}' (line {s.line}): unknown parent '{s.parent}' (no"
+                            " segment before it has that name; only 'root' and 'base' mean the ground)")
         elif not ground(s) and bm.segments.index(segs[s.parent]) > bm.segments.index(s):
             problems.append(f"{source}: segment '{s.name}' (line {s.line}): its parent '{s.parent}' is"
                             " defined after it")
@@ -481,7 +532,22 @@ def model_from_biomod(bm: BioMod, source: str, name: str, free_root: bool = Fals
                          f"{len(roots)} segments hang from the ground ({', '.join(s.name for s in roots)}):"
                          " spacegen needs one tree under one free-floating root segment"))
     root = roots[0]
-    if sorted(root.translations) != ["x", "y", "z"] or sorted(root.rotations) != ["x", "y", "z"]:
+    split = _split_root(root, bm.segments, parent, source)
+    if split is not None:
+        # the free joint is written over two segments (OpenSim models converted to bioMod): the
+        # lower one is the trunk, and the ones above it, without mass, are dropped
+        top, chain_ = split
+        for s in chain_:
+            dropped.append(s.name)
+        parent[root.name] = None
+        parent[top.name] = None
+        warnings.append(f"{source}: the root's six degrees of freedom are written over segments"
+                        f" {', '.join(repr(s.name) for s in chain_ + [top])} (translations"
+                        f" {''.join(s.translations for s in chain_ + [top])}, rotations"
+                        f" {''.join(s.rotations for s in chain_ + [top])}): segment '{top.name}' is the"
+                        " free-floating trunk, and the massless segments above it are dropped")
+        root = top
+    if split is None and (sorted(root.translations) != ["x", "y", "z"] or sorted(root.rotations) != ["x", "y", "z"]):
         what = (f"translations {root.translations or '(none)'} and rotations {root.rotations or '(none)'}")
         if not free_root:
             raise ModelError(f"{source}: segment '{root.name}' (line {root.line}), the root, has {what}:"
@@ -490,10 +556,10 @@ def model_from_biomod(bm: BioMod, source: str, name: str, free_root: bool = Fals
                              " free-floating anyway)")
         warnings.append(f"{source}: segment '{root.name}', the root, has {what}: made free-floating"
                         " (--free-root), with six degrees of freedom")
-    elif root.translations != "xyz" or root.rotations != "xyz":
+    elif split is None and (root.translations != "xyz" or root.rotations != "xyz"):
         warnings.append(f"{source}: segment '{root.name}', the root, has translations {root.translations} and"
                         f" rotations {root.rotations}: spacegen's trunk pose replaces them")
-    if not np.allclose(root.rt, np.eye(4), rtol=0.0, atol=1e-15):
+    if split is None and not np.allclose(root.rt, np.eye(4), rtol=0.0, atol=1e-15):
         warnings.append(f"{source}: segment '{root.name}', the root, has an RT: spacegen's trunk pose M01"
                         " replaces it (the trunk frame is the segment's own frame, while biorbd's root"
                         " coordinates start from that RT)")

@@ -28,9 +28,12 @@ hip joint centres); every other body frame is at its proximal joint.
 
 from __future__ import annotations
 
+import contextlib
 import copy
+import io
 import math
 import re
+import tempfile
 import warnings as pywarnings
 from pathlib import Path
 
@@ -133,7 +136,7 @@ def _finite(val: float) -> bool:
         return False
 
 
-def _check_measurements(path: Path) -> None:
+def _check_measurements(path: Path) -> dict:
     """The measurement file as yeadon will read it, checked first: one ``key: number`` per
     key, finite, a positive conversion factor and total mass (yeadon itself ignores a
     total mass that is not positive and keeps the last of two equal keys)."""
@@ -168,10 +171,32 @@ def _check_measurements(path: Path) -> None:
             problems.append(f"{where}: {short_repr(val)} is not a number")
         elif not _finite(val):
             problems.append(f"{where}: {short_repr(val)} is not finite")
+        elif key == "totalmass" and val == -1:
+            pass    # yeadon's template (misc/meastemplate.txt) writes -1 for "not measured"
         elif key in ("totalmass", "measurementconversionfactor") and not val > 0:
-            problems.append(f"{where}: must be positive, got {val!r}")
+            problems.append(f"{where}: must be positive, got {val!r}"
+                            + (" (or -1, as yeadon's template writes it, for no measured mass)"
+                               if key == "totalmass" else ""))
     if problems:
         raise ModelError(problems)
+    return data
+
+
+def _human(yeadon, path: Path, symmetric: bool, density_set: str):
+    """(yeadon's Human or the exception it raised, its warnings, what it printed)."""
+    # yeadon scales its class-level density table in place when the file gives a
+    # total mass: keep it intact for the next import in this process.
+    saved = copy.deepcopy(yeadon.Human.segmental_densities)
+    out = io.StringIO()
+    try:
+        with pywarnings.catch_warnings(record=True) as caught, contextlib.redirect_stdout(out):
+            pywarnings.simplefilter("always")
+            human = yeadon.Human(str(path), symmetric=symmetric, density_set=density_set)
+    except Exception as e:  # yeadon raises bare Exceptions for bad files
+        human = e
+    finally:
+        yeadon.Human.segmental_densities = saved
+    return human, caught, out.getvalue()
 
 
 def import_yeadon(path: str | Path, name: str | None = None, *, symmetric: bool = True,
@@ -189,21 +214,33 @@ def import_yeadon(path: str | Path, name: str | None = None, *, symmetric: bool 
         raise ModelError(f"{source}: no such file")
     if density_set not in DENSITY_SETS:
         raise ModelError(f"{source}: unknown density set {density_set!r} (yeadon has {', '.join(DENSITY_SETS)})")
-    _check_measurements(path)
-    # yeadon scales its class-level density table in place when the file gives a
-    # total mass: keep it intact for the next import in this process.
-    saved = copy.deepcopy(yeadon.Human.segmental_densities)
+    data = _check_measurements(path)
     warnings: list[str] = []
-    try:
-        with pywarnings.catch_warnings(record=True) as caught:
-            pywarnings.simplefilter("always")
-            human = yeadon.Human(str(path), symmetric=symmetric, density_set=density_set)
-    except Exception as e:  # yeadon raises bare Exceptions for bad files
-        raise ModelError(f"{source}: not a valid yeadon measurement file: {e}") from None
-    finally:
-        yeadon.Human.segmental_densities = saved
+    if data.get("totalmass") == -1:
+        warnings.append(f"{source}: totalmass -1: no measured mass (yeadon's template value), the masses"
+                        f" are those of the {density_set} densities")
+    human, caught, printed = _human(yeadon, path, symmetric, density_set)
+    scale = 1.0
+    if isinstance(human, Exception) and "scale mass by a measured mass" in str(human):
+        # yeadon checks its scaled mass to the rounded hundredth (a total mass of 78.745 kg, as in its own
+        # sample misc/samplemeasurements/male4.txt, can fail by rounding): read the file without its total
+        # mass, and scale every solid's density by the same ratio, as yeadon does
+        text = "\n".join(ln for ln in path.read_text(encoding="utf-8").splitlines()
+                          if not re.match(r"\s*totalmass\s*:", ln))
+        with tempfile.TemporaryDirectory() as tmp:
+            bare = Path(tmp) / path.name
+            bare.write_text(text, encoding="utf-8")
+            human, caught, printed = _human(yeadon, bare, symmetric, density_set)
+        if not isinstance(human, Exception):
+            scale = float(data["totalmass"]) / float(human.mass)
+    if isinstance(human, Exception):  # yeadon raises bare Exceptions for bad files
+        raise ModelError(f"{source}: not a valid yeadon measurement file: {human}")
     for w in dict.fromkeys(str(c.message).strip() for c in caught):
         warnings.append(f"{source}: yeadon: {w}")
+    lines = [ln.strip() for ln in printed.splitlines() if ln.strip()]
+    for ln in dict.fromkeys(lines):     # what yeadon prints ("Fix: stadium set as circle ...")
+        n = lines.count(ln)
+        warnings.append(f"{source}: yeadon: {ln}" + (f" ({n} times)" if n > 1 else ""))
     if not symmetric:
         warnings.append(f"{source}: yeadon {getattr(yeadon, '__version__', '')} builds the right arm's solids"
                         " from the left arm's perimeters and widths (only the right arm's lengths are used)")
@@ -216,14 +253,15 @@ def import_yeadon(path: str | Path, name: str | None = None, *, symmetric: bool 
     for body, parent, keys, where in SEGMENTS:
         point = np.zeros(3) if where is None else _joint_point(human, solids, where)
         origin[body] = point
-        m, com, I = human.combine_inertia(list(keys))
+        m, com, inertia = human.combine_inertia(list(keys))
+        m, inertia = m * scale, np.asarray(inertia, float) * scale
         com = np.asarray(com, float).ravel()
         placement = np.eye(4)
         if parent is not None:
             placement[:3, 3] = R @ (point - origin[parent])
         joints = [JointSpec(j.name, j.type, np.array(j.axis, float)) for j in joints_of[body]]
         nodes.append(Node(body, parent, placement, joints, float(m), R @ (com - point),
-                          R @ np.asarray(I, float) @ R.T, f"segment '{body}' (yeadon solids {', '.join(keys)})"))
+                          R @ inertia @ R.T, f"segment '{body}' (yeadon solids {', '.join(keys)})"))
     total = sum(n.mass for n in nodes)
     extent = max(float(np.linalg.norm(p)) for p in origin.values())
     if not (MASS_RANGE[0] <= total <= MASS_RANGE[1]) or extent > MAX_EXTENT:
