@@ -293,6 +293,11 @@ def import_urdf(path: str | Path, name: str | None = None, gravity=None) -> Impo
             continue
         j = parent_joint[link]
         jl = f"joint '{j.name}' (type {j.type}, child link '{link}')"
+        if j.type == "planar" and j.parent == root and _mass(links[root]) == 0.0 and len(children[root]) == 1:
+            problems.append(f"{source}: {jl}: the massless root link '{root}' holds the robot by a planar"
+                            " joint: spacegen's trunk flies freely in space (give the joint type floating"
+                            " for a free flight)")
+            continue
         if j.type in ("floating", "planar"):
             problems.append(f"{source}: {jl}: {j.type} joints are not supported below the root (spacegen"
                             " supports revolute, continuous, prismatic and fixed joints); only the root"

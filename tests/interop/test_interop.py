@@ -175,6 +175,10 @@ def _urdf(body: str, name="r") -> str:
      '<parent link="a"/><child link="b"/></joint>', "joint 'j' (type planar, child link 'b'): planar joints are not supported"),
     ('<link name="a">INERTIAL</link><link name="b">INERTIAL</link><joint name="j" type="floating">'
      '<parent link="a"/><child link="b"/></joint>', "floating joints are not supported below the root"),
+    ('<link name="world"/><link name="b">INERTIAL</link><joint name="j" type="planar">'
+     '<parent link="world"/><child link="b"/></joint>',
+     "joint 'j' (type planar, child link 'b'): the massless root link 'world' holds the robot by a planar joint:"
+     " spacegen's trunk flies freely in space (give the joint type floating for a free flight)"),
     ('<link name="a">INERTIAL</link><link name="b"/><joint name="j" type="revolute">'
      '<parent link="a"/><child link="b"/><axis xyz="1 0 0"/></joint>',
      "link 'b' has no mass but is moved by joint(s) 'j'"),
