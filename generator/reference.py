@@ -165,7 +165,7 @@ def evaluate(model: Model, state: State) -> Result:
     Phi_star = A.skew(Hg @ J_star) - bias
     system = A.trunk_system_matrix(J_star)
     rhs = A.action_vector(Phi_star)
-    dW01 = np.linalg.solve(system, rhs)
+    dW01 = solve_trunk_system(system, rhs)
 
     Gamma1 = sum(A.skew((W01 + Wi) @ Ji) for Wi, Ji in zip(W1, J1))
     Gamma = A.tensor_to_frame(M01, Gamma1)
@@ -177,6 +177,16 @@ def evaluate(model: Model, state: State) -> Result:
     M0 = [M01 @ Mi for Mi in M1]
     return Result(M1, W1, H1, J1, M0, J_star, Gamma, h, p_lin, h_com, com, com_vel,
                   system, rhs, dW01, float(m))
+
+
+def solve_trunk_system(system: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """(w', a) from the 6x6 trunk system, equilibrated first: its blocks are in kg m^2 and
+    kg, so the unknown a and the force rows are scaled by a length s (s^2 = tr(I_O) / 3m),
+    which keeps LAPACK's pivoting from mixing units (on a hand of a few cm the unscaled
+    solve left 1e-12 of noise in w' where gravity alone acts, and the answer is 0)."""
+    s = math.sqrt(np.trace(system[:3, :3]) / np.trace(system[3:, 3:]))
+    d = np.array([1.0, 1.0, 1.0, s, s, s])
+    return d * np.linalg.solve(system * np.outer(d, d), d * rhs)
 
 
 def trunk_acc(model: Model, M01, W01, q, qd, qdd, p=None) -> np.ndarray:

@@ -8,7 +8,7 @@ from generator import reference
 from generator.interop import pinocchio as pin_bridge
 from generator.model import load_model, model_from_dict
 from generator.model.random_tree import random_model
-from tests.conftest import rel
+from tests.conftest import DATA, rel
 
 RTOL = 1e-10
 
@@ -121,3 +121,25 @@ def test_state_arrays_may_come_in_any_layout_of_the_right_size():
     ref = reference.evaluate(m, st).dW01
     other = reference.State(st.M01.ravel(), st.W01[:, None], st.q[:, None], list(st.qd), tuple(st.qdd))
     assert np.array_equal(reference.evaluate(m, other).dW01, ref)
+
+
+def test_gravity_alone_gives_no_angular_acceleration_on_a_badly_scaled_model():
+    """A hand of a few cm (inertias 1e-4 kg m^2 against 1 kg) at rest, in any orientation:
+    gravity acts at the centre of mass, so w' = 0 and a = g in the trunk frame.  The trunk
+    system mixes kg m^2 and kg; solved unscaled it left up to 4e-13 rad/s^2 of noise in w'
+    at these states (9e-13 at the neutral one: half of the integrators' double tolerance,
+    through its 0.1 floor), equilibrated at most 2e-14."""
+    m = load_model(str(DATA / "allegro_hand.toml"))
+    rng = np.random.default_rng(8)
+    g0 = np.asarray(m.gravity, float)
+    for _ in range(10):
+        st = reference.State.neutral(m)
+        st.M01 = A.pose(A.rot_axis(_unit(rng.normal(size=3)), rng.uniform(-np.pi, np.pi)), rng.normal(size=3))
+        st.q = rng.uniform(-1.0, 1.0, m.nq)
+        dW = reference.evaluate(m, st).dW01
+        assert np.abs(dW[:3]).max() <= 6e-14
+        assert np.abs(dW[3:] - st.M01[:3, :3].T @ g0).max() <= 1e-14 * np.linalg.norm(g0)
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v)
