@@ -35,10 +35,10 @@ from generator.errors import SpacegenError
 from generator.fileio import check_outputs
 from generator.model import BUNDLED_MODELS, DEFAULT_MODEL, load_model, model_file
 from generator.plotting import PLOT_FORMATS
+from generator.studies import cluster as C
 from generator.studies import flights as F
 from generator.studies import grid as G
 from generator.studies import plot as P
-from generator.studies import cluster as C
 from generator.studies import runner as R
 from generator.studies import table as T
 from generator.studies.parts import saved_chunks
@@ -127,7 +127,7 @@ def cmd_sweep(args) -> int:
     study.prepare()
     for v in design.varies:
         if not design.is_grid and v.given.count(":") == 2:
-            print(f"spacegen: warning: --vary {v.given}: N is not used with --sample", file=sys.stderr)
+            warn(f"--vary {v.given}: N is not used with --sample")
 
     def plot(table):
         if not args.plot:
@@ -199,7 +199,7 @@ def cmd_animate(args) -> int:
     A.frame_rows(traj, args.fps, args.output)    # the frame limit, before any warning
     motion = S.read_motion(args.motion, model, smooth=args.smooth or 0.0) if args.motion else None
     for line in A.check_match(traj, model, motion):
-        print(f"spacegen: warning: {line}", file=sys.stderr)
+        warn(line)
     t0 = time.perf_counter()
     frames = A.animate(traj, model, args.output, motion=motion, fps=args.fps, style=args.style)
     print(f"animated {traj.t[-1] - traj.t[0]:g} s of {model.name}'s flight: {frames} frames at {args.fps:g} fps"
